@@ -1,0 +1,43 @@
+# Set-up, demo and tests. Everything runs inside .venv with localhost-only ROS discovery.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+STAMP := $(VENV)/.installed
+BUILT := install/.built
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+export ROS_DOMAIN_ID ?= 42
+PKG_FILES := $(wildcard src/*/setup.py src/*/setup.cfg src/*/package.xml src/*/config/*.yaml \
+               src/*/scenarios/*.yaml src/*/launch/*.py src/*/resource/*)
+
+.PHONY: all setup build demo test bench clean distclean
+all: build
+
+setup: $(STAMP)
+$(STAMP): requirements.txt constraints.txt
+	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install --disable-pip-version-check -q \
+	    -r requirements.txt -c constraints.txt
+	touch $@
+
+# --symlink-install: Python sources are used in place, so editing code needs no rebuild;
+# colcon runs again only when package metadata or data files change.
+build: $(BUILT)
+$(BUILT): $(STAMP) $(PKG_FILES)
+	source $(VENV)/bin/activate && colcon build --symlink-install \
+	    --event-handlers console_cohesion- summary- > build.log 2>&1 \
+	    || { cat build.log; exit 1; }
+	touch $@
+
+demo: build
+	source env.sh && maglev run --scenario step100 --mode lockstep
+
+test: build
+	source env.sh && python -m pytest tests -q
+
+bench: build
+	source env.sh && python -m maglev_tools.bench
+
+clean:
+	rm -rf build install log build.log
+distclean: clean
+	rm -rf $(VENV) runs

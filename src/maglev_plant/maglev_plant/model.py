@@ -1,0 +1,212 @@
+"""Nonlinear rigid-body + electromagnet plant model (no ROS).
+
+State vector ``x`` (14, SI units), see ``STATE_NAMES``:
+    y, z, phi, theta, psi            lateral [m], heave [m], roll, pitch, yaw [rad] of H
+    vy, vz, vphi, vtheta, vpsi       their rates
+    i1, i2, i3, i4                   coil currents [A]; coils 1/3 pull +y, 2/4 pull -y
+Axis a is at x = +a2 (coils 1, 2), axis b at x = -a2 (coils 3, 4). Displacements are
+referred to the static equilibrium (the PM preload balances the weight).
+
+Inputs held over a step (zero-order hold): differential voltage commands
+``dv = (dv_a, dv_b)`` [V] and the external load at the centre of gravity
+``(F_y [N], M_z [N*m])``. The amplifier adds the common-mode loop, saturates each coil
+voltage at the supply and, as an asymmetric half-bridge, never drives a negative current.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .rig import GRAVITY, Rig
+
+STATE_NAMES: tuple[str, ...] = (
+    'y', 'z', 'phi', 'theta', 'psi', 'vy', 'vz', 'vphi', 'vtheta', 'vpsi',
+    'i1', 'i2', 'i3', 'i4',
+)
+N_STATE = len(STATE_NAMES)
+_G2 = (-1.0 / math.sqrt(3.0), 1.0 / math.sqrt(3.0))  # 2-point Gauss-Legendre nodes
+
+
+@dataclass
+class Sample:
+    """One sensor reading in SI units: sensor positions [m] and coil currents [A]."""
+
+    y_a: float
+    y_b: float
+    currents: tuple[float, float, float, float]
+
+
+class PlantModel:
+    """Continuous nonlinear dynamics and a fixed-step RK4 integrator.
+
+    Parameters
+    ----------
+    rig : Rig
+        Validated rig parameters.
+    """
+
+    def __init__(self, rig: Rig) -> None:
+        self.rig = rig
+        p, pm, em = rig.platform, rig.permanent_magnets, rig.electromagnets
+        m, h = p.mass, p.h
+        mh = np.array([[m, -m * h, 0.0],
+                       [-m * h, p.J_x + m * h * h, -p.J_xz],
+                       [0.0, -p.J_xz, p.J_z]])
+        self._mh_inv = tuple(tuple(float(v) for v in row) for row in np.linalg.inv(mh))
+        length = p.a2 - p.a1
+        half, mid = length / 2.0, (p.a1 + p.a2) / 2.0
+        # quadrature points (x, side, weight*per-unit-length factor): 4 lines x 2 nodes
+        pts = []
+        for front in (1.0, -1.0):
+            for side in (1.0, -1.0):
+                for g in _G2:
+                    pts.append((front * (mid + half * g), side * p.b, half / length))
+        self._pts = tuple(pts)  # weight half/length: integral of (K/l) over the line = K
+        self._c = dict(
+            m=m, Jy=p.J_y, h=h, mgh=m * GRAVITY * h, a2=p.a2, hem=em.height,
+            Ky=pm.K_y, Kz=pm.K_z, Kyz=pm.K_yz, Cy=pm.C_y, Cz=pm.C_z, vlin=pm.linear_range,
+            gam=rig.gamma, d=em.gap, i0=em.bias_current, R=em.resistance,
+            Vs=rig.amplifier.supply_voltage, Kcm=rig.amplifier.common_mode_gain,
+            stop=rig.stops.lateral, kst=rig.stops.stiffness, cst=rig.stops.damping,
+        )
+
+    def equilibrium(self) -> np.ndarray:
+        """Centred state with all coils at the bias current."""
+        x = np.zeros(N_STATE)
+        x[10:14] = self.rig.electromagnets.bias_current
+        return x
+
+    def coil_voltages(self, x, dv_a: float, dv_b: float) -> tuple[float, float, float, float]:
+        """Amplifier output [V] per coil: common-mode loop + half the difference, saturated."""
+        c = self._c
+        i1, i2, i3, i4 = x[10], x[11], x[12], x[13]
+        vs, base, kcm, i0 = c['Vs'], c['R'] * c['i0'], c['Kcm'], c['i0']
+        vca = base + kcm * (i0 - 0.5 * (i1 + i2))
+        vcb = base + kcm * (i0 - 0.5 * (i3 + i4))
+        return (min(vs, max(-vs, vca + 0.5 * dv_a)), min(vs, max(-vs, vca - 0.5 * dv_a)),
+                min(vs, max(-vs, vcb + 0.5 * dv_b)), min(vs, max(-vs, vcb - 0.5 * dv_b)))
+
+    def derivative(self, x, dv_a: float, dv_b: float, fy: float, mz: float) -> list[float]:
+        """dx/dt for state ``x`` under held inputs (pure Python floats for speed)."""
+        c = self._c
+        y, z, phi, th, psi, vy, vz, vphi, vth, vpsi, i1, i2, i3, i4 = (float(v) for v in x)
+        # --- permanent magnet lines (2-point Gauss per line, exact for this law) ---
+        qy = qz = qphi = qth = qpsi = 0.0
+        ky, kz, kyz, cy, cz, vlin = c['Ky'], c['Kz'], c['Kyz'], c['Cy'], c['Cz'], c['vlin']
+        for xp, sb, wt in self._pts:
+            v = y + xp * psi
+            vd = vy + xp * vpsi
+            w = z - xp * th + sb * phi
+            wd = vz - xp * vth + sb * vphi
+            vc = v if -vlin < v < vlin else math.copysign(vlin, v)
+            f_y = -wt * ((ky + kyz * w) * vc + cy * vd)
+            f_z = -wt * (kz * w + 0.5 * kyz * vc * vc + cz * wd)
+            qy += f_y
+            qpsi += xp * f_y
+            qz += f_z
+            qth -= xp * f_z
+            qphi += sb * f_z
+        qphi += c['mgh'] * math.sin(phi)
+        qth += c['mgh'] * math.sin(th)
+        # --- external load at the centre of gravity (height h above H) ---
+        qy += fy
+        qphi -= c['h'] * fy
+        qpsi += mz
+        # --- electromagnets and stops at the two axes (sensor points) ---
+        gam, d, hem, a2 = c['gam'], c['d'], c['hem'], c['a2']
+        va1, va2, vb1, vb2 = self.coil_voltages(x, dv_a, dv_b)
+        r = c['R']
+        didt = []
+        for xs, ip, ineg, vp, vn in ((a2, i1, i2, va1, va2), (-a2, i3, i4, vb1, vb2)):
+            ys = y + xs * psi - hem * phi
+            yd = vy + xs * vpsi - hem * vphi
+            gp = max(d - ys, 1e-5)
+            gn = max(d + ys, 1e-5)
+            f = 0.5 * gam * (ip * ip / (gp * gp) - ineg * ineg / (gn * gn))
+            pen = abs(ys) - c['stop']
+            if pen > 0.0:
+                fs = -math.copysign(c['kst'] * pen, ys) - c['cst'] * yd
+                if fs * ys > 0.0:  # a stop pushes, never pulls
+                    fs = 0.0
+                f += fs
+            qy += f
+            qpsi += xs * f
+            qphi -= hem * f
+            # flux linkage Γ·i/g: Γ/g·di/dt − Γ·i/g²·dg/dt = v − R·i, dg_p/dt = −yd
+            dp = (gp / gam) * (vp - r * ip - gam * ip * yd / (gp * gp))
+            dn = (gn / gam) * (vn - r * ineg + gam * ineg * yd / (gn * gn))
+            # asymmetric half-bridge: bipolar voltage, but the current cannot reverse
+            didt.append(0.0 if ip <= 0.0 and dp < 0.0 else dp)
+            didt.append(0.0 if ineg <= 0.0 and dn < 0.0 else dn)
+        mi = self._mh_inv
+        ay = mi[0][0] * qy + mi[0][1] * qphi + mi[0][2] * qpsi
+        aphi = mi[1][0] * qy + mi[1][1] * qphi + mi[1][2] * qpsi
+        apsi = mi[2][0] * qy + mi[2][1] * qphi + mi[2][2] * qpsi
+        return [vy, vz, vphi, vth, vpsi, ay, qz / c['m'], aphi, qth / c['Jy'], apsi,
+                didt[0], didt[1], didt[2], didt[3]]
+
+    def step(self, x, dt: float, dv_a: float, dv_b: float, fy: float = 0.0,
+             mz: float = 0.0, substeps: int | None = None) -> np.ndarray:
+        """Advance ``x`` by ``dt`` [s] with classic RK4 in ``substeps`` equal substeps."""
+        n = substeps or self.rig.simulation.substeps
+        h = dt / n
+        s = [float(v) for v in x]
+        f = self.derivative
+        for _ in range(n):
+            k1 = f(s, dv_a, dv_b, fy, mz)
+            k2 = f([a + 0.5 * h * b for a, b in zip(s, k1)], dv_a, dv_b, fy, mz)
+            k3 = f([a + 0.5 * h * b for a, b in zip(s, k2)], dv_a, dv_b, fy, mz)
+            k4 = f([a + h * b for a, b in zip(s, k3)], dv_a, dv_b, fy, mz)
+            s = [a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                 for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
+            for j in range(10, 14):  # unidirectional amplifier
+                if s[j] < 0.0:
+                    s[j] = 0.0
+        return np.array(s)
+
+    def sensor_positions(self, x) -> tuple[float, float]:
+        """True lateral positions y_a, y_b [m] at the two sensor/actuator points."""
+        c = self._c
+        return (x[0] + c['a2'] * x[4] - c['hem'] * x[2],
+                x[0] - c['a2'] * x[4] - c['hem'] * x[2])
+
+    def touching(self, x) -> bool:
+        """True while either sensor point is at or beyond a touchdown stop."""
+        ya, yb = self.sensor_positions(x)
+        return max(abs(ya), abs(yb)) >= self._c['stop']
+
+
+class Sensors:
+    """Sensor chain: gain, seeded Gaussian noise, ADC quantisation and calibration back to SI.
+
+    ``counts(x)`` gives raw converter counts (what an I/O board sends) for
+    ``(y_a, y_b, i1, i2, i3, i4)``; ``to_si(counts)`` applies the calibration.
+    """
+
+    def __init__(self, rig: Rig, model: PlantModel, seed: int = 0) -> None:
+        s = rig.sensors
+        self.model = model
+        self.rng = np.random.default_rng(seed)
+        self.lsb = 2.0 * s.adc_range / 2 ** s.adc_bits  # V per count
+        self.cmax = 2 ** (s.adc_bits - 1) - 1
+        self.gains = np.array([s.position_gain] * 2 + [s.current_gain] * 4)  # V per SI unit
+        self.noise = np.array([s.position_noise] * 2 + [s.current_noise] * 4)
+
+    def counts(self, x) -> np.ndarray:
+        """Raw signed converter counts for the six channels (noise drawn from the seed)."""
+        ya, yb = self.model.sensor_positions(x)
+        true = np.array([ya, yb, x[10], x[11], x[12], x[13]])
+        volts = self.gains * (true + self.noise * self.rng.standard_normal(6))
+        return np.clip(np.round(volts / self.lsb), -self.cmax - 1, self.cmax).astype(np.int64)
+
+    def to_si(self, counts) -> np.ndarray:
+        """Calibrate counts back to SI units (m, m, A, A, A, A)."""
+        return np.asarray(counts, dtype=float) * self.lsb / self.gains
+
+    def read(self, x) -> Sample:
+        """One noisy, quantised reading in SI units."""
+        v = self.to_si(self.counts(x))
+        return Sample(float(v[0]), float(v[1]), (float(v[2]), float(v[3]), float(v[4]),
+                                                 float(v[5])))

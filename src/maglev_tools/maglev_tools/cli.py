@@ -1,0 +1,69 @@
+"""The `maglev` command: design, offline simulation, bring-up and bag analysis.
+
+Each subcommand lives in its own module; this one only parses and dispatches.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _design(args: argparse.Namespace) -> int:
+    from maglev_controller.design import design, load_poles, write_gains
+    from maglev_controller.report import format_report
+    from maglev_plant.rig import load_rig
+    d = design(load_rig(args.rig), load_poles(args.poles), args.rate)
+    print(format_report(d))
+    if args.out:
+        write_gains(d, args.out)
+        print(f'\ngains written to {args.out}')
+    return 0
+
+
+def _sim(args: argparse.Namespace) -> int:
+    from .offline_cli import run_offline
+    return run_offline(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='maglev', description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest='cmd', required=True)
+    d = sub.add_parser('design', help='design the zero-power controller and observer')
+    d.add_argument('--rig', help='rig parameter file (default: the shipped rig.yaml)')
+    d.add_argument('--poles', help='pole set file (default: the shipped poles.yaml)')
+    d.add_argument('--rate', type=float, help='loop rate [Hz] (default: the rig loop rate)')
+    d.add_argument('--out', help='write the gains file here')
+    d.set_defaults(func=_design)
+    s = sub.add_parser('sim', help='closed-loop offline simulation (one process, no ROS)')
+    s.add_argument('--rig')
+    s.add_argument('--poles')
+    s.add_argument('--gains', help='gains file (default: design from --rig/--poles)')
+    s.add_argument('--scenario', default='step100', help='scenario name or file')
+    s.add_argument('--duration', type=float, help='[s] (default: the scenario duration)')
+    s.add_argument('--seed', type=int, default=0)
+    s.add_argument('--json', action='store_true', help='print the summary as JSON')
+    s.set_defaults(func=_sim)
+    from . import bringup, analysis_cli
+    bringup.add_parser(sub)
+    analysis_cli.add_parsers(sub)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ValueError as exc:  # all domain errors derive from ValueError
+        print(f'maglev {args.cmd}: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+def rig_main() -> int:
+    """`ros2 run maglev_tools rig ...` is `maglev run ...`."""
+    return main(['run', *sys.argv[1:]])
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,63 @@
+"""Closed-loop offline simulation in one process (no ROS): nonlinear plant, sensors,
+observer, zero-power law and a scenario, with the same cores and timing as the node graph
+in lockstep (command from sample k applied from k+1)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from maglev_controller.gains import Gains
+from maglev_controller.law import ZeroPowerLaw
+from maglev_controller.observer import StateObserver
+from maglev_plant.model import PlantModel, Sensors
+from maglev_plant.rig import Rig
+
+from .scenario import Scenario, ScenarioPlayer
+
+
+@dataclass
+class SimResult:
+    """Time series sampled at the loop rate (row k = sample at t_k)."""
+
+    t: np.ndarray          # (N,) s
+    truth: np.ndarray      # (N, 14) plant state, see maglev_plant.model.STATE_NAMES
+    meas: np.ndarray       # (N, 6) y_a, y_b [m], i1..i4 [A] as measured
+    z_hat: np.ndarray      # (N, 8) observer output
+    u: np.ndarray          # (N, 2) command computed at t_k [V]
+    load: np.ndarray       # (N, 2) F_y [N], M_z [N*m] applied during [t_k, t_k+1)
+    saturated: np.ndarray  # (N,) bool
+
+
+def measurement_vector(meas: np.ndarray) -> np.ndarray:
+    """[Δi_a, Δi_b, y_a, y_b] from (y_a, y_b, i1, i2, i3, i4)."""
+    return np.array([meas[2] - meas[3], meas[4] - meas[5], meas[0], meas[1]])
+
+
+def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
+             duration: float | None = None, progress: bool = False) -> SimResult:
+    """Run the closed loop for ``duration`` [s] (default: the scenario's)."""
+    T = gains.period
+    n = int(round((scenario.duration if duration is None else duration) / T))
+    plant = PlantModel(rig)
+    sensors = Sensors(rig, plant, seed)
+    obs, law = StateObserver(gains), ZeroPowerLaw(gains)
+    player = ScenarioPlayer(scenario, rig, T)
+    x = plant.equilibrium()
+    out = SimResult(np.arange(n) * T, np.zeros((n, 14)), np.zeros((n, 6)), np.zeros((n, 8)),
+                    np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n, bool))
+    applied = np.zeros(2)       # command applied during [t_k, t_k+1)
+    it = range(n)
+    if progress:
+        from tqdm import tqdm
+        it = tqdm(it, unit='step', desc='offline sim', leave=False)
+    for k in it:
+        m = sensors.to_si(sensors.counts(x))
+        z, _ = obs.update(measurement_vector(m))
+        u = law.update(z)
+        w = player.load(k)
+        out.truth[k], out.meas[k], out.z_hat[k], out.u[k], out.load[k] = x, m, z, u, w
+        out.saturated[k] = law.saturated
+        x = plant.step(x, T, applied[0], applied[1], w[0], w[1])
+        applied = u
+    return out

@@ -1,0 +1,230 @@
+"""Load-disturbance scenarios (no ROS): file format, validation, profiles and the limiter.
+
+A scenario is a duration and a list of segments that add up. Each segment has a
+``start`` [s], an optional ``end`` [s], ``force_y`` [N] and/or ``torque_z`` [N*m], the
+``x`` [m] along the platform where the force acts (default 0: the centre of gravity), and
+a ``shape``: ``step``, ``ramp`` (``rise`` [s]), ``sine`` (``frequency`` [Hz]), ``chirp``
+(``f0``, ``f1`` [Hz], needs ``end``) or ``noise`` (seeded, band-limited: ``bandwidth``
+[Hz], ``seed``; force/torque are then RMS values). The load is the equivalent wrench at
+the centre of gravity: ``F_y`` and ``M_z = torque_z + x*force_y``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from maglev_plant.rig import Rig
+
+SHAPES = ('step', 'ramp', 'sine', 'chirp', 'noise')
+
+
+class ScenarioError(ValueError):
+    """A scenario file is malformed or asks for more than the rig allows."""
+
+
+@dataclass(frozen=True)
+class Segment:
+    start: float
+    end: float | None
+    force_y: float
+    torque_z: float
+    x: float
+    shape: str
+    params: dict[str, float] = field(default_factory=dict)
+
+    def unit(self, t: float) -> float:
+        """Shape value at time t (dimensionless; 0 outside the segment)."""
+        if t < self.start or (self.end is not None and t >= self.end):
+            return 0.0
+        tau = t - self.start
+        p = self.params
+        if self.shape == 'step':
+            return 1.0
+        if self.shape == 'ramp':
+            return min(1.0, tau / p['rise']) if p['rise'] > 0 else 1.0
+        if self.shape == 'sine':
+            return math.sin(2 * math.pi * p['frequency'] * tau)
+        if self.shape == 'chirp':
+            span = self.end - self.start
+            k = (p['f1'] - p['f0']) / span
+            return math.sin(2 * math.pi * (p['f0'] * tau + 0.5 * k * tau * tau))
+        freqs, phases, amp = p['_freqs'], p['_phases'], p['_amp']
+        return float(amp * np.sum(np.sin(2 * math.pi * freqs * tau + phases)))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    duration: float
+    segments: tuple[Segment, ...]
+    text: str = ''
+
+    def wrench(self, t: float) -> tuple[float, float]:
+        """Requested (F_y [N], M_z [N*m]) at the centre of gravity at time t [s]."""
+        fy = mz = 0.0
+        for s in self.segments:
+            u = s.unit(t)
+            fy += s.force_y * u
+            mz += (s.torque_z + s.x * s.force_y) * u
+        return fy, mz
+
+    def peak(self, period: float = 1e-3) -> tuple[float, float]:
+        """Largest |F_y| and |M_z| requested over the duration (sampled at ``period``)."""
+        ts = np.arange(0.0, self.duration, period)
+        w = np.array([self.wrench(t) for t in ts]) if len(ts) else np.zeros((1, 2))
+        return float(np.max(np.abs(w[:, 0]))), float(np.max(np.abs(w[:, 1])))
+
+
+def _num(where: str, seg: dict, key: str, default: float | None = None,
+         positive: bool = False) -> float:
+    raw = seg.get(key, default)
+    if raw is None:
+        raise ScenarioError(f'{where}: {key} is required')
+    try:
+        v = float(raw)
+    except (TypeError, ValueError):
+        raise ScenarioError(f'{where}: {key} = {raw!r} is not a number') from None
+    if isinstance(raw, bool) or not math.isfinite(v) or (positive and v <= 0):
+        raise ScenarioError(f'{where}: {key} = {raw!r} must be a finite'
+                            f'{" positive" if positive else ""} number')
+    return v
+
+
+_ALLOWED = {'start', 'end', 'force_y', 'torque_z', 'x', 'shape', 'rise', 'frequency', 'f0',
+            'f1', 'bandwidth', 'seed'}
+
+
+def scenario_from_dict(data: Any, source: str = '<dict>', text: str = '') -> Scenario:
+    """Validate a parsed scenario mapping."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f'{source}: a scenario is a mapping with duration and segments')
+    duration = _num(source, data, 'duration', positive=True)
+    raw_segs = data.get('segments', [])
+    if not isinstance(raw_segs, list):
+        raise ScenarioError(f'{source}: segments must be a list')
+    segs = []
+    for i, seg in enumerate(raw_segs):
+        where = f'{source}: segments[{i}]'
+        if not isinstance(seg, dict):
+            raise ScenarioError(f'{where}: each segment is a mapping')
+        extra = set(seg) - _ALLOWED
+        if extra:
+            raise ScenarioError(f'{where}: unknown field(s) {sorted(extra)}; allowed: '
+                                f'{", ".join(sorted(_ALLOWED))}')
+        shape = seg.get('shape', 'step')
+        if shape not in SHAPES:
+            raise ScenarioError(f'{where}: shape = {shape!r}; allowed: {", ".join(SHAPES)}')
+        if 'force_y' not in seg and 'torque_z' not in seg:
+            raise ScenarioError(f'{where}: give force_y [N] and/or torque_z [N*m]')
+        start = _num(where, seg, 'start', 0.0)
+        end = _num(where, seg, 'end') if seg.get('end') is not None else None
+        if start < 0 or (end is not None and end <= start):
+            raise ScenarioError(f'{where}: need 0 <= start < end, got start={start}, end={end}')
+        params: dict[str, Any] = {}
+        if shape == 'ramp':
+            params['rise'] = _num(where, seg, 'rise', positive=True)
+        elif shape == 'sine':
+            params['frequency'] = _num(where, seg, 'frequency', positive=True)
+        elif shape == 'chirp':
+            if end is None:
+                raise ScenarioError(f'{where}: a chirp needs an end time')
+            params['f0'] = _num(where, seg, 'f0', positive=True)
+            params['f1'] = _num(where, seg, 'f1', positive=True)
+        elif shape == 'noise':
+            bw = _num(where, seg, 'bandwidth', positive=True)
+            rng = np.random.default_rng(int(_num(where, seg, 'seed', 0)))
+            n = 32
+            params['_freqs'] = rng.uniform(0.0, bw, n)
+            params['_phases'] = rng.uniform(0.0, 2 * math.pi, n)
+            params['_amp'] = math.sqrt(2.0 / n)  # unit RMS
+        segs.append(Segment(start, end, _num(where, seg, 'force_y', 0.0),
+                            _num(where, seg, 'torque_z', 0.0), _num(where, seg, 'x', 0.0),
+                            shape, params))
+    return Scenario(str(data.get('name', Path(source).stem)), duration, tuple(segs), text)
+
+
+def resolve_scenario_path(name_or_path: str | Path) -> Path:
+    """A shipped scenario name (``step100``) or a path to a YAML file."""
+    p = Path(name_or_path)
+    if p.suffix in ('.yaml', '.yml') or p.exists():
+        return p
+    from maglev_plant.paths import share_path
+    folder = share_path('maglev_tools', 'scenarios')
+    shipped = folder / f'{name_or_path}.yaml'
+    if shipped.exists():
+        return shipped
+    names = ', '.join(sorted(f.stem for f in folder.glob('*.yaml')))
+    raise ScenarioError(f'no scenario {str(name_or_path)!r}: give a YAML path or one of {names}')
+
+
+def load_scenario(name_or_path: str | Path, rig: Rig | None = None) -> Scenario:
+    """Load, validate and (with ``rig``) check a scenario against the rig's load limits."""
+    path = resolve_scenario_path(name_or_path)
+    try:
+        text = path.read_text()
+        data = yaml.safe_load(text)
+    except OSError as exc:
+        raise ScenarioError(f'{path}: cannot read the scenario ({exc.strerror})') from None
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f'{path}: not valid YAML: {exc}') from None
+    sc = scenario_from_dict(data, str(path), text)
+    if rig is not None:
+        check_limits(sc, rig, str(path))
+    return sc
+
+
+def check_limits(sc: Scenario, rig: Rig, source: str = 'scenario') -> None:
+    """Refuse a scenario that asks for more than the rig's maximum load."""
+    fmax, mmax = sc.peak(rig.period)
+    lim = rig.limits
+    if fmax > lim.max_force * (1 + 1e-9):
+        raise ScenarioError(f'{source}: peak lateral force {fmax:g} N exceeds the rig limit '
+                            f'limits.max_force = {lim.max_force:g} N')
+    if mmax > lim.max_torque * (1 + 1e-9):
+        raise ScenarioError(f'{source}: peak yaw moment {mmax:g} N*m exceeds the rig limit '
+                            f'limits.max_torque = {lim.max_torque:g} N*m')
+
+
+class LoadLimiter:
+    """Enforces the rig's maximum load and rate of change, whatever is requested."""
+
+    def __init__(self, rig: Rig, period: float) -> None:
+        lim = rig.limits
+        self.max = np.array([lim.max_force, lim.max_torque])
+        self.step = np.array([lim.max_force_rate, lim.max_torque_rate]) * period
+        self.value = np.zeros(2)
+        self.clamped = 0
+
+    def __call__(self, requested) -> np.ndarray:
+        req = np.clip(np.nan_to_num(np.asarray(requested, float)), -self.max, self.max)
+        new = self.value + np.clip(req - self.value, -self.step, self.step)
+        self.clamped += int(np.any(np.abs(new - np.asarray(requested, float)) > 1e-12))
+        self.value = new
+        return new.copy()
+
+
+class ScenarioPlayer:
+    """Limited load per loop tick: ``player.load(k)`` for tick k (time k*period)."""
+
+    def __init__(self, sc: Scenario, rig: Rig, period: float | None = None) -> None:
+        self.sc = sc
+        self.period = rig.period if period is None else period
+        self.limiter = LoadLimiter(rig, self.period)
+        self._next = 0
+
+    def load(self, k: int) -> np.ndarray:
+        """Load for tick k; ticks must be asked in order (the limiter is stateful)."""
+        if k < self._next - 1:
+            raise ValueError(f'tick {k} asked after {self._next - 1}')
+        if k == self._next - 1:
+            return self.limiter.value.copy()
+        out = self.limiter.value
+        while self._next <= k:
+            out = self.limiter(self.sc.wrench(self._next * self.period))
+            self._next += 1
+        return out.copy()
