@@ -23,8 +23,7 @@ $(STAMP): requirements.txt constraints.txt
 # colcon runs again only when package metadata or data files change.
 build: $(BUILT)
 $(BUILT): $(STAMP) $(PKG_FILES)
-	source $(VENV)/bin/activate && colcon build --symlink-install \
-	    --event-handlers console_cohesion- summary- > build.log 2>&1 \
+	source $(VENV)/bin/activate && colcon build --symlink-install > build.log 2>&1 \
 	    || { cat build.log; exit 1; }
 	touch $@
 

@@ -217,7 +217,8 @@ class Design:
         return ctrl, np.exp(np.array(self.poles.observer) * T)
 
 
-def design(rig: Rig, poles: PoleSet, rate: float | None = None) -> Design:
+def design(rig: Rig, poles: PoleSet, rate: float | None = None,
+           model: LinearModel | None = None) -> Design:
     """Place controller and observer poles and verify the result.
 
     Parameters
@@ -228,6 +229,8 @@ def design(rig: Rig, poles: PoleSet, rate: float | None = None) -> Design:
         Requested s-plane poles [rad/s].
     rate : float, optional
         Loop rate [Hz]; defaults to ``rig.loop.rate``.
+    model : LinearModel, optional
+        Continuous model to design on (e.g. an identified one); default: derived from rig.
 
     Raises
     ------
@@ -239,7 +242,7 @@ def design(rig: Rig, poles: PoleSet, rate: float | None = None) -> Design:
     if not (np.isfinite(rate) and rate > 0):
         raise DesignError(f'rate = {rate!r} Hz: the loop rate must be a positive number')
     T = 1.0 / rate
-    lin = linear_model(rig)
+    lin = linear_model(rig) if model is None else model
     dm = discretize(lin, T)
     bad = _pbh(dm.Phi, dm.Gam)
     if bad:

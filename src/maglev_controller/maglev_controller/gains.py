@@ -72,13 +72,13 @@ def gains_from_dict(data: Any, source: str = '<dict>', rig: Rig | None = None) -
 
 def check_rig(g: Gains, rig: Rig, source: str = 'gains') -> None:
     """Refuse gains designed for another rig (hash of the physical parameters) or rate."""
+    if not np.isclose(g.rate_hz, rig.loop.rate):
+        raise GainsError(f'{source}: designed at {g.rate_hz:g} Hz but the rig loop rate is '
+                         f'{rig.loop.rate:g} Hz; design again with --rate {rig.loop.rate:g}')
     if g.rig_digest != rig.digest():
         raise GainsError(f'{source}: designed for rig {g.rig_name!r} (digest '
                          f'{g.rig_digest[:12]}), not for {rig.name!r} ({rig.digest()[:12]}); '
                          f'run `maglev design --rig <your rig> --out FILE` again')
-    if not np.isclose(g.rate_hz, rig.loop.rate):
-        raise GainsError(f'{source}: designed at {g.rate_hz:g} Hz but the rig loop rate is '
-                         f'{rig.loop.rate:g} Hz; design again with --rate {rig.loop.rate:g}')
 
 
 def load_gains(path: str | Path, rig: Rig | None = None) -> Gains:

@@ -43,8 +43,8 @@ amplifier:
 
 stops:
   lateral: 0.004             # m, touchdown stops at +-4 mm at the sensor points, assumed
-  stiffness: 5.0e6           # N/m, contact stiffness of a stop, assumed
-  damping: 2.0e3             # N*s/m, contact damping of a stop, assumed
+  stiffness: 5.0e7            # N/m, contact stiffness of a stop (beats the coil pull at 1 mm), assumed
+  damping: 2.0e4              # N*s/m, contact damping of a stop, assumed
 
 sensors:
   position_gain: 1000.0      # V/m, K_s (+-10 V = +-10 mm), assumed
