@@ -1,2 +1,280 @@
-def add_parser(sub):
-    pass
+"""`maglev run` (also `ros2 run maglev_tools rig`): the whole graph as separate processes.
+
+Prepares a run folder (rig, scenario, gains, parameter files, context), starts every node
+of graph.describe() where `ros2 run` would find it, waits for the plant to finish (or
+Ctrl-C), stops the rest in order (recorder last, so it drains), and prints the summary.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from .graph import NodeSpec, RunOptions, describe
+
+MIN_FREE_BYTES = 200 * 2 ** 20
+
+
+class RunError(ValueError):
+    """A run cannot be prepared or started."""
+
+
+def find_executable(package: str, executable: str) -> Path:
+    """Where `ros2 run` looks: <prefix of package in the ament index>/lib/<package>/<exe>."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    try:
+        prefix = get_package_prefix(package)
+    except (PackageNotFoundError, OSError, KeyError):
+        raise RunError(f'package {package!r} is not in the ament index (AMENT_PREFIX_PATH); '
+                       f'build the workspace and `source env.sh`') from None
+    path = Path(prefix) / 'lib' / package / executable
+    if not os.access(path, os.X_OK):
+        raise RunError(f'{package} has no executable {executable!r} at {path}')
+    return path
+
+
+@dataclass
+class RunPlan:
+    run_dir: Path
+    namespace: str
+    nodes: list[NodeSpec]
+    duration: float
+
+
+def _check_writable(folder: Path) -> None:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / '.write-test'
+        probe.write_bytes(b'x')
+        probe.unlink()
+    except OSError as exc:
+        raise RunError(f'cannot write to {folder}: {exc.strerror}; choose another --out') from None
+    free = shutil.disk_usage(folder).free
+    if free < MIN_FREE_BYTES:
+        raise RunError(f'only {free / 2**20:.0f} MiB free in {folder}; a run needs at least '
+                       f'{MIN_FREE_BYTES / 2**20:.0f} MiB')
+
+
+def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
+    """Validate everything and write the run folder; nothing is started here."""
+    from maglev_controller.design import design, load_poles, write_gains
+    from maglev_controller.gains import load_gains
+    from maglev_plant.rig import load_rig, rig_from_dict
+    from .scenario import load_scenario, resolve_scenario_path
+    rig = load_rig(o.rig or None)
+    if o.rate and o.rate != rig.loop.rate:
+        d = rig.to_dict()
+        d['loop']['rate'] = float(o.rate)
+        rig = rig_from_dict(d, f'{o.rig or "rig"} with --rate {o.rate:g}')
+    sc_path = resolve_scenario_path(o.scenario)
+    sc = load_scenario(sc_path, rig)
+    if o.out:
+        run_dir = Path(o.out)
+    else:
+        stamp = dt.datetime.now().strftime('%Y%m%d-%H%M%S')
+        run_dir = (root or Path.cwd()) / 'runs' / f'{stamp}-{sc.name}'
+    _check_writable(run_dir)
+    if (run_dir / 'bag').exists():
+        raise RunError(f'{run_dir / "bag"} exists already; choose another --out')
+    (run_dir / 'params').mkdir(exist_ok=True)
+    (run_dir / 'logs').mkdir(exist_ok=True)
+    rig_file = run_dir / 'rig.yaml'
+    rig_file.write_text(yaml.safe_dump(rig.to_dict(), sort_keys=False))
+    scenario_file = run_dir / 'scenario.yaml'
+    shutil.copyfile(sc_path, scenario_file)
+    gains_file = run_dir / 'gains.yaml'
+    if o.gains:
+        load_gains(o.gains, rig)                       # refused for another rig
+        shutil.copyfile(o.gains, gains_file)
+    else:
+        write_gains(design(rig, load_poles(o.poles or None)), gains_file)
+    duration = o.duration or sc.duration
+    context = {'rig': rig_file.read_text(), 'rig_name': rig.name, 'rig_digest': rig.digest(),
+               'scenario': scenario_file.read_text(), 'scenario_name': sc.name,
+               'gains': gains_file.read_text(), 'plant': o.plant, 'mode': o.mode,
+               'rate_hz': str(rig.loop.rate), 'seed': str(o.seed), 'duration_s': str(duration),
+               'version': _version(), 'started': dt.datetime.now().isoformat(timespec='seconds')}
+    (run_dir / 'context.yaml').write_text(yaml.safe_dump(context, sort_keys=False))
+    nodes = describe(o, run_dir, rig_file, gains_file, scenario_file, duration)
+    for spec in nodes:
+        spec.params_file = run_dir / 'params' / f'{spec.name}.yaml'
+        spec.params_file.write_text(yaml.safe_dump(
+            {'/**': {'ros__parameters': spec.parameters}}, sort_keys=False))
+    return RunPlan(run_dir, o.namespace, nodes, duration)
+
+
+def _version() -> str:
+    here = Path(__file__).resolve()
+    try:
+        out = subprocess.run(['git', 'describe', '--always', '--dirty', '--tags'], cwd=here.parent,
+                             capture_output=True, text=True, timeout=5)
+        commit = out.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = ''
+    return f'0.1.0+{commit}' if commit else '0.1.0'
+
+
+def child_env(network: bool = False) -> dict[str, str]:
+    """Environment of every node: localhost-only discovery unless --network was given."""
+    env = dict(os.environ)
+    if not network:
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    else:
+        env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET')
+    env.setdefault('ROS_DOMAIN_ID', '42')
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+class Graph:
+    """The running processes of a plan."""
+
+    def __init__(self, plan: RunPlan, network: bool = False) -> None:
+        self.plan = plan
+        self.env = child_env(network)
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.logs: dict[str, Path] = {}
+
+    def start(self) -> None:
+        for spec in self.plan.nodes:
+            exe = find_executable(spec.package, spec.executable)
+            log = self.plan.run_dir / 'logs' / f'{spec.name}.log'
+            self.logs[spec.name] = log
+            cmd = [str(exe), '--ros-args', '-r', f'__node:={spec.name}', '-r',
+                   f'__ns:={self.plan.namespace}', '--params-file', str(spec.params_file)]
+            with open(log, 'wb') as fh:
+                self.procs[spec.name] = subprocess.Popen(
+                    cmd, stdout=fh, stderr=subprocess.STDOUT, env=self.env,
+                    start_new_session=True)   # Ctrl-C reaches us only; we stop them in order
+
+    def failed(self) -> list[str]:
+        return [n for n, p in self.procs.items() if p.poll() not in (None, 0)]
+
+    def stop(self, timeout: float = 10.0) -> dict[str, int | None]:
+        """SIGINT everyone but the recorder, then the recorder; SIGKILL what hangs."""
+        order = [n for n in self.procs if n != 'recorder'] + ['recorder']
+        for group in (order[:-1], order[-1:]):
+            for n in group:
+                if n in self.procs and self.procs[n].poll() is None:
+                    self.procs[n].send_signal(signal.SIGINT)
+            for n in group:
+                if n not in self.procs:
+                    continue
+                try:
+                    self.procs[n].wait(timeout)
+                except subprocess.TimeoutExpired:
+                    self.procs[n].kill()
+                    self.procs[n].wait()
+        return {n: p.returncode for n, p in self.procs.items()}
+
+    def tail(self, name: str, lines: int = 15) -> str:
+        try:
+            return '\n'.join(self.logs[name].read_text(errors='replace').splitlines()[-lines:])
+        except OSError:
+            return ''
+
+    def progress(self) -> int:
+        """Latest sample count the plant reported in its log."""
+        plant = self.plan.nodes[-1].name
+        m = re.findall(r'progress (\d+)', self.tail(plant, 5))
+        return int(m[-1]) if m else 0
+
+
+def run(o: RunOptions, network: bool = False, quiet: bool = False) -> int:
+    plan = prepare_run(o, root=Path.cwd())
+    graph = Graph(plan, network)
+    interrupted = {'flag': False}
+    old = signal.signal(signal.SIGINT, lambda *a: interrupted.__setitem__('flag', True))
+    old_term = signal.signal(signal.SIGTERM, lambda *a: interrupted.__setitem__('flag', True))
+    plant = plan.nodes[-1].name
+    print(f'run folder: {plan.run_dir}')
+    bar = None
+    if not quiet:
+        from tqdm import tqdm
+        bar = tqdm(total=round(plan.duration, 3), unit='sim s', desc=f'{o.mode} run',
+                   mininterval=0.5, disable=None,   # no bar when output is not a terminal
+                   bar_format='{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]')
+    try:
+        graph.start()
+        while True:
+            if interrupted['flag']:
+                print('\ninterrupted: stopping the graph', file=sys.stderr)
+                break
+            bad = graph.failed()
+            if bad:
+                break
+            if graph.procs[plant].poll() == 0:
+                break
+            if bar is not None:
+                bar.n = min(plan.duration, graph.progress() / _rate(plan))
+                bar.refresh()
+            time.sleep(0.1)
+    finally:
+        codes = graph.stop()
+        if bar is not None:
+            bar.close()
+        signal.signal(signal.SIGINT, old)
+        signal.signal(signal.SIGTERM, old_term)
+    failed = [n for n, c in codes.items() if c not in (0, None)]
+    for n in failed:
+        print(f'\nnode {n} failed (exit code {codes[n]}); last lines of '
+              f'{graph.logs[n]}:\n{graph.tail(n)}', file=sys.stderr)
+    bag = plan.run_dir / 'bag'
+    print(f'\nbag: {bag}')
+    if (bag / 'metadata.yaml').exists():
+        from .analysis import analyze_bag
+        from .metrics import format_summary
+        try:
+            print(format_summary(analyze_bag(bag)['metrics']))
+        except ValueError as exc:
+            print(f'analysis: {exc}', file=sys.stderr)
+    return 1 if failed else 0
+
+
+def _rate(plan: RunPlan) -> float:
+    from maglev_plant.rig import load_rig
+    return load_rig(plan.run_dir / 'rig.yaml').loop.rate
+
+
+def _overrides(items: list[str]) -> dict[str, dict]:
+    out: dict[str, dict] = {}
+    for item in items:
+        m = re.fullmatch(r'([\w]+)\.([\w]+)=(.*)', item)
+        if not m:
+            raise RunError(f'--param {item!r}: write NODE.NAME=VALUE, e.g. controller.gains_file=g.yaml')
+        out.setdefault(m[1], {})[m[2]] = yaml.safe_load(m[3])
+    return out
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser('run', help='start the whole graph, record a bag, print a summary')
+    p.add_argument('--plant', choices=('sim', 'hardware'), default='sim')
+    p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
+    p.add_argument('--rig', default='', help='rig parameter file')
+    p.add_argument('--scenario', default='step100', help='scenario name or YAML file')
+    p.add_argument('--rate', type=float, default=0.0, help='loop rate [Hz]')
+    p.add_argument('--duration', type=float, default=0.0, help='[s] (default: scenario)')
+    p.add_argument('--out', default='', help='run folder (default runs/<time>-<scenario>)')
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--gains', default='', help='gains file (default: design now)')
+    p.add_argument('--poles', default='', help='pole set for the design')
+    p.add_argument('--namespace', default='/maglev')
+    p.add_argument('--param', action='append', default=[], metavar='NODE.NAME=VALUE',
+                   help='override a node parameter')
+    p.add_argument('--network', action='store_true',
+                   help='allow DDS discovery beyond this machine (see README: risk)')
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.set_defaults(func=lambda a: run(RunOptions(
+        plant=a.plant, mode=a.mode, rig=a.rig, scenario=a.scenario, rate=a.rate,
+        duration=a.duration, out=a.out, seed=a.seed, gains=a.gains, poles=a.poles,
+        namespace=a.namespace, overrides=_overrides(a.param)), a.network, a.quiet))

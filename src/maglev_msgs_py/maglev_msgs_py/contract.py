@@ -1,0 +1,78 @@
+"""The interface contract of the rig graph, as plain data (imports no ROS).
+
+Every node, the recorder and the offline analysis take topic names, message types,
+channel names, units and QoS from here; docs/interfaces.md is the same table in prose.
+Topic names are relative (resolved in the node namespace, default ``/maglev``), except
+``/diagnostics``, ``/clock`` and ``/parameter_events``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+DEFAULT_NAMESPACE = '/maglev'
+FRAME_ID = 'maglev_rig'
+LOAD_FRAME_ID = 'platform_cg'
+
+MEASUREMENT_CHANNELS = ('y_a', 'y_b', 'i_1', 'i_2', 'i_3', 'i_4')   # m, m, A, A, A, A
+STATE_CHANNELS = ('di_a', 'di_b', 'vy_a', 'vy_b', 'q_a', 'q_b', 'y_a', 'y_b')
+INNOVATION_CHANNELS = ('y_a', 'y_b')                                 # m
+COMMAND_CHANNELS = ('dv_a', 'dv_b')                                  # V
+TRUTH_CHANNELS = ('y', 'z', 'phi', 'theta', 'psi', 'vy', 'vz', 'vphi', 'vtheta', 'vpsi',
+                  'i1', 'i2', 'i3', 'i4')
+
+
+@dataclass(frozen=True)
+class QosSpec:
+    """QoS as data: reliability, durability, history depth."""
+
+    reliable: bool = True
+    transient_local: bool = False
+    depth: int = 100
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str            # relative (namespaced) unless it starts with '/'
+    msgtype: str         # ROS 2 type name as in a bag, e.g. sensor_msgs/msg/JointState
+    channels: tuple[str, ...]
+    units: tuple[str, ...]
+    qos: QosSpec
+    description: str
+
+
+CONTROL_QOS = QosSpec(reliable=True, transient_local=False, depth=100)
+LATCHED_QOS = QosSpec(reliable=True, transient_local=True, depth=1)
+
+MEASUREMENT = Topic('measurement', 'sensor_msgs/msg/JointState', MEASUREMENT_CHANNELS,
+                    ('m', 'm', 'A', 'A', 'A', 'A'), CONTROL_QOS,
+                    'sensor positions and coil currents, one per sample, stamp = sample time')
+STATE = Topic('state', 'sensor_msgs/msg/JointState', STATE_CHANNELS,
+              ('A', 'A', 'm/s', 'm/s', 'A*s', 'A*s', 'm', 'm'), CONTROL_QOS,
+              'observer output: the 8-state vector, stamp = the measurement it estimates')
+INNOVATION = Topic('innovation', 'sensor_msgs/msg/JointState', INNOVATION_CHANNELS,
+                   ('m', 'm'), CONTROL_QOS, 'observer position prediction error')
+COMMAND = Topic('command', 'sensor_msgs/msg/JointState', COMMAND_CHANNELS, ('V', 'V'),
+                CONTROL_QOS, 'differential voltages, stamp = the measurement they answer')
+LOAD = Topic('load', 'geometry_msgs/msg/WrenchStamped', ('force_y', 'torque_z'),
+             ('N', 'N*m'), CONTROL_QOS, 'applied load, equivalent wrench at the centre of '
+             'gravity, stamp = the sample it applies from')
+TRUTH = Topic('truth', 'sensor_msgs/msg/JointState', TRUTH_CHANNELS,
+              ('m', 'm', 'rad', 'rad', 'rad', 'm/s', 'm/s', 'rad/s', 'rad/s', 'rad/s',
+               'A', 'A', 'A', 'A'), CONTROL_QOS, 'simulator only: the true plant state')
+DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', (), (),
+                    QosSpec(depth=50), 'node health, counters, watchdog state')
+CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', (), (), QosSpec(depth=100),
+              'simulation time published by the plant side (sim or driver)')
+PARAMETER_EVENTS = Topic('/parameter_events', 'rcl_interfaces/msg/ParameterEvent', (), (),
+                         QosSpec(depth=1000), 'parameter changes of every node')
+
+RIG_TOPICS = (MEASUREMENT, STATE, INNOVATION, COMMAND, LOAD, TRUTH)
+ALL_TOPICS = RIG_TOPICS + (DIAGNOSTICS, CLOCK, PARAMETER_EVENTS)
+
+
+def resolve(topic: Topic, namespace: str = DEFAULT_NAMESPACE) -> str:
+    """Absolute topic name in ``namespace``."""
+    if topic.name.startswith('/'):
+        return topic.name
+    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    return f'{ns}/{topic.name}'

@@ -1,0 +1,48 @@
+"""Typed samples exchanged on the rig topics (plain dataclasses, SI units, no ROS)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Measurement:
+    stamp_ns: int
+    values: np.ndarray        # (6,) y_a, y_b [m], i_1..i_4 [A]
+
+    def vector(self) -> np.ndarray:
+        """[Δi_a, Δi_b, y_a, y_b] for the observer."""
+        v = self.values
+        return np.array([v[2] - v[3], v[4] - v[5], v[0], v[1]])
+
+
+@dataclass
+class StateEstimate:
+    stamp_ns: int
+    z: np.ndarray             # (8,) see contract.STATE_CHANNELS
+
+
+@dataclass
+class Innovation:
+    stamp_ns: int
+    values: np.ndarray        # (2,) m
+
+
+@dataclass
+class Command:
+    stamp_ns: int
+    dv: np.ndarray            # (2,) V
+
+
+@dataclass
+class Load:
+    stamp_ns: int
+    force_y: float            # N, at the centre of gravity
+    torque_z: float           # N*m
+
+
+@dataclass
+class Truth:
+    stamp_ns: int
+    x: np.ndarray             # (14,) see contract.TRUTH_CHANNELS

@@ -1,0 +1,221 @@
+"""`maglev_plant plant_sim`: steps the nonlinear plant; the interface contract on topics.
+
+lockstep: sample k is published, and the plant advances only when the command answering
+it (and, with ``wait_for_load``, the load for it) has arrived; /clock is published here.
+realtime: a thread ticks on the wall clock and holds the newest command (watchdog).
+"""
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+from geometry_msgs.msg import WrenchStamped
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from maglev_msgs_py import contract as c
+from maglev_msgs_py.convert import (InterfaceError, command_from_msg, load_from_msg,
+                                    measurement_to_msg, ns_to_stamp, truth_to_msg)
+from maglev_msgs_py.qos import profile
+from maglev_msgs_py.runtime import ERROR, OK, WARN, Diagnostics, StopNode, declare, run
+from maglev_msgs_py.types import Measurement, Truth
+
+from .rig import load_rig
+from .simulator import Simulator
+from .watchdog import CommandHold
+
+
+class PlantSimNode(Node):
+    def __init__(self) -> None:
+        super().__init__('plant_sim', namespace=c.DEFAULT_NAMESPACE)
+        rig_file = declare(self, 'rig_file', '', 'rig parameter file (empty: shipped default)')
+        self.rig = load_rig(rig_file or None)
+        self.mode = declare(self, 'mode', 'lockstep', 'timing mode',
+                            choices=('lockstep', 'realtime'))
+        rate = declare(self, 'rate', 0.0, 'loop rate [Hz] (0: the rig loop rate)', lo=0.0, hi=20000.0)
+        seed = declare(self, 'seed', 0, 'seed of the sensor noise', lo=0, hi=2**31 - 1)
+        self.duration = declare(self, 'duration', 0.0, 'run length [s] (0: until stopped)',
+                                lo=0.0, hi=1e6)
+        wd = declare(self, 'watchdog_periods', 10, 'command age [periods] that trips the '
+                     'watchdog to zero voltage', lo=1, hi=100000)
+        self.wait_for_load = declare(self, 'wait_for_load', False,
+                                     'lockstep: also wait for the load of each sample')
+        self.wait_recorder = declare(self, 'wait_recorder', False,
+                                     'wait for a recorder on every topic before starting')
+        self.start_timeout = declare(self, 'start_timeout', 60.0, 'seconds to wait for the '
+                                     'graph before giving up', lo=0.1, hi=3600.0)
+        self.sim = Simulator(self.rig, seed, rate or None)
+        self.n_ticks = int(round(self.duration / self.sim.period)) if self.duration else 0
+        self.hold = CommandHold(self.sim.period_ns, wd)
+        q = profile(c.CONTROL_QOS)
+        self.pub_meas = self.create_publisher(JointState, c.MEASUREMENT.name, q)
+        self.pub_truth = self.create_publisher(JointState, c.TRUTH.name, q)
+        self.pub_clock = self.create_publisher(Clock, c.CLOCK.name, profile(c.CLOCK))
+        self.create_subscription(JointState, c.COMMAND.name, self._on_command, q)
+        self.create_subscription(WrenchStamped, c.LOAD.name, self._on_load, q)
+        self.diag = Diagnostics(self, 'maglev_rig/sim')
+        self.loads: dict[int, np.ndarray] = {}
+        self.load_now = np.zeros(2)
+        self.rejected = 0
+        self.published = 0
+        self.started = False
+        self.finished = False
+        self.lock = threading.Lock()
+        self._t0 = time.monotonic()
+        self._last_progress = time.monotonic()
+        self._resends = 0
+        self._gate = self.create_timer(0.05, self._startup)
+        self.get_logger().info(f'plant_sim: rig {self.rig.name!r}, {self.mode}, '
+                               f'{1 / self.sim.period:g} Hz, duration {self.duration:g} s')
+
+    # ------------------------------------------------------------------ start-up
+    def _ready(self) -> bool:
+        """Every consumer (and the recorder) has subscribed and the producers exist."""
+        rec = 1 if self.wait_recorder else 0
+        load = 1 if self.wait_for_load else 0
+        subs = {c.MEASUREMENT: 1 + rec, c.TRUTH: rec, c.CLOCK: load + rec, c.STATE: 1 + rec,
+                c.COMMAND: 1 + rec, c.INNOVATION: rec, c.LOAD: load + rec}
+        pubs = {c.COMMAND: 1, c.STATE: 1, c.LOAD: load}
+        return (all(self.count_subscribers(self._abs(t)) >= n for t, n in subs.items())
+                and all(self.count_publishers(self._abs(t)) >= n for t, n in pubs.items()))
+
+    def _abs(self, topic: c.Topic) -> str:
+        return c.resolve(topic, self.get_namespace())
+
+    def _startup(self) -> None:
+        if self.started:
+            if self.mode == 'lockstep' and not self.finished:
+                self._watch_progress()
+            if self.finished:
+                self._finish()
+            return
+        if not self._ready():
+            if time.monotonic() - self._t0 > self.start_timeout:
+                self.get_logger().error('the graph did not come up: no observer/controller '
+                                        'connected within start_timeout')
+                raise StopNode(3)
+            return
+        if not hasattr(self, '_ready_at'):
+            self._ready_at = time.monotonic()   # grace for the reverse discovery direction
+        if time.monotonic() - self._ready_at < 0.3:
+            return
+        self.started = True
+        self.get_logger().info('graph connected: starting')
+        if self.mode == 'lockstep':
+            with self.lock:
+                self._publish_sample()
+        else:
+            threading.Thread(target=self._realtime_loop, daemon=True).start()
+
+    # ------------------------------------------------------------------ inputs
+    def _on_command(self, msg: JointState) -> None:
+        try:
+            cmd = command_from_msg(msg)
+        except InterfaceError as exc:
+            self.rejected += 1
+            self.get_logger().warn(f'rejected command: {exc}', throttle_duration_sec=1.0)
+            return
+        with self.lock:
+            self.hold.offer(cmd.stamp_ns, cmd.dv)
+            if self.mode == 'lockstep':
+                self._try_advance()
+
+    def _on_load(self, msg: WrenchStamped) -> None:
+        try:
+            w = load_from_msg(msg)
+        except InterfaceError as exc:
+            self.rejected += 1
+            self.get_logger().warn(f'rejected load: {exc}', throttle_duration_sec=1.0)
+            return
+        k = int(round(w.stamp_ns / self.sim.period_ns))
+        with self.lock:
+            self.load_now = np.array([w.force_y, w.torque_z])
+            if self.mode == 'lockstep':
+                self.loads[k] = self.load_now
+                self._try_advance()
+
+    # ------------------------------------------------------------------ lockstep
+    def _try_advance(self) -> None:
+        k = self.sim.k
+        if not self.started or self.finished or not self.hold.has(k):
+            return
+        if self.wait_for_load and k not in self.loads:
+            return
+        load = self.loads.pop(k, self.load_now)
+        self.sim.advance(self.hold.applied(k), load)
+        self._last_progress = time.monotonic()
+        if self.n_ticks and self.sim.k >= self.n_ticks:
+            self.finished = True
+            return
+        self._publish_sample()
+
+    def _watch_progress(self) -> None:
+        if time.monotonic() - self._last_progress > 2.0:   # lost message: send sample again
+            self._resends += 1
+            self._last_progress = time.monotonic()
+            self.get_logger().warn(f'no answer to sample {self.sim.k} for 2 s: resending')
+            with self.lock:
+                self._publish_sample(resend=True)
+
+    # ------------------------------------------------------------------ realtime
+    def _realtime_loop(self) -> None:
+        T = self.sim.period
+        t_start = time.perf_counter()
+        while not self.finished:
+            with self.lock:
+                k = self.sim.k
+                self._publish_sample()
+                dv = self.hold.applied(k)
+                self.sim.advance(dv, self.load_now)
+                if self.n_ticks and self.sim.k >= self.n_ticks:
+                    self.finished = True
+            deadline = t_start + (k + 1) * T
+            while True:   # sleep most of the way, then spin briefly for precision
+                left = deadline - time.perf_counter()
+                if left <= 0:
+                    break
+                time.sleep(left - 2e-4 if left > 3e-4 else 0)
+
+    # ------------------------------------------------------------------ outputs
+    def _publish_sample(self, resend: bool = False) -> None:
+        stamp = self.sim.stamp_ns
+        self.pub_clock.publish(Clock(clock=ns_to_stamp(stamp)))
+        _, si = self.sim.measure() if not resend else (None, self._last_si)
+        self._last_si = si
+        self.pub_meas.publish(measurement_to_msg(Measurement(stamp, si)))
+        self.pub_truth.publish(truth_to_msg(Truth(stamp, self.sim.x)))
+        if not resend:
+            self.published += 1
+        k = self.sim.k
+        if k % max(1, int(round(1.0 / self.sim.period))) == 0:
+            self._publish_diag()
+            self.get_logger().info(f'progress {k}/{self.n_ticks or "-"}')
+
+    def _publish_diag(self, final: bool = False) -> None:
+        h = self.hold
+        level = ERROR if h.tripped else (WARN if h.late or h.missing else OK)
+        msg = ('watchdog tripped: zero voltage' if h.tripped else
+               'finished' if final else 'running')
+        self.diag.publish(level, msg, mode=self.mode, tick=self.sim.k,
+                          samples_published=self.published, rate_hz=f'{self.diag.rate(self.sim.k):.1f}',
+                          commands_on_time=h.on_time, commands_late=h.late,
+                          commands_missing=h.missing, commands_stale=h.stale,
+                          watchdog=('tripped at tick %d' % h.tripped_at) if h.tripped else 'ok',
+                          rejected_messages=self.rejected, touchdowns=self.sim.touchdowns,
+                          resends=self._resends, final=final)
+
+    def _finish(self) -> None:
+        with self.lock:
+            self._publish_diag(final=True)
+        for pub in (self.pub_meas, self.pub_truth, self.pub_clock, self.diag.pub):
+            pub.wait_for_all_acked(Duration(seconds=2.0))  # nothing in flight is lost at exit
+        self.get_logger().info(f'finished after {self.sim.k} ticks; late {self.hold.late}, '
+                               f'missing {self.hold.missing}')
+        raise StopNode(0)
+
+
+def main(args=None) -> int:
+    return run(PlantSimNode, args)

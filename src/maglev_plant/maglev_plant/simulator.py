@@ -1,0 +1,44 @@
+"""Plant simulator core (no ROS): the nonlinear model, its sensors and the sample clock.
+
+One tick ``k`` covers ``[t_k, t_k+1)``: ``measure()`` reads the sensors at ``t_k``,
+``advance(dv, load)`` integrates the interval with the command and load held (ZOH).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .model import PlantModel, Sensors
+from .rig import Rig
+
+
+class Simulator:
+    def __init__(self, rig: Rig, seed: int = 0, rate: float | None = None) -> None:
+        self.rig = rig
+        self.model = PlantModel(rig)
+        self.sensors = Sensors(rig, self.model, seed)
+        self.period = 1.0 / (rate or rig.loop.rate)
+        self.period_ns = int(round(self.period * 1e9))
+        self.x = self.model.equilibrium()
+        self.k = 0
+        self.touchdowns = 0
+        self._touching = False
+
+    @property
+    def stamp_ns(self) -> int:
+        """Time of the current sample [ns since the start of the run]."""
+        return self.k * self.period_ns
+
+    def measure(self) -> tuple[np.ndarray, np.ndarray]:
+        """Raw counts and calibrated SI values (y_a, y_b, i1..i4) at ``t_k``."""
+        counts = self.sensors.counts(self.x)
+        return counts, self.sensors.to_si(counts)
+
+    def advance(self, dv, load) -> None:
+        """Integrate ``[t_k, t_k+1)`` with differential voltages ``dv`` [V] and the load
+        ``(F_y, M_z)`` held; then k += 1."""
+        self.x = self.model.step(self.x, self.period, float(dv[0]), float(dv[1]),
+                                 float(load[0]), float(load[1]))
+        touching = self.model.touching(self.x)
+        self.touchdowns += int(touching and not self._touching)
+        self._touching = touching
+        self.k += 1

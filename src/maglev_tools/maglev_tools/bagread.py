@@ -1,0 +1,117 @@
+"""Reading rig bags without ROS: metadata, run context and topics as numpy columns.
+
+Imports only rosbags and numpy (no rclpy, no ROS message packages), so bags are analysed
+on any laptop. ``read_columns`` streams the bag once; ``decode='generic'`` deserialises
+message by message with rosbags, ``decode='fast'`` uses the fixed-layout kernels of
+fastcdr.py (tested field by field against the generic path).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+import yaml
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from maglev_msgs_py import contract as c
+
+STORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+class BagError(ValueError):
+    """A bag is missing, unreadable or lacks what the analysis needs."""
+
+
+@dataclass
+class Columns:
+    """One topic as columns: receive time, header stamp and the named channels."""
+
+    topic: str
+    names: tuple[str, ...]
+    receive_ns: np.ndarray
+    stamp_ns: np.ndarray
+    values: np.ndarray          # (N, len(names))
+
+    def col(self, name: str) -> np.ndarray:
+        return self.values[:, self.names.index(name)]
+
+
+@dataclass
+class BagData:
+    path: Path
+    context: dict[str, str]
+    counts: dict[str, int]
+    columns: dict[str, Columns] = field(default_factory=dict)   # key: contract topic name
+    diagnostics: list[dict[str, Any]] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+
+def bag_context(path: Path) -> dict[str, str]:
+    """Run context from metadata.yaml custom_data, or run_context.yaml if the recorder died."""
+    meta = path / 'metadata.yaml'
+    if meta.exists():
+        info = yaml.safe_load(meta.read_text()).get('rosbag2_bagfile_information', {})
+        data = info.get('custom_data') or {}
+        if data:
+            return {str(k): str(v) for k, v in data.items()}
+    side = path / 'run_context.yaml'
+    if side.exists():
+        return {str(k): str(v) for k, v in (yaml.safe_load(side.read_text()) or {}).items()}
+    return {}
+
+
+def _topic_key(name: str) -> str | None:
+    for t in c.ALL_TOPICS:
+        if name == t.name or (not t.name.startswith('/') and name.endswith('/' + t.name)):
+            return t.name
+    return None
+
+
+def read_bag(path: str | Path, decode: str = 'generic', progress: bool = False) -> BagData:
+    """Read the rig topics of a bag into columns (one streaming pass)."""
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f'{path}: no such bag')
+    if not (path / 'metadata.yaml').exists():
+        raise BagError(f'{path}: no metadata.yaml (the recorder did not finish); run '
+                       f'`maglev bag reindex {path}` first')
+    try:
+        reader = AnyReader([path], default_typestore=STORE)
+        reader.open()
+    except Exception as exc:  # rosbags raises its own error types
+        raise BagError(f'{path}: cannot open the bag: {exc}') from None
+    out = BagData(path, bag_context(path), {})
+    try:
+        by_topic: dict[str, list] = {}
+        conns = []
+        for conn in reader.connections:
+            key = _topic_key(conn.topic)
+            out.counts[conn.topic] = conn.msgcount
+            if key is None:
+                out.warnings.append(f'topic {conn.topic} ({conn.msgtype}) is not part of the '
+                                    f'rig contract: ignored')
+                continue
+            conns.append(conn)
+            by_topic[key] = []
+        from .decode import decoder_for
+        decoders = {conn.id: decoder_for(conn, _topic_key(conn.topic), decode) for conn in conns}
+        it: Iterable = reader.messages(connections=conns)
+        if progress:
+            from tqdm import tqdm
+            it = tqdm(it, total=sum(x.msgcount for x in conns), unit='msg', desc='reading bag',
+                      leave=False)
+        for conn, t_ns, raw in it:
+            by_topic[_topic_key(conn.topic)].append(decoders[conn.id](raw, t_ns))
+        for key, rows in by_topic.items():
+            out.columns[key] = _assemble(key, rows, out)
+    finally:
+        reader.close()
+    return out
+
+
+def _assemble(key: str, rows: list, out: BagData):
+    from .decode import assemble
+    return assemble(key, rows, out)

@@ -1,0 +1,110 @@
+"""Bag writer core (no rclpy): raw CDR messages into a rosbag2 bag in MCAP storage.
+
+Wraps :class:`rosbags.rosbag2.Writer`. The run context is stored twice: in the bag's
+``custom_data`` (metadata.yaml and the MCAP's rosbag2 record, written at close) and at
+open in ``run_context.yaml`` beside the MCAP file, so a bag whose recorder was killed
+still explains itself after ``maglev bag reindex``. Every ``flush_interval`` seconds the
+pending MCAP chunk is closed and flushed to disk: that bounds what a crash can lose.
+"""
+from __future__ import annotations
+
+import json
+import struct
+import time
+from pathlib import Path
+
+import yaml
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from maglev_msgs_py.contract import QosSpec
+
+CONTEXT_FILE = 'run_context.yaml'
+_STAMPED = {'sensor_msgs/msg/JointState', 'geometry_msgs/msg/WrenchStamped',
+            'diagnostic_msgs/msg/DiagnosticArray'}
+
+
+def rosbags_qos(spec: QosSpec) -> Qos:
+    inf = QosTime(0x7FFFFFFF, 0xFFFFFFFF)   # rosbag2's "infinite"/default duration
+    return Qos(history=QosHistory.KEEP_LAST, depth=spec.depth,
+               reliability=QosReliability.RELIABLE if spec.reliable else QosReliability.BEST_EFFORT,
+               durability=(QosDurability.TRANSIENT_LOCAL if spec.transient_local
+                           else QosDurability.VOLATILE),
+               deadline=inf, lifespan=inf, liveliness=QosLiveliness.AUTOMATIC,
+               liveliness_lease_duration=inf, avoid_ros_namespace_conventions=False)
+
+
+def header_stamp_ns(data: bytes) -> int:
+    """Header stamp of a CDR message whose first field is a std_msgs/Header."""
+    sec, nsec = struct.unpack_from('<iI', data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+class BagWriter:
+    """Context-managed writer for the rig's topics."""
+
+    def __init__(self, path: str | Path, topics: list[tuple[str, str, QosSpec]],
+                 context: dict[str, str], flush_interval: float = 0.5,
+                 period_ns: int | None = None) -> None:
+        self.path = Path(path)
+        self.topics = topics
+        self.context = context
+        self.flush_interval = flush_interval
+        self.period_ns = period_ns
+        self.counts: dict[str, int] = {t: 0 for t, _, _ in topics}
+        self.gaps: dict[str, int] = {t: 0 for t, _, _ in topics}
+        self._last_stamp: dict[str, int] = {}
+        self._writer: Writer | None = None
+        self._conns = {}
+        self._last_flush = time.monotonic()
+
+    def open(self) -> 'BagWriter':
+        store = get_typestore(Stores.ROS2_JAZZY)
+        w = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        for k, v in self.context.items():
+            w.set_custom_data(k, v)
+        w.open()
+        for topic, msgtype, qos in self.topics:
+            self._conns[topic] = (w.add_connection(topic, msgtype, typestore=store,
+                                                   offered_qos_profiles=[rosbags_qos(qos)]),
+                                  msgtype in _STAMPED and msgtype != 'diagnostic_msgs/msg/DiagnosticArray')
+        (self.path / CONTEXT_FILE).write_text(yaml.safe_dump(self.context, sort_keys=False))
+        self._writer = w
+        self.flush()
+        return self
+
+    def __enter__(self) -> 'BagWriter':
+        return self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def write(self, topic: str, receive_ns: int, data: bytes) -> None:
+        conn, stamped = self._conns[topic]
+        self._writer.write(conn, receive_ns, data)
+        self.counts[topic] += 1
+        if stamped and self.period_ns:
+            st = header_stamp_ns(data)
+            last = self._last_stamp.get(topic)
+            if last is not None and st - last > 1.5 * self.period_ns:
+                self.gaps[topic] += int(round((st - last) / self.period_ns)) - 1
+            self._last_stamp[topic] = st
+        if time.monotonic() - self._last_flush > self.flush_interval:
+            self.flush()
+
+    def flush(self) -> None:
+        """Put everything received so far on disk (closes the pending MCAP chunk)."""
+        storage = self._writer.storage   # rosbags' McapWriter (pinned version, tested)
+        if storage.chunk.bio.tell():
+            storage.close_chunk()
+        storage.bio.flush()
+        self._last_flush = time.monotonic()
+
+    def close(self) -> None:
+        if self._writer is None:
+            return
+        self._writer.set_custom_data('recorder_counts', json.dumps(self.counts))
+        self._writer.set_custom_data('recorder_gaps', json.dumps(self.gaps))
+        self._writer.close()
+        self._writer = None

@@ -1,0 +1,81 @@
+"""The rig graph, described once: which nodes, their parameters and names.
+
+`maglev run` (bringup.py) and `ros2 launch maglev_tools rig.launch.py` both turn this
+description into processes; neither holds a node list of its own.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from maglev_msgs_py.contract import DEFAULT_NAMESPACE
+
+PLANTS = {'sim': ('maglev_plant', 'plant_sim'), 'hardware': ('maglev_plant', 'hardware_driver')}
+MODES = ('lockstep', 'realtime')
+
+
+@dataclass
+class RunOptions:
+    """What a user chooses for one run (the `maglev run` flags / launch arguments)."""
+
+    plant: str = 'sim'
+    mode: str = 'lockstep'
+    rig: str = ''
+    scenario: str = 'step100'
+    rate: float = 0.0          # Hz; 0: the rig's loop rate
+    duration: float = 0.0      # s; 0: the scenario's duration
+    out: str = ''              # run folder; '': runs/<timestamp>-<scenario>
+    seed: int = 0
+    gains: str = ''            # gains file; '': design at preparation
+    poles: str = ''
+    namespace: str = DEFAULT_NAMESPACE
+    watchdog_periods: int = 10
+    flush_interval: float = 0.5
+    overrides: dict[str, dict[str, Any]] = field(default_factory=dict)  # node -> {param: v}
+
+    def __post_init__(self) -> None:
+        if self.plant not in PLANTS:
+            raise ValueError(f'plant = {self.plant!r}; allowed: {", ".join(PLANTS)}')
+        if self.mode not in MODES:
+            raise ValueError(f'mode = {self.mode!r}; allowed: {", ".join(MODES)}')
+
+
+@dataclass
+class NodeSpec:
+    package: str
+    executable: str
+    name: str
+    parameters: dict[str, Any]
+    params_file: Path | None = None
+
+
+def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
+             scenario_file: Path, duration: float) -> list[NodeSpec]:
+    """The nodes of one run, in start order (the plant last: it starts the clock)."""
+    sim_time = {'use_sim_time': True}
+    common = {'rig_file': str(rig_file)}
+    pkg, exe = PLANTS[o.plant]
+    nodes = [
+        NodeSpec('maglev_tools', 'recorder', 'recorder', {
+            'output': str(run_dir / 'bag'), 'context_file': str(run_dir / 'context.yaml'),
+            'flush_interval': o.flush_interval, 'rate': 1.0 / _period(rig_file)}),
+        NodeSpec('maglev_controller', 'observer', 'observer',
+                 {**common, 'gains_file': str(gains_file), **sim_time}),
+        NodeSpec('maglev_controller', 'controller', 'controller',
+                 {**common, 'gains_file': str(gains_file), **sim_time}),
+        NodeSpec('maglev_tools', 'injector', 'injector',
+                 {**common, 'scenario': str(scenario_file), **sim_time}),
+        NodeSpec(pkg, exe, o.plant if o.plant == 'hardware' else 'plant_sim', {
+            **common, 'mode': o.mode, 'seed': o.seed, 'duration': duration,
+            'watchdog_periods': o.watchdog_periods,
+            'wait_for_load': o.mode == 'lockstep', 'wait_recorder': True}),
+    ]
+    for spec in nodes:
+        spec.parameters.update(o.overrides.get(spec.name, {}))
+    return nodes
+
+
+def _period(rig_file: Path) -> float:
+    from maglev_plant.rig import load_rig
+    return load_rig(rig_file).period

@@ -1,0 +1,53 @@
+"""`maglev_tools injector`: plays a load scenario, one limited load per /clock tick."""
+from __future__ import annotations
+
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from maglev_msgs_py import contract as c
+from maglev_msgs_py.convert import load_to_msg, stamp_to_ns
+from maglev_msgs_py.qos import profile
+from maglev_msgs_py.runtime import OK, WARN, Diagnostics, declare, run
+from maglev_msgs_py.types import Load
+from maglev_plant.rig import load_rig
+
+from .scenario import ScenarioPlayer, load_scenario
+
+
+class InjectorNode(Node):
+    def __init__(self) -> None:
+        super().__init__('injector', namespace=c.DEFAULT_NAMESPACE)
+        rig = load_rig(declare(self, 'rig_file', '', 'rig parameter file (empty: default)') or None)
+        name = declare(self, 'scenario', 'step100', 'scenario name or YAML file')
+        self.sc = load_scenario(name, rig)              # refused above the rig's load limits
+        self.player = ScenarioPlayer(self.sc, rig)
+        self.period_ns = int(round(rig.period * 1e9))
+        self.pub = self.create_publisher(WrenchStamped, c.LOAD.name, profile(c.CONTROL_QOS))
+        self.create_subscription(Clock, c.CLOCK.name, self._on_clock, profile(c.CLOCK))
+        self.diag = Diagnostics(self)
+        self.last_k = -1
+        self.last_msg: WrenchStamped | None = None
+        self.count = 0
+        self.get_logger().info(f'injector: scenario {self.sc.name!r}, {self.sc.duration:g} s')
+
+    def _on_clock(self, msg: Clock) -> None:
+        k = int(round(stamp_to_ns(msg.clock) / self.period_ns))
+        if k <= self.last_k:
+            if k == self.last_k and self.last_msg is not None:   # resent sample
+                self.pub.publish(self.last_msg)
+            return
+        w = self.player.load(k)
+        self.last_k = k
+        self.last_msg = load_to_msg(Load(k * self.period_ns, float(w[0]), float(w[1])))
+        self.pub.publish(self.last_msg)
+        self.count += 1
+        if self.count % 1000 == 0:
+            clamped = self.player.limiter.clamped
+            self.diag.publish(WARN if clamped else OK, 'playing', scenario=self.sc.name,
+                              loads=self.count, force_y=f'{w[0]:.3f}', torque_z=f'{w[1]:.3f}',
+                              limited_samples=clamped)
+
+
+def main(args=None) -> int:
+    return run(InjectorNode, args)

@@ -1,0 +1,93 @@
+"""`maglev_tools recorder`: records every rig topic into a rosbag2 MCAP bag (raw CDR).
+
+It handles SIGINT/SIGTERM itself: on a stop request it keeps taking messages until the
+graph is quiet (so nothing already sent is lost), then closes the bag (metadata written).
+"""
+from __future__ import annotations
+
+import importlib
+import signal
+import time
+
+import rclpy
+import yaml
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from maglev_msgs_py import contract as c
+from maglev_msgs_py.qos import profile
+from maglev_msgs_py.runtime import OK, WARN, Diagnostics, declare, localhost_default
+
+from .bagwrite import BagWriter
+
+
+def msg_class(msgtype: str):
+    pkg, _, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{pkg}.msg'), name)
+
+
+class RecorderNode(Node):
+    def __init__(self) -> None:
+        super().__init__('recorder', namespace=c.DEFAULT_NAMESPACE)
+        out = declare(self, 'output', '', 'bag folder to create (must not exist)')
+        if not out:
+            raise ValueError('parameter output is required: the bag folder to create')
+        ctx_file = declare(self, 'context_file', '', 'YAML of run context for the metadata')
+        flush = declare(self, 'flush_interval', 0.5, 'seconds between flushes to disk '
+                        '(the most a crash can lose)', lo=0.01, hi=60.0)
+        rate = declare(self, 'rate', 1000.0, 'loop rate [Hz], for gap detection', lo=1.0, hi=1e5)
+        context = yaml.safe_load(open(ctx_file)) if ctx_file else {}
+        context = {str(k): str(v) for k, v in (context or {}).items()}
+        ns = self.get_namespace()
+        topics = [(c.resolve(t, ns), t.msgtype, t.qos) for t in c.ALL_TOPICS]
+        self.bag = BagWriter(out, topics, context, flush, int(round(1e9 / rate))).open()
+        for topic, msgtype, qos in topics:
+            self.create_subscription(msg_class(msgtype), topic, self._cb(topic), profile(qos),
+                                     raw=True)
+        self.diag = Diagnostics(self)
+        self.last_rx = time.monotonic()
+        self.create_timer(1.0, self._report)
+        self.get_logger().info(f'recording {len(topics)} topics to {out}')
+
+    def _cb(self, topic: str):
+        def cb(data: bytes) -> None:
+            self.last_rx = time.monotonic()
+            self.bag.write(topic, time.time_ns(), data)
+        return cb
+
+    def _report(self) -> None:
+        gaps = sum(self.bag.gaps.values())
+        self.diag.publish(WARN if gaps else OK, f'{sum(self.bag.counts.values())} messages',
+                          gaps=gaps, **{k.rsplit('/', 1)[-1]: v for k, v in self.bag.counts.items()})
+
+
+def main(args=None) -> int:
+    localhost_default()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = {'asked': False}
+
+    def on_signal(signum, frame):
+        stop['asked'] = True
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    node = None
+    code = 0
+    try:
+        node = RecorderNode()
+        ex = rclpy.executors.SingleThreadedExecutor()
+        ex.add_node(node)
+        while not stop['asked']:
+            ex.spin_once(timeout_sec=0.1)
+        deadline = time.monotonic() + 5.0   # drain what is still arriving
+        while time.monotonic() < deadline and time.monotonic() - node.last_rx < 0.3:
+            ex.spin_once(timeout_sec=0.05)
+    except (ValueError, OSError) as exc:
+        print(f'[FATAL] {exc}', flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            node.bag.close()
+            node.get_logger().info(f'bag closed: {node.bag.counts}')
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
