@@ -65,4 +65,4 @@ limits:
   max_torque_rate: 3.0e4     # N*m/s, fastest change of the yaw moment, assumed
 
 simulation:
-  substeps: 4                # 1, RK4 substeps per loop period in the plant simulator
+  substeps: 2                # 1, RK4 substeps per loop period in the plant simulator

@@ -6,8 +6,7 @@ from sensor_msgs.msg import JointState
 
 from maglev_msgs_py import contract as c
 from maglev_msgs_py.convert import InterfaceError, command_to_msg, state_from_msg
-from maglev_msgs_py.qos import profile
-from maglev_msgs_py.runtime import OK, WARN, Diagnostics, declare, run
+from maglev_msgs_py.runtime import OK, WARN, Diagnostics, declare, publisher, run, subscribe
 from maglev_msgs_py.types import Command
 from maglev_plant.rig import load_rig
 
@@ -23,9 +22,8 @@ class ControllerNode(Node):
                                        ' (empty: design at start-up)'),
                           declare(self, 'poles_file', '', 'pole set for a start-up design'))
         self.core = ZeroPowerLaw(gains)
-        q = profile(c.CONTROL_QOS)
-        self.pub = self.create_publisher(JointState, c.COMMAND.name, q)
-        self.create_subscription(JointState, c.STATE.name, self._on_state, q)
+        self.pub = publisher(self, JointState, c.COMMAND)
+        subscribe(self, JointState, c.STATE, self._on_state)
         self.diag = Diagnostics(self)
         self.last_stamp = -1
         self.last_msg: JointState | None = None

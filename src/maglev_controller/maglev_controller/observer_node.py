@@ -7,8 +7,7 @@ from sensor_msgs.msg import JointState
 from maglev_msgs_py import contract as c
 from maglev_msgs_py.convert import (InterfaceError, innovation_to_msg, measurement_from_msg,
                                     state_to_msg)
-from maglev_msgs_py.qos import profile
-from maglev_msgs_py.runtime import OK, WARN, Diagnostics, declare, run
+from maglev_msgs_py.runtime import OK, WARN, Diagnostics, declare, publisher, run, subscribe
 from maglev_msgs_py.types import Innovation, StateEstimate
 from maglev_plant.rig import load_rig
 
@@ -25,14 +24,15 @@ class ObserverNode(Node):
                           declare(self, 'poles_file', '', 'pole set for a start-up design'))
         self.core = StateObserver(gains)
         self.period_ns = int(round(gains.period * 1e9))
-        q = profile(c.CONTROL_QOS)
-        self.pub_state = self.create_publisher(JointState, c.STATE.name, q)
-        self.pub_innov = self.create_publisher(JointState, c.INNOVATION.name, q)
-        self.create_subscription(JointState, c.MEASUREMENT.name, self._on_measurement, q)
+        self.pub_state = publisher(self, JointState, c.STATE)
+        self.pub_innov = publisher(self, JointState, c.INNOVATION)
+        subscribe(self, JointState, c.MEASUREMENT, self._on_measurement)
         self.diag = Diagnostics(self)
         self.last_stamp = -1
         self.last_msgs: tuple | None = None
         self.count = self.rejected = self.duplicates = self.gaps = 0
+        self.get_logger().info(f'observer: gains for rig {gains.rig_name!r} at '
+                               f'{gains.rate_hz:g} Hz')
 
     def _on_measurement(self, msg: JointState) -> None:
         try:

@@ -2,6 +2,8 @@
 parameter declaration with ranges, and a diagnostics publisher."""
 from __future__ import annotations
 
+import contextlib
+import gc
 import os
 import sys
 import time
@@ -11,6 +13,8 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.callback_groups import CallbackGroup
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
@@ -26,13 +30,112 @@ def localhost_default() -> None:
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 
+def publisher(node: Node, msg_type, topic: contract.Topic):
+    """A publisher on a contract topic with its QoS. No default QoS-event handlers: each
+    adds a waitable that rclpy's executor rebuilds on every wake-up (measured: most of a
+    1 kHz node's CPU)."""
+    return node.create_publisher(msg_type, topic.name, profile(topic),
+                                 event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+
+
+class HotGroup(CallbackGroup):
+    """Callback group of the per-sample subscriptions: rclpy's executor never runs them;
+    :func:`spin` takes their messages in a lean loop instead."""
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+    def ending_execution(self, entity) -> None:
+        pass
+
+
+def subscribe(node: Node, msg_type, topic: contract.Topic, callback, raw: bool = False,
+              name: str | None = None, hot: bool = True):
+    """A subscription on a contract topic with its QoS (see :func:`publisher`). ``hot``
+    subscriptions (the per-sample data path) are served by the lean loop of :func:`spin`."""
+    group = _hot_group(node) if hot else None
+    return node.create_subscription(
+        msg_type, name or topic.name, callback, profile(topic), raw=raw, callback_group=group,
+        event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+
+
+def _hot_group(node: Node) -> 'HotGroup':
+    group = getattr(node, '_maglev_hot_group', None)
+    if group is None:
+        group = node._maglev_hot_group = HotGroup()
+    return group
+
+
+def quiet_gc() -> None:
+    """Move start-up objects out of the collector and make full collections rare: a
+    full collection can pause a 1 kHz node for milliseconds."""
+    gc.collect()
+    gc.freeze()
+    gc.set_threshold(20000, 50, 1000)
+
+
+def spin(node: Node, stop: Callable[[], bool] = lambda: False, service_period: float = 0.02
+         ) -> None:
+    """Spin ``node``: hot subscriptions in a lean wait loop (one WaitSet, every queued
+    message taken per wake-up), everything else (timers, parameter services) through a
+    standard executor every ``service_period`` seconds. Returns when ``stop()`` is true;
+    raises ExternalShutdownException when the context shuts down (Ctrl-C, SIGTERM).
+
+    Measured on the rig graph: rclpy's executor spends ~300 us of CPU per message on
+    rebuilding its wait set; this loop removes that from the 1 kHz path.
+    """
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    std = rclpy.executors.SingleThreadedExecutor(context=node.context)
+    std.add_node(node)
+    hot = [s for s in node.subscriptions if isinstance(s.callback_group, HotGroup)]
+    ctx = node.context
+    quiet_gc()
+    with contextlib.ExitStack() as stack:
+        for s in hot:
+            stack.enter_context(s.handle)
+        stack.enter_context(ctx.handle)
+        ws = _rclpy.WaitSet(len(hot), 0, 0, 0, 0, 0, ctx.handle)
+        by_ptr = {s.handle.pointer: s for s in hot}
+        timeout_ns = int(service_period * 1e9)
+        next_service = 0.0
+        try:
+            while ctx.ok() and not stop():
+                if hot:
+                    ws.clear_entities()
+                    for s in hot:
+                        ws.add_subscription(s.handle)
+                    ws.wait(timeout_ns)
+                    for ptr in ws.get_ready_entities('subscription'):
+                        s = by_ptr[ptr]
+                        while True:          # drain: every queued message of this topic
+                            got = s.handle.take_message(s.msg_type, s.raw)
+                            if got is None:
+                                break
+                            s.callback(got[0])
+                now = time.monotonic()
+                if now >= next_service or not hot:
+                    std.spin_once(timeout_sec=0 if hot else service_period)
+                    next_service = now + service_period
+        except (ExternalShutdownException, KeyboardInterrupt):
+            raise
+        except Exception:
+            if not ctx.ok():      # shut down between our check and the wait: not an error
+                raise ExternalShutdownException() from None
+            raise
+        if not ctx.ok():
+            raise ExternalShutdownException()
+
+
 def declare(node: Node, name: str, default: Any, description: str, *,
             lo: float | None = None, hi: float | None = None, choices: tuple[str, ...] = (),
             read_only: bool = True) -> Any:
     """Declare a typed parameter with a range/choice constraint and return its value.
 
     Out-of-range values are refused by rclpy at start (``--ros-args -p``/params file) and on
-    ``set_parameters``; choices are checked by :func:`validate_choices`.
+    ``set_parameters``; ``choices`` are checked here (start-up) and the value is read-only.
     """
     desc = ParameterDescriptor(description=description, read_only=read_only)
     if choices:
@@ -70,8 +173,7 @@ class Diagnostics:
         self.node = node
         self.name = node.get_fully_qualified_name().lstrip('/')
         self.hardware_id = hardware_id
-        self.pub = node.create_publisher(DiagnosticArray, contract.DIAGNOSTICS.name,
-                                         profile(contract.DIAGNOSTICS))
+        self.pub = publisher(node, DiagnosticArray, contract.DIAGNOSTICS)
         self._t_last = time.monotonic()
         self._n_last = 0
 
@@ -103,7 +205,7 @@ def run(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     code = 0
     try:
         node = factory()
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except StopNode as stop:

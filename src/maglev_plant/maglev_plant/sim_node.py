@@ -19,8 +19,8 @@ from sensor_msgs.msg import JointState
 from maglev_msgs_py import contract as c
 from maglev_msgs_py.convert import (InterfaceError, command_from_msg, load_from_msg,
                                     measurement_to_msg, ns_to_stamp, truth_to_msg)
-from maglev_msgs_py.qos import profile
-from maglev_msgs_py.runtime import ERROR, OK, WARN, Diagnostics, StopNode, declare, run
+from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, declare, publisher,
+                                    run, subscribe)
 from maglev_msgs_py.types import Measurement, Truth
 
 from .rig import load_rig
@@ -39,23 +39,30 @@ class PlantSimNode(Node):
         seed = declare(self, 'seed', 0, 'seed of the sensor noise', lo=0, hi=2**31 - 1)
         self.duration = declare(self, 'duration', 0.0, 'run length [s] (0: until stopped)',
                                 lo=0.0, hi=1e6)
-        wd = declare(self, 'watchdog_periods', 10, 'command age [periods] that trips the '
+        wd = declare(self, 'watchdog_periods', 20, 'command age [periods] that trips the '
                      'watchdog to zero voltage', lo=1, hi=100000)
         self.wait_for_load = declare(self, 'wait_for_load', False,
                                      'lockstep: also wait for the load of each sample')
         self.wait_recorder = declare(self, 'wait_recorder', False,
                                      'wait for a recorder on every topic before starting')
+        self.clock_divider = declare(self, 'clock_divider', 1, 'publish /clock every n-th '
+                                     'tick (lockstep needs 1)', lo=1, hi=1000)
+        if self.mode == 'lockstep' and self.clock_divider != 1:
+            raise ValueError('clock_divider must be 1 in lockstep: the injector answers '
+                             'every tick of /clock')
+        self.warmup = declare(self, 'warmup_ticks', 200, 'realtime: first ticks paced by the '
+                              'graph (as in lockstep) before the wall clock takes over and '
+                              'the watchdog arms', lo=1, hi=100000)
         self.start_timeout = declare(self, 'start_timeout', 60.0, 'seconds to wait for the '
                                      'graph before giving up', lo=0.1, hi=3600.0)
         self.sim = Simulator(self.rig, seed, rate or None)
         self.n_ticks = int(round(self.duration / self.sim.period)) if self.duration else 0
         self.hold = CommandHold(self.sim.period_ns, wd)
-        q = profile(c.CONTROL_QOS)
-        self.pub_meas = self.create_publisher(JointState, c.MEASUREMENT.name, q)
-        self.pub_truth = self.create_publisher(JointState, c.TRUTH.name, q)
-        self.pub_clock = self.create_publisher(Clock, c.CLOCK.name, profile(c.CLOCK))
-        self.create_subscription(JointState, c.COMMAND.name, self._on_command, q)
-        self.create_subscription(WrenchStamped, c.LOAD.name, self._on_load, q)
+        self.pub_meas = publisher(self, JointState, c.MEASUREMENT)
+        self.pub_truth = publisher(self, JointState, c.TRUTH)
+        self.pub_clock = publisher(self, Clock, c.CLOCK)
+        subscribe(self, JointState, c.COMMAND, self._on_command)
+        subscribe(self, WrenchStamped, c.LOAD, self._on_load)
         self.diag = Diagnostics(self, 'maglev_rig/sim')
         self.loads: dict[int, np.ndarray] = {}
         self.load_now = np.zeros(2)
@@ -67,6 +74,7 @@ class PlantSimNode(Node):
         self._t0 = time.monotonic()
         self._last_progress = time.monotonic()
         self._resends = 0
+        self._rt_started = False
         self._gate = self.create_timer(0.05, self._startup)
         self.get_logger().info(f'plant_sim: rig {self.rig.name!r}, {self.mode}, '
                                f'{1 / self.sim.period:g} Hz, duration {self.duration:g} s')
@@ -87,7 +95,7 @@ class PlantSimNode(Node):
 
     def _startup(self) -> None:
         if self.started:
-            if self.mode == 'lockstep' and not self.finished:
+            if self.paced and not self.finished:
                 self._watch_progress()
             if self.finished:
                 self._finish()
@@ -104,11 +112,8 @@ class PlantSimNode(Node):
             return
         self.started = True
         self.get_logger().info('graph connected: starting')
-        if self.mode == 'lockstep':
-            with self.lock:
-                self._publish_sample()
-        else:
-            threading.Thread(target=self._realtime_loop, daemon=True).start()
+        with self.lock:        # lockstep, and the warm-up of realtime
+            self._publish_sample()
 
     # ------------------------------------------------------------------ inputs
     def _on_command(self, msg: JointState) -> None:
@@ -120,8 +125,13 @@ class PlantSimNode(Node):
             return
         with self.lock:
             self.hold.offer(cmd.stamp_ns, cmd.dv)
-            if self.mode == 'lockstep':
+            if self.paced:
                 self._try_advance()
+
+    @property
+    def paced(self) -> bool:
+        """True while the plant advances on the graph's answers (not the wall clock)."""
+        return self.mode == 'lockstep' or (self.sim.k < self.warmup and not self._rt_started)
 
     def _on_load(self, msg: WrenchStamped) -> None:
         try:
@@ -135,6 +145,7 @@ class PlantSimNode(Node):
             self.load_now = np.array([w.force_y, w.torque_z])
             if self.mode == 'lockstep':
                 self.loads[k] = self.load_now
+            if self.paced:
                 self._try_advance()
 
     # ------------------------------------------------------------------ lockstep
@@ -149,6 +160,11 @@ class PlantSimNode(Node):
         self._last_progress = time.monotonic()
         if self.n_ticks and self.sim.k >= self.n_ticks:
             self.finished = True
+            return
+        if self.mode == 'realtime' and self.sim.k >= self.warmup:
+            self._rt_started = True    # warm-up done: the wall clock drives from here
+            self.hold.on_time = self.hold.late = 0
+            threading.Thread(target=self._realtime_loop, daemon=True).start()
             return
         self._publish_sample()
 
@@ -172,17 +188,15 @@ class PlantSimNode(Node):
                 self.sim.advance(dv, self.load_now)
                 if self.n_ticks and self.sim.k >= self.n_ticks:
                     self.finished = True
-            deadline = t_start + (k + 1) * T
-            while True:   # sleep most of the way, then spin briefly for precision
-                left = deadline - time.perf_counter()
-                if left <= 0:
-                    break
-                time.sleep(left - 2e-4 if left > 3e-4 else 0)
+            left = t_start + (k + 1) * T - time.perf_counter()
+            if left > 0:       # a plain sleep: a busy wait would steal the graph's CPU
+                time.sleep(left)
 
     # ------------------------------------------------------------------ outputs
     def _publish_sample(self, resend: bool = False) -> None:
         stamp = self.sim.stamp_ns
-        self.pub_clock.publish(Clock(clock=ns_to_stamp(stamp)))
+        if self.sim.k % self.clock_divider == 0:
+            self.pub_clock.publish(Clock(clock=ns_to_stamp(stamp)))
         _, si = self.sim.measure() if not resend else (None, self._last_si)
         self._last_si = si
         self.pub_meas.publish(measurement_to_msg(Measurement(stamp, si)))

@@ -37,21 +37,30 @@ def series_from_bag(bag: BagData) -> Series:
     v = meas.values[order]
     n = len(st)
 
-    def aligned(key: str, width: int) -> np.ndarray:
+    def aligned(key: str, width: int, hold: bool) -> np.ndarray:
+        """Values of ``key`` per measurement: the answer with the same stamp, or with
+        ``hold`` the newest one stamped at or before it (zero-order hold)."""
         col = bag.columns.get(key)
         out = np.zeros((n, width))
         if col is None or len(col.stamp_ns) == 0:
             bag.warnings.append(f'no {key} messages: taken as zero')
             return out
-        idx = np.searchsorted(st, col.stamp_ns)
-        ok = (idx < n) & (st[np.minimum(idx, n - 1)] == col.stamp_ns)
-        out[idx[ok]] = col.values[ok]
+        o = np.argsort(col.stamp_ns, kind='stable')
+        cs, cv = col.stamp_ns[o], col.values[o]
+        if hold:
+            idx = np.searchsorted(cs, st, side='right') - 1
+            ok = idx >= 0
+            out[ok] = cv[idx[ok]]
+            return out
+        idx = np.searchsorted(st, cs)
+        ok = (idx < n) & (st[np.minimum(idx, n - 1)] == cs)
+        out[idx[ok]] = cv[ok]
         if (~ok).any():
             bag.warnings.append(f'{key}: {int((~ok).sum())} messages match no measurement')
         return out
     t = (st - st[0]) * 1e-9
     return Series(t, v[:, 0], v[:, 1], v[:, 2] - v[:, 3], v[:, 4] - v[:, 5],
-                  aligned(c.COMMAND.name, 2), aligned(c.LOAD.name, 2))
+                  aligned(c.COMMAND.name, 2, False), aligned(c.LOAD.name, 2, True))
 
 
 def analyze_bag(path: str | Path, decode: str = 'generic', progress: bool = False

@@ -21,8 +21,8 @@ from rosbags.typesys import Stores, get_typestore
 from maglev_msgs_py.contract import QosSpec
 
 CONTEXT_FILE = 'run_context.yaml'
-_STAMPED = {'sensor_msgs/msg/JointState', 'geometry_msgs/msg/WrenchStamped',
-            'diagnostic_msgs/msg/DiagnosticArray'}
+# per-sample topics: one message per loop period, so a missing stamp is a lost message
+_PER_SAMPLE = ('measurement', 'state', 'innovation', 'command', 'truth')
 
 
 def rosbags_qos(spec: QosSpec) -> Qos:
@@ -68,7 +68,7 @@ class BagWriter:
         for topic, msgtype, qos in self.topics:
             self._conns[topic] = (w.add_connection(topic, msgtype, typestore=store,
                                                    offered_qos_profiles=[rosbags_qos(qos)]),
-                                  msgtype in _STAMPED and msgtype != 'diagnostic_msgs/msg/DiagnosticArray')
+                                  topic.rsplit('/', 1)[-1] in _PER_SAMPLE)
         (self.path / CONTEXT_FILE).write_text(yaml.safe_dump(self.context, sort_keys=False))
         self._writer = w
         self.flush()

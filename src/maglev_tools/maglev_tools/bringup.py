@@ -136,14 +136,41 @@ def child_env(network: bool = False) -> dict[str, str]:
     return env
 
 
+RT_PRIORITY = 50   # SCHED_FIFO priority of the control path in realtime runs
+
+
+def _realtime_priority() -> None:
+    """In the child before exec: SCHED_FIFO, so DDS threads inherit it (like chrt -f)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
+    except (PermissionError, OSError):
+        pass   # reported by the parent (can_realtime) before the run
+
+
+def can_realtime() -> bool:
+    """True if this process may use SCHED_FIFO (root or CAP_SYS_NICE / rtprio limit)."""
+    try:
+        old = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, old[0], old[1])
+        return True
+    except (PermissionError, OSError):
+        return False
+
+
 class Graph:
     """The running processes of a plan."""
 
-    def __init__(self, plan: RunPlan, network: bool = False) -> None:
+    def __init__(self, plan: RunPlan, network: bool = False, realtime: bool = False) -> None:
         self.plan = plan
         self.env = child_env(network)
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Path] = {}
+        self.rt_nodes = {plan.nodes[-1].name, 'observer', 'controller'} if realtime else set()
+        if self.rt_nodes and not can_realtime():
+            print('warning: no permission for real-time scheduling (SCHED_FIFO); the loop '
+                  'may miss deadlines (run as root or grant CAP_SYS_NICE)', file=sys.stderr)
+            self.rt_nodes = set()
 
     def start(self) -> None:
         for spec in self.plan.nodes:
@@ -155,7 +182,8 @@ class Graph:
             with open(log, 'wb') as fh:
                 self.procs[spec.name] = subprocess.Popen(
                     cmd, stdout=fh, stderr=subprocess.STDOUT, env=self.env,
-                    start_new_session=True)   # Ctrl-C reaches us only; we stop them in order
+                    start_new_session=True,   # Ctrl-C reaches us only; we stop them in order
+                    preexec_fn=_realtime_priority if spec.name in self.rt_nodes else None)
 
     def failed(self) -> list[str]:
         return [n for n, p in self.procs.items() if p.poll() not in (None, 0)]
@@ -192,7 +220,7 @@ class Graph:
 
 def run(o: RunOptions, network: bool = False, quiet: bool = False) -> int:
     plan = prepare_run(o, root=Path.cwd())
-    graph = Graph(plan, network)
+    graph = Graph(plan, network, realtime=o.mode == 'realtime')
     interrupted = {'flag': False}
     old = signal.signal(signal.SIGINT, lambda *a: interrupted.__setitem__('flag', True))
     old_term = signal.signal(signal.SIGTERM, lambda *a: interrupted.__setitem__('flag', True))

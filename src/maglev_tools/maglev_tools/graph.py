@@ -30,7 +30,7 @@ class RunOptions:
     gains: str = ''            # gains file; '': design at preparation
     poles: str = ''
     namespace: str = DEFAULT_NAMESPACE
-    watchdog_periods: int = 10
+    watchdog_periods: int = 20
     flush_interval: float = 0.5
     overrides: dict[str, dict[str, Any]] = field(default_factory=dict)  # node -> {param: v}
 
@@ -59,7 +59,8 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
     nodes = [
         NodeSpec('maglev_tools', 'recorder', 'recorder', {
             'output': str(run_dir / 'bag'), 'context_file': str(run_dir / 'context.yaml'),
-            'flush_interval': o.flush_interval, 'rate': 1.0 / _period(rig_file)}),
+            'flush_interval': o.flush_interval, 'rate': 1.0 / _period(rig_file),
+            'nice': 0 if o.mode == 'lockstep' else 10}),
         NodeSpec('maglev_controller', 'observer', 'observer',
                  {**common, 'gains_file': str(gains_file), **sim_time}),
         NodeSpec('maglev_controller', 'controller', 'controller',
@@ -69,6 +70,7 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
         NodeSpec(pkg, exe, o.plant if o.plant == 'hardware' else 'plant_sim', {
             **common, 'mode': o.mode, 'seed': o.seed, 'duration': duration,
             'watchdog_periods': o.watchdog_periods,
+            'clock_divider': 1 if o.mode == 'lockstep' else 10,   # realtime: 100 Hz at 1 kHz
             'wait_for_load': o.mode == 'lockstep', 'wait_recorder': True}),
     ]
     for spec in nodes:

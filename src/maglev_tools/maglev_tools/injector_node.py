@@ -7,8 +7,7 @@ from rosgraph_msgs.msg import Clock
 
 from maglev_msgs_py import contract as c
 from maglev_msgs_py.convert import load_to_msg, stamp_to_ns
-from maglev_msgs_py.qos import profile
-from maglev_msgs_py.runtime import OK, WARN, Diagnostics, declare, run
+from maglev_msgs_py.runtime import OK, WARN, Diagnostics, declare, publisher, run, subscribe
 from maglev_msgs_py.types import Load
 from maglev_plant.rig import load_rig
 
@@ -23,8 +22,8 @@ class InjectorNode(Node):
         self.sc = load_scenario(name, rig)              # refused above the rig's load limits
         self.player = ScenarioPlayer(self.sc, rig)
         self.period_ns = int(round(rig.period * 1e9))
-        self.pub = self.create_publisher(WrenchStamped, c.LOAD.name, profile(c.CONTROL_QOS))
-        self.create_subscription(Clock, c.CLOCK.name, self._on_clock, profile(c.CLOCK))
+        self.pub = publisher(self, WrenchStamped, c.LOAD)
+        subscribe(self, Clock, c.CLOCK, self._on_clock)
         self.diag = Diagnostics(self)
         self.last_k = -1
         self.last_msg: WrenchStamped | None = None

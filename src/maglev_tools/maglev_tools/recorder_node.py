@@ -6,17 +6,19 @@ graph is quiet (so nothing already sent is lost), then closes the bag (metadata 
 from __future__ import annotations
 
 import importlib
+import os
 import signal
 import time
 
 import rclpy
 import yaml
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.qos import profile
-from maglev_msgs_py.runtime import OK, WARN, Diagnostics, declare, localhost_default
+from maglev_msgs_py.runtime import (OK, WARN, Diagnostics, declare, localhost_default, spin,
+                                    subscribe)
 
 from .bagwrite import BagWriter
 
@@ -36,14 +38,17 @@ class RecorderNode(Node):
         flush = declare(self, 'flush_interval', 0.5, 'seconds between flushes to disk '
                         '(the most a crash can lose)', lo=0.01, hi=60.0)
         rate = declare(self, 'rate', 1000.0, 'loop rate [Hz], for gap detection', lo=1.0, hi=1e5)
+        nice = declare(self, 'nice', 0, 'lower the OS priority by this much (realtime runs: '
+                       'the control path goes first, the recorder buffers)', lo=0, hi=19)
+        if nice:
+            os.nice(nice)
         context = yaml.safe_load(open(ctx_file)) if ctx_file else {}
         context = {str(k): str(v) for k, v in (context or {}).items()}
         ns = self.get_namespace()
         topics = [(c.resolve(t, ns), t.msgtype, t.qos) for t in c.ALL_TOPICS]
         self.bag = BagWriter(out, topics, context, flush, int(round(1e9 / rate))).open()
-        for topic, msgtype, qos in topics:
-            self.create_subscription(msg_class(msgtype), topic, self._cb(topic), profile(qos),
-                                     raw=True)
+        for t, (topic, msgtype, _) in zip(c.ALL_TOPICS, topics):
+            subscribe(self, msg_class(msgtype), t, self._cb(topic), raw=True, name=topic)
         self.diag = Diagnostics(self)
         self.last_rx = time.monotonic()
         self.create_timer(1.0, self._report)
@@ -74,13 +79,12 @@ def main(args=None) -> int:
     code = 0
     try:
         node = RecorderNode()
-        ex = rclpy.executors.SingleThreadedExecutor()
-        ex.add_node(node)
-        while not stop['asked']:
-            ex.spin_once(timeout_sec=0.1)
+        spin(node, stop=lambda: stop['asked'])
         deadline = time.monotonic() + 5.0   # drain what is still arriving
-        while time.monotonic() < deadline and time.monotonic() - node.last_rx < 0.3:
-            ex.spin_once(timeout_sec=0.05)
+        spin(node, stop=lambda: (time.monotonic() > deadline
+                                 or time.monotonic() - node.last_rx > 0.3))
+    except ExternalShutdownException:
+        pass
     except (ValueError, OSError) as exc:
         print(f'[FATAL] {exc}', flush=True)
         code = 2

@@ -1,0 +1,64 @@
+"""Issue 3: the four nodes as separate processes, lockstep, zero power, determinism."""
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+
+from maglev_msgs_py import contract as c
+from maglev_plant.linear import zero_power_offset
+from maglev_tools.analysis import analyze_bag
+from maglev_tools.bagread import STORE
+
+DATA_TOPICS = ['/maglev/measurement', '/maglev/state', '/maglev/innovation',
+               '/maglev/command', '/maglev/load', '/maglev/truth', '/clock']
+
+
+def test_levitates_and_reaches_zero_power_at_the_predicted_offset(lockstep_run, rig):
+    out, _ = lockstep_run
+    res = analyze_bag(out / 'bag')
+    m = res['metrics']
+    assert m['verdict']['levitated']
+    seg = [s for s in m['segments'] if s['force_y_n'] == pytest.approx(100.0)][0]
+    i0 = rig.electromagnets.bias_current
+    assert abs(seg['di_a_steady_a']) < 0.01 * i0 and abs(seg['di_b_steady_a']) < 0.01 * i0
+    predicted = zero_power_offset(rig, 100.0, 0.0)[0]
+    assert seg['y_steady'] == pytest.approx(predicted, rel=0.02)
+    assert seg['y_steady'] < 0        # toward the side the load comes from
+    # the true state agrees with the measured one
+    truth = res['_bag'].columns[c.TRUTH.name]
+    y_true = truth.col('y')[-500:].mean()
+    assert y_true == pytest.approx(predicted, rel=0.02)
+
+
+def _payloads(bag):
+    out = {}
+    with AnyReader([bag], default_typestore=STORE) as r:
+        for conn, _, raw in r.messages():
+            out.setdefault(conn.topic, []).append(bytes(raw))
+    return out
+
+
+def test_two_runs_give_identical_payloads(lockstep_run, lockstep_rerun):
+    a, b = _payloads(lockstep_run[0] / 'bag'), _payloads(lockstep_rerun[0] / 'bag')
+    for topic in DATA_TOPICS:
+        assert len(a[topic]) == len(b[topic]) > 0, topic
+        # payloads sorted by header stamp: arrival order in the bag may interleave
+        assert sorted(a[topic]) == sorted(b[topic]), topic
+
+
+def test_every_node_reports_diagnostics(lockstep_run):
+    bag = analyze_bag(lockstep_run[0] / 'bag')['_bag']
+    names = {d['name'] for d in bag.diagnostics}
+    for node in ('maglev/plant_sim', 'maglev/observer', 'maglev/controller', 'maglev/injector',
+                 'maglev/recorder'):
+        assert node in names, names
+    final = [d for d in bag.diagnostics if d['name'] == 'maglev/plant_sim'
+             and d['values'].get('final') == 'True']
+    assert final and final[-1]['values']['commands_late'] == '0'
+    assert final[-1]['values']['watchdog'] == 'ok'
+
+
+def test_command_stamps_answer_measurements(lockstep_run):
+    bag = analyze_bag(lockstep_run[0] / 'bag')['_bag']
+    meas, cmd = bag.columns[c.MEASUREMENT.name], bag.columns[c.COMMAND.name]
+    assert np.array_equal(np.sort(meas.stamp_ns), np.sort(cmd.stamp_ns))
+    assert np.all(np.diff(np.sort(meas.stamp_ns)) == 1_000_000)   # one sample per 1 ms

@@ -1,0 +1,57 @@
+"""Helpers for tests that start real node processes (localhost discovery, own domain)."""
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+_domains = itertools.count((os.getpid() % 40) * 2 + 110)   # 110..189: clear of the default 42
+
+
+def fresh_env() -> dict[str, str]:
+    """Environment for one test's graph: its own ROS_DOMAIN_ID, discovery on localhost."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(next(_domains))
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def maglev(*args: str, env: dict[str, str], timeout: float = 300.0,
+           cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """Run the `maglev` command to completion."""
+    return subprocess.run([sys.executable, '-m', 'maglev_tools.cli', *args], env=env,
+                          cwd=cwd, capture_output=True, text=True, timeout=timeout)
+
+
+def start(cmd: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
+    fh = open(log, 'wb')
+    return subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=env,
+                            start_new_session=True)
+
+
+def wait_for(predicate, timeout: float, interval: float = 0.1, what: str = 'condition'):
+    """Poll ``predicate`` until it returns a truthy value (no fixed sleeps)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval)
+    raise TimeoutError(f'{what} not reached within {timeout} s')
+
+
+def stop(proc: subprocess.Popen, sig=signal.SIGINT, timeout: float = 20.0) -> int:
+    if proc.poll() is None:
+        proc.send_signal(sig)
+    try:
+        return proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        raise
