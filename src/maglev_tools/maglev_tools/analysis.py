@@ -70,6 +70,9 @@ def analyze_bag(path: str | Path, decode: str = 'generic', progress: bool = Fals
     rig = rig_of(bag)
     series = series_from_bag(bag)
     metrics = summarize(series, rig)
+    from .quality import loop_timing, observer_quality
+    metrics['observer'] = observer_quality(bag, rig)
+    metrics['timing'] = loop_timing(bag)
     return {'bag': str(bag.path), 'context': {k: v for k, v in bag.context.items()
                                             if k in ('rig_name', 'scenario_name', 'mode',
                                                      'rate_hz', 'seed', 'plant', 'version')},

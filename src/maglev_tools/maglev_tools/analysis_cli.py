@@ -1,29 +1,136 @@
-"""`maglev analyze BAG` and `maglev compare BAG...`."""
+"""`maglev analyze BAG` and `maglev compare BAG...` (no ROS needed)."""
 from __future__ import annotations
 
+import csv
 import json
+from pathlib import Path
+
+KEYS = [  # (label, path in the analysis result, scale, unit)
+    ('levitated', ('metrics', 'verdict', 'levitated'), None, ''),
+    ('zero power', ('metrics', 'verdict', 'zero_power'), None, ''),
+    ('zero power after', ('metrics', 'verdict', 'zero_power_after_s'), 1.0, 's'),
+    ('offset ok', ('metrics', 'verdict', 'offset_ok'), None, ''),
+    ('peak |y_a|', ('metrics', 'axes', 'a', 'peak_position_m'), 1e3, 'mm'),
+    ('rms Δv_a', ('metrics', 'axes', 'a', 'rms_command_v'), 1.0, 'V'),
+    ('energy a', ('metrics', 'axes', 'a', 'control_energy_j'), 1.0, 'J'),
+    ('saturated a', ('metrics', 'axes', 'a', 'saturation_time_s'), 1.0, 's'),
+    ('on time', ('metrics', 'timing', 'on_time_fraction'), 100.0, '%'),
+    ('latency p99', ('metrics', 'timing', 'sensor_to_command_latency_s', 'p99'), 1e3, 'ms'),
+]
+
+
+def _get(d, path):
+    for k in path:
+        if not isinstance(d, dict) or k not in d:
+            return None
+        d = d[k]
+    return d
+
+
+def _fmt(v, scale) -> str:
+    if v is None:
+        return '-'
+    if isinstance(v, bool) or scale is None:
+        return 'yes' if v else 'no'
+    return f'{v * scale:.4g}'
+
+
+def _last_segment(res):
+    segs = [s for s in res['metrics']['segments'] if s['force_y_n'] or s['torque_z_nm']]
+    return segs[-1] if segs else None
+
+
+def public(res: dict) -> dict:
+    return {k: v for k, v in res.items() if not k.startswith('_')}
 
 
 def _analyze(args) -> int:
     from .analysis import analyze_bag
     from .metrics import format_summary
-    res = analyze_bag(args.bag, progress=not args.json)
-    public = {k: v for k, v in res.items() if not k.startswith('_')}
+    res = analyze_bag(args.bag, decode='fast', progress=not args.json)
+    if args.plot:
+        from .plots import figure4
+        res['plot'] = str(figure4(res, args.plot))
+    if args.csv:
+        res['csv'] = export_csv(res, Path(args.csv))
     if args.json:
-        print(json.dumps(public, indent=2))
-    else:
-        ctx = res['context']
-        print(f'bag {res["bag"]}: rig {ctx.get("rig_name", "?")}, scenario '
-              f'{ctx.get("scenario_name", "?")}, {ctx.get("mode", "?")} at '
-              f'{ctx.get("rate_hz", "?")} Hz')
-        print(format_summary(res['metrics']))
-        for w in res['warnings']:
-            print(f'warning: {w}')
+        print(json.dumps(public(res), indent=2))
+        return 0
+    ctx = res['context']
+    print(f'bag {res["bag"]}: rig {ctx.get("rig_name", "?")}, scenario '
+          f'{ctx.get("scenario_name", "?")}, {ctx.get("mode", "?")} at '
+          f'{ctx.get("rate_hz", "?")} Hz')
+    print(format_summary(res['metrics']))
+    obs = res['metrics'].get('observer')
+    if obs:
+        print(f'  observer error rms: y_a {obs["rms"]["y_a"] * 1e6:.2f} um, vy_a '
+              f'{obs["rms"]["vy_a"] * 1e3:.3f} mm/s ({obs["samples"]} samples)')
+    tm = res['metrics'].get('timing') or {}
+    if tm.get('sensor_to_command_latency_s'):
+        lat = tm['sensor_to_command_latency_s']
+        print(f'  sensor-to-command latency: p50 {lat["p50"] * 1e3:.2f} ms, p99 '
+              f'{lat["p99"] * 1e3:.2f} ms, max {lat["max"] * 1e3:.2f} ms')
+    if tm.get('commands'):
+        print(f'  commands: {tm["commands"]}, lost per topic: {tm["lost_messages"]}')
+    for w in res['warnings']:
+        print(f'warning: {w}')
+    if res.get('plot'):
+        print(f'plot: {res["plot"]}')
+    if res.get('csv'):
+        print(f'csv: {", ".join(res["csv"])}')
+    return 0
+
+
+def export_csv(res: dict, folder: Path) -> list[str]:
+    """One CSV per topic: receive_ns, stamp_ns and the named channels."""
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for key, col in res['_bag'].columns.items():
+        if col is None:
+            continue
+        path = folder / f'{key.strip("/").replace("/", "_")}.csv'
+        with open(path, 'w', newline='') as fh:
+            w = csv.writer(fh)
+            w.writerow(['receive_ns', 'stamp_ns', *col.names])
+            for i in range(len(col.stamp_ns)):
+                w.writerow([int(col.receive_ns[i]), int(col.stamp_ns[i]),
+                            *(repr(float(v)) for v in col.values[i])])
+        written.append(str(path))
+    return written
+
+
+def _compare(args) -> int:
+    from .analysis import analyze_bag
+    results = [analyze_bag(b, decode='fast') for b in args.bags]
+    rows = [(label, unit, [_fmt(_get(r, path), scale) for r in results])
+            for label, path, scale, unit in KEYS]
+    segs = [_last_segment(r) for r in results]
+    rows.append(('steady y', 'mm', [f'{s["y_steady"] * 1e3:.4f}' if s else '-' for s in segs]))
+    rows.append(('predicted y', 'mm', [f'{s["predicted_y_m"] * 1e3:.4f}' if s else '-'
+                                       for s in segs]))
+    rows.append(('steady Δi_a', 'mA', [f'{s["di_a_steady_a"] * 1e3:.2f}' if s else '-'
+                                       for s in segs]))
+    if args.json:
+        print(json.dumps({'bags': args.bags, 'rows': [
+            {'metric': l, 'unit': u, 'values': v} for l, u, v in rows]}, indent=2))
+        return 0
+    names = [Path(b).parent.name or Path(b).name for b in args.bags]
+    w = max(len(n) for n in names + ['x' * 10]) + 2
+    print(f'{"metric":<22}{"unit":<6}' + ''.join(f'{n:>{w}}' for n in names))
+    for label, unit, vals in rows:
+        print(f'{label:<22}{unit:<6}' + ''.join(f'{v:>{w}}' for v in vals))
     return 0
 
 
 def add_parsers(sub) -> None:
     a = sub.add_parser('analyze', help='metrics of a recorded bag (no ROS needed)')
     a.add_argument('bag')
-    a.add_argument('--json', action='store_true', help='machine-readable output')
+    a.add_argument('--json', action='store_true', help='machine-readable output '
+                   '(schema: docs/analysis.md)')
+    a.add_argument('--plot', metavar='FILE', help='write a Figure-4 style PNG')
+    a.add_argument('--csv', metavar='DIR', help='export every topic as CSV columns')
     a.set_defaults(func=_analyze)
+    c = sub.add_parser('compare', help='key metrics of several bags side by side')
+    c.add_argument('bags', nargs='+')
+    c.add_argument('--json', action='store_true')
+    c.set_defaults(func=_compare)

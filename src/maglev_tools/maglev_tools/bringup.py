@@ -262,8 +262,11 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False) -> int:
     if (bag / 'metadata.yaml').exists():
         from .analysis import analyze_bag
         from .metrics import format_summary
+        from .plots import figure4
         try:
-            print(format_summary(analyze_bag(bag)['metrics']))
+            res = analyze_bag(bag, decode='fast')
+            print(format_summary(res['metrics']))
+            print(f'plot: {figure4(res, plan.run_dir / "figure4.png")}')
         except ValueError as exc:
             print(f'analysis: {exc}', file=sys.stderr)
     return 1 if failed else 0

@@ -54,6 +54,8 @@ def assemble(key: str, rows: list, out) -> Any:
             for s in statuses:
                 out.diagnostics.append({'receive_ns': t, 'stamp_ns': st, **s})
         return None
+    if key in _JOINT and rows and len(rows[0]) == 2:     # fast path: raw bytes
+        return _assemble_fast(key, rows, out)
     if key in _JOINT:
         names = _JOINT[key].channels
         good = [r for r in rows if len(r[3]) == len(names) and (not r[2] or tuple(r[2]) == names)]
@@ -71,3 +73,22 @@ def assemble(key: str, rows: list, out) -> Any:
     vals = (np.array([np.asarray(r[3], dtype=float) for r in rows]).reshape(n, len(names))
             if names else np.zeros((n, 0)))
     return Columns(key, tuple(names), rx, st, vals)
+
+
+def _assemble_fast(key: str, rows: list, out):
+    """Vectorised JointState columns; a topic with any message off the fixed layout is
+    decoded generically instead (always the same result as rosbags)."""
+    from .bagread import Columns
+    from .fastcdr import decode_many
+    names = _JOINT[key].channels
+    st, pos, got, match = decode_many([r[1] for r in rows])
+    if got == names and match.all():
+        rx = np.fromiter((r[0] for r in rows), dtype=np.int64, count=len(rows))
+        return Columns(key, names, rx, st, pos)
+    generic = decoder_for(_Conn('sensor_msgs/msg/JointState'), key)
+    return assemble(key, [generic(raw, t) for t, raw in rows], out)
+
+
+class _Conn:
+    def __init__(self, msgtype: str) -> None:
+        self.msgtype = msgtype

@@ -1,0 +1,33 @@
+"""`ros2 launch maglev_tools rig.launch.py` on a full ROS install.
+
+A thin reader of maglev_tools.graph: the same run preparation (run folder, gains,
+parameter files) and the same node list as `maglev run`. Arguments mirror its flags:
+    ros2 launch maglev_tools rig.launch.py scenario:=step100 mode:=lockstep duration:=6
+"""
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+from maglev_tools.bringup import prepare_run
+from maglev_tools.graph import RunOptions
+
+ARGUMENTS = {'plant': 'sim', 'mode': 'lockstep', 'rig': '', 'scenario': 'step100', 'rate': '0',
+             'duration': '0', 'out': '', 'seed': '0', 'gains': '', 'poles': ''}
+
+
+def _nodes(context, *args, **kwargs):
+    v = {k: LaunchConfiguration(k).perform(context) for k in ARGUMENTS}
+    plan = prepare_run(RunOptions(plant=v['plant'], mode=v['mode'], rig=v['rig'],
+                                  scenario=v['scenario'], rate=float(v['rate']),
+                                  duration=float(v['duration']), out=v['out'],
+                                  seed=int(v['seed']), gains=v['gains'], poles=v['poles']))
+    return [Node(package=s.package, executable=s.executable, name=s.name,
+                 namespace=plan.namespace, parameters=[str(s.params_file)], output='screen')
+            for s in plan.nodes]
+
+
+def generate_launch_description():
+    return LaunchDescription(
+        [DeclareLaunchArgument(k, default_value=d) for k, d in ARGUMENTS.items()]
+        + [OpaqueFunction(function=_nodes)])

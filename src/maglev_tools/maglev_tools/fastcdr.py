@@ -1,0 +1,61 @@
+"""Fast columnar decoding of sensor_msgs/JointState (no ROS, numpy only).
+
+Every message of a rig topic has the same frame id and channel names, so its doubles sit
+at a fixed offset: the first message is parsed once (CDR, little endian), every message of
+the same length and identical prefix is then decoded in one ``np.frombuffer`` over all of
+them. Messages that do not match (other names, lengths) go to the generic deserialiser,
+so the result is always the same as rosbags' (tests compare every field).
+"""
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+
+def _align(off: int, n: int) -> int:
+    return (off + n - 1) // n * n
+
+
+def layout(raw: bytes) -> tuple[int, int, int, tuple[str, ...]]:
+    """(offset of position data, count, prefix length, names) of one JointState message.
+
+    Offsets count from the start of ``raw`` (CDR alignment is relative to byte 4).
+    """
+    b = memoryview(raw)[4:]
+    off = 8                                   # stamp sec, nanosec
+    (n,) = struct.unpack_from('<I', b, off); off += 4 + n     # frame_id
+    off = _align(off, 4)
+    (count,) = struct.unpack_from('<I', b, off); off += 4     # name sequence
+    names = []
+    for _ in range(count):
+        off = _align(off, 4)
+        (n,) = struct.unpack_from('<I', b, off); off += 4
+        names.append(bytes(b[off:off + n - 1]).decode()); off += n
+    off = _align(off, 4)
+    (npos,) = struct.unpack_from('<I', b, off); off += 4
+    off = _align(off, 8)
+    return off + 4, npos, off + 4, tuple(names)
+
+
+def joint_state_decoder(n_channels: int):
+    """Row function for the fast path: keeps the raw bytes for :func:`decode_many`."""
+    return lambda raw, t: (t, bytes(raw))
+
+
+def decode_many(raws: list[bytes]) -> tuple[np.ndarray, np.ndarray, tuple[str, ...], np.ndarray]:
+    """Stamps [ns], positions (N, n) and names of many JointState messages, plus a mask of
+    the messages that matched the fast layout (the rest need the generic path)."""
+    if not raws:
+        return np.zeros(0, np.int64), np.zeros((0, 0)), (), np.zeros(0, bool)
+    pos_off, npos, prefix, names = layout(raws[0])
+    size = len(raws[0])
+    head = raws[0][12:prefix]                  # frame id .. position count: constant
+    match = np.fromiter((len(r) == size and r[12:prefix] == head for r in raws), bool,
+                        count=len(raws))
+    sel = [r for r, m in zip(raws, match) if m]
+    buf = np.frombuffer(b''.join(sel), dtype=np.uint8).reshape(len(sel), size)
+    sec = buf[:, 4:8].copy().view('<i4').ravel().astype(np.int64)
+    nsec = buf[:, 8:12].copy().view('<u4').ravel().astype(np.int64)
+    pos = buf[:, pos_off:pos_off + 8 * npos].copy().view('<f8').reshape(len(sel), npos)
+    return sec * 1_000_000_000 + nsec, pos, names, match

@@ -1,0 +1,61 @@
+"""Figure-4 style plots of a run (matplotlib, Agg; no ROS)."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def figure4(res: dict[str, Any], path: str | Path) -> Path:
+    """Command, position and current of each axis under the load, with the load and the
+    predicted zero-power offset drawn; estimate-vs-truth and timing panels if available."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from maglev_plant.linear import zero_power_offset
+    from .quality import true_state
+    s, rig, bag = res['_series'], res['_rig'], res['_bag']
+    has_truth = true_state(bag, rig) is not None
+    rows = 4 if has_truth else 3
+    fig, ax = plt.subplots(rows, 2, figsize=(12, 2.6 * rows + 0.8), sharex='col',
+                           squeeze=False)
+    pred = np.array([zero_power_offset(rig, f, m) for f, m in s.load])   # (N, 2)
+    i0 = rig.electromagnets.bias_current
+    for j, (name, y, di) in enumerate((('a', s.y_a, s.di_a), ('b', s.y_b, s.di_b))):
+        ax[0, j].plot(s.t, s.u[:, j], lw=0.8, color='C0')
+        ax[0, j].set_ylabel(f'Δv_{name} [V]')
+        ax[0, j].set_title(f'axis {name}: command, position, current')
+        ax[1, j].plot(s.t, y * 1e3, lw=0.8, color='C1', label=f'y_{name} measured')
+        ax[1, j].plot(s.t, pred[:, j] * 1e3, 'k--', lw=1.0, label='zero-power prediction')
+        ax[1, j].set_ylabel(f'y_{name} [mm]')
+        tw = ax[1, j].twinx()
+        tw.fill_between(s.t, s.load[:, 0], step='post', alpha=0.07, color='C3', zorder=0)
+        tw.set_ylabel('F_y load [N]', color='C3')
+        ax[1, j].legend(loc='lower left', fontsize=8)
+        ax[2, j].plot(s.t, di, lw=0.6, color='C2')
+        ax[2, j].axhspan(-0.01 * i0, 0.01 * i0, color='C2', alpha=0.15, label='±1 % of i0')
+        ax[2, j].set_ylabel(f'Δi_{name} [A]')
+        ax[2, j].legend(loc='upper right', fontsize=8)
+    if has_truth:
+        from maglev_msgs_py import contract as c
+        ts, z = true_state(bag, rig)
+        est = bag.columns[c.STATE.name]
+        idx = np.searchsorted(ts, est.stamp_ns).clip(0, len(ts) - 1)
+        t_est = (est.stamp_ns - ts[0]) * 1e-9
+        for j, (k, label) in enumerate(((6, 'y_a'), (2, 'vy_a'))):
+            err = est.values[:, k] - z[idx, k]
+            ax[3, j].plot(t_est, err * 1e6 if k == 6 else err * 1e3, lw=0.6, color='C4')
+            ax[3, j].set_ylabel(f'{label} est − true [{"µm" if k == 6 else "mm/s"}]')
+            ax[3, j].set_title(f'observer error, {label}')
+    for a in ax[-1]:
+        a.set_xlabel('time [s]')
+    ctx = res.get('context', {})
+    fig.suptitle(f'{ctx.get("scenario_name", "run")} on {ctx.get("rig_name", "rig")} '
+                 f'({ctx.get("mode", "?")}): the position settles against the load, '
+                 f'the current returns to zero')
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

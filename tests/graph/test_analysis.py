@@ -1,0 +1,166 @@
+"""Issue 5: offline analysis of bags made by the project (no ROS imported by the analysis)."""
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from maglev_tools.analysis import analyze_bag, rig_of
+from maglev_tools.bagread import STORE, BagError, read_bag
+from maglev_tools.metrics import summarize
+from maglev_tools.offline import simulate
+from maglev_tools.offline_cli import series_of
+from maglev_tools.scenario import load_scenario
+from maglev_controller.gains import load_gains
+
+
+def test_analysis_imports_no_ros(lockstep_run):
+    code = ('import sys; from maglev_tools.analysis import analyze_bag; '
+            f'r = analyze_bag({str(lockstep_run[0] / "bag")!r}, decode="fast"); '
+            'from maglev_tools.plots import figure4; '
+            'bad = [m for m in sys.modules if m.split(".")[0] in ("rclpy", "sensor_msgs", '
+            '"geometry_msgs", "diagnostic_msgs", "rosgraph_msgs", "std_msgs", '
+            '"builtin_interfaces")]; print(bad); assert not bad')
+    res = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr
+
+
+def test_bag_metrics_match_the_offline_simulation(lockstep_run):
+    """The node graph in lockstep and the one-process simulation are the same loop: the
+    same seed gives the same measurements, so the metrics agree (up to float noise)."""
+    out = lockstep_run[0]
+    bag_res = analyze_bag(out / 'bag')
+    rig = rig_of(bag_res['_bag'])
+    gains = load_gains(out / 'gains.yaml', rig)
+    sim = simulate(rig, gains, load_scenario(out / 'scenario.yaml', rig), seed=1, duration=5.0)
+    offline = summarize(series_of(sim), rig)
+    online = bag_res['metrics']
+    for key, value in offline['verdict'].items():
+        assert online['verdict'][key] == pytest.approx(value, abs=1e-9), key
+    for a, b in zip(online['segments'], offline['segments']):
+        for key in ('y_steady', 'a_steady', 'di_a_steady_a', 'di_b_steady_a', 'y_peak_deviation'):
+            assert a[key] == pytest.approx(b[key], rel=1e-6, abs=1e-9), key
+    for k in ('a', 'b'):
+        assert online['axes'][k]['rms_command_v'] == pytest.approx(
+            offline['axes'][k]['rms_command_v'], rel=1e-6)
+    assert_allclose(bag_res['_series'].y_a, sim.meas[:, 0], rtol=0, atol=1e-12)
+
+
+def test_fast_decoder_equals_generic_on_every_field(lockstep_run):
+    g = read_bag(lockstep_run[0] / 'bag', decode='generic')
+    f = read_bag(lockstep_run[0] / 'bag', decode='fast')
+    assert g.columns.keys() == f.columns.keys()
+    assert g.diagnostics == f.diagnostics
+    for k, a in g.columns.items():
+        b = f.columns[k]
+        if a is None:
+            assert b is None
+            continue
+        assert a.names == b.names
+        assert np.array_equal(a.values, b.values), k
+        assert np.array_equal(a.stamp_ns, b.stamp_ns) and np.array_equal(a.receive_ns, b.receive_ns)
+
+
+def test_fast_decoder_falls_back_on_other_layouts():
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+    from maglev_tools.fastcdr import decode_many
+    msgs = []
+    for i, names in enumerate([['y_a', 'y_b'], ['y_a', 'y_b'], ['longer_name', 'y_b'], []]):
+        m = JointState(name=names, position=[float(i), -float(i)] if names else [1.0, 2.0, 3.0])
+        m.header.stamp.sec, m.header.stamp.nanosec = i, 7
+        m.header.frame_id = 'rig' if i < 3 else 'other'
+        m.velocity = [0.5] if i == 3 else []
+        msgs.append(bytes(serialize_message(m)))
+    st, pos, names, match = decode_many(msgs[:2])
+    assert match.all() and names == ('y_a', 'y_b')
+    for raw, s, p in zip(msgs[:2], st, pos):
+        ref = STORE.deserialize_cdr(raw, 'sensor_msgs/msg/JointState')
+        assert s == ref.header.stamp.sec * 10**9 + ref.header.stamp.nanosec
+        assert list(p) == list(ref.position)
+    _, _, _, match = decode_many(msgs)
+    assert list(match) == [True, True, False, False]   # other names/frame id: generic path
+
+
+def test_json_output_follows_the_documented_schema(lockstep_run):
+    res = subprocess.run([sys.executable, '-m', 'maglev_tools.cli', 'analyze',
+                          str(lockstep_run[0] / 'bag'), '--json'], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    data = json.loads(res.stdout)
+    assert set(data) >= {'bag', 'context', 'counts', 'metrics', 'warnings'}
+    m = data['metrics']
+    assert set(m) >= {'duration_s', 'samples', 'axes', 'touchdown_events', 'segments', 'verdict',
+                      'observer', 'timing'}
+    assert set(m['verdict']) == {'levitated', 'zero_power', 'zero_power_after_s', 'offset_ok'}
+    seg = m['segments'][-1]
+    for key in ('start_s', 'end_s', 'force_y_n', 'torque_z_nm', 'predicted_y_m', 'y_steady',
+                'y_settling_s', 'di_a_steady_a', 'zero_power', 'offset_error', 'offset_ok'):
+        assert key in seg
+    assert set(m['axes']['a']) == {'peak_position_m', 'rms_command_v', 'peak_command_v',
+                                   'control_energy_j', 'saturation_time_s'}
+    assert m['observer']['rms']['y_a'] < 2e-5          # estimate within ~10 um of the truth
+    assert m['timing']['lost_messages']['measurement'] == 0
+
+
+def test_plot_and_csv(lockstep_run, tmp_path):
+    png, csvdir = tmp_path / 'fig4.png', tmp_path / 'csv'
+    res = subprocess.run([sys.executable, '-m', 'maglev_tools.cli', 'analyze',
+                          str(lockstep_run[0] / 'bag'), '--plot', str(png), '--csv', str(csvdir)],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 50_000
+    meas = (csvdir / 'measurement.csv').read_text().splitlines()
+    assert meas[0] == 'receive_ns,stamp_ns,y_a,y_b,i_1,i_2,i_3,i_4'
+    assert len(meas) == 5001
+    assert (lockstep_run[0] / 'figure4.png').exists()      # `maglev run` wrote one too
+
+
+def test_compare_puts_runs_side_by_side(lockstep_run, lockstep_rerun):
+    res = subprocess.run([sys.executable, '-m', 'maglev_tools.cli', 'compare',
+                          str(lockstep_run[0] / 'bag'), str(lockstep_rerun[0] / 'bag'), '--json'],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    rows = {r['metric']: r['values'] for r in json.loads(res.stdout)['rows']}
+    assert rows['levitated'] == ['yes', 'yes']
+    assert rows['steady y'][0] == rows['steady y'][1]       # deterministic lockstep
+
+
+def test_missing_metadata_names_the_repair(lockstep_run, tmp_path):
+    bag = tmp_path / 'bag'
+    shutil.copytree(lockstep_run[0] / 'bag', bag)
+    (bag / 'metadata.yaml').unlink()
+    with pytest.raises(BagError, match='maglev bag reindex'):
+        analyze_bag(bag)
+    with pytest.raises(BagError, match='no such bag'):
+        analyze_bag(tmp_path / 'nothing')
+
+
+def test_foreign_bag_is_analysed_as_far_as_it_goes(tmp_path, lockstep_run):
+    """Other topics, no run context: warnings say what is missing; metrics still come."""
+    src = read_bag(lockstep_run[0] / 'bag')
+    bag = tmp_path / 'foreign'
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with AnyReader([lockstep_run[0] / 'bag'], default_typestore=STORE) as r, \
+            Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conns = {}
+        for c in r.connections:
+            if c.topic in ('/maglev/measurement', '/maglev/command'):
+                conns[c.id] = w.add_connection(c.topic, c.msgtype, typestore=store)
+        extra = w.add_connection('/camera/info', 'std_msgs/msg/String', typestore=store)
+        w.write(extra, 1, store.serialize_cdr(store.types['std_msgs/msg/String'](data='hi'),
+                                              'std_msgs/msg/String'))
+        for c, t, raw in r.messages(connections=[x for x in r.connections if x.id in conns]):
+            w.write(conns[c.id], t, raw)
+    res = analyze_bag(bag)
+    text = ' | '.join(res['warnings'])
+    assert 'no rig in the bag metadata' in text
+    assert '/camera/info' in text and 'not part of the rig contract' in text
+    assert 'no load messages' in text
+    assert res['metrics']['samples'] == len(src.columns['measurement'].stamp_ns)
+    assert res['metrics']['verdict']['levitated']

@@ -1,0 +1,57 @@
+"""The launch file is a thin reader of the graph description (launch is not on PyPI, so
+the launch API is replaced by recording stand-ins)."""
+import importlib.util
+import sys
+import types
+
+from maglev_plant.paths import share_path
+from maglev_tools.bringup import prepare_run
+from maglev_tools.graph import RunOptions
+
+
+class _Recorder:
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+
+
+def _fake_launch(monkeypatch, values):
+    launch = types.ModuleType('launch')
+    launch.LaunchDescription = lambda entities: entities
+    actions = types.ModuleType('launch.actions')
+    actions.DeclareLaunchArgument = _Recorder
+    actions.OpaqueFunction = _Recorder
+    subs = types.ModuleType('launch.substitutions')
+
+    class LaunchConfiguration:
+        def __init__(self, name):
+            self.name = name
+
+        def perform(self, context):
+            return values.get(self.name, context[self.name])
+    subs.LaunchConfiguration = LaunchConfiguration
+    launch_ros = types.ModuleType('launch_ros')
+    ros_actions = types.ModuleType('launch_ros.actions')
+    ros_actions.Node = _Recorder
+    for name, mod in {'launch': launch, 'launch.actions': actions, 'launch.substitutions': subs,
+                      'launch_ros': launch_ros, 'launch_ros.actions': ros_actions}.items():
+        monkeypatch.setitem(sys.modules, name, mod)
+
+
+def test_launch_file_starts_the_graph_description(monkeypatch, tmp_path):
+    out = tmp_path / 'launched'
+    _fake_launch(monkeypatch, {'out': str(out)})
+    path = share_path('maglev_tools', 'launch', 'rig.launch.py')
+    spec = importlib.util.spec_from_file_location('rig_launch', path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    entities = mod.generate_launch_description()
+    defaults = {e.args[0]: e.kwargs['default_value'] for e in entities[:-1]}
+    assert defaults['scenario'] == 'step100' and defaults['mode'] == 'lockstep'
+    opaque = entities[-1]
+    nodes = opaque.kwargs['function']({**defaults, 'out': str(out)})
+    plan = prepare_run(RunOptions(out=str(tmp_path / 'direct')))
+    assert [(n.kwargs['package'], n.kwargs['executable'], n.kwargs['name']) for n in nodes] == \
+        [(s.package, s.executable, s.name) for s in plan.nodes]
+    for n in nodes:
+        assert n.kwargs['namespace'] == '/maglev'
+        assert (out / 'params' / f'{n.kwargs["name"]}.yaml').exists()
