@@ -68,7 +68,7 @@ def test_fast_decoder_equals_generic_on_every_field(lockstep_run):
 
 
 def test_fast_decoder_falls_back_on_other_layouts():
-    from rclpy.serialization import serialize_message
+    from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import JointState
     from maglev_tools.fastcdr import decode_many
     msgs = []
@@ -81,7 +81,7 @@ def test_fast_decoder_falls_back_on_other_layouts():
     st, pos, names, match = decode_many(msgs[:2])
     assert match.all() and names == ('y_a', 'y_b')
     for raw, s, p in zip(msgs[:2], st, pos):
-        ref = STORE.deserialize_cdr(raw, 'sensor_msgs/msg/JointState')
+        ref = deserialize_message(raw, JointState)
         assert s == ref.header.stamp.sec * 10**9 + ref.header.stamp.nanosec
         assert list(p) == list(ref.position)
     _, _, _, match = decode_many(msgs)
