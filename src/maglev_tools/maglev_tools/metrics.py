@@ -109,6 +109,7 @@ def summarize(s: Series, rig: Rig, settle_window: float = 0.5) -> dict[str, Any]
             initial = float(np.mean(sig[k][max(0, a - n_avg):a])) if a > 0 else float(x[0])
             seg[f'{k}_steady'] = final
             seg[f'{k}_peak_deviation'] = float(np.max(np.abs(x - initial)))
+            seg[f'{k}_step'] = final - initial
             seg[f'{k}_settling_s'] = _settling(xs, s.t[a:b], final, initial)
         for k in ('a', 'b'):
             dseg = di[k][a:b]
@@ -167,7 +168,9 @@ def format_summary(m: dict[str, Any]) -> str:
                      f'(predicted {g["predicted_psi_rad"] * 1e6:+.1f} urad)')
         lines.append(f'    Δi_a = {g["di_a_steady_a"] * 1e3:+.2f} mA, Δi_b = '
                      f'{g["di_b_steady_a"] * 1e3:+.2f} mA; settling (2 %) y: '
-                     + (f'{g["y_settling_s"]:.3f} s' if g['y_settling_s'] is not None else 'not settled'))
+                     + ('no step' if abs(g['y_step']) < 1e-6 else
+                        f'{g["y_settling_s"]:.3f} s' if g['y_settling_s'] is not None
+                        else 'not settled'))
     for k, a in m['axes'].items():
         lines.append(f'  axis {k}: peak |y| {a["peak_position_m"] * 1e3:.3f} mm, command rms '
                      f'{a["rms_command_v"]:.2f} V peak {a["peak_command_v"]:.1f} V, saturated '
