@@ -61,8 +61,8 @@ class PlantSimNode(Node):
         self.pub_meas = publisher(self, JointState, c.MEASUREMENT)
         self.pub_truth = publisher(self, JointState, c.TRUTH)
         self.pub_clock = publisher(self, Clock, c.CLOCK)
-        subscribe(self, JointState, c.COMMAND, self._on_command)
-        subscribe(self, WrenchStamped, c.LOAD, self._on_load)
+        self.sub_cmd = subscribe(self, JointState, c.COMMAND, self._on_command)
+        self.sub_load = subscribe(self, WrenchStamped, c.LOAD, self._on_load)
         self.diag = Diagnostics(self, 'maglev_rig/sim')
         self.loads: dict[int, np.ndarray] = {}
         self.load_now = np.zeros(2)
@@ -81,14 +81,17 @@ class PlantSimNode(Node):
 
     # ------------------------------------------------------------------ start-up
     def _ready(self) -> bool:
-        """Every consumer (and the recorder) has subscribed and the producers exist."""
+        """Our own endpoints have matched their peers (local knowledge of each endpoint),
+        and the rest of the graph exists (graph-level counts)."""
         rec = 1 if self.wait_recorder else 0
         load = 1 if self.wait_for_load else 0
-        subs = {c.MEASUREMENT: 1 + rec, c.TRUTH: rec, c.CLOCK: load + rec, c.STATE: 1 + rec,
-                c.COMMAND: 1 + rec, c.INNOVATION: rec, c.LOAD: load + rec}
-        pubs = {c.COMMAND: 1, c.STATE: 1, c.LOAD: load}
-        return (all(self.count_subscribers(self._abs(t)) >= n for t, n in subs.items())
-                and all(self.count_publishers(self._abs(t)) >= n for t, n in pubs.items()))
+        own = (self.pub_meas.get_subscription_count() >= 1 + rec
+               and self.pub_truth.get_subscription_count() >= rec
+               and self.pub_clock.get_subscription_count() >= load + rec
+               and self.sub_cmd.get_publisher_count() >= 1
+               and self.sub_load.get_publisher_count() >= load)
+        graph = {c.STATE: 1 + rec, c.INNOVATION: rec, c.COMMAND: 1 + rec, c.LOAD: load + rec}
+        return own and all(self.count_subscribers(self._abs(t)) >= n for t, n in graph.items())
 
     def _abs(self, topic: c.Topic) -> str:
         return c.resolve(topic, self.get_namespace())

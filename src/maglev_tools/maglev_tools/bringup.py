@@ -172,8 +172,12 @@ class Graph:
                   'may miss deadlines (run as root or grant CAP_SYS_NICE)', file=sys.stderr)
             self.rt_nodes = set()
 
-    def start(self) -> None:
+    def start(self, ready_timeout: float = 60.0) -> None:
+        """Start the nodes; the plant (last) only once the recorder has matched every
+        other publisher, so the bag misses nothing from the first sample on."""
         for spec in self.plan.nodes:
+            if spec is self.plan.nodes[-1]:
+                self._wait_recorder(ready_timeout)
             exe = find_executable(spec.package, spec.executable)
             log = self.plan.run_dir / 'logs' / f'{spec.name}.log'
             self.logs[spec.name] = log
@@ -184,6 +188,16 @@ class Graph:
                     cmd, stdout=fh, stderr=subprocess.STDOUT, env=self.env,
                     start_new_session=True,   # Ctrl-C reaches us only; we stop them in order
                     preexec_fn=_realtime_priority if spec.name in self.rt_nodes else None)
+
+    def _wait_recorder(self, timeout: float) -> None:
+        ready = Path(self.plan.nodes[0].parameters.get('ready_file', ''))
+        if not ready.name:
+            return
+        deadline = time.monotonic() + timeout
+        while not ready.exists():
+            if self.failed() or time.monotonic() > deadline:
+                return   # the run loop reports the failed node / the plant's start timeout
+            time.sleep(0.05)
 
     def failed(self) -> list[str]:
         return [n for n, p in self.procs.items() if p.poll() not in (None, 0)]

@@ -42,16 +42,24 @@ class RecorderNode(Node):
                        'the control path goes first, the recorder buffers)', lo=0, hi=19)
         if nice:
             os.nice(nice)
+        self.ready_file = declare(self, 'ready_file', '', 'file to create once every topic '
+                                  'that has publishers is matched (bring-up waits for it)')
+        self.expect = declare(self, 'expect_publishers', [''], 'topics (relative names) whose '
+                              'publishers must be matched before ready_file is written')
         context = yaml.safe_load(open(ctx_file)) if ctx_file else {}
         context = {str(k): str(v) for k, v in (context or {}).items()}
         ns = self.get_namespace()
         topics = [(c.resolve(t, ns), t.msgtype, t.qos) for t in c.ALL_TOPICS]
         self.bag = BagWriter(out, topics, context, flush, int(round(1e9 / rate))).open()
+        self.subs = {}
         for t, (topic, msgtype, _) in zip(c.ALL_TOPICS, topics):
-            subscribe(self, msg_class(msgtype), t, self._cb(topic), raw=True, name=topic)
+            self.subs[t.name] = subscribe(self, msg_class(msgtype), t, self._cb(topic),
+                                          raw=True, name=topic)
         self.diag = Diagnostics(self)
         self.last_rx = time.monotonic()
         self.create_timer(1.0, self._report)
+        if self.ready_file:
+            self._ready_timer = self.create_timer(0.05, self._check_ready)
         self.get_logger().info(f'recording {len(topics)} topics to {out}')
 
     def _cb(self, topic: str):
@@ -59,6 +67,14 @@ class RecorderNode(Node):
             self.last_rx = time.monotonic()
             self.bag.write(topic, time.time_ns(), data)
         return cb
+
+    def _check_ready(self) -> None:
+        """Write ready_file once our readers have matched the expected publishers."""
+        expect = [e for e in self.expect if e]
+        if all(self.subs[e].get_publisher_count() >= 1 for e in expect):
+            open(self.ready_file, 'w').write('ready\n')
+            self._ready_timer.cancel()
+            self.get_logger().info(f'matched publishers of {expect}: ready')
 
     def _report(self) -> None:
         gaps = sum(self.bag.gaps.values())

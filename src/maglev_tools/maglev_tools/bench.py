@@ -1,0 +1,225 @@
+"""`make bench` (python -m maglev_tools.bench): the benchmarks of docs/benchmarks.md.
+
+Prints a table, writes the figures to ``runs/bench/results.json``. Timing is noisy on a
+shared 2-core machine: every figure is a median over repeats, and ratios are measured side
+by side in the same run. Nothing here is asserted in `make test`.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _median_time(fn, repeats: int) -> float:
+    out = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t)
+    return statistics.median(out)
+
+
+def model_step(repeats: int = 5) -> dict:
+    from maglev_controller.design import design, load_poles
+    from maglev_controller.gains import gains_of
+    from maglev_controller.law import ZeroPowerLaw
+    from maglev_controller.observer import StateObserver
+    from maglev_plant.model import PlantModel
+    from maglev_plant.rig import load_rig
+    rig = load_rig()
+    pm = PlantModel(rig)
+    x = pm.equilibrium()
+    n = 2000
+    step = _median_time(lambda: [pm.step(x, rig.period, 1.0, -1.0, 50.0, 0.0)
+                                 for _ in range(n)], repeats) / n
+    g = gains_of(design(rig, load_poles()))
+    obs, law = StateObserver(g), ZeroPowerLaw(g)
+    meas = np.array([0.01, -0.01, 1e-5, -1e-5])
+    ctl = _median_time(lambda: [law.update(obs.update(meas)[0]) for _ in range(n)], repeats) / n
+    return {'model_step_us': step * 1e6, 'substeps': rig.simulation.substeps,
+            'observer_controller_us': ctl * 1e6}
+
+
+def offline(repeats: int = 3, seconds: float = 10.0) -> dict:
+    from maglev_controller.design import design, load_poles
+    from maglev_controller.gains import gains_of
+    from maglev_plant.rig import load_rig
+    from .offline import simulate
+    from .scenario import load_scenario
+    rig = load_rig()
+    g = gains_of(design(rig, load_poles()))
+    sc = load_scenario('step100', rig)
+    wall = _median_time(lambda: simulate(rig, g, sc, duration=seconds), repeats)
+    return {'offline_sim_s_per_wall_s': seconds / wall, 'target': 50, 'aim': 200}
+
+
+def _run(args: list[str], out: Path, env: dict) -> tuple[float, dict]:
+    t = time.perf_counter()
+    res = subprocess.run([sys.executable, '-m', 'maglev_tools.cli', 'run', *args, '--out',
+                          str(out), '--quiet'], env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - t
+    if res.returncode != 0:
+        raise RuntimeError(f'maglev run failed: {res.stderr[-2000:]}')
+    from .analysis import analyze_bag
+    return wall, analyze_bag(out / 'bag', decode='fast')
+
+
+def _plant_wall(out: Path) -> float:
+    """Wall time between the plant's start and finish lines (excludes process start-up)."""
+    import re
+    text = (out / 'logs' / 'plant_sim.log').read_text()
+    stamps = [float(m) for m in re.findall(r'\[(\d+\.\d+)\] \[maglev\.plant_sim\]: (?:graph '
+                                           r'connected|finished)', text)]
+    return stamps[-1] - stamps[0] if len(stamps) >= 2 else float('nan')
+
+
+def lockstep(root: Path, env: dict, seconds: float, repeats: int) -> dict:
+    speeds = []
+    for i in range(repeats):
+        out = root / f'lockstep{i}'
+        _run(['--duration', str(seconds)], out, env)
+        speeds.append(seconds / _plant_wall(out))
+    return {'lockstep_sim_s_per_wall_s': statistics.median(speeds), 'runs': speeds,
+            'duration_s': seconds, 'target': 1.5, 'aim': 3.0}
+
+
+def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str) -> dict:
+    out = root / tag
+    _, res = _run(['--mode', 'realtime', '--duration', str(seconds), '--rate', str(rate)],
+                  out, env)
+    tm = res['metrics']['timing']
+    lat = tm.get('sensor_to_command_latency_s', {})
+    return {'rate_hz': rate, 'duration_s': seconds,
+            'on_time_fraction': tm.get('on_time_fraction'), 'commands': tm.get('commands'),
+            'latency_p50_ms': lat.get('p50', float('nan')) * 1e3,
+            'latency_p99_ms': lat.get('p99', float('nan')) * 1e3,
+            'latency_max_ms': lat.get('max', float('nan')) * 1e3,
+            'recorder_lost': sum(v or 0 for v in tm.get('lost_messages', {}).values()),
+            'levitated': res['metrics']['verdict']['levitated'], 'watchdog': tm.get('watchdog')}
+
+
+def synthetic_bag(path: Path, minutes: float) -> int:
+    """A rig bag of ``minutes`` at 1 kHz: 10 s of offline simulation tiled in time, written
+    with the recorder's own writer (raw CDR from rclpy serialisation)."""
+    from rclpy.serialization import serialize_message
+    from maglev_controller.design import design, load_poles
+    from maglev_controller.gains import gains_of
+    from maglev_msgs_py import contract as c
+    from maglev_msgs_py.convert import (command_to_msg, load_to_msg, measurement_to_msg,
+                                        state_to_msg, truth_to_msg)
+    from maglev_msgs_py.types import Command, Load, Measurement, StateEstimate, Truth
+    from maglev_plant.rig import load_rig
+    from .bagwrite import BagWriter
+    from .offline import simulate
+    from .scenario import load_scenario
+    rig = load_rig()
+    sc = load_scenario('step100', rig)
+    res = simulate(rig, gains_of(design(rig, load_poles())), sc, duration=10.0)
+    import yaml
+    ctx = {'rig': yaml.safe_dump(rig.to_dict()), 'scenario_name': 'synthetic', 'mode': 'bench'}
+    topics = [(c.resolve(t), t.msgtype, t.qos) for t in (c.MEASUREMENT, c.STATE, c.COMMAND,
+                                                          c.LOAD, c.TRUTH)]
+    n = int(minutes * 60_000)
+    with BagWriter(path, topics, ctx, 5.0, 1_000_000) as w:
+        for k in range(n):
+            j = k % len(res.t)
+            st = k * 1_000_000
+            for (topic, _, _), msg in zip(topics, (
+                    measurement_to_msg(Measurement(st, res.meas[j])),
+                    state_to_msg(StateEstimate(st, res.z_hat[j])),
+                    command_to_msg(Command(st, res.u[j])),
+                    load_to_msg(Load(st, *res.load[j])),
+                    truth_to_msg(Truth(st, res.truth[j])))):
+                w.write(topic, st, bytes(serialize_message(msg)))
+    return n
+
+
+def decoding(root: Path, minutes: float, repeats: int) -> dict:
+    from .bagread import read_bag
+    bag = root / f'synthetic-{minutes:g}min'
+    if not (bag / 'metadata.yaml').exists():
+        synthetic_bag(bag, minutes)
+    fast = _median_time(lambda: read_bag(bag, 'fast'), repeats)
+    generic = _median_time(lambda: read_bag(bag, 'generic'), repeats)
+    return {'bag_minutes': minutes, 'fast_s': fast, 'generic_s': generic,
+            'speedup': generic / fast, 'target_speedup': 5.0}
+
+
+def analysis_scaling(root: Path, env: dict) -> dict:
+    out = {}
+    for minutes in (1.0, 10.0):
+        bag = root / f'synthetic-{minutes:g}min'
+        if not (bag / 'metadata.yaml').exists():
+            synthetic_bag(bag, minutes)
+        code = ('import resource, time, sys; t = time.perf_counter(); '
+                'from maglev_tools.analysis import analyze_bag; '
+                f'analyze_bag({str(bag)!r}, decode="fast"); '
+                'print(time.perf_counter() - t, '
+                'resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)')
+        res = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
+                             text=True, check=True)
+        wall, rss_kb = res.stdout.split()
+        out[f'{minutes:g}min'] = {'wall_s': float(wall), 'peak_rss_mb': int(rss_kb) / 1024}
+    out['time_ratio_10_to_1'] = out['10min']['wall_s'] / out['1min']['wall_s']
+    out['memory_ratio_10_to_1'] = out['10min']['peak_rss_mb'] / out['1min']['peak_rss_mb']
+    return out
+
+
+def machine() -> dict:
+    cpu = ''
+    try:
+        cpu = next(line.split(':', 1)[1].strip() for line in open('/proc/cpuinfo')
+                   if line.startswith('model name'))
+    except (OSError, StopIteration):
+        pass
+    return {'cores': os.cpu_count(), 'cpu': cpu, 'python': platform.python_version(),
+            'date': dt.date.today().isoformat()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog='maglev-bench', description=__doc__.splitlines()[0])
+    p.add_argument('--quick', action='store_true', help='short runs (a smoke test)')
+    p.add_argument('--out', default='runs/bench')
+    a = p.parse_args(argv)
+    root = Path(a.out).resolve()
+    root.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '42'))
+    q = a.quick
+    results = {'machine': machine(), 'command': 'make bench' + (' (--quick)' if q else '')}
+    steps = [
+        ('model', lambda: model_step()),
+        ('offline', lambda: offline(seconds=2.0 if q else 10.0)),
+        ('lockstep', lambda: lockstep(root, env, 5.0 if q else 60.0, 1 if q else 3)),
+        ('realtime', lambda: realtime(root, env, 5.0 if q else 60.0, 1000.0, 'rt1000')),
+        ('rate_limit', lambda: [realtime(root, env, 5.0 if q else 15.0, r, f'rt{int(r)}')
+                                for r in (250.0, 500.0, 1000.0, 2000.0)]),
+        ('decoding', lambda: decoding(root, 1.0 if q else 10.0, 1 if q else 3)),
+        ('analysis', lambda: analysis_scaling(root, env)),
+    ]
+    for name, fn in steps:
+        t = time.perf_counter()
+        print(f'[bench] {name} ...', flush=True)
+        try:
+            results[name] = fn()
+        except Exception as exc:   # report and go on: one failing benchmark is a finding
+            results[name] = {'error': str(exc)}
+        print(f'[bench] {name}: {json.dumps(results[name])[:400]} '
+              f'({time.perf_counter() - t:.0f} s)', flush=True)
+    (root / 'results.json').write_text(json.dumps(results, indent=2))
+    print(f'\nresults: {root / "results.json"}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
