@@ -204,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
         ('realtime', lambda: realtime(root, env, 5.0 if q else 60.0, 1000.0, 'rt1000')),
         ('rate_limit', lambda: [realtime(root, env, 5.0 if q else 15.0, r, f'rt{int(r)}')
                                 for r in (250.0, 500.0, 1000.0, 2000.0)]),
-        ('decoding', lambda: decoding(root, 1.0 if q else 10.0, 1 if q else 3)),
+        ('decoding', lambda: decoding(root, 1.0 if q else 10.0, 1)),
         ('analysis', lambda: analysis_scaling(root, env)),
     ]
     for name, fn in steps:

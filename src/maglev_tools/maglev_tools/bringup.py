@@ -166,11 +166,25 @@ class Graph:
         self.env = child_env(network)
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Path] = {}
-        self.rt_nodes = {plan.nodes[-1].name, 'observer', 'controller'} if realtime else set()
+        self.rt_nodes = ({plan.nodes[-1].name, 'observer', 'controller', 'board_emulator'}
+                         if realtime else set())
         if self.rt_nodes and not can_realtime():
             print('warning: no permission for real-time scheduling (SCHED_FIFO); the loop '
                   'may miss deadlines (run as root or grant CAP_SYS_NICE)', file=sys.stderr)
             self.rt_nodes = set()
+
+    def start_emulator(self) -> None:
+        """The board emulator (not a ROS node) for --plant hardware --emulator."""
+        exe = find_executable('maglev_plant', 'board_emulator')
+        log = self.plan.run_dir / 'logs' / 'board_emulator.log'
+        self.logs['board_emulator'] = log
+        with open(log, 'wb') as fh:
+            self.procs['board_emulator'] = subprocess.Popen(
+                [str(exe), '--rig', str(self.plan.run_dir / 'rig.yaml'), '--scenario',
+                 str(self.plan.run_dir / 'scenario.yaml'), '--duration',
+                 str(self.plan.duration + 5.0)], stdout=fh, stderr=subprocess.STDOUT,
+                env=self.env, start_new_session=True, preexec_fn=(
+                    _realtime_priority if self.rt_nodes else None))
 
     def start(self, ready_timeout: float = 60.0) -> None:
         """Start the nodes; the plant (last) only once the recorder has matched every
@@ -248,6 +262,8 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False) -> int:
                    bar_format='{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]')
     try:
         graph.start()
+        if o.emulator:
+            graph.start_emulator()
         while True:
             if interrupted['flag']:
                 print('\ninterrupted: stopping the graph', file=sys.stderr)
@@ -319,7 +335,12 @@ def add_parser(sub) -> None:
     p.add_argument('--network', action='store_true',
                    help='allow DDS discovery beyond this machine (see README: risk)')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.add_argument('--enable', action='store_true',
+                   help='hardware: drive the amplifiers once the loop runs (explicit step)')
+    p.add_argument('--emulator', action='store_true',
+                   help='hardware: also start the board emulator on 127.0.0.1 (implies --enable)')
     p.set_defaults(func=lambda a: run(RunOptions(
         plant=a.plant, mode=a.mode, rig=a.rig, scenario=a.scenario, rate=a.rate,
         duration=a.duration, out=a.out, seed=a.seed, gains=a.gains, poles=a.poles,
-        namespace=a.namespace, overrides=_overrides(a.param)), a.network, a.quiet))
+        namespace=a.namespace, overrides=_overrides(a.param), enable=a.enable,
+        emulator=a.emulator), a.network, a.quiet))

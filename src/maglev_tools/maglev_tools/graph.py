@@ -32,6 +32,8 @@ class RunOptions:
     namespace: str = DEFAULT_NAMESPACE
     watchdog_periods: int = 20
     flush_interval: float = 0.5
+    enable: bool = False       # hardware: drive the amplifiers (explicit)
+    emulator: bool = False     # hardware: also start the board emulator on 127.0.0.1
     overrides: dict[str, dict[str, Any]] = field(default_factory=dict)  # node -> {param: v}
 
     def __post_init__(self) -> None:
@@ -39,6 +41,9 @@ class RunOptions:
             raise ValueError(f'plant = {self.plant!r}; allowed: {", ".join(PLANTS)}')
         if self.mode not in MODES:
             raise ValueError(f'mode = {self.mode!r}; allowed: {", ".join(MODES)}')
+        if self.plant == 'hardware' and self.mode != 'realtime':
+            raise ValueError('the hardware samples on its own clock: use --mode realtime '
+                             'with --plant hardware')
 
 
 @dataclass
@@ -69,11 +74,14 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
                  {**common, 'gains_file': str(gains_file), **sim_time}),
         NodeSpec('maglev_tools', 'injector', 'injector',
                  {**common, 'scenario': str(scenario_file), **sim_time}),
-        NodeSpec(pkg, exe, o.plant if o.plant == 'hardware' else 'plant_sim', {
+        NodeSpec(pkg, exe, 'plant_sim', {
             **common, 'mode': o.mode, 'seed': o.seed, 'duration': duration,
             'watchdog_periods': o.watchdog_periods,
             'clock_divider': 1 if o.mode == 'lockstep' else 10,   # realtime: 100 Hz at 1 kHz
-            'wait_for_load': o.mode == 'lockstep', 'wait_recorder': True}),
+            'wait_for_load': o.mode == 'lockstep', 'wait_recorder': True})
+        if o.plant == 'sim' else
+        NodeSpec(pkg, exe, 'hardware_driver', {
+            **common, 'duration': duration, 'enable': o.enable or o.emulator}),
     ]
     for spec in nodes:
         spec.parameters.update(o.overrides.get(spec.name, {}))

@@ -1,0 +1,184 @@
+"""`board_emulator`: a process that speaks the rig I/O protocol as the I/O board would,
+driven by the same nonlinear plant model (not a ROS node).
+
+It samples at the loop rate on the wall clock, sends one measurement frame per sample to
+the computer, applies the newest accepted command from the next sample on, and drops to
+the safe state by itself when no command arrived for ``hold_periods`` samples. The load is
+the physical one: the emulator plays the scenario file on its own sample clock, the
+clock the driver publishes as /clock, so the injector's /maglev/load records the same profile. The platform is held centred (the rig's
+start-up clamp) until the first enabled command arrives.
+Faults on request: dropped, duplicated, reordered and corrupted frames, delay, a stuck
+sensor channel, an amplifier fault flag.
+"""
+from __future__ import annotations
+
+import argparse
+import random
+import socket
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .protocol import (AMP_FAULT, ENABLED, SAFE_STATE, CommandFrame, MeasurementFrame,
+                       ProtocolError, SequenceCheck, decode_command, encode_measurement)
+from .rig import load_rig
+from .simulator import Simulator
+
+
+@dataclass
+class Faults:
+    drop: float = 0.0            # probability a measurement frame is not sent
+    duplicate: float = 0.0       # ... is sent twice
+    reorder: float = 0.0         # ... is held back and sent after the next one
+    corrupt: float = 0.0         # ... has one byte flipped (bad CRC)
+    delay_ms: float = 0.0        # every frame sent this late
+    stuck_channel: int = -1      # converter channel 0..5 frozen at its value at stuck_at
+    stuck_at: float = 0.0        # s
+    amp_fault_at: float = -1.0   # s: from then on the amplifier-fault flag, no drive
+
+
+class Board:
+    """The board's logic without sockets (tested directly)."""
+
+    def __init__(self, rig, seed: int = 0, hold_periods: int = 20, faults: Faults | None = None,
+                 scenario=None) -> None:
+        from .watchdog import CommandHold
+        self.sim = Simulator(rig, seed)
+        self.hold = CommandHold(self.sim.period_ns, hold_periods)
+        self.faults = faults or Faults()
+        self.seqcheck = SequenceCheck()
+        self.rejected: dict[str, int] = {}
+        self.enabled = False
+        self.clamped = True
+        self.scenario = scenario
+        self._stuck: int | None = None
+        if scenario is not None:
+            from maglev_tools.scenario import ScenarioPlayer
+            self.player = ScenarioPlayer(scenario, rig)
+
+    @property
+    def safe(self) -> bool:
+        return self.hold.tripped or self._amp_fault()
+
+    def _amp_fault(self) -> bool:
+        f = self.faults
+        return f.amp_fault_at >= 0 and self.sim.k * self.sim.period >= f.amp_fault_at
+
+    def sample(self) -> MeasurementFrame:
+        counts, _ = self.sim.measure()
+        counts = [int(c) for c in counts]
+        f = self.faults
+        if 0 <= f.stuck_channel < 6 and self.sim.k * self.sim.period >= f.stuck_at:
+            if self._stuck is None:
+                self._stuck = counts[f.stuck_channel]
+            counts[f.stuck_channel] = self._stuck
+        status = (SAFE_STATE if self.safe else 0) | (ENABLED if self.enabled else 0) | \
+            (AMP_FAULT if self._amp_fault() else 0)
+        return MeasurementFrame(self.sim.k, self.sim.stamp_ns, tuple(counts), status)
+
+    def receive(self, data: bytes) -> None:
+        try:
+            cmd: CommandFrame = decode_command(data)
+        except ProtocolError as exc:
+            self.rejected[exc.kind] = self.rejected.get(exc.kind, 0) + 1
+            return
+        if not self.seqcheck.accept(cmd.seq):
+            return
+        self.enabled = cmd.enable
+        self.hold.offer(cmd.answers * self.sim.period_ns,
+                        np.array([cmd.dv_a, cmd.dv_b]) if cmd.enable else np.zeros(2))
+        if cmd.enable and self.clamped:
+            self.clamped = False
+
+    def advance(self) -> None:
+        k = self.sim.k
+        dv = self.hold.applied(k) if not self.clamped else np.zeros(2)
+        if self.safe:
+            dv = np.zeros(2)
+        if self.clamped:       # held centred: time runs, the platform does not move
+            self.sim.k += 1
+            return
+        load = self.player.load(k) if self.scenario is not None else (0.0, 0.0)
+        self.sim.advance(dv, load)
+
+
+def _addr(text: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(':')
+    return host or '127.0.0.1', int(port)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog='board_emulator', description=__doc__.splitlines()[0])
+    p.add_argument('--rig', default='')
+    p.add_argument('--scenario', default='', help='load profile played on the board clock')
+    p.add_argument('--bind', default='127.0.0.1:47800', help='board address (host:port)')
+    p.add_argument('--computer', default='127.0.0.1:47801', help='where frames go')
+    p.add_argument('--hold-periods', type=int, default=20)
+    p.add_argument('--duration', type=float, default=0.0, help='s of samples (0: forever)')
+    p.add_argument('--seed', type=int, default=0)
+    for name in ('drop', 'duplicate', 'reorder', 'corrupt', 'delay-ms', 'stuck-at',
+                 'amp-fault-at'):
+        p.add_argument(f'--{name}', type=float, default=-1.0 if name == 'amp-fault-at' else 0.0)
+    p.add_argument('--stuck-channel', type=int, default=-1)
+    a = p.parse_args(argv)
+    rig = load_rig(a.rig or None)
+    scenario = None
+    if a.scenario:
+        from maglev_tools.scenario import load_scenario
+        scenario = load_scenario(a.scenario, rig)
+    faults = Faults(a.drop, a.duplicate, a.reorder, a.corrupt, a.delay_ms, a.stuck_channel,
+                    a.stuck_at, a.amp_fault_at)
+    board = Board(rig, a.seed, a.hold_periods, faults, scenario)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(_addr(a.bind))
+    sock.setblocking(False)
+    dest = _addr(a.computer)
+    rng = random.Random(a.seed)
+    held: bytes | None = None
+    T = board.sim.period
+    n = int(round(a.duration / T)) if a.duration else 0
+    t0 = time.perf_counter()
+    print(f'board_emulator: {a.bind} -> {a.computer}, {1 / T:g} Hz', flush=True)
+    try:
+        while not n or board.sim.k < n:
+            frame = encode_measurement(board.sample())
+            if rng.random() < faults.corrupt:
+                i = rng.randrange(len(frame))
+                frame = frame[:i] + bytes([frame[i] ^ 0xFF]) + frame[i + 1:]
+            out = [] if rng.random() < faults.drop else [frame]
+            if out and rng.random() < faults.duplicate:
+                out.append(frame)
+            if out and held is None and rng.random() < faults.reorder:
+                held, out = out[0], out[1:]
+            elif held is not None and out:
+                out, held = out + [held], None
+            if faults.delay_ms > 0:
+                time.sleep(faults.delay_ms / 1e3)
+            for f in out:
+                sock.sendto(f, dest)
+            deadline = t0 + (board.sim.k + 1) * T
+            while True:                       # commands arriving during this period
+                try:
+                    data, src = sock.recvfrom(2048)
+                    board.receive(data)
+                    continue
+                except BlockingIOError:
+                    pass
+                left = deadline - time.perf_counter()
+                if left <= 0:
+                    break
+                time.sleep(min(left, 2e-4))
+            board.advance()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        sock.close()
+        print(f'board_emulator: {board.sim.k} samples, safe state: {board.safe}, '
+              f'tripped at {board.hold.tripped_at}, rejected {board.rejected}', flush=True)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,167 @@
+"""`maglev_plant hardware_driver`: the I/O board behind the interface contract.
+
+Publishes measurement (calibrated from the board's counts), /clock (board sample time) and
+diagnostics; sends the controller's commands back to the board. Observer, controller,
+injector, recorder and analysis cannot tell it from the simulator (there is no /truth).
+Frames are accepted only from ``board_address`` and only if valid and in sequence; every
+rejection is counted. The amplifiers are driven only after an explicit ``enable``.
+"""
+from __future__ import annotations
+
+import socket
+import threading
+
+import numpy as np
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from maglev_msgs_py import contract as c
+from maglev_msgs_py.convert import (InterfaceError, command_from_msg, measurement_to_msg,
+                                    ns_to_stamp)
+from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, declare,
+                                    publisher, run, subscribe)
+from maglev_msgs_py.types import Measurement
+
+from .model import PlantModel, Sensors
+from .protocol import (AMP_FAULT, SAFE_STATE, CommandFrame, ProtocolError, SequenceCheck,
+                       decode_measurement, encode_command)
+from .rig import load_rig
+
+
+def parse_address(text: str, what: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(':')
+    try:
+        return socket.gethostbyname(host or '127.0.0.1'), int(port)
+    except (OSError, ValueError):
+        raise ValueError(f'{what} = {text!r}: write HOST:PORT, e.g. 127.0.0.1:47800') from None
+
+
+class HardwareDriverNode(Node):
+    def __init__(self) -> None:
+        super().__init__('hardware_driver', namespace=c.DEFAULT_NAMESPACE)
+        rig = load_rig(declare(self, 'rig_file', '', 'rig parameter file (calibration)') or None)
+        self.local = parse_address(declare(self, 'local_address', '127.0.0.1:47801',
+                                           'address to bind (HOST:PORT)'), 'local_address')
+        self.board = parse_address(declare(self, 'board_address', '127.0.0.1:47800',
+                                           'the only accepted sender (HOST:PORT)'), 'board_address')
+        self.enable_requested = declare(self, 'enable', False, 'drive the amplifiers '
+                                        '(explicit; never at start by default)', read_only=False)
+        self.warmup = declare(self, 'warmup_samples', 1000, 'samples answered before an enable '
+                              'takes effect', lo=0, hi=100000)
+        self.clock_divider = declare(self, 'clock_divider', 10, 'publish /clock every n-th '
+                                     'sample', lo=1, hi=1000)
+        duration = declare(self, 'duration', 0.0, 'stop after this many seconds of samples '
+                           '(0: run until stopped)', lo=0.0, hi=1e6)
+        self.add_on_set_parameters_callback(self._on_params)
+        self.period_ns = int(round(rig.period * 1e9))
+        self.n_samples = int(round(duration / rig.period)) if duration else 0
+        self.sensors = Sensors(rig, PlantModel(rig))
+        self.pub_meas = publisher(self, JointState, c.MEASUREMENT)
+        self.pub_clock = publisher(self, Clock, c.CLOCK)
+        self.sub_cmd = subscribe(self, JointState, c.COMMAND, self._on_command)
+        self.diag = Diagnostics(self, 'maglev_rig/io_board')
+        self.seq = SequenceCheck()
+        self.rejected: dict[str, int] = {}
+        self.cmd_seq = 0
+        self.answered = 0
+        self.status = 0
+        self.samples = 0
+        self.lock = threading.Lock()
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.sock.bind(self.local)
+        except OSError as exc:
+            raise ValueError(f'local_address {self.local}: cannot bind ({exc.strerror})') from None
+        self.sock.settimeout(0.1)
+        self._stop = threading.Event()
+        self._done = False
+        threading.Thread(target=self._rx_loop, daemon=True).start()
+        self.create_timer(0.1, self._check_done)
+        self.get_logger().info(f'hardware_driver: {self.local} <- board {self.board}, '
+                               f'enable={self.enable_requested}')
+
+    def _on_params(self, params) -> SetParametersResult:
+        for p in params:
+            if p.name == 'enable':
+                if not isinstance(p.value, bool):
+                    return SetParametersResult(successful=False, reason='enable is a bool')
+                self.enable_requested = p.value
+                self.get_logger().warn(f'amplifiers {"ENABLED" if p.value else "disabled"}')
+        return SetParametersResult(successful=True)
+
+    def _reject(self, kind: str) -> None:
+        self.rejected[kind] = self.rejected.get(kind, 0) + 1
+
+    def _rx_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data, src = self.sock.recvfrom(4096)
+            except socket.timeout:
+                continue
+            except OSError:
+                return
+            if src != self.board:
+                self._reject('foreign_sender')
+                continue
+            try:
+                f = decode_measurement(data)
+            except ProtocolError as exc:
+                self._reject(exc.kind)
+                continue
+            if not self.seq.accept(f.seq):
+                continue
+            si = self.sensors.to_si(f.counts)
+            stamp = f.seq * self.period_ns
+            with self.lock:
+                self.status = f.status
+                self.samples += 1
+            if f.seq % self.clock_divider == 0:
+                self.pub_clock.publish(Clock(clock=ns_to_stamp(stamp)))
+            self.pub_meas.publish(measurement_to_msg(Measurement(stamp, si)))
+            if f.seq % 1000 == 0:
+                self._publish_diag()
+                self.get_logger().info(f'progress {f.seq}/{self.n_samples or "-"}, lost '
+                                       f'{self.seq.lost}, rejected {self.rejected}')
+            if self.n_samples and self.samples >= self.n_samples:
+                self._done = True
+                return
+
+    def _on_command(self, msg: JointState) -> None:
+        try:
+            cmd = command_from_msg(msg)
+        except InterfaceError:
+            self._reject('bad_command_message')
+            return
+        self.answered += 1
+        enable = self.enable_requested and self.answered > self.warmup
+        self.cmd_seq += 1
+        frame = CommandFrame(self.cmd_seq, int(round(cmd.stamp_ns / self.period_ns)),
+                             float(cmd.dv[0]), float(cmd.dv[1]), enable)
+        self.sock.sendto(encode_command(frame), self.board)
+
+    def _publish_diag(self) -> None:
+        with self.lock:
+            st, n = self.status, self.samples
+        level = ERROR if st & (SAFE_STATE | AMP_FAULT) else (WARN if self.rejected or
+                                                            self.seq.lost else OK)
+        self.diag.publish(level, 'board in safe state' if st & SAFE_STATE else 'running',
+                          samples=n, lost=self.seq.lost, duplicate=self.seq.duplicate,
+                          out_of_order=self.seq.out_of_order, status=st,
+                          enabled=self.enable_requested, commands_sent=self.cmd_seq,
+                          **{f'rejected_{k}': v for k, v in self.rejected.items()})
+
+    def _check_done(self) -> None:
+        if self._done:
+            self._publish_diag()
+            raise StopNode(0)
+
+    def destroy_node(self) -> None:
+        self._stop.set()
+        self.sock.close()
+        super().destroy_node()
+
+
+def main(args=None) -> int:
+    return run(HardwareDriverNode, args)

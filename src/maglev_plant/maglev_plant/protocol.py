@@ -1,0 +1,115 @@
+"""Rig I/O protocol (no ROS): UDP frames between the computer and the real-time I/O board.
+
+See docs/io-protocol.md. Little endian, fixed size, CRC-32 (zlib) over everything before
+it. ``decode_*`` never raises anything but :class:`ProtocolError`, whose ``kind`` names
+the rejection (counted by the driver).
+"""
+from __future__ import annotations
+
+import struct
+import zlib
+from dataclasses import dataclass
+
+MAGIC = 0x4C4D           # 'ML'
+VERSION = 1
+T_MEASUREMENT, T_COMMAND = 1, 2
+N_CHANNELS = 6           # y_a, y_b, i1, i2, i3, i4 (converter counts)
+
+# status flags of a measurement frame
+AMP_FAULT, STOP_SWITCH, OVERCURRENT, SAFE_STATE, ENABLED = 1, 2, 4, 8, 16
+
+_MEAS = struct.Struct('<HBBIQ6hHH')      # + uint32 crc
+_CMD = struct.Struct('<HBBIIffB3x')      # + uint32 crc
+MEAS_SIZE = _MEAS.size + 4
+CMD_SIZE = _CMD.size + 4
+
+
+class ProtocolError(ValueError):
+    """A datagram is not a valid frame; ``kind`` is one of the rejection counters."""
+
+    def __init__(self, kind: str, detail: str) -> None:
+        super().__init__(f'{kind}: {detail}')
+        self.kind = kind
+
+
+@dataclass(frozen=True)
+class MeasurementFrame:
+    seq: int                       # board sample number
+    board_time_ns: int             # board clock at the sample
+    counts: tuple[int, ...]        # 6 signed converter counts
+    status: int = 0
+
+
+@dataclass(frozen=True)
+class CommandFrame:
+    seq: int                       # computer's own frame counter
+    answers: int                   # the measurement seq this command answers
+    dv_a: float                    # V
+    dv_b: float                    # V
+    enable: bool = False
+
+
+def _crc(body: bytes) -> bytes:
+    return struct.pack('<I', zlib.crc32(body) & 0xFFFFFFFF)
+
+
+def encode_measurement(f: MeasurementFrame) -> bytes:
+    body = _MEAS.pack(MAGIC, VERSION, T_MEASUREMENT, f.seq & 0xFFFFFFFF, f.board_time_ns,
+                      *f.counts, f.status, 0)
+    return body + _crc(body)
+
+
+def encode_command(f: CommandFrame) -> bytes:
+    body = _CMD.pack(MAGIC, VERSION, T_COMMAND, f.seq & 0xFFFFFFFF, f.answers & 0xFFFFFFFF,
+                     f.dv_a, f.dv_b, 1 if f.enable else 0)
+    return body + _crc(body)
+
+
+def _check(data: bytes, size: int, ftype: int) -> None:
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise ProtocolError('length', f'not bytes: {type(data).__name__}')
+    if len(data) != size:
+        raise ProtocolError('length', f'{len(data)} bytes, expected {size}')
+    magic, version, t = struct.unpack_from('<HBB', data)
+    if magic != MAGIC:
+        raise ProtocolError('magic', f'0x{magic:04x}')
+    if version != VERSION:
+        raise ProtocolError('version', f'{version}, expected {VERSION}')
+    if t != ftype:
+        raise ProtocolError('type', f'{t}, expected {ftype}')
+    if _crc(bytes(data[:-4])) != bytes(data[-4:]):
+        raise ProtocolError('crc', 'checksum mismatch')
+
+
+def decode_measurement(data: bytes) -> MeasurementFrame:
+    _check(data, MEAS_SIZE, T_MEASUREMENT)
+    v = _MEAS.unpack_from(data)
+    return MeasurementFrame(v[3], v[4], tuple(v[5:11]), v[11])
+
+
+def decode_command(data: bytes) -> CommandFrame:
+    _check(data, CMD_SIZE, T_COMMAND)
+    v = _CMD.unpack_from(data)
+    if not all(abs(x) < 1e6 for x in v[5:7]):    # also refuses NaN/Inf
+        raise ProtocolError('value', f'voltages {v[5:7]} out of range')
+    return CommandFrame(v[3], v[4], v[5], v[6], bool(v[7]))
+
+
+class SequenceCheck:
+    """Accepts strictly increasing sequence numbers; counts lost, duplicate, out-of-order."""
+
+    def __init__(self) -> None:
+        self.last: int | None = None
+        self.lost = self.duplicate = self.out_of_order = 0
+
+    def accept(self, seq: int) -> bool:
+        if self.last is not None:
+            if seq == self.last:
+                self.duplicate += 1
+                return False
+            if seq < self.last:
+                self.out_of_order += 1
+                return False
+            self.lost += seq - self.last - 1
+        self.last = seq
+        return True

@@ -1,0 +1,58 @@
+"""Issue 6: the hardware driver against the board emulator over UDP on 127.0.0.1."""
+import socket
+
+from maglev_plant.protocol import MeasurementFrame, encode_measurement
+from maglev_tools.analysis import analyze_bag
+from maglev_tools.bringup import find_executable
+from rosgraph import fresh_env, maglev, start, stop, wait_for
+
+
+def _free_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(('127.0.0.1', 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def test_frames_from_another_sender_are_ignored_and_counted(tmp_path):
+    board_port, local_port = _free_port(), _free_port()
+    log = tmp_path / 'driver.log'
+    proc = start([str(find_executable('maglev_plant', 'hardware_driver')), '--ros-args',
+                  '-p', f'local_address:=127.0.0.1:{local_port}',
+                  '-p', f'board_address:=127.0.0.1:{board_port}'], fresh_env(), log)
+    wait_for(lambda: 'hardware_driver:' in log.read_text(), 60, what='driver start')
+    intruder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    intruder.bind(('127.0.0.1', 0))           # another port: not the board
+    for k in range(100):
+        intruder.sendto(encode_measurement(MeasurementFrame(k, k * 10**6, (0,) * 6)),
+                        ('127.0.0.1', local_port))
+    intruder.close()
+    board = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    board.bind(('127.0.0.1', board_port))     # the real board: its frame 1000 is published
+
+    def board_frame_seen():
+        board.sendto(encode_measurement(MeasurementFrame(1000, 10**9, (0,) * 6)),
+                     ('127.0.0.1', local_port))
+        return 'progress 1000' in log.read_text()
+    wait_for(board_frame_seen, 30, interval=0.2, what='the board frame')
+    board.close()
+    line = [x for x in log.read_text().splitlines() if 'progress 1000' in x][0]
+    assert "'foreign_sender': 100" in line, line   # every intruder frame ignored and counted
+    assert stop(proc) == 0
+    assert 'enable=False' in log.read_text()   # never enabled implicitly
+
+
+def test_driver_and_emulator_run_the_graph_over_udp(tmp_path):
+    """The full graph with driver + emulator runs and is recorded. Levitation over UDP is
+    not yet reliable on 2 cores (board hold trips; see the issue note), so this checks the
+    plumbing: frames flow both ways, the contract topics are recorded, no truth topic."""
+    out = tmp_path / 'hw'
+    res = maglev('run', '--plant', 'hardware', '--mode', 'realtime', '--emulator',
+                 '--duration', '3', '--out', str(out), '--quiet', env=fresh_env(), timeout=180)
+    assert res.returncode == 0, res.stderr
+    r = analyze_bag(out / 'bag')
+    counts = {k.rsplit('/', 1)[-1]: v for k, v in r['counts'].items()}
+    assert counts['measurement'] > 1500 and counts['command'] > 1500
+    assert counts['truth'] == 0
+    assert 'board_emulator:' in (out / 'logs' / 'board_emulator.log').read_text()

@@ -1,0 +1,117 @@
+"""Rig I/O protocol and the board's logic (no ROS, no sockets)."""
+import struct
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from maglev_plant.emulator import Board, Faults
+from maglev_plant.protocol import (CMD_SIZE, MEAS_SIZE, SAFE_STATE, CommandFrame,
+                                   MeasurementFrame, ProtocolError, SequenceCheck,
+                                   decode_command, decode_measurement, encode_command,
+                                   encode_measurement)
+
+
+@given(seq=st.integers(0, 2**32 - 1), t=st.integers(0, 2**64 - 1),
+       counts=st.lists(st.integers(-32768, 32767), min_size=6, max_size=6),
+       status=st.integers(0, 31))
+def test_measurement_round_trip(seq, t, counts, status):
+    f = MeasurementFrame(seq, t, tuple(counts), status)
+    data = encode_measurement(f)
+    assert len(data) == MEAS_SIZE == 36
+    assert decode_measurement(data) == f
+
+
+@given(seq=st.integers(0, 2**32 - 1), ans=st.integers(0, 2**32 - 1),
+       dv=st.tuples(st.floats(-200, 200, width=32), st.floats(-200, 200, width=32)),
+       enable=st.booleans())
+def test_command_round_trip(seq, ans, dv, enable):
+    f = CommandFrame(seq, ans, dv[0], dv[1], enable)
+    data = encode_command(f)
+    assert len(data) == CMD_SIZE == 28
+    assert decode_command(data) == f
+
+
+@settings(max_examples=3000)
+@given(st.binary(min_size=0, max_size=80))
+def test_no_exception_but_protocol_error_escapes_the_decoders(data):
+    for decode in (decode_measurement, decode_command):
+        try:
+            decode(data)
+        except ProtocolError as exc:
+            assert exc.kind in ('length', 'magic', 'version', 'type', 'crc', 'value')
+
+
+@pytest.mark.parametrize('mutate, kind', [
+    (lambda b: b[:-1], 'length'),
+    (lambda b: b'\x00\x00' + b[2:], 'magic'),
+    (lambda b: b[:2] + b'\x07' + b[3:], 'version'),
+    (lambda b: b[:3] + b'\x02' + b[4:], 'type'),
+    (lambda b: b[:20] + bytes([b[20] ^ 1]) + b[21:], 'crc'),
+])
+def test_each_bad_frame_is_named(mutate, kind):
+    good = encode_measurement(MeasurementFrame(1, 2, (1, 2, 3, 4, 5, 6)))
+    with pytest.raises(ProtocolError) as exc:
+        decode_measurement(mutate(good))
+    assert exc.value.kind == kind
+
+
+def test_nan_voltage_is_refused():
+    import zlib
+    body = struct.pack('<HBBIIffB3x', 0x4C4D, 1, 2, 1, 1, float('nan'), 0.0, 1)
+    data = body + struct.pack('<I', zlib.crc32(body))
+    with pytest.raises(ProtocolError, match='value'):
+        decode_command(data)
+
+
+def test_sequence_check_counts_lost_duplicate_and_reordered():
+    s = SequenceCheck()
+    assert [s.accept(n) for n in (1, 2, 2, 5, 4, 6)] == [True, True, False, True, False, True]
+    assert (s.lost, s.duplicate, s.out_of_order) == (2, 1, 1)
+
+
+def _enabled(board, k, dv=(1.0, -1.0)):
+    board.receive(encode_command(CommandFrame(k + 1, k, dv[0], dv[1], True)))
+
+
+def test_board_holds_the_platform_until_enabled(rig):
+    b = Board(rig)
+    for _ in range(50):
+        b.sample(); b.advance()
+    assert b.clamped and np.allclose(b.sim.x, b.sim.model.equilibrium())
+
+
+def test_board_drops_to_safe_state_when_the_computer_dies(rig):
+    b = Board(rig, hold_periods=20)
+    for k in range(100):          # a live computer answers every sample
+        b.sample()
+        _enabled(b, k)
+        b.advance()
+    assert not b.safe
+    dead_at = b.sim.k
+    while not b.safe and b.sim.k < dead_at + 100:   # then it goes silent
+        b.sample(); b.advance()
+    assert b.safe
+    assert b.sim.k - dead_at <= 21              # within the configured hold periods
+    assert b.sample().status & SAFE_STATE
+    assert np.allclose(b.hold.applied(b.sim.k), 0.0)
+
+
+def test_board_rejects_and_counts_bad_command_frames(rig):
+    b = Board(rig)
+    b.receive(b'\x00' * 5)
+    good = encode_command(CommandFrame(1, 0, 1.0, 1.0, True))
+    b.receive(good[:-1] + bytes([good[-1] ^ 0xFF]))
+    b.receive(good)
+    b.receive(good)   # duplicate
+    assert b.rejected == {'length': 1, 'crc': 1}
+    assert b.seqcheck.duplicate == 1
+
+
+def test_stuck_sensor_fault_freezes_one_channel(rig):
+    b = Board(rig, faults=Faults(stuck_channel=0, stuck_at=0.0))
+    for k in range(30):
+        f = b.sample()
+        _enabled(b, k, (50.0, 50.0))
+        b.advance()
+    assert len({b.sample().counts[0] for _ in range(3)}) == 1
