@@ -129,3 +129,69 @@ def test_sensors_quantise_and_are_seeded(rig):
     assert_allclose(si[:2] / lsb_pos, np.round(si[:2] / lsb_pos), atol=1e-9)
     noise = np.array([a.to_si(a.counts(x))[0] for _ in range(2000)])
     assert noise.std() == pytest.approx(rig.sensors.position_noise, rel=0.15)
+
+
+def _write_map(tmp_path, rig, scale_y=1.0):
+    """A tabulated map equal to the analytic law (per unit length), optionally scaled."""
+    import yaml
+    pm, l = rig.permanent_magnets, rig.platform.a2 - rig.platform.a1
+    v = np.linspace(-0.01, 0.01, 21)
+    w = np.linspace(-0.004, 0.004, 9)
+    fy = [[float(-scale_y * (pm.K_y + pm.K_yz * wj) * vi / l) for wj in w] for vi in v]
+    fz = [[float(-(pm.K_z * wj + 0.5 * pm.K_yz * vi * vi) / l) for wj in w] for vi in v]
+    (tmp_path / 'map.yaml').write_text(yaml.safe_dump(
+        {'v': v.tolist(), 'w': w.tolist(), 'f_y': fy, 'f_z': fz}))
+    d = rig.to_dict()
+    d['permanent_magnets']['map_file'] = 'map.yaml'
+    (tmp_path / 'rig.yaml').write_text(yaml.safe_dump(d))
+    return tmp_path / 'rig.yaml'
+
+
+def test_tabulated_pm_map_reproduces_the_analytic_law(tmp_path, rig):
+    from maglev_plant.rig import load_rig
+    mapped = load_rig(_write_map(tmp_path, rig))
+    assert mapped.pm_map is not None and mapped.digest() != rig.digest()
+    x = PlantModel(rig).equilibrium()
+    x[0], x[1], x[4], x[2] = 1e-3, 5e-4, 2e-3, 1e-3     # off-centre: coupling active
+    a = PlantModel(rig).derivative(x, 0, 0, 0, 0)
+    b = PlantModel(mapped).derivative(x, 0, 0, 0, 0)
+    assert_allclose([b[5], b[9]], [a[5], a[9]], rtol=2e-3)   # lateral and yaw: linear in v
+    assert_allclose(b, a, rtol=3e-2, atol=1e-9)   # heave: bilinear grid vs the v² coupling
+
+
+def test_tabulated_map_errors_name_the_problem(tmp_path, rig):
+    import yaml
+    from maglev_plant.rig import RigConfigError, load_rig
+    path = _write_map(tmp_path, rig)
+    m = yaml.safe_load((tmp_path / 'map.yaml').read_text())
+    m['v'] = m['v'][::-1]
+    (tmp_path / 'map.yaml').write_text(yaml.safe_dump(m))
+    with pytest.raises(RigConfigError, match='strictly ascending'):
+        load_rig(path)
+    m['v'] = m['v'][::-1]
+    m['f_y'] = m['f_y'][:-1]
+    (tmp_path / 'map.yaml').write_text(yaml.safe_dump(m))
+    with pytest.raises(RigConfigError, match=r'f_y must be a finite 21x9 table'):
+        load_rig(path)
+    (tmp_path / 'map.yaml').unlink()
+    with pytest.raises(RigConfigError, match='cannot read'):
+        load_rig(path)
+
+
+def test_controller_survives_a_stiffer_tabulated_magnet(tmp_path, rig, poles):
+    """Design on the rig's K_y; the simulator uses a map 20 % more unstable laterally."""
+    from maglev_controller.design import design
+    from maglev_controller.gains import gains_of
+    from maglev_plant.rig import load_rig
+    from maglev_tools.offline import simulate
+    from maglev_tools.scenario import scenario_from_dict
+    mapped = load_rig(_write_map(tmp_path, rig, scale_y=1.2))
+    gains = gains_of(design(rig, poles))
+    gains = type(gains)(**{**gains.__dict__, 'rig_digest': mapped.digest()})
+    sc = scenario_from_dict({'duration': 4.0, 'segments': [{'start': 0.5, 'force_y': 100.0}]})
+    res = simulate(mapped, gains, sc, seed=2)
+    tr = res.truth[-500:]
+    assert np.all(np.abs(tr[:, 10] - tr[:, 11]) < 0.1)              # zero power holds
+    K_y = 1.2 * rig.permanent_magnets.K_y                           # the map's slope
+    expected = -100.0 / (4 * abs(K_y) + 4 * rig.k_b)
+    assert tr[:, 0].mean() == pytest.approx(expected, rel=0.03)      # the real stiffness rules

@@ -28,6 +28,9 @@ permanent_magnets:           # per magnet line (K = k * l), four lines M1..M4
   C_y: 50.0                  # N*s/m, lateral damping, assumed
   K_yz: 6.0e6                # N/m^2, dK_y/dz: lateral/vertical coupling (zero at y = 0), assumed
   linear_range: 0.010        # m, lateral range of the linear law (paper, Fig. 1: +-10 mm)
+  # map_file: pm_map.yaml    # optional: measured force map per unit length (see
+  #                          # docs/rig-parameters.md); the simulator then uses it instead of
+  #                          # the law above, the design still uses K_y and K_z
 
 electromagnets:              # each of the four coils (two opposing pairs)
   turns: 500                 # 1, assumed

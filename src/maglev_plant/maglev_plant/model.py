@@ -29,6 +29,23 @@ N_STATE = len(STATE_NAMES)
 _G2 = (-1.0 / math.sqrt(3.0), 1.0 / math.sqrt(3.0))  # 2-point Gauss-Legendre nodes
 
 
+def _bilinear(m, v: float, w: float) -> tuple[float, float]:
+    """Tabulated (f_y, f_z) [N/m] at (v, w), clamped to the grid."""
+    import bisect
+    vs, ws = m.v, m.w
+    v = min(max(v, vs[0]), vs[-1])
+    w = min(max(w, ws[0]), ws[-1])
+    i = min(max(bisect.bisect_right(vs, v) - 1, 0), len(vs) - 2)
+    j = min(max(bisect.bisect_right(ws, w) - 1, 0), len(ws) - 2)
+    a = (v - vs[i]) / (vs[i + 1] - vs[i])
+    b = (w - ws[j]) / (ws[j + 1] - ws[j])
+    out = []
+    for t in (m.f_y, m.f_z):
+        out.append((1 - a) * ((1 - b) * t[i][j] + b * t[i][j + 1])
+                   + a * ((1 - b) * t[i + 1][j] + b * t[i + 1][j + 1]))
+    return out[0], out[1]
+
+
 @dataclass
 class Sample:
     """One sensor reading in SI units: sensor positions [m] and coil currents [A]."""
@@ -64,6 +81,8 @@ class PlantModel:
                 for g in _G2:
                     pts.append((front * (mid + half * g), side * p.b, half / length))
         self._pts = tuple(pts)  # weight half/length: integral of (K/l) over the line = K
+        self._map = rig.pm_map
+        self._len = length
         self._c = dict(
             m=m, Jy=p.J_y, h=h, mgh=m * GRAVITY * h, a2=p.a2, hem=em.height,
             Ky=pm.K_y, Kz=pm.K_z, Kyz=pm.K_yz, Cy=pm.C_y, Cz=pm.C_z, vlin=pm.linear_range,
@@ -100,9 +119,14 @@ class PlantModel:
             vd = vy + xp * vpsi
             w = z - xp * th + sb * phi
             wd = vz - xp * vth + sb * vphi
-            vc = v if -vlin < v < vlin else math.copysign(vlin, v)
-            f_y = -wt * ((ky + kyz * w) * vc + cy * vd)
-            f_z = -wt * (kz * w + 0.5 * kyz * vc * vc + cz * wd)
+            if self._map is None:
+                vc = v if -vlin < v < vlin else math.copysign(vlin, v)
+                f_y = -wt * ((ky + kyz * w) * vc + cy * vd)
+                f_z = -wt * (kz * w + 0.5 * kyz * vc * vc + cz * wd)
+            else:   # tabulated static law per unit length, linear damping
+                sy, sz = _bilinear(self._map, v, w)
+                f_y = wt * (sy * self._len - cy * vd)
+                f_z = wt * (sz * self._len - cz * wd)
             qy += f_y
             qpsi += xp * f_y
             qz += f_z

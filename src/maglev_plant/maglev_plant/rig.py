@@ -150,6 +150,7 @@ class Rig:
     loop: Any
     limits: Any
     simulation: Any
+    pm_map: 'PmMap | None' = None   # optional tabulated PM force law (map_file)
 
     # --- derived electromagnet constants (linearised about y = 0, i = i0) ---
     @property
@@ -200,12 +201,73 @@ class Rig:
             out[sec] = {f.name: getattr(obj, f.name) for f in fields(obj)}
         return out
 
+    def to_file_dict(self) -> dict[str, Any]:
+        """Like :meth:`to_dict`, with a tabulated PM map inlined (a run folder's rig.yaml
+        stands alone)."""
+        out = self.to_dict()
+        if self.pm_map is not None:
+            out['permanent_magnets']['map_file'] = 'pm_map.yaml'
+        return out
+
     def digest(self) -> str:
         """SHA-256 of the physical parameters (name excluded), to tie gains to a rig."""
         d = self.to_dict()
         d.pop('name')
+        if self.pm_map is not None:
+            d['pm_map'] = self.pm_map.to_dict()
         blob = json.dumps(d, sort_keys=True, separators=(',', ':')).encode()
         return hashlib.sha256(blob).hexdigest()
+
+
+@dataclass(frozen=True)
+class PmMap:
+    """Tabulated static force per unit length of one magnet line [N/m] on a grid of
+    lateral v [m] and vertical w [m] displacement (bilinear interpolation)."""
+
+    v: tuple[float, ...]
+    w: tuple[float, ...]
+    f_y: tuple[tuple[float, ...], ...]   # [i_v][i_w]
+    f_z: tuple[tuple[float, ...], ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {'v': list(self.v), 'w': list(self.w), 'f_y': [list(r) for r in self.f_y],
+                'f_z': [list(r) for r in self.f_z]}
+
+
+def load_pm_map(path: Path, where: str) -> PmMap:
+    """Load and validate a map file (YAML with v, w, f_y, f_z)."""
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise RigConfigError(f'{where}: cannot read {path} ({exc.strerror})') from None
+    except yaml.YAMLError as exc:
+        raise RigConfigError(f'{where}: {path} is not valid YAML: {exc}') from None
+    if not isinstance(data, Mapping):
+        raise RigConfigError(f'{where}: {path} must map v, w, f_y, f_z')
+    grid = {}
+    for key in ('v', 'w'):
+        try:
+            g = tuple(float(x) for x in data[key])
+        except (KeyError, TypeError, ValueError):
+            raise RigConfigError(f'{where}: {path}: {key} must be a list of numbers [m]') from None
+        if len(g) < 2 or any(b <= a for a, b in zip(g, g[1:])) or not all(map(math.isfinite, g)):
+            raise RigConfigError(f'{where}: {path}: {key} must be finite and strictly '
+                                 f'ascending with at least 2 points')
+        if not g[0] <= 0.0 <= g[-1]:
+            raise RigConfigError(f'{where}: {path}: {key} must span 0 (the equilibrium)')
+        grid[key] = g
+    tables = {}
+    for key in ('f_y', 'f_z'):
+        try:
+            t = tuple(tuple(float(x) for x in row) for row in data[key])
+        except (KeyError, TypeError, ValueError):
+            raise RigConfigError(f'{where}: {path}: {key} must be a table of numbers [N/m]') from None
+        if len(t) != len(grid['v']) or any(len(r) != len(grid['w']) for r in t) or \
+                not all(math.isfinite(x) for r in t for x in r):
+            raise RigConfigError(f'{where}: {path}: {key} must be a finite '
+                                 f'{len(grid["v"])}x{len(grid["w"])} table (rows: v, columns: w)')
+        tables[key] = t
+    return PmMap(grid['v'], grid['w'], tables['f_y'], tables['f_z'])
 
 
 def _to_si(where: str, raw: Any, unit: str, is_int: bool) -> float:
@@ -275,7 +337,7 @@ def rig_from_dict(data: Any, source: str = '<dict>') -> Rig:
         if not isinstance(raw_sec, Mapping):
             raise RigConfigError(f'{source}: section {sec!r} is missing or not a mapping; '
                                  f'it needs the fields {", ".join(spec)}')
-        extra = set(raw_sec) - set(spec)
+        extra = set(raw_sec) - set(spec) - ({'map_file'} if sec == 'permanent_magnets' else set())
         if extra:
             raise RigConfigError(f'{source}: {sec}: unknown field(s) {sorted(extra)}; '
                                  f'allowed: {", ".join(spec)}')
@@ -288,7 +350,13 @@ def rig_from_dict(data: Any, source: str = '<dict>') -> Rig:
             _check_range(where, value, fspec)
             values[key] = value
         sections[sec] = _SECTION_CLASSES[sec](**values)
-    rig = Rig(name=str(data.get('name', 'unnamed')), **sections)
+    pm_map = None
+    map_file = data['permanent_magnets'].get('map_file') if isinstance(
+        data.get('permanent_magnets'), Mapping) else None
+    if map_file:
+        base = Path(source).parent if source not in ('<dict>',) else Path.cwd()
+        pm_map = load_pm_map(base / str(map_file), f'{source}: permanent_magnets.map_file')
+    rig = Rig(name=str(data.get('name', 'unnamed')), pm_map=pm_map, **sections)
     _check_cross(rig, source)
     return rig
 

@@ -19,7 +19,9 @@ def rig_of(bag: BagData):
     text = bag.context.get('rig')
     if text:
         try:
-            return rig_from_dict(yaml.safe_load(text), f'{bag.path} (context)')
+            data = yaml.safe_load(text)
+            data.get('permanent_magnets', {}).pop('map_file', None)   # predictions are linear
+            return rig_from_dict(data, f'{bag.path} (context)')
         except RigConfigError as exc:
             bag.warnings.append(f'rig in the bag context is invalid ({exc}); using the default')
     else:

@@ -69,15 +69,11 @@ def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
     """Validate everything and write the run folder; nothing is started here."""
     from maglev_controller.design import design, load_poles, write_gains
     from maglev_controller.gains import load_gains
-    from maglev_plant.rig import load_rig, rig_from_dict
+    from maglev_plant.rig import load_rig
     from .scenario import load_scenario, resolve_scenario_path
     rig = load_rig(o.rig or None)
-    if o.rate and o.rate != rig.loop.rate:
-        d = rig.to_dict()
-        d['loop']['rate'] = float(o.rate)
-        rig = rig_from_dict(d, f'{o.rig or "rig"} with --rate {o.rate:g}')
     sc_path = resolve_scenario_path(o.scenario)
-    sc = load_scenario(sc_path, rig)
+    sc = load_scenario(sc_path, rig)   # limits checked again below with the run's rig
     if o.out:
         run_dir = Path(o.out)
     else:
@@ -88,8 +84,15 @@ def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
         raise RunError(f'{run_dir / "bag"} exists already; choose another --out')
     (run_dir / 'params').mkdir(exist_ok=True)
     (run_dir / 'logs').mkdir(exist_ok=True)
-    rig_file = run_dir / 'rig.yaml'
-    rig_file.write_text(yaml.safe_dump(rig.to_dict(), sort_keys=False))
+    rig_file = run_dir / 'rig.yaml'          # the run's own, self-contained rig file
+    d = rig.to_file_dict()
+    if rig.pm_map is not None:
+        (run_dir / 'pm_map.yaml').write_text(yaml.safe_dump(rig.pm_map.to_dict()))
+    if o.rate:
+        d['loop']['rate'] = float(o.rate)
+    rig_file.write_text(yaml.safe_dump(d, sort_keys=False))
+    rig = load_rig(rig_file)
+    load_scenario(sc_path, rig)
     scenario_file = run_dir / 'scenario.yaml'
     shutil.copyfile(sc_path, scenario_file)
     gains_file = run_dir / 'gains.yaml'
