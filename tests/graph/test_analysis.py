@@ -164,3 +164,36 @@ def test_foreign_bag_is_analysed_as_far_as_it_goes(tmp_path, lockstep_run):
     assert 'no load messages' in text
     assert res['metrics']['samples'] == len(src.columns['measurement'].stamp_ns)
     assert res['metrics']['verdict']['levitated']
+
+
+def test_fast_decoding_in_small_batches_equals_generic(lockstep_run, monkeypatch):
+    from maglev_tools import decode
+    monkeypatch.setattr(decode, 'BATCH', 333)
+    g = read_bag(lockstep_run[0] / 'bag', decode='generic')
+    f = read_bag(lockstep_run[0] / 'bag', decode='fast')
+    for k, a in g.columns.items():
+        if a is not None:
+            assert np.array_equal(a.values, f.columns[k].values), k
+
+
+def test_off_layout_messages_in_a_topic_take_the_generic_path():
+    from maglev_msgs_py.contract import COMMAND_CHANNELS
+    from maglev_tools.bagread import BagData
+    from maglev_tools.decode import FastRows, assemble
+    T = STORE.types
+    rows = []
+    for i in range(10):
+        m = T['sensor_msgs/msg/JointState'](
+            header=T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](sec=i, nanosec=0),
+                                            frame_id='maglev_rig' if i != 4 else 'maglev_xyz'),
+            name=list(COMMAND_CHANNELS), position=np.array([i * 1.5, -i * 0.5]),
+            velocity=np.array([], dtype=float), effort=np.array([], dtype=float))
+        rows.append((1000 + i, bytes(STORE.serialize_cdr(m, 'sensor_msgs/msg/JointState'))))
+    fr = FastRows('command')
+    for r in rows:
+        fr.append(r)
+    col = assemble('command', fr, BagData(None, {}, {}))
+    assert len(fr.misfits) == 1                        # the other frame id: generic path
+    assert list(col.receive_ns) == [r[0] for r in rows]
+    assert_allclose(col.values, [[i * 1.5, -i * 0.5] for i in range(10)])
+    assert list(col.stamp_ns) == [i * 10**9 for i in range(10)]

@@ -103,8 +103,14 @@ def read_bag(path: str | Path, decode: str = 'generic', progress: bool = False) 
             from tqdm import tqdm
             it = tqdm(it, total=sum(x.msgcount for x in conns), unit='msg', desc='reading bag',
                       leave=False)
+        from .decode import FastRows, _JOINT
+        if decode == 'fast':   # decoded in batches while streaming
+            for key in by_topic:
+                if key in _JOINT:
+                    by_topic[key] = FastRows(key)
+        keys = {conn.id: _topic_key(conn.topic) for conn in conns}
         for conn, t_ns, raw in it:
-            by_topic[_topic_key(conn.topic)].append(decoders[conn.id](raw, t_ns))
+            by_topic[keys[conn.id]].append(decoders[conn.id](raw, t_ns))
         for key, rows in by_topic.items():
             out.columns[key] = _assemble(key, rows, out)
     finally:

@@ -108,25 +108,53 @@ def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str) -> di
             'levitated': res['metrics']['verdict']['levitated'], 'watchdog': tm.get('watchdog')}
 
 
+def rate_limit(root: Path, env: dict, seconds: float) -> dict:
+    """Realtime at several rates; the highest with >= 99 % of commands on time."""
+    rows = []
+    for r in (250.0, 500.0, 1000.0, 2000.0):
+        try:
+            rows.append(realtime(root, env, seconds, r, f'rate{int(r)}'))
+        except Exception as exc:
+            rows.append({'rate_hz': r, 'error': str(exc)[-300:]})
+    ok = [x['rate_hz'] for x in rows if (x.get('on_time_fraction') or 0) >= 0.99
+          and x.get('levitated')]
+    return {'rates': rows, 'highest_rate_99_on_time_hz': max(ok) if ok else None}
+
+
 def synthetic_bag(path: Path, minutes: float) -> int:
     """A rig bag of ``minutes`` at 1 kHz: 10 s of offline simulation tiled in time, written
     with the recorder's own writer (raw CDR from rclpy serialisation)."""
-    from rclpy.serialization import serialize_message
+    from maglev_msgs_py import contract as c
     from maglev_controller.design import design, load_poles
     from maglev_controller.gains import gains_of
-    from maglev_msgs_py import contract as c
-    from maglev_msgs_py.convert import (command_to_msg, load_to_msg, measurement_to_msg,
-                                        state_to_msg, truth_to_msg)
-    from maglev_msgs_py.types import Command, Load, Measurement, StateEstimate, Truth
     from maglev_plant.rig import load_rig
+    from .bagread import STORE
     from .bagwrite import BagWriter
     from .offline import simulate
     from .scenario import load_scenario
+    import yaml
     rig = load_rig()
     sc = load_scenario('step100', rig)
     res = simulate(rig, gains_of(design(rig, load_poles())), sc, duration=10.0)
-    import yaml
     ctx = {'rig': yaml.safe_dump(rig.to_dict()), 'scenario_name': 'synthetic', 'mode': 'bench'}
+    T = STORE.types
+    ser = STORE.serialize_cdr
+
+    def header(st):
+        return T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](
+            sec=st // 10**9, nanosec=st % 10**9), frame_id=c.FRAME_ID)
+
+    def joint(st, names, values):
+        return ser(T['sensor_msgs/msg/JointState'](
+            header=header(st), name=list(names), position=np.asarray(values, float),
+            velocity=np.zeros(0), effort=np.zeros(0)), 'sensor_msgs/msg/JointState')
+
+    def wrench(st, w):
+        V = T['geometry_msgs/msg/Vector3']
+        return ser(T['geometry_msgs/msg/WrenchStamped'](header=header(st), wrench=T[
+            'geometry_msgs/msg/Wrench'](force=V(x=0.0, y=float(w[0]), z=0.0),
+                                        torque=V(x=0.0, y=0.0, z=float(w[1])))),
+            'geometry_msgs/msg/WrenchStamped')
     topics = [(c.resolve(t), t.msgtype, t.qos) for t in (c.MEASUREMENT, c.STATE, c.COMMAND,
                                                           c.LOAD, c.TRUTH)]
     n = int(minutes * 60_000)
@@ -134,13 +162,13 @@ def synthetic_bag(path: Path, minutes: float) -> int:
         for k in range(n):
             j = k % len(res.t)
             st = k * 1_000_000
-            for (topic, _, _), msg in zip(topics, (
-                    measurement_to_msg(Measurement(st, res.meas[j])),
-                    state_to_msg(StateEstimate(st, res.z_hat[j])),
-                    command_to_msg(Command(st, res.u[j])),
-                    load_to_msg(Load(st, *res.load[j])),
-                    truth_to_msg(Truth(st, res.truth[j])))):
-                w.write(topic, st, bytes(serialize_message(msg)))
+            for (topic, _, _), raw in zip(topics, (
+                    joint(st, c.MEASUREMENT.channels, res.meas[j]),
+                    joint(st, c.STATE.channels, res.z_hat[j]),
+                    joint(st, c.COMMAND.channels, res.u[j]),
+                    wrench(st, res.load[j]),
+                    joint(st, c.TRUTH.channels, res.truth[j]))):
+                w.write(topic, st, bytes(raw))
     return n
 
 
@@ -202,8 +230,7 @@ def main(argv: list[str] | None = None) -> int:
         ('offline', lambda: offline(seconds=2.0 if q else 10.0)),
         ('lockstep', lambda: lockstep(root, env, 5.0 if q else 60.0, 1 if q else 3)),
         ('realtime', lambda: realtime(root, env, 5.0 if q else 60.0, 1000.0, 'rt1000')),
-        ('rate_limit', lambda: [realtime(root, env, 5.0 if q else 15.0, r, f'rt{int(r)}')
-                                for r in (250.0, 500.0, 1000.0, 2000.0)]),
+        ('rate_limit', lambda: rate_limit(root, env, 5.0 if q else 15.0)),
         ('decoding', lambda: decoding(root, 1.0 if q else 10.0, 1)),
         ('analysis', lambda: analysis_scaling(root, env)),
     ]

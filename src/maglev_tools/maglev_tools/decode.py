@@ -54,8 +54,8 @@ def assemble(key: str, rows: list, out) -> Any:
             for s in statuses:
                 out.diagnostics.append({'receive_ns': t, 'stamp_ns': st, **s})
         return None
-    if key in _JOINT and rows and len(rows[0]) == 2:     # fast path: raw bytes
-        return _assemble_fast(key, rows, out)
+    if key in _JOINT and (isinstance(rows, FastRows) or (rows and len(rows[0]) == 2)):
+        return _assemble_fast(key, rows, out)      # fast path: raw bytes
     if key in _JOINT:
         names = _JOINT[key].channels
         good = [r for r in rows if len(r[3]) == len(names) and (not r[2] or tuple(r[2]) == names)]
@@ -75,18 +75,67 @@ def assemble(key: str, rows: list, out) -> Any:
     return Columns(key, tuple(names), rx, st, vals)
 
 
-def _assemble_fast(key: str, rows: list, out):
-    """Vectorised JointState columns; a topic with any message off the fixed layout is
-    decoded generically instead (always the same result as rosbags)."""
+BATCH = 20000   # messages decoded at once on the fast path (bounds the raw bytes held)
+
+
+class FastRows:
+    """One JointState topic on the fast path, decoded in batches: at most BATCH raw
+    messages are held at a time. Every batch is decoded against the layout of the topic's
+    first message; messages off that layout are kept raw for the generic decoder."""
+
+    def __init__(self, key: str) -> None:
+        self.key = key
+        self.ref: bytes | None = None
+        self.pending: list[tuple[int, bytes]] = []
+        self.parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.misfits: list[tuple[int, bytes]] = []
+
+    def append(self, row: tuple[int, bytes]) -> None:
+        if self.ref is None:
+            self.ref = row[1]
+        self.pending.append(row)
+        if len(self.pending) >= BATCH:
+            self.flush()
+
+    def flush(self) -> None:
+        from .fastcdr import decode_many
+        if not self.pending:
+            return
+        # the reference goes first: it fixes the layout and always matches itself;
+        # st/pos hold the matching messages only, in order (reference first)
+        st, pos, got, match = decode_many([self.ref] + [r[1] for r in self.pending])
+        m = match[1:]
+        if got != _JOINT[self.key].channels:
+            m[:] = False
+        if m.any():
+            rx = np.fromiter((r[0] for r, ok in zip(self.pending, m) if ok), dtype=np.int64,
+                             count=int(m.sum()))
+            self.parts.append((rx, st[1:], pos[1:]))
+        self.misfits += [r for r, ok in zip(self.pending, m) if not ok]
+        self.pending = []
+
+
+def _assemble_fast(key: str, rows, out):
+    """Vectorised JointState columns; off-layout messages go through rosbags (the values
+    are the same either way: tests compare both paths field by field)."""
     from .bagread import Columns
-    from .fastcdr import decode_many
     names = _JOINT[key].channels
-    st, pos, got, match = decode_many([r[1] for r in rows])
-    if got == names and match.all():
-        rx = np.fromiter((r[0] for r in rows), dtype=np.int64, count=len(rows))
+    if not isinstance(rows, FastRows):
+        fr = FastRows(key)
+        for r in rows:
+            fr.append(r)
+        rows = fr
+    rows.flush()
+    if not rows.misfits:
+        if not rows.parts:
+            return Columns(key, names, np.zeros(0, np.int64), np.zeros(0, np.int64),
+                           np.zeros((0, len(names))))
+        rx, st, pos = (np.concatenate(x) for x in zip(*rows.parts))
         return Columns(key, names, rx, st, pos)
     generic = decoder_for(_Conn('sensor_msgs/msg/JointState'), key)
-    return assemble(key, [generic(raw, t) for t, raw in rows], out)
+    fast = [(t, s_, names, p) for rx, st, pos in rows.parts for t, s_, p in zip(rx, st, pos)]
+    slow = [generic(raw, t) for t, raw in rows.misfits]
+    return assemble(key, sorted(fast + slow, key=lambda r: r[0]), out)
 
 
 class _Conn:

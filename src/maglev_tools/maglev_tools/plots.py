@@ -37,17 +37,32 @@ def figure4(res: dict[str, Any], path: str | Path) -> Path:
         ax[2, j].axhspan(-0.01 * i0, 0.01 * i0, color='C2', alpha=0.15, label='±1 % of i0')
         ax[2, j].set_ylabel(f'Δi_{name} [A]')
         ax[2, j].legend(loc='upper right', fontsize=8)
-    if has_truth:
-        from maglev_msgs_py import contract as c
+    from maglev_msgs_py import contract as c
+    if has_truth:   # observer error (left) and loop timing (right)
         ts, z = true_state(bag, rig)
         est = bag.columns[c.STATE.name]
         idx = np.searchsorted(ts, est.stamp_ns).clip(0, len(ts) - 1)
         t_est = (est.stamp_ns - ts[0]) * 1e-9
-        for j, (k, label) in enumerate(((6, 'y_a'), (2, 'vy_a'))):
-            err = est.values[:, k] - z[idx, k]
-            ax[3, j].plot(t_est, err * 1e6 if k == 6 else err * 1e3, lw=0.6, color='C4')
-            ax[3, j].set_ylabel(f'{label} est − true [{"µm" if k == 6 else "mm/s"}]')
-            ax[3, j].set_title(f'observer error, {label}')
+        ax[3, 0].plot(t_est, (est.values[:, 6] - z[idx, 6]) * 1e6, lw=0.6, color='C4')
+        ax[3, 0].set_ylabel('y_a est − true [µm]', color='C4')
+        tw = ax[3, 0].twinx()
+        tw.plot(t_est, (est.values[:, 2] - z[idx, 2]) * 1e3, lw=0.6, color='C5', alpha=0.7)
+        tw.set_ylabel('vy_a est − true [mm/s]', color='C5')
+        ax[3, 0].set_title('observer error (position, velocity)')
+    meas, cmd = bag.columns.get(c.MEASUREMENT.name), bag.columns.get(c.COMMAND.name)
+    if has_truth and meas is not None and cmd is not None and len(cmd.stamp_ns):
+        rx = dict(zip(meas.stamp_ns.tolist(), meas.receive_ns.tolist()))
+        pairs = [(st, r - rx[st]) for st, r in zip(cmd.stamp_ns.tolist(), cmd.receive_ns.tolist())
+                 if st in rx]
+        if pairs:
+            p = np.array(pairs, dtype=float)
+            t0 = meas.stamp_ns.min()
+            ax[3, 1].plot((p[:, 0] - t0) * 1e-9, p[:, 1] * 1e-6, '.', ms=1.5, color='C7')
+            ax[3, 1].axhline(s.t[1] * 1e3 if len(s.t) > 1 else 1.0, color='C3', lw=0.8,
+                             ls='--', label='one period')
+            ax[3, 1].set_ylabel('sensor→command [ms]')
+            ax[3, 1].set_title('loop timing (receive times at the recorder)')
+            ax[3, 1].legend(loc='upper right', fontsize=8)
     for a in ax[-1]:
         a.set_xlabel('time [s]')
     ctx = res.get('context', {})
