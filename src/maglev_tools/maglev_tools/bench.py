@@ -189,11 +189,12 @@ def analysis_scaling(root: Path, env: dict) -> dict:
         bag = root / f'synthetic-{minutes:g}min'
         if not (bag / 'metadata.yaml').exists():
             synthetic_bag(bag, minutes)
-        code = ('import resource, time, sys; t = time.perf_counter(); '
+        # VmHWM of the child itself: ru_maxrss would inherit the parent's high-water mark
+        code = ('import time; t = time.perf_counter(); '
                 'from maglev_tools.analysis import analyze_bag; '
                 f'analyze_bag({str(bag)!r}, decode="fast"); '
-                'print(time.perf_counter() - t, '
-                'resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)')
+                'hwm = [l for l in open("/proc/self/status") if l.startswith("VmHWM")][0]; '
+                'print(time.perf_counter() - t, hwm.split()[1])')
         res = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
                              text=True, check=True)
         wall, rss_kb = res.stdout.split()
