@@ -44,15 +44,26 @@ def test_frames_from_another_sender_are_ignored_and_counted(tmp_path):
 
 
 def test_driver_and_emulator_run_the_graph_over_udp(tmp_path):
-    """The full graph with driver + emulator runs and is recorded. Levitation over UDP is
-    not yet reliable on 2 cores (board hold trips; see the issue note), so this checks the
-    plumbing: frames flow both ways, the contract topics are recorded, no truth topic."""
+    """The full graph with driver + emulator over UDP on 127.0.0.1: frames flow both ways,
+    the contract topics are recorded (no truth: it is hardware), and when the computer side
+    stops the board goes to the safe state on its own within its hold periods.
+
+    Levitation over UDP is NOT asserted: on this 2-core machine it succeeded in most runs
+    but not all (a limit cycle on the stops in the others); see the issue note."""
+    import re
     out = tmp_path / 'hw'
     res = maglev('run', '--plant', 'hardware', '--mode', 'realtime', '--emulator',
-                 '--duration', '3', '--out', str(out), '--quiet', env=fresh_env(), timeout=180)
+                 '--duration', '4', '--out', str(out), '--quiet', env=fresh_env(), timeout=180)
     assert res.returncode == 0, res.stderr
-    r = analyze_bag(out / 'bag')
-    counts = {k.rsplit('/', 1)[-1]: v for k, v in r['counts'].items()}
+    hw = analyze_bag(out / 'bag')
+    counts = {k.rsplit('/', 1)[-1]: v for k, v in hw['counts'].items()}
     assert counts['measurement'] > 1500 and counts['command'] > 1500
-    assert counts['truth'] == 0
-    assert 'board_emulator:' in (out / 'logs' / 'board_emulator.log').read_text()
+    assert counts['load'] > 0 and counts['truth'] == 0
+    drv = [d for d in hw['_bag'].diagnostics if d['name'] == 'maglev/hardware_driver']
+    assert drv and int(drv[-1]['values']['commands_sent']) > 1500
+    log = (out / 'logs' / 'board_emulator.log').read_text()
+    m = re.search(r'safe state: True, tripped at (\d+), last command answered (\d+), hold (\d+)',
+                  log)
+    assert m, log
+    tripped, last, hold = map(int, m.groups())
+    assert tripped - last <= hold + 2                    # safe within the configured periods

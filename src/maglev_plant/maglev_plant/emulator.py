@@ -42,7 +42,7 @@ class Faults:
 class Board:
     """The board's logic without sockets (tested directly)."""
 
-    def __init__(self, rig, seed: int = 0, hold_periods: int = 20, faults: Faults | None = None,
+    def __init__(self, rig, seed: int = 0, hold_periods: int = 100, faults: Faults | None = None,
                  scenario=None) -> None:
         from .watchdog import CommandHold
         self.sim = Simulator(rig, seed)
@@ -115,7 +115,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--scenario', default='', help='load profile played on the board clock')
     p.add_argument('--bind', default='127.0.0.1:47800', help='board address (host:port)')
     p.add_argument('--computer', default='127.0.0.1:47801', help='where frames go')
-    p.add_argument('--hold-periods', type=int, default=20)
+    p.add_argument('--hold-periods', type=int, default=100,
+                   help='samples a command is held before the safe state (docs/io-protocol.md)')
     p.add_argument('--duration', type=float, default=0.0, help='s of samples (0: forever)')
     p.add_argument('--seed', type=int, default=0)
     for name in ('drop', 'duplicate', 'reorder', 'corrupt', 'delay-ms', 'stuck-at',
@@ -176,7 +177,9 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         sock.close()
         print(f'board_emulator: {board.sim.k} samples, safe state: {board.safe}, '
-              f'tripped at {board.hold.tripped_at}, rejected {board.rejected}', flush=True)
+              f'tripped at {board.hold.tripped_at}, last command answered '
+              f'{board.hold.newest_k}, hold {board.hold.max_age}, rejected {board.rejected}',
+              flush=True)
     return 0
 
 

@@ -220,9 +220,12 @@ class Graph:
         return [n for n, p in self.procs.items() if p.poll() not in (None, 0)]
 
     def stop(self, timeout: float = 10.0) -> dict[str, int | None]:
-        """SIGINT everyone but the recorder, then the recorder; SIGKILL what hangs."""
-        order = [n for n in self.procs if n != 'recorder'] + ['recorder']
-        for group in (order[:-1], order[-1:]):
+        """SIGINT the nodes, then the recorder, then a board emulator; SIGKILL what hangs."""
+        board = ['board_emulator'] if 'board_emulator' in self.procs else []
+        nodes = [n for n in self.procs if n not in ('recorder', 'board_emulator')]
+        # recorder after the nodes (it drains); the board last: by then the computer has
+        # been silent longer than the board's hold, so it went to its safe state by itself
+        for group in (nodes, ['recorder'], board):
             for n in group:
                 if n in self.procs and self.procs[n].poll() is None:
                     self.procs[n].send_signal(signal.SIGINT)

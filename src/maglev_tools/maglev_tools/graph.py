@@ -75,13 +75,13 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
         NodeSpec('maglev_tools', 'injector', 'injector',
                  {**common, 'scenario': str(scenario_file), **sim_time}),
         NodeSpec(pkg, exe, 'plant_sim', {
-            **common, 'mode': o.mode, 'seed': o.seed, 'duration': duration,
+            **common, 'mode': o.mode, 'seed': int(o.seed), 'duration': float(duration),
             'watchdog_periods': o.watchdog_periods,
             'clock_divider': 1 if o.mode == 'lockstep' else 10,   # realtime: 100 Hz at 1 kHz
             'wait_for_load': o.mode == 'lockstep', 'wait_recorder': True})
         if o.plant == 'sim' else
         NodeSpec(pkg, exe, 'hardware_driver', {
-            **common, 'duration': duration, 'enable': o.enable or o.emulator}),
+            **common, 'duration': float(duration), 'enable': bool(o.enable or o.emulator)}),
     ]
     for spec in nodes:
         spec.parameters.update(o.overrides.get(spec.name, {}))
