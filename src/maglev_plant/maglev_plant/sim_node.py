@@ -39,7 +39,7 @@ class PlantSimNode(Node):
         seed = declare(self, 'seed', 0, 'seed of the sensor noise', lo=0, hi=2**31 - 1)
         self.duration = declare(self, 'duration', 0.0, 'run length [s] (0: until stopped)',
                                 lo=0.0, hi=1e6)
-        wd = declare(self, 'watchdog_periods', 20, 'command age [periods] that trips the '
+        wd = declare(self, 'watchdog_periods', 100, 'command age [periods] that trips the '
                      'watchdog to zero voltage', lo=1, hi=100000)
         self.wait_for_load = declare(self, 'wait_for_load', False,
                                      'lockstep: also wait for the load of each sample')

@@ -30,7 +30,7 @@ class RunOptions:
     gains: str = ''            # gains file; '': design at preparation
     poles: str = ''
     namespace: str = DEFAULT_NAMESPACE
-    watchdog_periods: int = 20
+    watchdog_periods: int = 100
     flush_interval: float = 0.5
     enable: bool = False       # hardware: drive the amplifiers (explicit)
     emulator: bool = False     # hardware: also start the board emulator on 127.0.0.1
