@@ -111,7 +111,7 @@ def test_board_rejects_and_counts_bad_command_frames(rig):
 def test_stuck_sensor_fault_freezes_one_channel(rig):
     b = Board(rig, faults=Faults(stuck_channel=0, stuck_at=0.0))
     for k in range(30):
-        f = b.sample()
+        b.sample()
         _enabled(b, k, (50.0, 50.0))
         b.advance()
     assert len({b.sample().counts[0] for _ in range(3)}) == 1

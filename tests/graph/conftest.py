@@ -4,20 +4,21 @@ import pytest
 from rosgraph import fresh_env, maglev
 
 
-@pytest.fixture(scope='session')
-def lockstep_run(tmp_path_factory):
+def _lockstep(tmp_path_factory, name: str):
     """The paper's test: 100 N lateral step at the centre, lockstep, seed 1, 5 s."""
-    out = tmp_path_factory.mktemp('lockstep') / 'run'
+    out = tmp_path_factory.mktemp(name) / 'run'
     res = maglev('run', '--scenario', 'step100', '--duration', '5', '--seed', '1', '--out',
                  str(out), '--quiet', env=fresh_env())
     assert res.returncode == 0, res.stdout + res.stderr
     return out, res
+
+
+@pytest.fixture(scope='session')
+def lockstep_run(tmp_path_factory):
+    return _lockstep(tmp_path_factory, 'lockstep')
 
 
 @pytest.fixture(scope='session')
 def lockstep_rerun(tmp_path_factory):
-    out = tmp_path_factory.mktemp('lockstep2') / 'run'
-    res = maglev('run', '--scenario', 'step100', '--duration', '5', '--seed', '1', '--out',
-                 str(out), '--quiet', env=fresh_env())
-    assert res.returncode == 0, res.stdout + res.stderr
-    return out, res
+    """A second, independent run with the same rig, scenario and seed."""
+    return _lockstep(tmp_path_factory, 'lockstep2')

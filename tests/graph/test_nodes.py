@@ -1,6 +1,5 @@
 """Issue 3: executables where `ros2 run` looks, parameters, clean shutdown, realtime."""
 import signal
-import subprocess
 
 import pytest
 import rclpy

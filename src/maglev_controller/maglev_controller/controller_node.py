@@ -5,8 +5,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import InterfaceError, command_to_msg, state_from_msg
-from maglev_msgs_py.runtime import OK, WARN, Diagnostics, declare, publisher, run, subscribe
+from maglev_msgs_py.convert import command_to_msg, state_from_msg
+from maglev_msgs_py.runtime import OK, WARN, Diagnostics, accept, declare, publisher, run, subscribe
 from maglev_msgs_py.types import Command
 from maglev_plant.rig import load_rig
 
@@ -32,11 +32,8 @@ class ControllerNode(Node):
                                f'{gains.rate_hz:g} Hz, limit +-{gains.dv_limit:g} V')
 
     def _on_state(self, msg: JointState) -> None:
-        try:
-            s = state_from_msg(msg)
-        except InterfaceError as exc:
-            self.rejected += 1
-            self.get_logger().warn(f'rejected state: {exc}', throttle_duration_sec=1.0)
+        s = accept(self, state_from_msg, msg, 'state')
+        if s is None:
             return
         if s.stamp_ns <= self.last_stamp:
             self.duplicates += 1

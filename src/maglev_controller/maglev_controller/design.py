@@ -113,12 +113,8 @@ def load_poles(path: str | Path | None = None) -> PoleSet:
     if path is None:
         from maglev_plant.paths import share_path
         path = share_path('maglev_controller', 'config', 'poles.yaml')
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except OSError as exc:
-        raise PoleSetError(f'{path}: cannot read the pole file ({exc.strerror})') from None
-    except yaml.YAMLError as exc:
-        raise PoleSetError(f'{path}: not valid YAML: {exc}') from None
+    from maglev_plant.files import read_yaml
+    data, _ = read_yaml(path, PoleSetError, 'pole file')
     return pole_set_from_dict(data, str(path))
 
 

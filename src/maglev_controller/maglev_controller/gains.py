@@ -6,7 +6,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from maglev_plant.rig import Rig
 
@@ -82,13 +81,8 @@ def check_rig(g: Gains, rig: Rig, source: str = 'gains') -> None:
 
 
 def load_gains(path: str | Path, rig: Rig | None = None) -> Gains:
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise GainsError(f'{path}: cannot read the gains file ({exc.strerror})') from None
-    except yaml.YAMLError as exc:
-        raise GainsError(f'{path}: not valid YAML: {exc}') from None
+    from maglev_plant.files import read_yaml
+    data, _ = read_yaml(path, GainsError, 'gains file')
     return gains_from_dict(data, str(path), rig)
 
 

@@ -5,9 +5,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import (InterfaceError, innovation_to_msg, measurement_from_msg,
-                                    state_to_msg)
-from maglev_msgs_py.runtime import OK, WARN, Diagnostics, declare, publisher, run, subscribe
+from maglev_msgs_py.convert import innovation_to_msg, measurement_from_msg, state_to_msg
+from maglev_msgs_py.runtime import OK, WARN, Diagnostics, accept, declare, publisher, run, subscribe
 from maglev_msgs_py.types import Innovation, StateEstimate
 from maglev_plant.rig import load_rig
 
@@ -35,11 +34,8 @@ class ObserverNode(Node):
                                f'{gains.rate_hz:g} Hz')
 
     def _on_measurement(self, msg: JointState) -> None:
-        try:
-            m = measurement_from_msg(msg)
-        except InterfaceError as exc:
-            self.rejected += 1   # keep the last valid estimate; count it
-            self.get_logger().warn(f'rejected measurement: {exc}', throttle_duration_sec=1.0)
+        m = accept(self, measurement_from_msg, msg, 'measurement')
+        if m is None:        # keep the last valid estimate; counted
             return
         if m.stamp_ns <= self.last_stamp:
             self.duplicates += 1

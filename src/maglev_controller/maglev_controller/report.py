@@ -30,7 +30,6 @@ def format_report(d: Design) -> str:
              r['observer_error'])):
         lines += ['', f'{name}: requested vs achieved, s = ln(z)/T [rad/s]  '
                       f'(max |Δz| = {err:.1e})']
-        from .design import _match  # same optimal pairing as the check
         req_s = sorted(req, key=lambda z: (-abs(z), np.angle(z)))
         ach_left = list(ach)
         for z in req_s:

@@ -129,6 +129,19 @@ def spin(node: Node, stop: Callable[[], bool] = lambda: False, service_period: f
             raise ExternalShutdownException()
 
 
+def accept(node: Node, convert: Callable[[Any], Any], msg, what: str) -> Any:
+    """``convert(msg)``, or None for a message off the contract: counted in
+    ``node.rejected`` (reported on /diagnostics) and logged, throttled. The node keeps its
+    last valid input and keeps running."""
+    from .convert import InterfaceError
+    try:
+        return convert(msg)
+    except InterfaceError as exc:
+        node.rejected = getattr(node, 'rejected', 0) + 1
+        node.get_logger().warn(f'rejected {what}: {exc}', throttle_duration_sec=1.0)
+        return None
+
+
 def declare(node: Node, name: str, default: Any, description: str, *,
             lo: float | None = None, hi: float | None = None, choices: tuple[str, ...] = (),
             read_only: bool = True) -> Any:

@@ -11,16 +11,14 @@ from __future__ import annotations
 import socket
 import threading
 
-import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import (InterfaceError, command_from_msg, measurement_to_msg,
-                                    ns_to_stamp)
-from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, declare,
+from maglev_msgs_py.convert import command_from_msg, measurement_to_msg, ns_to_stamp
+from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, accept, declare,
                                     publisher, run, subscribe)
 from maglev_msgs_py.types import Measurement
 
@@ -63,7 +61,8 @@ class HardwareDriverNode(Node):
         self.sub_cmd = subscribe(self, JointState, c.COMMAND, self._on_command)
         self.diag = Diagnostics(self, 'maglev_rig/io_board')
         self.seq = SequenceCheck()
-        self.rejected: dict[str, int] = {}
+        self.rejects: dict[str, int] = {}     # frames refused, by kind
+        self.rejected = 0                     # ROS messages off the contract
         self.cmd_seq = 0
         self.answered = 0
         self.status = 0
@@ -92,7 +91,7 @@ class HardwareDriverNode(Node):
         return SetParametersResult(successful=True)
 
     def _reject(self, kind: str) -> None:
-        self.rejected[kind] = self.rejected.get(kind, 0) + 1
+        self.rejects[kind] = self.rejects.get(kind, 0) + 1
 
     def _rx_loop(self) -> None:
         while not self._stop.is_set():
@@ -123,16 +122,14 @@ class HardwareDriverNode(Node):
             if f.seq % 1000 == 0:
                 self._publish_diag()
                 self.get_logger().info(f'progress {f.seq}/{self.n_samples or "-"}, lost '
-                                       f'{self.seq.lost}, rejected {self.rejected}')
+                                       f'{self.seq.lost}, rejected {self.rejects}')
             if self.n_samples and self.samples >= self.n_samples:
                 self._done = True
                 return
 
     def _on_command(self, msg: JointState) -> None:
-        try:
-            cmd = command_from_msg(msg)
-        except InterfaceError:
-            self._reject('bad_command_message')
+        cmd = accept(self, command_from_msg, msg, 'command')
+        if cmd is None:
             return
         self.answered += 1
         enable = self.enable_requested and self.answered > self.warmup
@@ -144,13 +141,14 @@ class HardwareDriverNode(Node):
     def _publish_diag(self) -> None:
         with self.lock:
             st, n = self.status, self.samples
-        level = ERROR if st & (SAFE_STATE | AMP_FAULT) else (WARN if self.rejected or
+        level = ERROR if st & (SAFE_STATE | AMP_FAULT) else (WARN if self.rejects or
                                                             self.seq.lost else OK)
         self.diag.publish(level, 'board in safe state' if st & SAFE_STATE else 'running',
                           samples=n, lost=self.seq.lost, duplicate=self.seq.duplicate,
                           out_of_order=self.seq.out_of_order, status=st,
                           enabled=self.enable_requested, commands_sent=self.cmd_seq,
-                          **{f'rejected_{k}': v for k, v in self.rejected.items()})
+                          rejected_messages=self.rejected,
+                          **{f'rejected_{k}': v for k, v in self.rejects.items()})
 
     def _check_done(self) -> None:
         if self._done:

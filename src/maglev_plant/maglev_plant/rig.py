@@ -12,7 +12,6 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Mapping
 
-import yaml
 
 MU0 = 4e-7 * math.pi  # H/m, vacuum permeability
 GRAVITY = 9.81  # m/s^2
@@ -236,12 +235,8 @@ class PmMap:
 
 def load_pm_map(path: Path, where: str) -> PmMap:
     """Load and validate a map file (YAML with v, w, f_y, f_z)."""
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise RigConfigError(f'{where}: cannot read {path} ({exc.strerror})') from None
-    except yaml.YAMLError as exc:
-        raise RigConfigError(f'{where}: {path} is not valid YAML: {exc}') from None
+    from .files import read_yaml
+    data, _ = read_yaml(path, RigConfigError, f'map file of {where}')
     if not isinstance(data, Mapping):
         raise RigConfigError(f'{where}: {path} must map v, w, f_y, f_z')
     grid = {}
@@ -385,13 +380,7 @@ def _check_cross(rig: Rig, source: str) -> None:
 
 def load_rig(path: str | Path | None = None) -> Rig:
     """Load and validate a rig YAML file (default: the shipped ``config/rig.yaml``)."""
+    from .files import read_yaml
     path = Path(path) if path is not None else default_rig_path()
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise RigConfigError(f'{path}: cannot read the rig file ({exc.strerror})') from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise RigConfigError(f'{path}: not valid YAML: {exc}') from None
+    data, _ = read_yaml(path, RigConfigError, 'rig file')
     return rig_from_dict(data, str(path))

@@ -17,10 +17,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import (InterfaceError, command_from_msg, load_from_msg,
+from maglev_msgs_py.convert import (command_from_msg, load_from_msg,
                                     measurement_to_msg, ns_to_stamp, truth_to_msg)
-from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, declare, publisher,
-                                    run, subscribe)
+from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, accept, declare,
+                                    publisher, run, subscribe)
 from maglev_msgs_py.types import Measurement, Truth
 
 from .rig import load_rig
@@ -120,11 +120,8 @@ class PlantSimNode(Node):
 
     # ------------------------------------------------------------------ inputs
     def _on_command(self, msg: JointState) -> None:
-        try:
-            cmd = command_from_msg(msg)
-        except InterfaceError as exc:
-            self.rejected += 1
-            self.get_logger().warn(f'rejected command: {exc}', throttle_duration_sec=1.0)
+        cmd = accept(self, command_from_msg, msg, 'command')
+        if cmd is None:
             return
         with self.lock:
             self.hold.offer(cmd.stamp_ns, cmd.dv)
@@ -137,11 +134,8 @@ class PlantSimNode(Node):
         return self.mode == 'lockstep' or (self.sim.k < self.warmup and not self._rt_started)
 
     def _on_load(self, msg: WrenchStamped) -> None:
-        try:
-            w = load_from_msg(msg)
-        except InterfaceError as exc:
-            self.rejected += 1
-            self.get_logger().warn(f'rejected load: {exc}', throttle_duration_sec=1.0)
+        w = accept(self, load_from_msg, msg, 'load')
+        if w is None:
             return
         k = int(round(w.stamp_ns / self.sim.period_ns))
         with self.lock:

@@ -6,7 +6,6 @@ Ctrl-C), stops the rest in order (recorder last, so it drains), and prints the s
 """
 from __future__ import annotations
 
-import argparse
 import datetime as dt
 import os
 import re

@@ -16,7 +16,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from maglev_plant.rig import Rig
 
@@ -164,14 +163,9 @@ def resolve_scenario_path(name_or_path: str | Path) -> Path:
 
 def load_scenario(name_or_path: str | Path, rig: Rig | None = None) -> Scenario:
     """Load, validate and (with ``rig``) check a scenario against the rig's load limits."""
+    from maglev_plant.files import read_yaml
     path = resolve_scenario_path(name_or_path)
-    try:
-        text = path.read_text()
-        data = yaml.safe_load(text)
-    except OSError as exc:
-        raise ScenarioError(f'{path}: cannot read the scenario ({exc.strerror})') from None
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f'{path}: not valid YAML: {exc}') from None
+    data, text = read_yaml(path, ScenarioError, 'scenario')
     sc = scenario_from_dict(data, str(path), text)
     if rig is not None:
         check_limits(sc, rig, str(path))
