@@ -57,10 +57,10 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path):
     assert res.returncode == 0, res.stderr
     hw = analyze_bag(out / 'bag')
     counts = {k.rsplit('/', 1)[-1]: v for k, v in hw['counts'].items()}
-    assert counts['measurement'] > 1500 and counts['command'] > 1500
+    assert counts['measurement'] > 500 and counts['command'] > 500   # realtime: lossy recorder
     assert counts['load'] > 0 and counts['truth'] == 0
     drv = [d for d in hw['_bag'].diagnostics if d['name'] == 'maglev/hardware_driver']
-    assert drv and int(drv[-1]['values']['commands_sent']) > 1500
+    assert drv and int(drv[-1]['values']['commands_sent']) > 2000    # the driver's own count
     log = (out / 'logs' / 'board_emulator.log').read_text()
     m = re.search(r'safe state: True, tripped at (\d+), last command answered (\d+), hold (\d+)',
                   log)

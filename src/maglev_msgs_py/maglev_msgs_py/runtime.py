@@ -87,12 +87,25 @@ def spin(node: Node, stop: Callable[[], bool] = lambda: False, service_period: f
     Measured on the rig graph: rclpy's executor spends ~300 us of CPU per message on
     rebuilding its wait set; this loop removes that from the 1 kHz path.
     """
-    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-    std = rclpy.executors.SingleThreadedExecutor(context=node.context)
-    std.add_node(node)
-    hot = [s for s in node.subscriptions if isinstance(s.callback_group, HotGroup)]
     ctx = node.context
     quiet_gc()
+    try:
+        std = rclpy.executors.SingleThreadedExecutor(context=ctx)
+        std.add_node(node)
+        _lean_loop(node, std, ctx, stop, service_period)
+    except (ExternalShutdownException, KeyboardInterrupt):
+        raise
+    except Exception:
+        if not ctx.ok():   # shut down (Ctrl-C, SIGTERM) at any point here: not an error
+            raise ExternalShutdownException() from None
+        raise
+    if not ctx.ok():
+        raise ExternalShutdownException()
+
+
+def _lean_loop(node: Node, std, ctx, stop, service_period: float) -> None:
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    hot = [s for s in node.subscriptions if isinstance(s.callback_group, HotGroup)]
     with contextlib.ExitStack() as stack:
         for s in hot:
             stack.enter_context(s.handle)
@@ -101,32 +114,23 @@ def spin(node: Node, stop: Callable[[], bool] = lambda: False, service_period: f
         by_ptr = {s.handle.pointer: s for s in hot}
         timeout_ns = int(service_period * 1e9)
         next_service = 0.0
-        try:
-            while ctx.ok() and not stop():
-                if hot:
-                    ws.clear_entities()
-                    for s in hot:
-                        ws.add_subscription(s.handle)
-                    ws.wait(timeout_ns)
-                    for ptr in ws.get_ready_entities('subscription'):
-                        s = by_ptr[ptr]
-                        while True:          # drain: every queued message of this topic
-                            got = s.handle.take_message(s.msg_type, s.raw)
-                            if got is None:
-                                break
-                            s.callback(got[0])
-                now = time.monotonic()
-                if now >= next_service or not hot:
-                    std.spin_once(timeout_sec=0 if hot else service_period)
-                    next_service = now + service_period
-        except (ExternalShutdownException, KeyboardInterrupt):
-            raise
-        except Exception:
-            if not ctx.ok():      # shut down between our check and the wait: not an error
-                raise ExternalShutdownException() from None
-            raise
-        if not ctx.ok():
-            raise ExternalShutdownException()
+        while ctx.ok() and not stop():
+            if hot:
+                ws.clear_entities()
+                for s in hot:
+                    ws.add_subscription(s.handle)
+                ws.wait(timeout_ns)
+                for ptr in ws.get_ready_entities('subscription'):
+                    s = by_ptr[ptr]
+                    while True:          # drain: every queued message of this topic
+                        got = s.handle.take_message(s.msg_type, s.raw)
+                        if got is None:
+                            break
+                        s.callback(got[0])
+            now = time.monotonic()
+            if now >= next_service or not hot:
+                std.spin_once(timeout_sec=0 if hot else service_period)
+                next_service = now + service_period
 
 
 def accept(node: Node, convert: Callable[[Any], Any], msg, what: str) -> Any:
