@@ -74,12 +74,12 @@ def loop_timing(bag: BagData) -> dict[str, Any]:
         lat = np.array([r - rx[s] for s, r in zip(cmd.stamp_ns.tolist(), cmd.receive_ns.tolist())
                         if s in rx]) * 1e-9
         out['sensor_to_command_latency_s'] = _pct(lat)
-    expected = (st[-1] - st[0]) // period + 1
-    lost = {}
-    for t in PER_SAMPLE:
-        col = bag.columns.get(t.name)
-        n = len(np.unique(col.stamp_ns)) if col is not None else 0
-        lost[t.name] = int(expected - n) if col is not None else None
+    cols = [bag.columns.get(t.name) for t in PER_SAMPLE]
+    stamps = [c_.stamp_ns for c_ in cols if c_ is not None and len(c_.stamp_ns)]
+    lo, hi = min(x.min() for x in stamps), max(x.max() for x in stamps)
+    expected = (hi - lo) // period + 1      # samples the run produced, on any topic
+    lost = {t.name: (int(expected - len(np.unique(c_.stamp_ns))) if c_ is not None else None)
+            for t, c_ in zip(PER_SAMPLE, cols)}
     out['lost_messages'] = lost
     plant = [d for d in bag.diagnostics if d['name'].endswith(('plant_sim', 'hardware_driver'))]
     if plant:
