@@ -138,15 +138,21 @@ def child_env(network: bool = False) -> dict[str, str]:
     return env
 
 
-RT_PRIORITY = 50   # SCHED_FIFO priority of the control path in realtime runs
+RT_PRIORITY = 50        # SCHED_FIFO priority of the control path in realtime runs
+RECORDER_PRIORITY = 10  # below the control path, above everything else
 
 
-def _realtime_priority() -> None:
-    """In the child before exec: SCHED_FIFO, so DDS threads inherit it (like chrt -f)."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
-    except (PermissionError, OSError):
-        pass   # reported by the parent (can_realtime) before the run
+def _fifo(priority: int):
+    def set_priority() -> None:
+        """In the child before exec: SCHED_FIFO, so DDS threads inherit it (chrt -f)."""
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except (PermissionError, OSError):
+            pass   # reported by the parent (can_realtime) before the run
+    return set_priority
+
+
+_realtime_priority = _fifo(RT_PRIORITY)
 
 
 def can_realtime() -> bool:
@@ -203,7 +209,9 @@ class Graph:
                 self.procs[spec.name] = subprocess.Popen(
                     cmd, stdout=fh, stderr=subprocess.STDOUT, env=self.env,
                     start_new_session=True,   # Ctrl-C reaches us only; we stop them in order
-                    preexec_fn=_realtime_priority if spec.name in self.rt_nodes else None)
+                    preexec_fn=(_realtime_priority if spec.name in self.rt_nodes else
+                                _fifo(RECORDER_PRIORITY) if spec.name == 'recorder'
+                                and self.rt_nodes else None))
 
     def _wait_recorder(self, timeout: float) -> None:
         ready = Path(self.plan.nodes[0].parameters.get('ready_file', ''))

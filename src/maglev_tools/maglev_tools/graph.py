@@ -65,7 +65,6 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
         NodeSpec('maglev_tools', 'recorder', 'recorder', {
             'output': str(run_dir / 'bag'), 'context_file': str(run_dir / 'context.yaml'),
             'flush_interval': o.flush_interval, 'rate': 1.0 / _period(rig_file),
-            'nice': 0 if o.mode == 'lockstep' else 10,
             'ready_file': str(run_dir / 'recorder.ready'),
             'expect_publishers': ['state', 'innovation', 'command', 'load', '/diagnostics']}),
         NodeSpec('maglev_controller', 'observer', 'observer',

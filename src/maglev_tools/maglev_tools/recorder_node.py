@@ -6,7 +6,6 @@ graph is quiet (so nothing already sent is lost), then closes the bag (metadata 
 from __future__ import annotations
 
 import importlib
-import os
 import signal
 import time
 
@@ -38,10 +37,6 @@ class RecorderNode(Node):
         flush = declare(self, 'flush_interval', 0.5, 'seconds between flushes to disk '
                         '(the most a crash can lose)', lo=0.01, hi=60.0)
         rate = declare(self, 'rate', 1000.0, 'loop rate [Hz], for gap detection', lo=1.0, hi=1e5)
-        nice = declare(self, 'nice', 0, 'lower the OS priority by this much (realtime runs: '
-                       'the control path goes first, the recorder buffers)', lo=0, hi=19)
-        if nice:
-            os.nice(nice)
         self.ready_file = declare(self, 'ready_file', '', 'file to create once every topic '
                                   'that has publishers is matched (bring-up waits for it)')
         self.expect = declare(self, 'expect_publishers', [''], 'topics (relative names) whose '
