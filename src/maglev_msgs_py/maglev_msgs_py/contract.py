@@ -41,7 +41,6 @@ class Topic:
 
 
 CONTROL_QOS = QosSpec(reliable=True, transient_local=False, depth=100)
-LATCHED_QOS = QosSpec(reliable=True, transient_local=True, depth=1)
 
 MEASUREMENT = Topic('measurement', 'sensor_msgs/msg/JointState', MEASUREMENT_CHANNELS,
                     ('m', 'm', 'A', 'A', 'A', 'A'), CONTROL_QOS,

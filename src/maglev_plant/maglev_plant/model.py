@@ -15,7 +15,6 @@ voltage at the supply and, as an asymmetric half-bridge, never drives a negative
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -44,15 +43,6 @@ def _bilinear(m, v: float, w: float) -> tuple[float, float]:
         out.append((1 - a) * ((1 - b) * t[i][j] + b * t[i][j + 1])
                    + a * ((1 - b) * t[i + 1][j] + b * t[i + 1][j + 1]))
     return out[0], out[1]
-
-
-@dataclass
-class Sample:
-    """One sensor reading in SI units: sensor positions [m] and coil currents [A]."""
-
-    y_a: float
-    y_b: float
-    currents: tuple[float, float, float, float]
 
 
 class PlantModel:
@@ -228,9 +218,3 @@ class Sensors:
     def to_si(self, counts) -> np.ndarray:
         """Calibrate counts back to SI units (m, m, A, A, A, A)."""
         return np.asarray(counts, dtype=float) * self.lsb / self.gains
-
-    def read(self, x) -> Sample:
-        """One noisy, quantised reading in SI units."""
-        v = self.to_si(self.counts(x))
-        return Sample(float(v[0]), float(v[1]), (float(v[2]), float(v[3]), float(v[4]),
-                                                 float(v[5])))

@@ -96,7 +96,7 @@ def read_bag(path: str | Path, decode: str = 'generic', progress: bool = False) 
                 continue
             conns.append(conn)
             by_topic[key] = []
-        from .decode import decoder_for
+        from .decode import assemble, decoder_for
         decoders = {conn.id: decoder_for(conn, _topic_key(conn.topic), decode) for conn in conns}
         it: Iterable = reader.messages(connections=conns)
         if progress:
@@ -112,12 +112,7 @@ def read_bag(path: str | Path, decode: str = 'generic', progress: bool = False) 
         for conn, t_ns, raw in it:
             by_topic[keys[conn.id]].append(decoders[conn.id](raw, t_ns))
         for key, rows in by_topic.items():
-            out.columns[key] = _assemble(key, rows, out)
+            out.columns[key] = assemble(key, rows, out)
     finally:
         reader.close()
     return out
-
-
-def _assemble(key: str, rows: list, out: BagData):
-    from .decode import assemble
-    return assemble(key, rows, out)

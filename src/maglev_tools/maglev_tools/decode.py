@@ -23,7 +23,7 @@ def decoder_for(conn, key: str, mode: str = 'generic') -> Callable[[bytes, int],
     if key in _JOINT:
         if mode == 'fast':
             from .fastcdr import joint_state_decoder
-            return joint_state_decoder(len(_JOINT[key].channels))
+            return joint_state_decoder()
 
         def joint(raw, t):
             m = des(raw, msgtype)

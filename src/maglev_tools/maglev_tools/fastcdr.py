@@ -38,7 +38,7 @@ def layout(raw: bytes) -> tuple[int, int, int, tuple[str, ...]]:
     return off + 4, npos, off + 4, tuple(names)
 
 
-def joint_state_decoder(n_channels: int):
+def joint_state_decoder():
     """Row function for the fast path: keeps the raw bytes for :func:`decode_many`."""
     return lambda raw, t: (t, bytes(raw))
 

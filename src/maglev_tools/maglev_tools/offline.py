@@ -10,6 +10,7 @@ import numpy as np
 from maglev_controller.gains import Gains
 from maglev_controller.law import ZeroPowerLaw
 from maglev_controller.observer import StateObserver
+from maglev_msgs_py.types import Measurement
 from maglev_plant.model import PlantModel, Sensors
 from maglev_plant.rig import Rig
 
@@ -27,11 +28,6 @@ class SimResult:
     u: np.ndarray          # (N, 2) command computed at t_k [V]
     load: np.ndarray       # (N, 2) F_y [N], M_z [N*m] applied during [t_k, t_k+1)
     saturated: np.ndarray  # (N,) bool
-
-
-def measurement_vector(meas: np.ndarray) -> np.ndarray:
-    """[Δi_a, Δi_b, y_a, y_b] from (y_a, y_b, i1, i2, i3, i4)."""
-    return np.array([meas[2] - meas[3], meas[4] - meas[5], meas[0], meas[1]])
 
 
 def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
@@ -53,7 +49,7 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
         it = tqdm(it, unit='step', desc='offline sim', leave=False)
     for k in it:
         m = sensors.to_si(sensors.counts(x))
-        z, _ = obs.update(measurement_vector(m))
+        z, _ = obs.update(Measurement(0, m).vector())
         u = law.update(z)
         w = player.load(k)
         out.truth[k], out.meas[k], out.z_hat[k], out.u[k], out.load[k] = x, m, z, u, w
