@@ -39,7 +39,7 @@ def test_bag_metrics_match_the_offline_simulation(lockstep_run):
     rig = rig_of(bag_res['_bag'])
     gains = load_gains(out / 'gains.yaml', rig)
     sim = simulate(rig, gains, load_scenario(out / 'scenario.yaml', rig), seed=1, duration=5.0)
-    offline = summarize(series_of(sim), rig)
+    offline = summarize(series_of(sim, rig), rig)
     online = bag_res['metrics']
     for key, value in offline['verdict'].items():
         assert online['verdict'][key] == pytest.approx(value, abs=1e-9), key
@@ -96,7 +96,8 @@ def test_json_output_follows_the_documented_schema(lockstep_run):
     assert set(data) >= {'bag', 'context', 'counts', 'metrics', 'warnings'}
     m = data['metrics']
     assert set(m) >= {'duration_s', 'samples', 'axes', 'touchdown_events', 'segments', 'verdict',
-                      'observer', 'timing'}
+                      'observer', 'timing', 'faults'}
+    assert m['faults'] == {'sensor_fault_at_s': None, 'coasted_samples': 0, 'events': m['faults']['events']}
     assert set(m['verdict']) == {'levitated', 'zero_power', 'zero_power_after_s', 'offset_ok'}
     seg = m['segments'][-1]
     for key in ('start_s', 'end_s', 'force_y_n', 'torque_z_nm', 'predicted_y_m', 'y_steady',

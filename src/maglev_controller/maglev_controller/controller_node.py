@@ -5,8 +5,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import command_to_msg, state_from_msg
-from maglev_msgs_py.runtime import OK, WARN, Diagnostics, accept, declare, publisher, run, subscribe
+from maglev_msgs_py.convert import command_to_msg, sensor_status_from_msg, state_from_msg
+from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, accept, declare, publisher,
+                                    run, subscribe)
 from maglev_msgs_py.types import Command
 from maglev_plant.rig import load_rig
 
@@ -21,9 +22,13 @@ class ControllerNode(Node):
         gains = gains_for(rig, declare(self, 'gains_file', '', 'gains file from `maglev design`'
                                        ' (empty: design at start-up)'),
                           declare(self, 'poles_file', '', 'pole set for a start-up design'))
-        self.core = ZeroPowerLaw(gains)
+        alarm = declare(self, 'saturation_alarm', 0.1, 'saturation lasting this long [s] is '
+                        'reported as an error', lo=1e-3, hi=3600.0)
+        self.core = ZeroPowerLaw(gains, int(round(alarm * gains.rate_hz)))
         self.pub = publisher(self, JointState, c.COMMAND)
         subscribe(self, JointState, c.STATE, self._on_state)
+        subscribe(self, JointState, c.SENSOR_STATUS, self._on_status)
+        self.fault_reason = ''
         self.diag = Diagnostics(self)
         self.last_stamp = -1
         self.last_msg: JointState | None = None
@@ -41,16 +46,39 @@ class ControllerNode(Node):
                 self.pub.publish(self.last_msg)
             return
         self.last_stamp = s.stamp_ns
+        alarms = self.core.alarms
         u = self.core.update(s.z)
+        if self.core.alarms != alarms:
+            self.get_logger().error(f'actuator saturated for {self.core.alarm_samples} samples '
+                                    f'(saturation_alarm) at stamp {s.stamp_ns} ns')
+            self._diag()
         self.last_msg = command_to_msg(Command(s.stamp_ns, u))
         self.pub.publish(self.last_msg)
         self.count += 1
         if self.count % 1000 == 0:
-            self.diag.publish(WARN if self.core.saturated or self.rejected else OK,
-                              'saturated' if self.core.saturated else 'running',
-                              commands=self.count, rate_hz=f'{self.diag.rate(self.count):.1f}',
-                              saturated_samples=self.core.saturated_count,
-                              rejected_messages=self.rejected, duplicates=self.duplicates)
+            self._diag()
+
+    def _on_status(self, msg: JointState) -> None:
+        st = accept(self, sensor_status_from_msg, msg, 'sensor_status')
+        if st is None or not st.fault or self.core.safe:
+            return
+        self.core.enter_safe_state()     # latched: zero voltage from now on
+        self.fault_reason = f'observer declared a sensor fault at stamp {st.stamp_ns} ns'
+        self.get_logger().error(f'{self.fault_reason}: safe state, zero voltage (latched)')
+        self._diag()
+
+    def _diag(self) -> None:
+        core = self.core
+        level = ERROR if core.safe or core.alarm else WARN if (
+            core.saturated or self.rejected) else OK
+        message = ('safe state: ' + self.fault_reason if core.safe else
+                   'saturation alarm' if core.alarm else
+                   'saturated' if core.saturated else 'running')
+        self.diag.publish(level, message, commands=self.count,
+                          rate_hz=f'{self.diag.rate(self.count):.1f}',
+                          saturated_samples=core.saturated_count, saturation_alarms=core.alarms,
+                          safe_state=core.safe, rejected_messages=self.rejected,
+                          duplicates=self.duplicates)
 
 
 def main(args=None) -> int:

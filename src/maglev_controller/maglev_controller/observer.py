@@ -4,26 +4,41 @@ Per sample ``k`` it takes the measurement ``[Δi_a, Δi_b, y_a, y_b]`` (SI) and 
 8-state vector ``[Δi, ẏ, q, y]``: Δi is the measurement itself, q the digital integral of
 the measured currents (never estimated: filtering it would turn the integral into a lag),
 ẏ and filtered y come from a current-form observer of the mechanical states driven by the
-measured currents.
+measured currents. Position readings that fail the checks of :mod:`.sensor_check` are not
+used (the observer coasts on its prediction); missing samples are predicted through.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from .gains import Gains
+from .sensor_check import SensorLimits, SensorMonitor
 
 
 class StateObserver:
     """Observer for velocities and filtered positions; integrators of measured current."""
 
-    def __init__(self, gains: Gains) -> None:
+    def __init__(self, gains: Gains, limits: SensorLimits | None = None) -> None:
         self.g = gains
+        self.limits = limits or SensorLimits()
         self.reset()
 
     def reset(self) -> None:
         self.x_post = np.zeros(4)    # x̂_m[k] = [ẏ_a, ẏ_b, y_a, y_b]
         self.q = np.zeros(2)         # q[k] = T·Σ_{j<k} Δi[j]
         self._last_di: np.ndarray | None = None
+        self.monitor = SensorMonitor(self.limits)
+        self.valid = np.ones(2, dtype=bool)    # position channels used at the last sample
+
+    def coast(self, n: int) -> None:
+        """Predict through ``n`` missing samples (the last measured Δi held)."""
+        if self._last_di is None or n <= 0:
+            return
+        g = self.g
+        for _ in range(n):
+            self.x_post = g.Phi @ self.x_post + (g.G0 + g.G1) @ self._last_di
+            self.q = self.q + g.period * self._last_di
+        self.monitor.missing(n)
 
     def update(self, meas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Process sample k.
@@ -48,7 +63,8 @@ class StateObserver:
             prior = g.Phi @ self.x_post + g.G0 @ self._last_di + g.G1 @ di
             self.q = self.q + g.period * self._last_di
         innovation = y - g.C @ prior
-        self.x_post = prior + g.L @ innovation
+        self.valid = self.monitor.check(y, innovation if self._last_di is not None else None)
+        self.x_post = prior + g.L[:, self.valid] @ innovation[self.valid]
         self._last_di = np.array(di, dtype=float)
         z = np.empty(8)
         z[0:2] = di

@@ -5,13 +5,16 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import innovation_to_msg, measurement_from_msg, state_to_msg
-from maglev_msgs_py.runtime import OK, WARN, Diagnostics, accept, declare, publisher, run, subscribe
-from maglev_msgs_py.types import Innovation, StateEstimate
+from maglev_msgs_py.convert import (innovation_to_msg, measurement_from_msg,
+                                    sensor_status_to_msg, state_to_msg)
+from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, accept, declare, publisher,
+                                    run, subscribe)
+from maglev_msgs_py.types import Innovation, SensorStatus, StateEstimate
 from maglev_plant.rig import load_rig
 
 from .loading import gains_for
 from .observer import StateObserver
+from .sensor_check import SensorLimits
 
 
 class ObserverNode(Node):
@@ -21,10 +24,25 @@ class ObserverNode(Node):
         gains = gains_for(rig, declare(self, 'gains_file', '', 'gains file from `maglev design`'
                                        ' (empty: design at start-up)'),
                           declare(self, 'poles_file', '', 'pole set for a start-up design'))
-        self.core = StateObserver(gains)
+        d = SensorLimits.for_rig(rig)
+        limits = SensorLimits(
+            declare(self, 'max_abs_position', d.max_abs_position, 'a position reading beyond '
+                    'this [m] is implausible (default 1.5 x the stops)', lo=1e-6, hi=1.0),
+            declare(self, 'innovation_gate', d.innovation_gate, 'a reading further than this '
+                    'from the prediction [m] is an outlier', lo=1e-7, hi=1.0),
+            declare(self, 'frozen_samples', d.frozen_samples, 'identical readings in a row that '
+                    'mean a stuck sensor (0: off)', lo=0, hi=100000),
+            declare(self, 'coast_limit', d.coast_limit, 'invalid samples (of the last 2x) '
+                    'after which the sensor fault is declared', lo=1, hi=100000),
+            declare(self, 'contact_position', d.contact_position, 'beyond this [m] the '
+                    'platform is at a stop: no outlier gate (default 0.9 x the stops)',
+                    lo=0.0, hi=1.0))
+        self.core = StateObserver(gains, limits)
         self.period_ns = int(round(gains.period * 1e9))
         self.pub_state = publisher(self, JointState, c.STATE)
         self.pub_innov = publisher(self, JointState, c.INNOVATION)
+        self.pub_status = publisher(self, JointState, c.SENSOR_STATUS)
+        self._status_set = False
         subscribe(self, JointState, c.MEASUREMENT, self._on_measurement)
         self.diag = Diagnostics(self)
         self.last_stamp = -1
@@ -44,19 +62,42 @@ class ObserverNode(Node):
                     pub.publish(out)
             return
         if self.last_stamp >= 0 and m.stamp_ns - self.last_stamp > 1.5 * self.period_ns:
-            self.gaps += 1
+            self.gaps += 1      # samples that never came: predicted through
+            self.core.coast(int(round((m.stamp_ns - self.last_stamp) / self.period_ns)) - 1)
         self.last_stamp = m.stamp_ns
+        was_fault = self.core.monitor.fault
         z, innov = self.core.update(m.vector())
+        self._status(m.stamp_ns, was_fault)
         self.last_msgs = (state_to_msg(StateEstimate(m.stamp_ns, z)),
                           innovation_to_msg(Innovation(m.stamp_ns, innov)))
         self.pub_state.publish(self.last_msgs[0])
         self.pub_innov.publish(self.last_msgs[1])
         self.count += 1
         if self.count % 1000 == 0:
-            self.diag.publish(WARN if self.rejected or self.gaps else OK, 'running',
-                              estimates=self.count, rate_hz=f'{self.diag.rate(self.count):.1f}',
-                              rejected_messages=self.rejected, duplicates=self.duplicates,
-                              sample_gaps=self.gaps)
+            self._diag()
+
+    def _status(self, stamp_ns: int, was_fault: bool) -> None:
+        """sensor_status while anything is wrong, once when all is clear again."""
+        mon = self.core.monitor
+        bad = bool(mon.fault or not self.core.valid.all())
+        if bad or self._status_set:
+            self.pub_status.publish(sensor_status_to_msg(
+                SensorStatus(stamp_ns, ~self.core.valid, mon.fault)))
+        self._status_set = bad
+        if mon.fault and not was_fault:
+            self.get_logger().error(f'sensor fault declared: {mon.reason}')
+            self._diag()
+
+    def _diag(self) -> None:
+        mon = self.core.monitor
+        level = ERROR if mon.fault else WARN if (self.rejected or self.gaps or
+                                                 mon.invalid_total.any()) else OK
+        self.diag.publish(level, f'sensor fault: {mon.reason}' if mon.fault else 'running',
+                          estimates=self.count, rate_hz=f'{self.diag.rate(self.count):.1f}',
+                          rejected_messages=self.rejected, duplicates=self.duplicates,
+                          sample_gaps=self.gaps, invalid_y_a=int(mon.invalid_total[0]),
+                          invalid_y_b=int(mon.invalid_total[1]),
+                          missing_samples=mon.missing_total, sensor_fault=mon.fault)
 
 
 def main(args=None) -> int:

@@ -17,6 +17,7 @@ MEASUREMENT_CHANNELS = ('y_a', 'y_b', 'i_1', 'i_2', 'i_3', 'i_4')   # m, m, A, A
 STATE_CHANNELS = ('di_a', 'di_b', 'vy_a', 'vy_b', 'q_a', 'q_b', 'y_a', 'y_b')
 INNOVATION_CHANNELS = ('y_a', 'y_b')                                 # m
 COMMAND_CHANNELS = ('dv_a', 'dv_b')                                  # V
+SENSOR_STATUS_CHANNELS = ('invalid_a', 'invalid_b', 'fault')         # 1 = yes
 TRUTH_CHANNELS = ('y', 'z', 'phi', 'theta', 'psi', 'vy', 'vz', 'vphi', 'vtheta', 'vpsi',
                   'i1', 'i2', 'i3', 'i4')
 
@@ -52,6 +53,11 @@ INNOVATION = Topic('innovation', 'sensor_msgs/msg/JointState', INNOVATION_CHANNE
                    ('m', 'm'), CONTROL_QOS, 'observer position prediction error')
 COMMAND = Topic('command', 'sensor_msgs/msg/JointState', COMMAND_CHANNELS, ('V', 'V'),
                 CONTROL_QOS, 'differential voltages, stamp = the measurement they answer')
+SENSOR_STATUS = Topic('sensor_status', 'sensor_msgs/msg/JointState', SENSOR_STATUS_CHANNELS,
+                      ('1', '1', '1'), CONTROL_QOS,
+                      'observer: position readings it did not use (coasting) and the latched '
+                      'sensor fault; sent while any is set and once when all clear, stamp = '
+                      'the measurement')
 LOAD = Topic('load', 'geometry_msgs/msg/WrenchStamped', ('force_y', 'torque_z'),
              ('N', 'N*m'), CONTROL_QOS, 'applied load, equivalent wrench at the centre of '
              'gravity, stamp = the sample it applies from')
@@ -65,7 +71,7 @@ CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', (), (), QosSpec(depth=100),
 PARAMETER_EVENTS = Topic('/parameter_events', 'rcl_interfaces/msg/ParameterEvent', (), (),
                          QosSpec(depth=1000), 'parameter changes of every node')
 
-RIG_TOPICS = (MEASUREMENT, STATE, INNOVATION, COMMAND, LOAD, TRUTH)
+RIG_TOPICS = (MEASUREMENT, STATE, INNOVATION, COMMAND, LOAD, TRUTH, SENSOR_STATUS)
 ALL_TOPICS = RIG_TOPICS + (DIAGNOSTICS, CLOCK, PARAMETER_EVENTS)
 
 

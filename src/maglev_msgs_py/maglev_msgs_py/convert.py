@@ -13,7 +13,8 @@ from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
 from . import contract as c
-from .types import Command, Innovation, Load, Measurement, StateEstimate, Truth
+from .types import (Command, Innovation, Load, Measurement, SensorStatus, StateEstimate,
+                    Truth)
 
 
 class InterfaceError(ValueError):
@@ -90,6 +91,16 @@ def truth_to_msg(t: Truth) -> JointState:
 
 def truth_from_msg(msg: JointState) -> Truth:
     return Truth(stamp_to_ns(msg.header.stamp), _values(msg, c.TRUTH_CHANNELS, 'truth'))
+
+
+def sensor_status_to_msg(st: SensorStatus) -> JointState:
+    return _joint(st.stamp_ns, c.SENSOR_STATUS_CHANNELS,
+                  [float(st.invalid[0]), float(st.invalid[1]), float(st.fault)])
+
+
+def sensor_status_from_msg(msg: JointState) -> SensorStatus:
+    v = _values(msg, c.SENSOR_STATUS_CHANNELS, 'sensor_status')
+    return SensorStatus(stamp_to_ns(msg.header.stamp), v[:2] != 0, bool(v[2]))
 
 
 def load_to_msg(w: Load) -> WrenchStamped:

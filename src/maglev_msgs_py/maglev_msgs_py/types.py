@@ -46,3 +46,10 @@ class Load:
 class Truth:
     stamp_ns: int
     x: np.ndarray             # (14,) see contract.TRUTH_CHANNELS
+
+
+@dataclass
+class SensorStatus:
+    stamp_ns: int
+    invalid: np.ndarray       # (2,) bool: y_a, y_b reading not used at this sample
+    fault: bool               # sensor fault declared (latched)

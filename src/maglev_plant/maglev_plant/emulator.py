@@ -8,7 +8,9 @@ the physical one: the emulator plays the scenario file on its own sample clock, 
 clock the driver publishes as /clock, so the injector's /maglev/load records the same profile. The platform is held centred (the rig's
 start-up clamp) until the first enabled command arrives.
 Faults on request: dropped, duplicated, reordered and corrupted frames, delay, a stuck
-sensor channel, an amplifier fault flag.
+converter channel, an amplifier fault flag, and the simulator's position-sensor faults
+(``--sensor-fault KIND:CHANNEL:START:DURATION[:MAGNITUDE]``: stuck, saturated, noisy
+burst, missing samples, see :mod:`.sensor_faults`).
 """
 from __future__ import annotations
 
@@ -37,6 +39,7 @@ class Faults:
     stuck_channel: int = -1      # converter channel 0..5 frozen at its value at stuck_at
     stuck_at: float = 0.0        # s
     amp_fault_at: float = -1.0   # s: from then on the amplifier-fault flag, no drive
+    sensor: tuple[str, ...] = ()  # position-sensor faults, as for plant_sim
 
 
 class Board:
@@ -45,9 +48,9 @@ class Board:
     def __init__(self, rig, seed: int = 0, hold_periods: int = 100, faults: Faults | None = None,
                  scenario=None) -> None:
         from .watchdog import CommandHold
-        self.sim = Simulator(rig, seed)
-        self.hold = CommandHold(self.sim.period_ns, hold_periods)
         self.faults = faults or Faults()
+        self.sim = Simulator(rig, seed, sensor_faults=self.faults.sensor)
+        self.hold = CommandHold(self.sim.period_ns, hold_periods)
         self.seqcheck = SequenceCheck()
         self.rejected: dict[str, int] = {}
         self.enabled = False
@@ -66,8 +69,11 @@ class Board:
         f = self.faults
         return f.amp_fault_at >= 0 and self.sim.k * self.sim.period >= f.amp_fault_at
 
-    def sample(self) -> MeasurementFrame:
+    def sample(self) -> MeasurementFrame | None:
+        """The frame of this sample; None when a sensor fault drops it."""
         counts, _ = self.sim.measure()
+        if counts is None:
+            return None
         counts = [int(c) for c in counts]
         f = self.faults
         if 0 <= f.stuck_channel < 6 and self.sim.k * self.sim.period >= f.stuck_at:
@@ -123,6 +129,8 @@ def main(argv: list[str] | None = None) -> int:
                  'amp-fault-at'):
         p.add_argument(f'--{name}', type=float, default=-1.0 if name == 'amp-fault-at' else 0.0)
     p.add_argument('--stuck-channel', type=int, default=-1)
+    p.add_argument('--sensor-fault', action='append', default=[], metavar='SPEC',
+                   help='position-sensor fault KIND:CHANNEL:START:DURATION[:MAGNITUDE]')
     a = p.parse_args(argv)
     rig = load_rig(a.rig or None)
     scenario = None
@@ -130,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         from maglev_tools.scenario import load_scenario
         scenario = load_scenario(a.scenario, rig)
     faults = Faults(a.drop, a.duplicate, a.reorder, a.corrupt, a.delay_ms, a.stuck_channel,
-                    a.stuck_at, a.amp_fault_at)
+                    a.stuck_at, a.amp_fault_at, tuple(a.sensor_fault))
     board = Board(rig, a.seed, a.hold_periods, faults, scenario)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(_addr(a.bind))
@@ -144,11 +152,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f'board_emulator: {a.bind} -> {a.computer}, {1 / T:g} Hz', flush=True)
     try:
         while not n or board.sim.k < n:
-            frame = encode_measurement(board.sample())
-            if rng.random() < faults.corrupt:
+            sample = board.sample()
+            frame = encode_measurement(sample) if sample is not None else b''
+            if not frame:
+                pass
+            elif rng.random() < faults.corrupt:
                 i = rng.randrange(len(frame))
                 frame = frame[:i] + bytes([frame[i] ^ 0xFF]) + frame[i + 1:]
-            out = [] if rng.random() < faults.drop else [frame]
+            out = [] if not frame or rng.random() < faults.drop else [frame]
             if out and rng.random() < faults.duplicate:
                 out.append(frame)
             if out and held is None and rng.random() < faults.reorder:

@@ -122,7 +122,9 @@ class HardwareDriverNode(Node):
             if f.seq % 1000 == 0:
                 self._publish_diag()
                 self.get_logger().info(f'progress {f.seq}/{self.n_samples or "-"}, lost '
-                                       f'{self.seq.lost}, rejected {self.rejects}')
+                                       f'{self.seq.lost}, duplicate {self.seq.duplicate}, '
+                                       f'out_of_order {self.seq.out_of_order}, rejected '
+                                       f'{dict(sorted(self.rejects.items()))}')
             if self.n_samples and self.samples >= self.n_samples:
                 self._done = True
                 return

@@ -130,14 +130,18 @@ class PlantModel:
         qpsi += mz
         # --- electromagnets and stops at the two axes (sensor points) ---
         gam, d, hem, a2 = c['gam'], c['d'], c['hem'], c['a2']
+        gmin = d - c['stop']
         va1, va2, vb1, vb2 = self.coil_voltages(x, dv_a, dv_b)
         r = c['R']
         didt = []
         for xs, ip, ineg, vp, vn in ((a2, i1, i2, va1, va2), (-a2, i3, i4, vb1, vb2)):
             ys = y + xs * psi - hem * phi
             yd = vy + xs * vpsi - hem * vphi
-            gp = max(d - ys, 1e-5)
-            gn = max(d + ys, 1e-5)
+            # the coils see at most the stop's clearance: a platform pressed into a stop
+            # is held by it (the penetration is a contact-model artefact), so the 1/g^2
+            # pull cannot run away and drag it through the stop
+            gp = max(d - ys, gmin)
+            gn = max(d + ys, gmin)
             f = 0.5 * gam * (ip * ip / (gp * gp) - ineg * ineg / (gn * gn))
             pen = abs(ys) - c['stop']
             if pen > 0.0:

@@ -55,7 +55,12 @@ class PlantSimNode(Node):
                               'the watchdog arms', lo=1, hi=100000)
         self.start_timeout = declare(self, 'start_timeout', 60.0, 'seconds to wait for the '
                                      'graph before giving up', lo=0.1, hi=3600.0)
-        self.sim = Simulator(self.rig, seed, rate or None)
+        faults = declare(self, 'sensor_faults', [''], 'position-sensor faults to inject, '
+                         'KIND:CHANNEL:START:DURATION[:MAGNITUDE] (docs/reliability.md)')
+        self.stop_after_trip = declare(self, 'stop_after_trip', 0.0, 'after a watchdog trip, '
+                                       'end the node (exit code 4) this many seconds later '
+                                       '(0: stay latched in the safe state)', lo=0.0, hi=3600.0)
+        self.sim = Simulator(self.rig, seed, rate or None, [f for f in faults if f])
         self.n_ticks = int(round(self.duration / self.sim.period)) if self.duration else 0
         self.hold = CommandHold(self.sim.period_ns, wd)
         self.pub_meas = publisher(self, JointState, c.MEASUREMENT)
@@ -68,6 +73,7 @@ class PlantSimNode(Node):
         self.load_now = np.zeros(2)
         self.rejected = 0
         self.published = 0
+        self.missing_samples = 0
         self.started = False
         self.finished = False
         self.lock = threading.Lock()
@@ -75,6 +81,10 @@ class PlantSimNode(Node):
         self._last_progress = time.monotonic()
         self._resends = 0
         self._rt_started = False
+        self._missing_k = -1          # sample whose measurement was not delivered (fault)
+        self._reported_trip = False
+        self._reported_touch = False
+        self._trip_wall: float | None = None
         self._gate = self.create_timer(0.05, self._startup)
         self.get_logger().info(f'plant_sim: rig {self.rig.name!r}, {self.mode}, '
                                f'{1 / self.sim.period:g} Hz, duration {self.duration:g} s')
@@ -116,7 +126,8 @@ class PlantSimNode(Node):
         self.started = True
         self.get_logger().info('graph connected: starting')
         with self.lock:        # lockstep, and the warm-up of realtime
-            self._publish_sample()
+            if not self._publish_sample():
+                self._try_advance()
 
     # ------------------------------------------------------------------ inputs
     def _on_command(self, msg: JointState) -> None:
@@ -147,23 +158,43 @@ class PlantSimNode(Node):
 
     # ------------------------------------------------------------------ lockstep
     def _try_advance(self) -> None:
-        k = self.sim.k
-        if not self.started or self.finished or not self.hold.has(k):
-            return
-        if self.wait_for_load and k not in self.loads:
-            return
-        load = self.loads.pop(k, self.load_now)
-        self.sim.advance(self.hold.applied(k), load)
-        self._last_progress = time.monotonic()
-        if self.n_ticks and self.sim.k >= self.n_ticks:
-            self.finished = True
-            return
-        if self.mode == 'realtime' and self.sim.k >= self.warmup:
-            self._rt_started = True    # warm-up done: the wall clock drives from here
-            self.hold.on_time = self.hold.late = 0
-            threading.Thread(target=self._realtime_loop, daemon=True).start()
-            return
-        self._publish_sample()
+        while True:   # loops only over samples that were not delivered (sensor fault)
+            k = self.sim.k
+            if not self.started or self.finished:
+                return
+            if not (self.hold.has(k) or self._missing_k == k):
+                return
+            if self.wait_for_load and k not in self.loads:
+                return
+            load = self.loads.pop(k, self.load_now)
+            self.sim.advance(self._applied(k), load)
+            self._last_progress = time.monotonic()
+            if self.n_ticks and self.sim.k >= self.n_ticks:
+                self.finished = True
+                return
+            if self.mode == 'realtime' and self.sim.k >= self.warmup:
+                self._rt_started = True    # warm-up done: the wall clock drives from here
+                self.hold.on_time = self.hold.late = 0
+                threading.Thread(target=self._realtime_loop, daemon=True).start()
+                return
+            if self._publish_sample():
+                return                     # wait for the answer
+
+    def _applied(self, k: int):
+        """Voltages of tick k from the hold; reports a trip or touchdown as it happens."""
+        dv = self.hold.applied(k)
+        if self.hold.tripped and not self._reported_trip:
+            self._reported_trip = True
+            self._trip_wall = time.monotonic()
+            self.get_logger().error(f'watchdog tripped at tick {k}: newest command answers '
+                                    f'sample {self.hold.newest_k}; zero voltage (latched)')
+            self._publish_diag()
+        if self.sim.touching != self._reported_touch:
+            self._reported_touch = self.sim.touching
+            if self.sim.touching:
+                self.get_logger().warn(f'touchdown on the stops at tick {k}')
+            self._publish_diag()
+        return dv
 
     def _watch_progress(self) -> None:
         if time.monotonic() - self._last_progress > 2.0:   # lost message: send sample again
@@ -181,8 +212,7 @@ class PlantSimNode(Node):
             with self.lock:
                 k = self.sim.k
                 self._publish_sample()
-                dv = self.hold.applied(k)
-                self.sim.advance(dv, self.load_now)
+                self.sim.advance(self._applied(k), self.load_now)
                 if self.n_ticks and self.sim.k >= self.n_ticks:
                     self.finished = True
             left = t_start + (k + 1) * T - time.perf_counter()
@@ -190,25 +220,36 @@ class PlantSimNode(Node):
                 time.sleep(left)
 
     # ------------------------------------------------------------------ outputs
-    def _publish_sample(self, resend: bool = False) -> None:
+    def _publish_sample(self, resend: bool = False) -> bool:
+        """Publish sample k; False if its measurement is missing (an injected fault)."""
         stamp = self.sim.stamp_ns
         if self.sim.k % self.clock_divider == 0:
             self.pub_clock.publish(Clock(clock=ns_to_stamp(stamp)))
         _, si = self.sim.measure() if not resend else (None, self._last_si)
-        self._last_si = si
-        self.pub_meas.publish(measurement_to_msg(Measurement(stamp, si)))
-        self.pub_truth.publish(truth_to_msg(Truth(stamp, self.sim.x)))
-        if not resend:
-            self.published += 1
         k = self.sim.k
+        self.pub_truth.publish(truth_to_msg(Truth(stamp, self.sim.x)))
+        if si is None:
+            self._missing_k = k
+            self.missing_samples += 1
+        else:
+            self._last_si = si
+            self.pub_meas.publish(measurement_to_msg(Measurement(stamp, si)))
+            if not resend:
+                self.published += 1
         if k % max(1, int(round(1.0 / self.sim.period))) == 0:
             self._publish_diag()
             self.get_logger().info(f'progress {k}/{self.n_ticks or "-"}')
+        if (self._trip_wall is not None and self.stop_after_trip
+                and time.monotonic() - self._trip_wall > self.stop_after_trip):
+            self.finished = True
+        return si is not None
 
     def _publish_diag(self, final: bool = False) -> None:
         h = self.hold
-        level = ERROR if h.tripped else (WARN if h.late or h.missing else OK)
+        level = ERROR if h.tripped else (WARN if h.late or h.missing or self.sim.touching
+                                         else OK)
         msg = ('watchdog tripped: zero voltage' if h.tripped else
+               'touchdown on the stops' if self.sim.touching else
                'finished' if final else 'running')
         self.diag.publish(level, msg, mode=self.mode, tick=self.sim.k,
                           samples_published=self.published, rate_hz=f'{self.diag.rate(self.sim.k):.1f}',
@@ -216,6 +257,7 @@ class PlantSimNode(Node):
                           commands_missing=h.missing, commands_stale=h.stale,
                           watchdog=('tripped at tick %d' % h.tripped_at) if h.tripped else 'ok',
                           rejected_messages=self.rejected, touchdowns=self.sim.touchdowns,
+                          touching=self.sim.touching, measurements_missing=self.missing_samples,
                           resends=self._resends, final=final)
 
     def _finish(self) -> None:
@@ -225,6 +267,9 @@ class PlantSimNode(Node):
             pub.wait_for_all_acked(Duration(seconds=2.0))  # nothing in flight is lost at exit
         self.get_logger().info(f'finished after {self.sim.k} ticks; late {self.hold.late}, '
                                f'missing {self.hold.missing}')
+        if self.hold.tripped and self.stop_after_trip:
+            self.get_logger().error('ended after a watchdog trip (stop_after_trip)')
+            raise StopNode(4)
         raise StopNode(0)
 
 

@@ -9,28 +9,34 @@ import numpy as np
 
 from .model import PlantModel, Sensors
 from .rig import Rig
+from .sensor_faults import SensorFaults
 
 
 class Simulator:
-    def __init__(self, rig: Rig, seed: int = 0, rate: float | None = None) -> None:
+    def __init__(self, rig: Rig, seed: int = 0, rate: float | None = None,
+                 sensor_faults: list[str] = ()) -> None:
         self.rig = rig
         self.model = PlantModel(rig)
         self.sensors = Sensors(rig, self.model, seed)
         self.period = 1.0 / (rate or rig.loop.rate)
         self.period_ns = int(round(self.period * 1e9))
+        self.faults = SensorFaults.from_specs(sensor_faults, self.sensors, seed)
         self.x = self.model.equilibrium()
         self.k = 0
         self.touchdowns = 0
-        self._touching = False
+        self.touching = False
 
     @property
     def stamp_ns(self) -> int:
         """Time of the current sample [ns since the start of the run]."""
         return self.k * self.period_ns
 
-    def measure(self) -> tuple[np.ndarray, np.ndarray]:
-        """Raw counts and calibrated SI values (y_a, y_b, i1..i4) at ``t_k``."""
-        counts = self.sensors.counts(self.x)
+    def measure(self) -> tuple[np.ndarray, np.ndarray] | tuple[None, None]:
+        """Raw counts and calibrated SI values (y_a, y_b, i1..i4) at ``t_k``, with the
+        sensor faults applied; ``(None, None)`` for a missing sample."""
+        counts = self.faults.apply(self.k * self.period, self.sensors.counts(self.x))
+        if counts is None:
+            return None, None
         return counts, self.sensors.to_si(counts)
 
     def advance(self, dv, load) -> None:
@@ -39,6 +45,6 @@ class Simulator:
         self.x = self.model.step(self.x, self.period, float(dv[0]), float(dv[1]),
                                  float(load[0]), float(load[1]))
         touching = self.model.touching(self.x)
-        self.touchdowns += int(touching and not self._touching)
-        self._touching = touching
+        self.touchdowns += int(touching and not self.touching)
+        self.touching = touching
         self.k += 1

@@ -71,10 +71,17 @@ def analyze_bag(path: str | Path, decode: str = 'generic', progress: bool = Fals
     bag = read_bag(path, decode=decode, progress=progress)
     rig = rig_of(bag)
     series = series_from_bag(bag)
+    from .quality import fault_events, loop_timing, observer_quality, true_state
+    truth = true_state(bag, rig)
+    if truth is not None:
+        st = np.sort(bag.columns[c.MEASUREMENT.name].stamp_ns)
+        idx = np.clip(np.searchsorted(truth[0], st), 0, len(truth[0]) - 1)
+        if np.array_equal(truth[0][idx], st):
+            series.touch_y = truth[1][idx, 6:8]
     metrics = summarize(series, rig)
-    from .quality import loop_timing, observer_quality
     metrics['observer'] = observer_quality(bag, rig)
     metrics['timing'] = loop_timing(bag)
+    metrics['faults'] = fault_events(bag)
     return {'bag': str(bag.path), 'context': {k: v for k, v in bag.context.items()
                                             if k in ('rig_name', 'scenario_name', 'mode',
                                                      'rate_hz', 'seed', 'plant', 'version')},

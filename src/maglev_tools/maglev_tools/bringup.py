@@ -22,6 +22,11 @@ import yaml
 from .graph import NodeSpec, RunOptions, describe
 
 MIN_FREE_BYTES = 200 * 2 ** 20
+FAIL_GRACE = 2.0   # s the rest keeps running after a node died: the plant's watchdog trips
+                   # and its safe state is on record before everything stops
+EXIT_REASONS = {2: 'start-up error', 3: 'the graph did not come up',
+                4: 'watchdog tripped: no command within watchdog_periods',
+                5: 'recording failed (disk or I/O)'}
 
 
 class RunError(ValueError):
@@ -131,8 +136,8 @@ def child_env(network: bool = False) -> dict[str, str]:
     env = dict(os.environ)
     if not network:
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    else:
-        env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET')
+    elif env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST') in ('', 'LOCALHOST'):
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'   # env.sh's default would undo it
     env.setdefault('ROS_DOMAIN_ID', '42')
     env['PYTHONUNBUFFERED'] = '1'
     return env
@@ -226,15 +231,37 @@ class Graph:
     def failed(self) -> list[str]:
         return [n for n, p in self.procs.items() if p.poll() not in (None, 0)]
 
+    def write_pids(self) -> None:
+        """run_dir/pids.yaml: which process is which node (for users and fault tests)."""
+        (self.plan.run_dir / 'pids.yaml').write_text(yaml.safe_dump(
+            {n: p.pid for n, p in self.procs.items()}, sort_keys=False))
+
+    def stuck(self) -> list[str]:
+        """Nodes still running but stopped (SIGSTOP, a debugger): they answer nothing."""
+        out = []
+        for n, p in self.procs.items():
+            if p.poll() is None:
+                try:
+                    state = Path(f'/proc/{p.pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
+                except (OSError, IndexError):
+                    continue
+                if state in ('T', 't'):
+                    out.append(n)
+        return out
+
     def stop(self, timeout: float = 10.0) -> dict[str, int | None]:
         """SIGINT the nodes, then the recorder, then a board emulator; SIGKILL what hangs."""
         board = ['board_emulator'] if 'board_emulator' in self.procs else []
         nodes = [n for n in self.procs if n not in ('recorder', 'board_emulator')]
         # recorder after the nodes (it drains); the board last: by then the computer has
         # been silent longer than the board's hold, so it went to its safe state by itself
+        asked: set[str] = set()
+        hung: set[str] = set()
         for group in (nodes, ['recorder'], board):
             for n in group:
                 if n in self.procs and self.procs[n].poll() is None:
+                    asked.add(n)
+                    self.procs[n].send_signal(signal.SIGCONT)   # a stopped one must run to stop
                     self.procs[n].send_signal(signal.SIGINT)
             for n in group:
                 if n not in self.procs:
@@ -244,7 +271,11 @@ class Graph:
                 except subprocess.TimeoutExpired:
                     self.procs[n].kill()
                     self.procs[n].wait()
-        return {n: p.returncode for n, p in self.procs.items()}
+                    hung.add(n)
+        # a node still importing when our SIGINT came dies of it (Python's default
+        # handler): that is the stop we asked for, not a failure
+        return {n: (0 if p.returncode == -signal.SIGINT and n in asked and n not in hung
+                    else p.returncode) for n, p in self.procs.items()}
 
     def tail(self, name: str, lines: int = 15) -> str:
         try:
@@ -273,16 +304,22 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False) -> int:
         bar = tqdm(total=round(plan.duration, 3), unit='sim s', desc=f'{o.mode} run',
                    mininterval=0.5, disable=None,   # no bar when output is not a terminal
                    bar_format='{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]')
+    hung: list[str] = []
     try:
         graph.start()
         if o.emulator:
             graph.start_emulator()
+        graph.write_pids()
         while True:
             if interrupted['flag']:
                 print('\ninterrupted: stopping the graph', file=sys.stderr)
                 break
             bad = graph.failed()
             if bad:
+                hung = graph.stuck()
+                deadline = time.monotonic() + FAIL_GRACE
+                while time.monotonic() < deadline and graph.procs[plant].poll() is None:
+                    time.sleep(0.05)     # the plant trips its watchdog meanwhile
                 break
             if graph.procs[plant].poll() == 0:
                 break
@@ -298,10 +335,14 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False) -> int:
         signal.signal(signal.SIGTERM, old_term)
     failed = [n for n, c in codes.items() if c not in (0, None)]
     for n in failed:
-        print(f'\nnode {n} failed (exit code {codes[n]}); last lines of '
+        print(f'\nnode {n} failed ({describe_exit(codes[n])}); last lines of '
               f'{graph.logs[n]}:\n{graph.tail(n)}', file=sys.stderr)
+    for n in hung:
+        print(f'\nnode {n} was not running (stopped, state T) when the run failed: it '
+              f'answered nothing', file=sys.stderr)
     bag = plan.run_dir / 'bag'
     print(f'\nbag: {bag}')
+    _recover(bag)
     if (bag / 'metadata.yaml').exists():
         from .analysis import analyze_bag
         from .metrics import format_summary
@@ -313,6 +354,30 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False) -> int:
         except ValueError as exc:
             print(f'analysis: {exc}', file=sys.stderr)
     return 1 if failed else 0
+
+
+def describe_exit(code: int) -> str:
+    """'exit code 4: watchdog tripped ...' or 'killed by SIGKILL'."""
+    if code < 0:
+        try:
+            return f'killed by {signal.Signals(-code).name}'
+        except ValueError:
+            return f'killed by signal {-code}'
+    return f'exit code {code}' + (f': {EXIT_REASONS[code]}' if code in EXIT_REASONS else '')
+
+
+def _recover(bag: Path) -> None:
+    """A bag left without metadata (recorder killed): rebuild it from what was flushed."""
+    from .reindex import needs_reindex, reindex
+    if not needs_reindex(bag):
+        return
+    print('the recorder did not finalize the bag: recovering what it flushed',
+          file=sys.stderr)
+    try:
+        print(reindex(bag).summary(), file=sys.stderr)
+    except (ValueError, OSError) as exc:
+        print(f'recovery failed ({exc}); try `maglev bag reindex {bag}` later',
+              file=sys.stderr)
 
 
 def _rate(plan: RunPlan) -> float:

@@ -42,10 +42,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument('--duration', type=float, help='[s] (default: the scenario duration)')
     s.add_argument('--seed', type=int, default=0)
     s.add_argument('--json', action='store_true', help='print the summary as JSON')
+    s.add_argument('--sensor-fault', action='append', default=[], metavar='SPEC',
+                   help='inject a sensor fault, KIND:CHANNEL:START:DURATION[:MAGNITUDE]')
     s.set_defaults(func=_sim)
-    from . import bringup, analysis_cli
+    from . import analysis_cli, bringup, reindex
     bringup.add_parser(sub)
     analysis_cli.add_parsers(sub)
+    reindex.add_parser(sub)
     return p
 
 

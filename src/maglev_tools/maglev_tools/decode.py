@@ -8,7 +8,8 @@ import numpy as np
 
 from maglev_msgs_py import contract as c
 
-_JOINT = {t.name: t for t in (c.MEASUREMENT, c.STATE, c.INNOVATION, c.COMMAND, c.TRUTH)}
+_JOINT = {t.name: t for t in (c.MEASUREMENT, c.STATE, c.INNOVATION, c.COMMAND, c.TRUTH,
+                              c.SENSOR_STATUS)}
 
 
 def _ns(t) -> int:
@@ -32,7 +33,10 @@ def decoder_for(conn, key: str, mode: str = 'generic') -> Callable[[bytes, int],
     if key == c.LOAD.name:
         def load(raw, t):
             m = des(raw, msgtype)
-            return t, _ns(m.header.stamp), (), (m.wrench.force.y, m.wrench.torque.z)
+            f, q = m.wrench.force, m.wrench.torque
+            if f.x or f.z or q.x or q.y:      # off the contract (the plant rejected it)
+                return t, _ns(m.header.stamp), (), (np.nan, np.nan)
+            return t, _ns(m.header.stamp), (), (f.y, q.z)
         return load
     if key == c.CLOCK.name:
         return lambda raw, t: (t, _ns(des(raw, msgtype).clock), (), ())
@@ -72,7 +76,17 @@ def assemble(key: str, rows: list, out) -> Any:
     st = np.fromiter((r[1] for r in rows), dtype=np.int64, count=n)
     vals = (np.array([np.asarray(r[3], dtype=float) for r in rows]).reshape(n, len(names))
             if names else np.zeros((n, 0)))
-    return Columns(key, tuple(names), rx, st, vals)
+    return _finite(Columns(key, tuple(names), rx, st, vals), out)
+
+
+def _finite(cols, out):
+    """Drop rows with NaN/Inf: off the contract, every node rejected them too."""
+    ok = np.isfinite(cols.values).all(axis=1)
+    if ok.all():
+        return cols
+    out.warnings.append(f'{cols.topic}: {int((~ok).sum())} messages with NaN/Inf skipped')
+    return type(cols)(cols.topic, cols.names, cols.receive_ns[ok], cols.stamp_ns[ok],
+                      cols.values[ok])
 
 
 BATCH = 20000   # messages decoded at once on the fast path (bounds the raw bytes held)
@@ -131,7 +145,7 @@ def _assemble_fast(key: str, rows, out):
             return Columns(key, names, np.zeros(0, np.int64), np.zeros(0, np.int64),
                            np.zeros((0, len(names))))
         rx, st, pos = (np.concatenate(x) for x in zip(*rows.parts))
-        return Columns(key, names, rx, st, pos)
+        return _finite(Columns(key, names, rx, st, pos), out)
     generic = decoder_for(_Conn('sensor_msgs/msg/JointState'), key)
     fast = [(t, s_, names, p) for rx, st, pos in rows.parts for t, s_, p in zip(rx, st, pos)]
     slow = [generic(raw, t) for t, raw in rows.misfits]

@@ -75,13 +75,17 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
                  {**common, 'scenario': str(scenario_file), **sim_time}),
         NodeSpec(pkg, exe, 'plant_sim', {
             **common, 'mode': o.mode, 'seed': int(o.seed), 'duration': float(duration),
-            'watchdog_periods': o.watchdog_periods,
+            'watchdog_periods': o.watchdog_periods, 'stop_after_trip': 0.5,
             'clock_divider': 1 if o.mode == 'lockstep' else 10,   # realtime: 100 Hz at 1 kHz
             'wait_for_load': o.mode == 'lockstep', 'wait_recorder': True})
         if o.plant == 'sim' else
         NodeSpec(pkg, exe, 'hardware_driver', {
             **common, 'duration': float(duration), 'enable': bool(o.enable or o.emulator)}),
     ]
+    unknown = set(o.overrides) - {spec.name for spec in nodes}
+    if unknown:
+        raise ValueError(f'--param for {", ".join(sorted(unknown))}: no such node in this run; '
+                         f'nodes: {", ".join(spec.name for spec in nodes)}')
     for spec in nodes:
         spec.parameters.update(o.overrides.get(spec.name, {}))
     return nodes

@@ -33,6 +33,7 @@ class Series:
     di_b: np.ndarray
     u: np.ndarray        # (N, 2) V, differential command
     load: np.ndarray     # (N, 2) F_y [N], M_z [N*m]
+    touch_y: np.ndarray | None = None   # (N, 2) m, true y_a, y_b for touchdowns (sim)
 
 
 def _movavg(x: np.ndarray, n: int) -> np.ndarray:
@@ -89,7 +90,9 @@ def summarize(s: Series, rig: Rig, settle_window: float = 0.5) -> dict[str, Any]
             'saturation_time_s': float(np.sum(sat) * T),
         }
     out['axes'] = axes
-    touching = (np.abs(s.y_a) >= stop) | (np.abs(s.y_b) >= stop)
+    ya, yb = (s.y_a, s.y_b) if s.touch_y is None else (s.touch_y[:, 0], s.touch_y[:, 1])
+    touching = (np.abs(ya) >= stop) | (np.abs(yb) >= stop)   # the truth where recorded:
+    # a stuck or saturated sensor does not show a touchdown
     out['touchdown_events'] = int(np.sum(np.diff(touching.astype(int)) == 1) + int(touching[0])) \
         if len(touching) else 0
     segs = []
@@ -175,4 +178,10 @@ def format_summary(m: dict[str, Any]) -> str:
         lines.append(f'  axis {k}: peak |y| {a["peak_position_m"] * 1e3:.3f} mm, command rms '
                      f'{a["rms_command_v"]:.2f} V peak {a["peak_command_v"]:.1f} V, saturated '
                      f'{a["saturation_time_s"]:.3f} s, energy {a["control_energy_j"]:.3f} J')
+    f = m.get('faults') or {}
+    if f.get('sensor_fault_at_s') is not None:
+        lines.append(f'  sensor fault declared at {f["sensor_fault_at_s"]:.3f} s '
+                     f'(controller to the safe state)')
+    for e in [e for e in f.get('events', []) if e['level'] == 'ERROR']:
+        lines.append(f'  ERROR {e["node"]}: {e["message"]} (x{e["count"]})')
     return '\n'.join(lines)

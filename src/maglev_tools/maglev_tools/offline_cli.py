@@ -4,8 +4,11 @@ from __future__ import annotations
 import argparse
 import json
 
+import numpy as np
+
 from maglev_controller.design import design, load_poles
 from maglev_controller.gains import gains_of, load_gains
+from maglev_plant.model import PlantModel
 from maglev_plant.rig import load_rig
 
 from .metrics import Series, format_summary, summarize
@@ -13,10 +16,16 @@ from .offline import SimResult, simulate
 from .scenario import load_scenario
 
 
-def series_of(res: SimResult) -> Series:
-    """Metrics input from an offline result (measured signals, like a bag)."""
-    m = res.meas
-    return Series(res.t, m[:, 0], m[:, 1], m[:, 2] - m[:, 3], m[:, 4] - m[:, 5], res.u, res.load)
+def series_of(res: SimResult, rig=None) -> Series:
+    """Metrics input from an offline result (measured signals, like a bag); a missing
+    sample (sensor fault) holds the previous one."""
+    m = res.meas.copy()
+    for k in range(1, len(m)):
+        if not np.isfinite(m[k]).all():
+            m[k] = m[k - 1]
+    return Series(res.t, m[:, 0], m[:, 1], m[:, 2] - m[:, 3], m[:, 4] - m[:, 5], res.u, res.load,
+                  touch_y=None if rig is None else
+                  np.column_stack(PlantModel(rig).sensor_positions(res.truth.T)))
 
 
 def run_offline(args: argparse.Namespace) -> int:
@@ -24,8 +33,12 @@ def run_offline(args: argparse.Namespace) -> int:
     gains = (load_gains(args.gains, rig) if args.gains
              else gains_of(design(rig, load_poles(args.poles))))
     sc = load_scenario(args.scenario, rig)
-    res = simulate(rig, gains, sc, seed=args.seed, duration=args.duration, progress=True)
-    m = summarize(series_of(res), rig)
+    res = simulate(rig, gains, sc, seed=args.seed, duration=args.duration, progress=True,
+                   sensor_faults=tuple(getattr(args, 'sensor_fault', ())))
+    m = summarize(series_of(res, rig), rig)
+    hit = np.flatnonzero(res.fault)
+    m['faults'] = {'sensor_fault_at_s': float(res.t[hit[0]]) if hit.size else None,
+                   'coasted_samples': int((~res.valid).any(axis=1).sum()), 'events': []}
     print(json.dumps(m, indent=2) if args.json else
           f'offline simulation of {sc.name!r} on rig {rig.name!r}\n' + format_summary(m))
     return 0 if m['verdict']['levitated'] else 1

@@ -35,7 +35,8 @@ def true_state(bag: BagData, rig) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def observer_quality(bag: BagData, rig) -> dict[str, Any] | None:
-    """RMS and peak estimation error per state (estimate vs truth, same stamps)."""
+    """RMS and peak estimation error per state (estimate vs truth, same stamps), up to a
+    declared sensor fault (after it the estimate is not used)."""
     truth = true_state(bag, rig)
     est = bag.columns.get(c.STATE.name)
     if truth is None or est is None or len(est.stamp_ns) == 0:
@@ -43,6 +44,9 @@ def observer_quality(bag: BagData, rig) -> dict[str, Any] | None:
     ts, z = truth
     idx = np.searchsorted(ts, est.stamp_ns)
     ok = (idx < len(ts)) & (ts[np.minimum(idx, len(ts) - 1)] == est.stamp_ns)
+    st = bag.columns.get(c.SENSOR_STATUS.name)
+    if st is not None and (st.col('fault') > 0).any():
+        ok &= est.stamp_ns < st.stamp_ns[np.flatnonzero(st.col('fault') > 0)[0]]
     err = est.values[ok] - z[idx[ok]]
     return {'samples': int(ok.sum()),
             'rms': {n: float(np.sqrt(np.mean(err[:, i] ** 2))) for i, n in enumerate(est.names)},
@@ -90,3 +94,30 @@ def loop_timing(bag: BagData) -> dict[str, Any]:
         out['on_time_fraction'] = out['commands'].get('on_time', 0) / total if total else None
         out['watchdog'] = v.get('watchdog')
     return out
+
+
+def fault_events(bag: BagData) -> dict[str, Any]:
+    """What went wrong, from /diagnostics and sensor_status: the first WARN/ERROR status of
+    each node and message (with how often it was sent), and when the observer declared a
+    sensor fault (sample time from the first measurement) [s]."""
+    seen: dict[tuple[str, str], dict[str, Any]] = {}
+    for d in bag.diagnostics:
+        if d['level'] < 1:
+            continue
+        key = (d['name'], d['message'])
+        if key not in seen:
+            seen[key] = {'node': d['name'], 'level': 'ERROR' if d['level'] >= 2 else 'WARN',
+                         'message': d['message'], 'count': 0}
+        seen[key]['count'] += 1
+    fault_at = None
+    st = bag.columns.get(c.SENSOR_STATUS.name)
+    meas = bag.columns.get(c.MEASUREMENT.name)
+    if st is not None and len(st.stamp_ns):
+        hit = np.flatnonzero(st.col('fault') > 0)
+        if hit.size:
+            t0 = int(meas.stamp_ns.min()) if meas is not None and len(meas.stamp_ns) else 0
+            fault_at = float((st.stamp_ns[hit[0]] - t0) * 1e-9)
+    return {'sensor_fault_at_s': fault_at,
+            'coasted_samples': int((st.values[:, :2] > 0).sum()) if st is not None else 0,
+            'events': [e for e in seen.values() if e['level'] == 'ERROR']
+            + [e for e in seen.values() if e['level'] == 'WARN']}

@@ -2,10 +2,13 @@
 
 It handles SIGINT/SIGTERM itself: on a stop request it keeps taking messages until the
 graph is quiet (so nothing already sent is lost), then closes the bag (metadata written).
+A failed write (disk full, I/O error) or free space below ``min_free_mb`` stops it with
+exit code 5 and a message naming the cause; the bring-up then stops the run.
 """
 from __future__ import annotations
 
 import importlib
+import shutil
 import signal
 import time
 
@@ -41,6 +44,10 @@ class RecorderNode(Node):
                                   'that has publishers is matched (bring-up waits for it)')
         self.expect = declare(self, 'expect_publishers', [''], 'topics (relative names) whose '
                               'publishers must be matched before ready_file is written')
+        self.min_free = declare(self, 'min_free_mb', 32.0, 'stop recording (and close the bag '
+                                'cleanly) when the disk has less free space [MiB]',
+                                lo=0.0, hi=1e6) * 2 ** 20
+        self.failure = ''     # why recording stopped early (empty: it did not)
         context = yaml.safe_load(open(ctx_file)) if ctx_file else {}
         context = {str(k): str(v) for k, v in (context or {}).items()}
         ns = self.get_namespace()
@@ -60,8 +67,28 @@ class RecorderNode(Node):
     def _cb(self, topic: str):
         def cb(data: bytes) -> None:
             self.last_rx = time.monotonic()
-            self.bag.write(topic, time.time_ns(), data)
+            if self.failure:
+                return
+            try:
+                self.bag.write(topic, time.time_ns(), data)
+            except OSError as exc:
+                self._fail(f'cannot write the bag ({exc.strerror or exc}); recording stopped')
         return cb
+
+    def _fail(self, reason: str) -> None:
+        self.failure = reason
+        self.get_logger().error(reason)
+        print(f'[FATAL] recorder: {reason}', flush=True)
+
+    def _check_disk(self) -> None:
+        try:
+            free = shutil.disk_usage(self.bag.path).free
+        except OSError:
+            return
+        if free < self.min_free and not self.failure:
+            self._fail(f'disk nearly full: {free / 2**20:.1f} MiB free < min_free_mb '
+                       f'{self.min_free / 2**20:g} at {self.bag.path}; the bag is closed with '
+                       f'everything recorded so far; free space and run again')
 
     def _check_ready(self) -> None:
         """Write ready_file once our readers have matched the expected publishers."""
@@ -72,6 +99,7 @@ class RecorderNode(Node):
             self.get_logger().info(f'matched publishers of {expect}: ready')
 
     def _report(self) -> None:
+        self._check_disk()
         gaps = sum(self.bag.gaps.values())
         self.diag.publish(WARN if gaps else OK, f'{sum(self.bag.counts.values())} messages',
                           gaps=gaps, **{k.rsplit('/', 1)[-1]: v for k, v in self.bag.counts.items()})
@@ -90,10 +118,11 @@ def main(args=None) -> int:
     code = 0
     try:
         node = RecorderNode()
-        spin(node, stop=lambda: stop['asked'])
-        deadline = time.monotonic() + 5.0   # drain what is still arriving
-        spin(node, stop=lambda: (time.monotonic() > deadline
-                                 or time.monotonic() - node.last_rx > 0.3))
+        spin(node, stop=lambda: stop['asked'] or bool(node.failure))
+        if not node.failure:
+            deadline = time.monotonic() + 5.0   # drain what is still arriving
+            spin(node, stop=lambda: (time.monotonic() > deadline or bool(node.failure)
+                                     or time.monotonic() - node.last_rx > 0.3))
     except ExternalShutdownException:
         pass
     except (ValueError, OSError) as exc:
@@ -101,8 +130,14 @@ def main(args=None) -> int:
         code = 2
     finally:
         if node is not None:
-            node.bag.close()
-            node.get_logger().info(f'bag closed: {node.bag.counts}')
+            try:
+                node.bag.close()
+                node.get_logger().info(f'bag closed: {node.bag.counts}')
+            except OSError as exc:
+                node._fail(f'the bag could not be finalized ({exc.strerror or exc}); recover '
+                           f'what was flushed with `maglev bag reindex {node.bag.path}`')
+            if node.failure:
+                code = 5
             node.destroy_node()
         rclpy.try_shutdown()
     return code

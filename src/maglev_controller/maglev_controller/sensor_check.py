@@ -1,0 +1,102 @@
+"""Plausibility checks of the position sensors (no ROS), used by the observer.
+
+Each sample of each position channel is valid or not:
+
+* implausible: ``|y|`` beyond ``max_abs_position`` (the stops are nearer, so only a
+  saturated or broken sensor reads it);
+* frozen: ``frozen_samples`` identical readings in a row (a live sensor jitters by several
+  converter counts; 0 disables the check for sensors quieter than one count);
+* outlier: the innovation (reading minus prediction) beyond ``innovation_gate``, unless
+  reading and prediction are both beyond ``contact_position`` (the platform is at a stop,
+  where the observer's model, which has no stops, does not hold: a touchdown is not a
+  sensor fault);
+* missing: the sample never arrived.
+
+The observer coasts (predicts without that channel's correction) through invalid samples.
+When ``coast_limit`` of the last ``2 * coast_limit`` samples of a channel were invalid, or
+``coast_limit`` samples in a row were missing, the sensor fault is declared and latched:
+the estimate is no longer trusted and the controller goes to its safe state. After that the
+observer corrects with every plausible reading again, so its (unused) output stays bounded.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SensorLimits:
+    max_abs_position: float = 6e-3   # m
+    innovation_gate: float = 2e-4    # m
+    frozen_samples: int = 10         # samples (0: off)
+    coast_limit: int = 20            # samples
+    contact_position: float = 3.6e-3  # m
+
+    @classmethod
+    def for_rig(cls, rig, **overrides) -> 'SensorLimits':
+        """Defaults scaled to a rig: implausible beyond 1.5 x the touchdown stops, in
+        contact beyond 0.9 x."""
+        return cls(**{'max_abs_position': 1.5 * rig.stops.lateral,
+                      'contact_position': 0.9 * rig.stops.lateral, **overrides})
+
+
+class SensorMonitor:
+    """Per-channel validity, coasting count and the latched fault."""
+
+    def __init__(self, limits: SensorLimits) -> None:
+        self.limits = limits
+        n = max(1, 2 * limits.coast_limit)
+        self._window = [deque(maxlen=n), deque(maxlen=n)]
+        self._last = np.full(2, np.nan)
+        self._same = np.zeros(2, dtype=int)
+        self.invalid_total = np.zeros(2, dtype=int)
+        self.missing_total = 0
+        self.fault = False
+        self.reason = ''
+
+    def missing(self, n: int) -> None:
+        """``n`` samples never arrived (both channels invalid)."""
+        self.missing_total += n
+        for ch in range(2):
+            self._window[ch].extend([True] * min(n, self._window[ch].maxlen))
+        if n >= self.limits.coast_limit and not self.fault:
+            self._declare(f'{n} measurement samples missing in a row')
+        self._check_window()
+
+    def check(self, y: np.ndarray, innovation: np.ndarray | None) -> np.ndarray:
+        """Validity of the two position readings ``y`` [m] given their ``innovation`` [m]
+        (None at the first sample); updates the fault state."""
+        lim = self.limits
+        valid = np.abs(y) <= lim.max_abs_position
+        if self.fault:       # declared: the estimate only follows plausible readings
+            self.invalid_total += ~valid
+            return valid
+        if innovation is not None:
+            at_stop = (np.abs(y) > lim.contact_position) & (
+                np.abs(y - innovation) > lim.contact_position)
+            valid &= (np.abs(innovation) <= lim.innovation_gate) | at_stop
+        same = y == self._last
+        self._same = np.where(same, self._same + 1, 0)
+        self._last = np.array(y, dtype=float)
+        if lim.frozen_samples > 0:
+            valid &= self._same < lim.frozen_samples - 1
+        for ch in range(2):
+            self._window[ch].append(not valid[ch])
+        self.invalid_total += ~valid
+        self._check_window()
+        return valid
+
+    def _check_window(self) -> None:
+        if self.fault:
+            return
+        for ch, name in enumerate(('y_a', 'y_b')):
+            bad = sum(self._window[ch])
+            if bad >= self.limits.coast_limit:
+                self._declare(f'position sensor {name}: {bad} of the last '
+                              f'{len(self._window[ch])} samples invalid')
+                return
+
+    def _declare(self, reason: str) -> None:
+        self.fault, self.reason = True, reason

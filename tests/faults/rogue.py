@@ -1,0 +1,82 @@
+"""A rogue node for the bad-input test: publishes messages that break the interface
+contract (NaN, Inf, wrong lengths, wrong channel names) on every subscribed rig topic."""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import rclpy
+from geometry_msgs.msg import WrenchStamped
+from rclpy.duration import Duration
+from sensor_msgs.msg import JointState
+
+from maglev_msgs_py import contract as c
+from maglev_msgs_py.qos import profile
+
+N_PER_TOPIC = 5
+
+
+def bad_joint(names: tuple[str, ...], i: int) -> JointState:
+    m = JointState()
+    m.header.stamp.sec = 1
+    m.header.frame_id = c.FRAME_ID
+    vals = [0.0] * len(names)
+    m.name = list(names)
+    if i == 0:
+        vals[0] = math.nan
+    elif i == 1:
+        vals[-1] = math.inf
+    elif i == 2:
+        vals = vals[:-1]
+        m.name = list(names[:-1])
+    elif i == 3:
+        m.name = list(reversed(names))
+    else:
+        vals[0] = -math.inf
+    m.position = vals
+    return m
+
+
+def bad_load(i: int) -> WrenchStamped:
+    m = WrenchStamped()
+    m.header.stamp.sec = 1
+    m.header.frame_id = c.LOAD_FRAME_ID
+    if i == 0:
+        m.wrench.force.y = math.nan
+    elif i == 1:
+        m.wrench.torque.z = math.inf
+    elif i == 2:
+        m.wrench.force.x = 10.0         # a component the rig cannot apply
+    elif i == 3:
+        m.wrench.force.y = -math.inf
+    else:
+        m.wrench.torque.x = math.nan
+    return m
+
+
+def main() -> int:
+    rclpy.init()
+    node = rclpy.create_node('rogue', namespace=c.DEFAULT_NAMESPACE)
+    targets = [(c.COMMAND, JointState), (c.LOAD, WrenchStamped), (c.MEASUREMENT, JointState),
+               (c.STATE, JointState), (c.SENSOR_STATUS, JointState)]
+    pubs = [(t, node.create_publisher(mt, t.name, profile(t))) for t, mt in targets]
+    deadline = time.monotonic() + 30
+    while any(p.get_subscription_count() < 2 for _, p in pubs):   # the node and the recorder
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if time.monotonic() > deadline:
+            print('rogue: subscribers not matched', flush=True)
+            return 1
+    for t, pub in pubs:
+        for i in range(N_PER_TOPIC):
+            pub.publish(bad_load(i) if t is c.LOAD else bad_joint(t.channels, i))
+    for _, pub in pubs:
+        pub.wait_for_all_acked(Duration(seconds=5))
+    print('rogue: sent', flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

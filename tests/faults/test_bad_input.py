@@ -1,0 +1,109 @@
+"""Bad input: messages off the contract on every subscribed topic of a running graph,
+and bad configuration that must start nothing."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from maglev_tools.bagread import read_bag
+from rosgraph import fresh_env, maglev, wait_for
+
+HERE = Path(__file__).resolve().parent
+
+
+def test_nan_inf_and_wrong_lengths_are_rejected_and_counted(tmp_path):
+    from faults.rogue import N_PER_TOPIC
+    out, env = tmp_path / 'run', fresh_env()
+    run = subprocess.Popen([sys.executable, '-m', 'maglev_tools.cli', 'run', '--duration', '5',
+                            '--out', str(out), '--quiet'], env=env, stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True)
+    try:
+        log = out / 'logs' / 'plant_sim.log'
+        wait_for(lambda: log.exists() and 'progress 1000' in log.read_text(), 120,
+                 what='one simulated second')
+        rogue = subprocess.run([sys.executable, str(HERE / 'rogue.py')], env=env,
+                               capture_output=True, text=True, timeout=60)
+        assert rogue.returncode == 0, rogue.stdout + rogue.stderr
+        stdout, stderr = run.communicate(timeout=180)
+    finally:
+        if run.poll() is None:
+            run.kill()
+    assert run.returncode == 0, stderr                 # every node kept running
+    assert 'levitated ......... yes' in stdout and 'zero power ........ yes' in stdout
+    bag = read_bag(out / 'bag', decode='fast')          # the bag holds the bad messages too
+    last = {}
+    for d in bag.diagnostics:
+        last[d['name']] = d['values']
+    assert last['maglev/plant_sim']['rejected_messages'] == str(2 * N_PER_TOPIC)  # command, load
+    assert last['maglev/observer']['rejected_messages'] == str(N_PER_TOPIC)       # measurement
+    assert last['maglev/controller']['rejected_messages'] == str(2 * N_PER_TOPIC)  # state, status
+    assert any('NaN/Inf skipped' in w for w in bag.warnings)   # analysis skips them too
+    assert any('other channels' in w for w in bag.warnings)
+
+
+def _bad_rig(tmp_path, change) -> Path:
+    from maglev_plant.rig import load_rig
+    d = load_rig().to_file_dict()
+    change(d)
+    p = tmp_path / 'rig.yaml'
+    p.write_text(yaml.safe_dump(d))
+    return p
+
+
+@pytest.mark.parametrize('args, message', [
+    (lambda t: ['--rig', str(_bad_rig(t, lambda d: d['platform'].__setitem__('mass', 'heavy')))],
+     'platform.mass'),
+    (lambda t: ['--rig', str(_bad_rig(t, lambda d: d['platform'].__setitem__('mass', '200 lb')))],
+     'platform.mass'),
+    (lambda t: ['--scenario', str(_over_limit(t))], 'max_force'),
+    (lambda t: ['--gains', str(_other_rig_gains(t))], 'rig'),
+    (lambda t: ['--param', 'nosuchnode.x=1'], 'no such node'),
+])
+def test_bad_configuration_starts_nothing(tmp_path, args, message):
+    """Checked while the run is prepared: no process is started."""
+    out = tmp_path / 'run'
+    res = maglev('run', '--out', str(out), '--quiet', *args(tmp_path), env=fresh_env(),
+                 timeout=120)
+    assert res.returncode == 2
+    assert message in res.stderr, res.stderr
+    assert not (out / 'pids.yaml').exists()          # no node was started
+    assert not (out / 'bag').exists()
+
+
+@pytest.mark.parametrize('param, message', [
+    ('plant_sim.watchdog_periods=0', 'watchdog_periods out of range'),
+    ('observer.coast_limit=-3', 'coast_limit out of range'),
+    ('plant_sim.mode=fast', 'mode'),
+])
+def test_out_of_range_node_parameters_stop_the_run_before_the_first_sample(tmp_path, param,
+                                                                          message):
+    """Ranges live with each node's declaration (rclpy refuses the value at start); the
+    bring-up stops the others before the plant produced a sample."""
+    out = tmp_path / 'run'
+    res = maglev('run', '--out', str(out), '--quiet', '--param', param, env=fresh_env(),
+                 timeout=120)
+    assert res.returncode == 1 and message in res.stderr, res.stderr
+    node = param.split('.')[0]
+    assert f'node {node} failed (exit code 2: start-up error)' in res.stderr
+    counts = read_bag(out / 'bag').counts
+    assert counts.get('/maglev/measurement', 0) == 0 and counts.get('/maglev/command', 0) == 0
+
+
+def _over_limit(tmp_path) -> Path:
+    p = tmp_path / 'too_much.yaml'
+    p.write_text(yaml.safe_dump({'name': 'too_much', 'duration': 2.0, 'segments': [
+        {'shape': 'step', 'start': 0.5, 'force_y': 500.0}]}))
+    return p
+
+
+def _other_rig_gains(tmp_path) -> Path:
+    from maglev_controller.design import design, load_poles, write_gains
+    from maglev_plant.rig import load_rig
+    heavy = load_rig(HERE.parent / 'data' / 'heavy_rig.yaml')
+    p = tmp_path / 'heavy_gains.yaml'
+    write_gains(design(heavy, load_poles()), p)
+    return p

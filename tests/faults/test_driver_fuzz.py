@@ -1,0 +1,96 @@
+"""The running hardware driver against a fuzzed datagram stream: random bytes and
+lengths, valid frames with a bad CRC or another version, replays, a second sender. It must
+never crash and must count every rejection by kind."""
+from __future__ import annotations
+
+import ast
+import random
+import re
+import socket
+import struct
+import time
+from collections import Counter
+
+from maglev_plant.protocol import (MeasurementFrame, ProtocolError, decode_measurement,
+                                   encode_measurement)
+from maglev_tools.bringup import find_executable
+from rosgraph import fresh_env, start, stop, wait_for
+
+
+def _port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(('127.0.0.1', 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def _frame(seq: int) -> bytes:
+    return encode_measurement(MeasurementFrame(seq, seq * 10**6, (seq % 7,) * 6))
+
+
+def _fuzz(rng: random.Random, n: int):
+    """(datagram, expected rejection kind or None) in a reproducible order."""
+    out = []
+    for seq in range(1, n + 1):
+        good = _frame(seq)
+        out.append((good, None))
+        r = rng.random()
+        if r < 0.2:                                        # random bytes, random length
+            junk = rng.randbytes(rng.choice([0, 1, 5, len(good) - 1, len(good), len(good) + 1,
+                                             rng.randrange(2000)]))
+            out.append((junk, 'junk'))
+        elif r < 0.4:                                      # one bit flipped: bad CRC
+            i = rng.randrange(4, len(good) - 4)
+            out.append((good[:i] + bytes([good[i] ^ (1 << rng.randrange(8))]) + good[i + 1:],
+                        'junk'))
+        elif r < 0.5:                                      # another version, CRC fixed up
+            body = good[:2] + bytes([good[2] + 1]) + good[3:-4]
+            out.append((body + struct.pack('<I', __import__('zlib').crc32(body)), 'version'))
+        elif r < 0.7:                                      # a replay of an older frame
+            out.append((_frame(rng.randrange(1, seq + 1)), 'replay'))
+    return out
+
+
+def test_driver_survives_a_fuzzed_stream_and_counts_every_rejection(tmp_path):
+    board_port, local_port = _port(), _port()
+    log = tmp_path / 'driver.log'
+    proc = start([str(find_executable('maglev_plant', 'hardware_driver')), '--ros-args',
+                  '-p', f'local_address:=127.0.0.1:{local_port}',
+                  '-p', f'board_address:=127.0.0.1:{board_port}'], fresh_env(), log)
+    wait_for(lambda: 'hardware_driver:' in log.read_text(), 60, what='driver start')
+    rng = random.Random(8)
+    stream = _fuzz(rng, 600)
+    expect, replays = Counter(), 0
+    board = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    board.bind(('127.0.0.1', board_port))
+    other = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    other.bind(('127.0.0.1', 0))
+    dest = ('127.0.0.1', local_port)
+    for i, (data, kind) in enumerate(stream):
+        if kind in ('junk', 'version'):
+            try:
+                decode_measurement(data)
+            except ProtocolError as exc:
+                expect[exc.kind] += 1
+            else:
+                raise AssertionError('a fuzzed datagram decoded as a valid frame')
+        replays += kind == 'replay'
+        board.sendto(data, dest)
+        if i % 7 == 0:
+            other.sendto(_frame(10**6 + i), dest)       # a second sender, valid frames
+            expect['foreign_sender'] += 1
+        if i % 40 == 39:
+            time.sleep(0.004)     # pace the sender: loopback drops a full receive buffer
+    board.sendto(_frame(2000), dest)                   # marker: the driver logs it
+    wait_for(lambda: 'progress 2000' in log.read_text(), 30, what='the marker frame')
+    line = [x for x in log.read_text().splitlines() if 'progress 2000' in x][0]
+    m = re.search(r'lost (\d+), duplicate (\d+), out_of_order (\d+), rejected (\{.*\})', line)
+    lost, dup, ooo, rejected = int(m[1]), int(m[2]), int(m[3]), ast.literal_eval(m[4])
+    assert rejected == dict(expect)                    # every rejection, by kind
+    assert dup + ooo == replays                        # replays refused by the sequence check
+    assert lost == 2000 - 600 - 1                      # the jump to the marker
+    assert proc.poll() is None                         # alive
+    assert stop(proc) == 0
+    board.close()
+    other.close()

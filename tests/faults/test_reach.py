@@ -1,0 +1,86 @@
+"""Reach: what the bring-up gives its children, and the injector's load limits."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from maglev_tools.bringup import child_env, find_executable
+from maglev_tools.scenario import LoadLimiter
+from rosgraph import fresh_env, start, wait_for
+
+
+def _environ(pid: int) -> dict[str, str]:
+    raw = open(f'/proc/{pid}/environ', 'rb').read().split(b'\0')
+    return dict(x.decode(errors='replace').split('=', 1) for x in raw if b'=' in x)
+
+
+def test_children_run_localhost_only_in_the_run_domain(tmp_path):
+    """Even when the user's shell says SUBNET, every node of a run gets LOCALHOST (no
+    --network), and the domain id of the shell."""
+    env = fresh_env()
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'    # the bring-up itself opens no DDS
+    out = tmp_path / 'run'
+    proc = subprocess.Popen([sys.executable, '-m', 'maglev_tools.cli', 'run', '--duration', '30',
+                             '--out', str(out), '--quiet'], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        pids = wait_for(lambda: (out / 'pids.yaml').exists()
+                        and yaml.safe_load((out / 'pids.yaml').read_text()), 120,
+                        what='the nodes')
+        seen = {name: _environ(pid) for name, pid in pids.items()}
+    finally:
+        proc.send_signal(2)
+        _, stderr = proc.communicate(timeout=60)
+    assert set(seen) == {'recorder', 'observer', 'controller', 'injector', 'plant_sim'}
+    for name, e in seen.items():
+        assert e['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST', name
+        assert e['ROS_DOMAIN_ID'] == env['ROS_DOMAIN_ID'], name
+    assert proc.returncode == 0, stderr
+
+
+def test_network_is_an_explicit_opt_in(monkeypatch):
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')   # as env.sh sets it
+    assert child_env()['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert child_env(network=True)['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SUBNET'
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SYSTEM_DEFAULT')  # the user's choice
+    assert child_env(network=True)['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SYSTEM_DEFAULT'
+    assert child_env()['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+
+
+def test_a_node_started_by_hand_defaults_to_localhost(tmp_path):
+    """`ros2 run` without env.sh: the nodes' main() sets LOCALHOST unless the user set it."""
+    from maglev_msgs_py.runtime import localhost_default
+    import os
+    saved = os.environ.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
+    try:
+        localhost_default()
+        assert os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    finally:
+        if saved is not None:
+            os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = saved
+
+
+@pytest.mark.parametrize('request_n', [1e9, -1e9, float('nan'), float('inf')])
+def test_injector_limits_hold_whatever_is_requested(rig, request_n):
+    lim = LoadLimiter(rig, rig.period)
+    out = np.array([lim([request_n, request_n]) for _ in range(5000)])
+    assert np.all(np.abs(out[:, 0]) <= rig.limits.max_force)
+    assert np.all(np.abs(out[:, 1]) <= rig.limits.max_torque)
+    steps = np.abs(np.diff(np.vstack([[0, 0], out]), axis=0))
+    assert np.all(steps[:, 0] <= rig.limits.max_force_rate * rig.period + 1e-9)
+    assert np.all(steps[:, 1] <= rig.limits.max_torque_rate * rig.period + 1e-9)
+
+
+def test_injector_node_refuses_a_scenario_above_the_limit(tmp_path):
+    sc = tmp_path / 'big.yaml'
+    sc.write_text(yaml.safe_dump({'name': 'big', 'duration': 1.0, 'segments': [
+        {'shape': 'step', 'start': 0.1, 'force_y': 1e4}]}))
+    log = tmp_path / 'injector.log'
+    proc = start([str(find_executable('maglev_tools', 'injector')), '--ros-args', '-p',
+                  f'scenario:={sc}'], fresh_env(), log)
+    assert proc.wait(60) == 2
+    assert 'max_force' in log.read_text()

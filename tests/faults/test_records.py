@@ -1,0 +1,147 @@
+"""Records survive: a recorder killed mid-run, a torn MCAP file, a disk that fills up."""
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+from rosbags.highlevel import AnyReader
+
+from maglev_msgs_py import contract as c
+from maglev_tools.bagread import STORE, BagError, read_bag
+from maglev_tools.bagwrite import BagWriter
+from maglev_tools.reindex import reindex
+from rosgraph import fresh_env, maglev, wait_for
+
+
+def _start_run(out, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, '-m', 'maglev_tools.cli', 'run', '--duration', '60',
+                             '--out', str(out), '--quiet', *extra], env=fresh_env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _progress(out, n: int):
+    log = out / 'logs' / 'plant_sim.log'
+    return (out / 'pids.yaml').exists() and log.exists() and f'progress {n}' in log.read_text()
+
+
+def test_sigkill_of_the_recorder_loses_at_most_the_flush_interval(tmp_path):
+    out, flush = tmp_path / 'run', 0.2
+    proc = _start_run(out, '--param', f'recorder.flush_interval={flush}')
+    try:
+        wait_for(lambda: _progress(out, 2000), 120, what='two simulated seconds')
+        pid = yaml.safe_load((out / 'pids.yaml').read_text())['recorder']
+        os.kill(pid, signal.SIGKILL)
+        t_kill = time.time_ns()
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1
+    assert 'node recorder failed (killed by SIGKILL)' in stderr
+    assert 'recovering what it flushed' in stderr and 'recovered' in stderr
+    bag = out / 'bag'
+    assert (bag / 'metadata.yaml').exists() and (bag / 'damaged' / 'bag.mcap').exists()
+    with AnyReader([bag], default_typestore=STORE) as r:
+        last = max(t for _, t, _ in r.messages())
+    lost_s = (t_kill - last) * 1e-9
+    assert 0 <= lost_s < flush + 0.3, lost_s       # the last flush interval (+ scheduling)
+    data = read_bag(bag, decode='fast')
+    assert data.context['rig_name'] == 'default-200kg'      # the run context is kept
+    for topic in (c.MEASUREMENT, c.STATE, c.COMMAND, c.TRUTH):
+        st = np.sort(data.columns[topic.name].stamp_ns)
+        assert st[0] == 0 and len(st) >= 1800
+        assert np.all(np.diff(st) == 1_000_000), topic.name   # nothing lost in between
+
+
+def _messages(n: int):
+    from rosbags.typesys.stores.ros2_jazzy import (builtin_interfaces__msg__Time as Time,
+                                                   sensor_msgs__msg__JointState as JS,
+                                                   std_msgs__msg__Header as Header)
+    for k in range(n):
+        msg = JS(Header(Time(sec=0, nanosec=k * 1000), 'maglev_rig'), list(c.COMMAND_CHANNELS),
+                 np.array([k * 0.5, -k * 0.5]), np.zeros(0), np.zeros(0))
+        yield k, STORE.serialize_cdr(msg, 'sensor_msgs/msg/JointState')
+
+
+@pytest.mark.parametrize('cut', [0.35, 0.6, 0.9])
+def test_reindex_recovers_every_flushed_chunk_of_a_torn_file(tmp_path, cut):
+    bag = tmp_path / 'bag'
+    topics = [('/maglev/command', 'sensor_msgs/msg/JointState', c.CONTROL_QOS)]
+    w = BagWriter(bag, topics, {'rig_name': 'test'}, flush_interval=1e9).open()
+    flushed = []
+    for k, raw in _messages(3000):
+        w.write('/maglev/command', 1_000_000 + k, raw)
+        if k % 500 == 499:
+            w.flush()
+            flushed.append((k + 1, (bag / 'bag.mcap').stat().st_size))
+    data = (bag / 'bag.mcap').read_bytes()        # no close(): as if killed
+    size = int(len(data) * cut)
+    (bag / 'bag.mcap').write_bytes(data[:size])
+    with pytest.raises(BagError, match='reindex'):
+        read_bag(bag)
+    rep = reindex(bag)
+    expect = max(n for n, end in flushed if end <= size)
+    assert rep.messages == {'/maglev/command': expect} and rep.damaged_tail
+    cols = read_bag(bag).columns['command']
+    assert len(cols.stamp_ns) == expect
+    assert np.array_equal(cols.values[:, 0], np.arange(expect) * 0.5)
+    assert read_bag(bag).context['rig_name'] == 'test'
+    with pytest.raises(BagError, match='finalized'):
+        reindex(bag)                               # a second time: nothing to repair
+
+
+def _mount_tmpfs(where, size: str) -> bool:
+    where.mkdir()
+    if os.geteuid() != 0 or not shutil.which('mount'):
+        return False
+    return subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size}', 'tmpfs', str(where)],
+                          capture_output=True).returncode == 0
+
+
+def test_disk_filling_up_during_a_run_stops_it_with_the_bag_closed(tmp_path):
+    disk = tmp_path / 'disk'
+    if not _mount_tmpfs(disk, '300m'):
+        pytest.skip('needs root to mount a small tmpfs')
+    try:
+        out = disk / 'run'
+        proc = _start_run(out)
+        try:
+            wait_for(lambda: _progress(out, 1000), 120, what='one simulated second')
+            free = shutil.disk_usage(disk).free
+            with open(disk / 'filler', 'wb') as fh:      # another writer fills the disk
+                fh.truncate(0)
+                chunk = b'\0' * 2 ** 20
+                for _ in range(int(free / 2 ** 20) - 16):
+                    fh.write(chunk)
+            stdout, stderr = proc.communicate(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == 1
+        assert 'node recorder failed (exit code 5: recording failed' in stderr
+        assert 'disk nearly full' in stderr
+        data = read_bag(out / 'bag', decode='fast')   # finalized, readable
+        assert len(data.columns[c.MEASUREMENT.name].stamp_ns) >= 1000
+    finally:
+        subprocess.run(['umount', '-l', str(disk)], capture_output=True)
+
+
+def test_unwritable_output_is_refused_before_anything_starts(tmp_path):
+    ro = tmp_path / 'ro'
+    ro.mkdir()
+    ro.chmod(0o500)
+    target = ro / 'run'
+    env = fresh_env()
+    if os.geteuid() == 0:         # root writes anywhere: use a path under a file instead
+        (tmp_path / 'afile').write_text('x')
+        target = tmp_path / 'afile' / 'run'
+    res = maglev('run', '--out', str(target), '--quiet', env=env, timeout=60)
+    assert res.returncode == 2 and 'cannot write to' in res.stderr
+    assert 'choose another --out' in res.stderr
