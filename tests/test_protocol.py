@@ -115,3 +115,25 @@ def test_stuck_sensor_fault_freezes_one_channel(rig):
         _enabled(b, k, (50.0, 50.0))
         b.advance()
     assert len({b.sample().counts[0] for _ in range(3)}) == 1
+
+
+def test_io_wiring_and_offsets_from_the_rig_file(rig_dict, rig):
+    """The emulator wired as the rig file says, the driver's mapping undoes it exactly."""
+    from maglev_plant.emulator import Board
+    from maglev_plant.model import Sensors
+    from maglev_plant.rig import RigConfigError, rig_from_dict
+    wired = dict(rig_dict, io={'channels': ['i_3', 'y_b', 'i_1', 'y_a', 'i_4', 'i_2'],
+                               'offsets': [12, -40, 0, 7, 3, -2]})
+    r = rig_from_dict(wired)
+    assert r.digest() == rig.digest()                       # wiring is not physics
+    plain, board = Board(rig, seed=3), Board(r, seed=3)
+    raw = board.sample().counts
+    expect = plain.sample().counts
+    assert list(r.io.to_signals(raw)) == list(expect)
+    assert raw[3] == expect[0] + 7 and raw[1] == expect[1] - 40
+    si = Sensors(r, board.sim.model).to_si(r.io.to_signals(raw))
+    assert abs(si[0]) < 1e-4 and abs(si[2] - rig.electromagnets.bias_current) < 0.05
+    for bad, msg in (({'channels': ['y_a'] * 6}, 'list each'),
+                     ({'offsets': [0.5] * 6}, 'six integers'), ({'gain': 1}, 'unknown')):
+        with pytest.raises(RigConfigError, match=msg):
+            rig_from_dict(dict(rig_dict, io=bad))

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from maglev_tools.scenario import (LoadLimiter, ScenarioError, ScenarioPlayer, check_limits,
+from maglev_plant.scenario import (LoadLimiter, ScenarioError, ScenarioPlayer, check_limits,
                                    load_scenario, scenario_from_dict)
 
 

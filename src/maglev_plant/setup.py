@@ -12,12 +12,13 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
+        ('share/' + package_name + '/scenarios', sorted(glob('scenarios/*.yaml'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='maglev rig maintainers',
     maintainer_email='maintainers@maglev-rig.invalid',
-    description='Nonlinear plant model, rig parameters and the plant simulator node of the maglev rig.',
+    description='Nonlinear plant model, rig parameters, load scenarios, the plant simulator node and the hardware driver of the maglev rig.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from maglev_tools.bringup import child_env, find_executable
-from maglev_tools.scenario import LoadLimiter
+from maglev_plant.scenario import LoadLimiter
 from rosgraph import fresh_env, start, wait_for
 
 

@@ -16,7 +16,7 @@ from maglev_tools.bagread import STORE, BagError, read_bag
 from maglev_tools.metrics import summarize
 from maglev_tools.offline import simulate
 from maglev_tools.offline_cli import series_of
-from maglev_tools.scenario import load_scenario
+from maglev_plant.scenario import load_scenario
 from maglev_controller.gains import load_gains
 
 

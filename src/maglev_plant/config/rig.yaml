@@ -58,6 +58,11 @@ sensors:
   adc_range: 10.0            # V, converters read +-adc_range, assumed
   current_gain: 1.0          # V/A, shunt amplifier output per ampere (R_s * amplifier gain 10), assumed
 
+io:                          # I/O board wiring and calibration (hardware driver, board emulator)
+  channels: [y_a, y_b, i_1, i_2, i_3, i_4]   # signal on converter channel 0..5
+  offsets: [0, 0, 0, 0, 0, 0]                # counts each channel reads at zero signal
+  # the gains K_s (position_gain) and R_s (shunt, via current_gain) are in sensors above
+
 loop:
   rate: 1000.0               # Hz, control loop rate (period 1 ms), assumed
 

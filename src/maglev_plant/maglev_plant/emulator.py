@@ -58,7 +58,7 @@ class Board:
         self.scenario = scenario
         self._stuck: int | None = None
         if scenario is not None:
-            from maglev_tools.scenario import ScenarioPlayer
+            from .scenario import ScenarioPlayer
             self.player = ScenarioPlayer(scenario, rig)
 
     @property
@@ -74,7 +74,7 @@ class Board:
         counts, _ = self.sim.measure()
         if counts is None:
             return None
-        counts = [int(c) for c in counts]
+        counts = [int(c) for c in self.sim.rig.io.to_channels(counts)]   # wired as the board
         f = self.faults
         if 0 <= f.stuck_channel < 6 and self.sim.k * self.sim.period >= f.stuck_at:
             if self._stuck is None:
@@ -135,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     rig = load_rig(a.rig or None)
     scenario = None
     if a.scenario:
-        from maglev_tools.scenario import load_scenario
+        from .scenario import load_scenario
         scenario = load_scenario(a.scenario, rig)
     faults = Faults(a.drop, a.duplicate, a.reorder, a.corrupt, a.delay_ms, a.stuck_channel,
                     a.stuck_at, a.amp_fault_at, tuple(a.sensor_fault))

@@ -56,6 +56,7 @@ class HardwareDriverNode(Node):
         self.period_ns = int(round(rig.period * 1e9))
         self.n_samples = int(round(duration / rig.period)) if duration else 0
         self.sensors = Sensors(rig, PlantModel(rig))
+        self.io = rig.io
         self.pub_meas = publisher(self, JointState, c.MEASUREMENT)
         self.pub_clock = publisher(self, Clock, c.CLOCK)
         self.sub_cmd = subscribe(self, JointState, c.COMMAND, self._on_command)
@@ -111,7 +112,7 @@ class HardwareDriverNode(Node):
                 continue
             if not self.seq.accept(f.seq):
                 continue
-            si = self.sensors.to_si(f.counts)
+            si = self.sensors.to_si(self.io.to_signals(f.counts))   # wiring, offsets, K_s/R_s
             stamp = f.seq * self.period_ns
             with self.lock:
                 self.status = f.status

@@ -12,6 +12,8 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Mapping
 
+from .io_map import IoMap, parse_io
+
 
 MU0 = 4e-7 * math.pi  # H/m, vacuum permeability
 GRAVITY = 9.81  # m/s^2
@@ -150,6 +152,7 @@ class Rig:
     limits: Any
     simulation: Any
     pm_map: 'PmMap | None' = None   # optional tabulated PM force law (map_file)
+    io: IoMap = IoMap()             # I/O board wiring and offsets (not physics: not hashed)
 
     # --- derived electromagnet constants (linearised about y = 0, i = i0) ---
     @property
@@ -206,6 +209,8 @@ class Rig:
         out = self.to_dict()
         if self.pm_map is not None:
             out['permanent_magnets']['map_file'] = 'pm_map.yaml'
+        if self.io != IoMap():
+            out['io'] = self.io.to_dict()
         return out
 
     def digest(self) -> str:
@@ -322,10 +327,10 @@ def rig_from_dict(data: Any, source: str = '<dict>') -> Rig:
     if not isinstance(data, Mapping):
         raise RigConfigError(f'{source}: the rig file must be a mapping of sections, '
                              f'got {type(data).__name__}')
-    unknown = set(data) - set(_SCHEMA) - {'name'}
+    unknown = set(data) - set(_SCHEMA) - {'name', 'io'}
     if unknown:
         raise RigConfigError(f'{source}: unknown section(s) {sorted(unknown)}; '
-                             f'allowed: name, {", ".join(_SCHEMA)}')
+                             f'allowed: name, io, {", ".join(_SCHEMA)}')
     sections: dict[str, Any] = {}
     for sec, spec in _SCHEMA.items():
         raw_sec = data.get(sec)
@@ -351,7 +356,8 @@ def rig_from_dict(data: Any, source: str = '<dict>') -> Rig:
     if map_file:
         base = Path(source).parent if source not in ('<dict>',) else Path.cwd()
         pm_map = load_pm_map(base / str(map_file), f'{source}: permanent_magnets.map_file')
-    rig = Rig(name=str(data.get('name', 'unnamed')), pm_map=pm_map, **sections)
+    rig = Rig(name=str(data.get('name', 'unnamed')), pm_map=pm_map,
+              io=parse_io(data.get('io'), source, RigConfigError), **sections)
     _check_cross(rig, source)
     return rig
 

@@ -55,7 +55,7 @@ def offline(repeats: int = 3, seconds: float = 10.0) -> dict:
     from maglev_controller.gains import gains_of
     from maglev_plant.rig import load_rig
     from .offline import simulate
-    from .scenario import load_scenario
+    from maglev_plant.scenario import load_scenario
     rig = load_rig()
     g = gains_of(design(rig, load_poles()))
     sc = load_scenario('step100', rig)
@@ -131,7 +131,7 @@ def synthetic_bag(path: Path, minutes: float) -> int:
     from .bagread import STORE
     from .bagwrite import BagWriter
     from .offline import simulate
-    from .scenario import load_scenario
+    from maglev_plant.scenario import load_scenario
     import yaml
     rig = load_rig()
     sc = load_scenario('step100', rig)

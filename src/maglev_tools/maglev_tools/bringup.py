@@ -74,7 +74,7 @@ def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
     from maglev_controller.design import design, load_poles, write_gains
     from maglev_controller.gains import load_gains
     from maglev_plant.rig import load_rig
-    from .scenario import load_scenario, resolve_scenario_path
+    from maglev_plant.scenario import load_scenario, resolve_scenario_path
     rig = load_rig(o.rig or None)
     sc_path = resolve_scenario_path(o.scenario)
     sc = load_scenario(sc_path, rig)   # limits checked again below with the run's rig

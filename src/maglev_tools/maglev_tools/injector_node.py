@@ -11,7 +11,7 @@ from maglev_msgs_py.runtime import OK, WARN, Diagnostics, declare, publisher, ru
 from maglev_msgs_py.types import Load
 from maglev_plant.rig import load_rig
 
-from .scenario import ScenarioPlayer, load_scenario
+from maglev_plant.scenario import ScenarioPlayer, load_scenario
 
 
 class InjectorNode(Node):

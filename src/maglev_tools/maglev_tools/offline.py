@@ -16,7 +16,7 @@ from maglev_plant.model import PlantModel, Sensors
 from maglev_plant.rig import Rig
 from maglev_plant.sensor_faults import SensorFaults
 
-from .scenario import Scenario, ScenarioPlayer
+from maglev_plant.scenario import Scenario, ScenarioPlayer
 
 
 @dataclass

@@ -13,7 +13,7 @@ from maglev_plant.rig import load_rig
 
 from .metrics import Series, format_summary, summarize
 from .offline import SimResult, simulate
-from .scenario import load_scenario
+from maglev_plant.scenario import load_scenario
 
 
 def series_of(res: SimResult, rig=None) -> Series:

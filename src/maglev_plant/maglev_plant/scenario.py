@@ -153,7 +153,7 @@ def resolve_scenario_path(name_or_path: str | Path) -> Path:
     if p.suffix in ('.yaml', '.yml') or p.exists():
         return p
     from maglev_plant.paths import share_path
-    folder = share_path('maglev_tools', 'scenarios')
+    folder = share_path('maglev_plant', 'scenarios')
     shipped = folder / f'{name_or_path}.yaml'
     if shipped.exists():
         return shipped
