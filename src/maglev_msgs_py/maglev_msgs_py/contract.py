@@ -41,7 +41,7 @@ class Topic:
     description: str
 
 
-CONTROL_QOS = QosSpec(reliable=True, transient_local=False, depth=100)
+CONTROL_QOS = QosSpec(reliable=True, transient_local=False, depth=1000)
 
 MEASUREMENT = Topic('measurement', 'sensor_msgs/msg/JointState', MEASUREMENT_CHANNELS,
                     ('m', 'm', 'A', 'A', 'A', 'A'), CONTROL_QOS,
@@ -66,7 +66,7 @@ TRUTH = Topic('truth', 'sensor_msgs/msg/JointState', TRUTH_CHANNELS,
                'A', 'A', 'A', 'A'), CONTROL_QOS, 'simulator only: the true plant state')
 DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', (), (),
                     QosSpec(depth=50), 'node health, counters, watchdog state')
-CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', (), (), QosSpec(depth=100),
+CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', (), (), QosSpec(depth=1000),
               'simulation time published by the plant side (sim or driver)')
 PARAMETER_EVENTS = Topic('/parameter_events', 'rcl_interfaces/msg/ParameterEvent', (), (),
                          QosSpec(depth=1000), 'parameter changes of every node')

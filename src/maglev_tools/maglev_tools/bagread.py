@@ -96,6 +96,8 @@ def read_bag(path: str | Path, decode: str = 'generic', progress: bool = False) 
                 continue
             conns.append(conn)
             by_topic[key] = []
+        if decode == 'fast' and _read_fast(path, reader, conns, out, progress):
+            return out
         from .decode import assemble, decoder_for
         decoders = {conn.id: decoder_for(conn, _topic_key(conn.topic), decode) for conn in conns}
         it: Iterable = reader.messages(connections=conns)
@@ -116,3 +118,30 @@ def read_bag(path: str | Path, decode: str = 'generic', progress: bool = False) 
     finally:
         reader.close()
     return out
+
+
+def _read_fast(path: Path, reader, conns, out: BagData, progress: bool) -> bool:
+    """The direct chunk reader on a single MCAP file in the recorder's layout; False if
+    the bag is not like that (the caller then streams it through rosbags)."""
+    from .direct import read_direct
+    from .mcapfast import open_chunks
+    info = yaml.safe_load((path / 'metadata.yaml').read_text()).get(
+        'rosbag2_bagfile_information', {})
+    files = info.get('relative_file_paths') or []
+    opened = (open_chunks(path / files[0]) if len(files) == 1 and str(files[0]).endswith('.mcap')
+              else None)
+    if opened is None:
+        return False
+    chans, chunks = opened
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=sum(x.msgcount for x in conns), unit='msg', desc='reading bag',
+                   leave=False)
+    try:
+        read_direct(chunks, chans, {x.topic: x for x in conns},
+                    {x.topic: _topic_key(x.topic) for x in conns}, out, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+    return True

@@ -48,14 +48,41 @@ def decode_many(raws: list[bytes]) -> tuple[np.ndarray, np.ndarray, tuple[str, .
     the messages that matched the fast layout (the rest need the generic path)."""
     if not raws:
         return np.zeros(0, np.int64), np.zeros((0, 0)), (), np.zeros(0, bool)
-    pos_off, npos, prefix, names = layout(raws[0])
     size = len(raws[0])
-    head = raws[0][12:prefix]                  # frame id .. position count: constant
-    match = np.fromiter((len(r) == size and r[12:prefix] == head for r in raws), bool,
-                        count=len(raws))
-    sel = [r for r, m in zip(raws, match) if m]
-    buf = np.frombuffer(b''.join(sel), dtype=np.uint8).reshape(len(sel), size)
-    sec = buf[:, 4:8].copy().view('<i4').ravel().astype(np.int64)
-    nsec = buf[:, 8:12].copy().view('<u4').ravel().astype(np.int64)
-    pos = buf[:, pos_off:pos_off + 8 * npos].copy().view('<f8').reshape(len(sel), npos)
+    same = np.fromiter((len(r) == size for r in raws), bool, count=len(raws))
+    rows = np.frombuffer(b''.join(r for r, m in zip(raws, same) if m),
+                         dtype=np.uint8).reshape(int(same.sum()), size)
+    st, pos, names, ok = decode_rows(rows, raws[0])
+    match = same.copy()
+    match[same] = ok
+    return st[ok], pos[ok], names, match
+
+
+def decode_rows(rows: np.ndarray, ref: bytes) -> tuple[np.ndarray, np.ndarray, tuple[str, ...],
+                                                        np.ndarray]:
+    """Like :func:`decode_many` for messages already in an (N, len(ref)) uint8 array;
+    returns all N rows and the mask of those with the layout of ``ref``."""
+    pos_off, npos, prefix, names = layout(ref)
+    head = np.frombuffer(ref[12:prefix], np.uint8)   # frame id .. position count: constant
+    match = (rows[:, 12:prefix] == head).all(axis=1)
+    sec = rows[:, 4:8].copy().view('<i4').ravel().astype(np.int64)
+    nsec = rows[:, 8:12].copy().view('<u4').ravel().astype(np.int64)
+    pos = rows[:, pos_off:pos_off + 8 * npos].copy().view('<f8').reshape(len(rows), npos)
     return sec * 1_000_000_000 + nsec, pos, names, match
+
+
+def wrench_layout(ref: bytes) -> int:
+    """Offset of the six doubles (force xyz, torque xyz) in a WrenchStamped message."""
+    (n,) = struct.unpack_from('<I', ref, 12)
+    return _align(8 + 4 + n, 8) + 4
+
+
+def decode_wrench_rows(rows: np.ndarray, ref: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stamps [ns], (N, 6) wrench values and the mask of rows with ``ref``'s frame id."""
+    off = wrench_layout(ref)
+    head = np.frombuffer(ref[12:off], np.uint8)
+    match = (rows[:, 12:off] == head).all(axis=1)
+    sec = rows[:, 4:8].copy().view('<i4').ravel().astype(np.int64)
+    nsec = rows[:, 8:12].copy().view('<u4').ravel().astype(np.int64)
+    vals = rows[:, off:off + 48].copy().view('<f8').reshape(len(rows), 6)
+    return sec * 1_000_000_000 + nsec, vals, match
