@@ -198,3 +198,53 @@ def test_off_layout_messages_in_a_topic_take_the_generic_path():
     assert list(col.receive_ns) == [r[0] for r in rows]
     assert_allclose(col.values, [[i * 1.5, -i * 0.5] for i in range(10)])
     assert list(col.stamp_ns) == [i * 10**9 for i in range(10)]
+
+
+def _close(a, b, path=''):
+    import math
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), path
+        for k in a:
+            _close(a[k], b[k], f'{path}/{k}')
+    elif isinstance(a, list):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)):
+            _close(x, y, f'{path}[{i}]')
+    elif isinstance(a, float) and isinstance(b, float):
+        assert math.isclose(a, b, rel_tol=1e-12, abs_tol=1e-15), (path, a, b)
+    else:
+        assert a == b, (path, a, b)
+
+
+def test_streaming_analysis_equals_the_whole_bag_at_once(lockstep_run):
+    """The fast path streams the bag chunk by chunk (~1 MiB each, two passes); the
+    generic path holds it all. Same numbers (sums to 1e-12)."""
+    bag = lockstep_run[0] / 'bag'
+    streamed = analyze_bag(bag, decode='fast')
+    whole = analyze_bag(bag, decode='generic')
+    from maglev_tools.mcapfast import open_chunks
+    assert sum(1 for _ in open_chunks(next(bag.glob('*.mcap')))[1]) > 3   # really chunked
+    _close(streamed['metrics'], whole['metrics'])
+    assert_allclose(streamed['_series'].u, whole['_series'].u, rtol=0, atol=0)
+
+
+@pytest.mark.parametrize('n', [10, 19_999, 1_000_001])
+def test_plot_data_stays_bounded_and_keeps_the_extremes(n):
+    from maglev_tools.analysis import PlotData
+    from maglev_tools.metrics import Series
+    from maglev_tools.stream import Block
+    rng = np.random.default_rng(1)
+    pd = PlotData(n)
+    spike = n // 3
+    for a in range(0, n, 65_536):
+        b = min(n, a + 65_536)
+        t = np.arange(a, b) * 1e-3
+        y = rng.standard_normal(b - a) * 1e-6
+        if a <= spike < b:
+            y[spike - a] = 5e-3
+        s = Series(t, y, y, y, y, np.zeros((b - a, 2)), np.zeros((b - a, 2)))
+        pd.feed(Block(s, np.arange(a, b), np.arange(a, b), np.full(b - a, -1), np.zeros(0),
+                      np.zeros((0, 8)), np.zeros(0)))
+    s = pd.series()
+    assert len(s.t) <= 2 * PlotData.LIMIT and (len(s.t) == n or n > PlotData.LIMIT)
+    assert s.y_a.max() == 5e-3 and s.t[0] == 0.0 and s.t[-1] == pytest.approx((n - 1) * 1e-3)

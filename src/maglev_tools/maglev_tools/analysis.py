@@ -9,8 +9,8 @@ import numpy as np
 from maglev_msgs_py import contract as c
 from maglev_plant.rig import RigConfigError, load_rig, rig_from_dict
 
-from .bagread import BagData, BagError, read_bag
-from .metrics import Series, summarize
+from .bagread import BagData, BagError, iter_columns, read_bag
+from .metrics import Series
 
 
 def rig_of(bag: BagData):
@@ -29,61 +29,130 @@ def rig_of(bag: BagData):
     return load_rig()
 
 
-def series_from_bag(bag: BagData) -> Series:
-    """Measurement, command and load aligned on the measurement stamps."""
-    meas = bag.columns.get(c.MEASUREMENT.name)
-    if meas is None or len(meas.stamp_ns) == 0:
-        raise BagError(f'{bag.path}: no {c.MEASUREMENT.name} messages; nothing to analyse')
-    order = np.argsort(meas.stamp_ns, kind='stable')
-    st = meas.stamp_ns[order]
-    v = meas.values[order]
-    n = len(st)
+class PlotData:
+    """What the plots need, at most ~LIMIT rows: the full series up to LIMIT samples,
+    beyond that a min/max envelope per bin of samples (spikes stay visible)."""
 
-    def aligned(key: str, width: int, hold: bool) -> np.ndarray:
-        """Values of ``key`` per measurement: the answer with the same stamp, or with
-        ``hold`` the newest one stamped at or before it (zero-order hold)."""
-        col = bag.columns.get(key)
-        out = np.zeros((n, width))
-        if col is None or len(col.stamp_ns) == 0:
-            bag.warnings.append(f'no {key} messages: taken as zero')
-            return out
-        o = np.argsort(col.stamp_ns, kind='stable')
-        cs, cv = col.stamp_ns[o], col.values[o]
-        if hold:
-            idx = np.searchsorted(cs, st, side='right') - 1
-            ok = idx >= 0
-            out[ok] = cv[idx[ok]]
-            return out
-        idx = np.searchsorted(st, cs)
-        ok = (idx < n) & (st[np.minimum(idx, n - 1)] == cs)
-        out[idx[ok]] = cv[ok]
-        if (~ok).any():
-            bag.warnings.append(f'{key}: {int((~ok).sum())} messages match no measurement')
+    LIMIT = 20_000
+
+    def __init__(self, n_total: int) -> None:
+        self.D = 1 if n_total <= self.LIMIT else -(-n_total // (self.LIMIT // 2))
+        self.parts: list[Series] = []
+        self.carry: Series | None = None
+        self.est: list[tuple[np.ndarray, np.ndarray]] = []
+        self.lat: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def feed(self, blk) -> None:
+        s, D = blk.series, self.D
+        ok = blk.cmd_rx >= 0
+        # copies: a strided view would keep the whole block alive
+        self.lat.append((s.t[ok][::D].copy(), ((blk.cmd_rx - blk.meas_rx)[ok] * 1e-9)[::D].copy()))
+        self.est.append((blk.est_t[::D].copy(), blk.est_err[::D][:, [6, 2]]))
+        if D == 1:
+            self.parts.append(s)
+            return
+        if self.carry is not None:
+            s = _cat([self.carry, s])
+        full = len(s.t) // D * D
+        if full:
+            self.parts.append(_envelope(s, full, D))
+        self.carry = _slice(s, slice(full, None)) if full < len(s.t) else None
+
+    def series(self) -> Series:
+        parts = self.parts + ([_envelope(self.carry, len(self.carry.t), len(self.carry.t))]
+                              if self.carry is not None and self.D > 1 else [])
+        return _cat(parts) if parts else Series(*(np.zeros((0,) + sh) for sh in
+                                                  ((), (), (), (), (), (2,), (2,))))
+
+    def extras(self) -> dict[str, np.ndarray]:
+        cat = lambda xs, w: (np.concatenate(xs) if xs else np.zeros((0,) + w))   # noqa: E731
+        return {'est_t': cat([e[0] for e in self.est], ()), 'est_err': cat([e[1] for e in self.est], (2,)),
+                'lat_t': cat([x[0] for x in self.lat], ()), 'lat_s': cat([x[1] for x in self.lat], ())}
+
+
+def _slice(s: Series, sl) -> Series:
+    return Series(s.t[sl], s.y_a[sl], s.y_b[sl], s.di_a[sl], s.di_b[sl], s.u[sl], s.load[sl],
+                  None if s.touch_y is None else s.touch_y[sl])
+
+
+def _cat(parts: list[Series]) -> Series:
+    touch = (None if any(p.touch_y is None for p in parts) else
+             np.concatenate([p.touch_y for p in parts]))
+    return Series(*(np.concatenate([getattr(p, f) for p in parts]) for f in
+                    ('t', 'y_a', 'y_b', 'di_a', 'di_b', 'u', 'load')), touch)
+
+
+def _envelope(s: Series, n: int, D: int) -> Series:
+    """Two rows per bin of D samples: the minimum at the bin's first time, the maximum at
+    its last (the load: its first value)."""
+    def env(x):
+        x = x[:n].reshape(n // D, D, *x.shape[1:])
+        out = np.empty((2 * (n // D),) + x.shape[2:])
+        out[0::2], out[1::2] = x.min(axis=1), x.max(axis=1)
         return out
-    t = (st - st[0]) * 1e-9
-    return Series(t, v[:, 0], v[:, 1], v[:, 2] - v[:, 3], v[:, 4] - v[:, 5],
-                  aligned(c.COMMAND.name, 2, False), aligned(c.LOAD.name, 2, True))
+    t = s.t[:n].reshape(-1, D)
+    tt = np.empty(2 * len(t))
+    tt[0::2], tt[1::2] = t[:, 0], t[:, -1]
+    load = np.repeat(s.load[:n:D], 2, axis=0)
+    return Series(tt, env(s.y_a), env(s.y_b), env(s.di_a), env(s.di_b), env(s.u), load, None)
 
 
-def analyze_bag(path: str | Path, decode: str = 'generic', progress: bool = False
+def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
                 ) -> dict[str, Any]:
-    """Metrics and context of a bag (see docs/analysis.md for the schema)."""
-    bag = read_bag(path, decode=decode, progress=progress)
+    """Metrics and context of a bag (see docs/analysis.md for the schema), in two streaming
+    passes: memory does not grow with the length of the run on the fast path (the
+    recorder's MCAP files); ``decode='generic'`` reads the whole bag through rosbags."""
+    from .metrics import Summary
+    from .quality import Faults, ObserverQuality, Timing
+    from .stream import Joiner
+    path = Path(path)
+    if decode == 'generic':
+        whole = read_bag(path, decode='generic', progress=progress)
+        bag, source = whole, lambda: iter([whole.columns])
+    else:
+        bag, first = iter_columns(path, progress=progress)
+        used = {'first': False}
+
+        def source():
+            if not used['first']:
+                used['first'] = True
+                return first
+            return iter_columns(path, out=BagData(path, {}, {}))[1]   # pass 2: no duplicates
     rig = rig_of(bag)
-    series = series_from_bag(bag)
-    from .quality import fault_events, loop_timing, observer_quality, true_state
-    truth = true_state(bag, rig)
-    if truth is not None:
-        st = np.sort(bag.columns[c.MEASUREMENT.name].stamp_ns)
-        idx = np.clip(np.searchsorted(truth[0], st), 0, len(truth[0]) - 1)
-        if np.array_equal(truth[0][idx], st):
-            series.touch_y = truth[1][idx, 6:8]
-    metrics = summarize(series, rig)
-    metrics['observer'] = observer_quality(bag, rig)
-    metrics['timing'] = loop_timing(bag)
-    metrics['faults'] = fault_events(bag)
+    summary, timing, faults = Summary(rig), Timing(int(round(rig.period * 1e9))), Faults()
+    joiner = Joiner(rig)
+    for blk in _blocks(source(), joiner, lambda cols: (timing.feed_columns(cols),
+                                                      faults.feed_columns(cols))):
+        summary.feed(blk.series)
+        timing.feed_block(blk)
+    if summary.n == 0:
+        raise BagError(f'{path}: no {c.MEASUREMENT.name} messages; nothing to analyse')
+    summary.start_pass2()
+    quality, plot = ObserverQuality(), PlotData(summary.n)
+    for blk in _blocks(source(), Joiner(rig), lambda cols: None):
+        summary.feed(blk.series)
+        quality.feed_block(blk, faults.fault_stamp)
+        plot.feed(blk)
+    metrics = summary.result()
+    metrics['observer'] = quality.result()
+    metrics['timing'] = timing.result(bag.diagnostics)
+    metrics['faults'] = faults.result(bag.diagnostics, joiner.t0)
+    bag.warnings.extend(joiner.warnings())
     return {'bag': str(bag.path), 'context': {k: v for k, v in bag.context.items()
                                             if k in ('rig_name', 'scenario_name', 'mode',
                                                      'rate_hz', 'seed', 'plant', 'version')},
             'counts': bag.counts, 'metrics': metrics, 'warnings': bag.warnings,
-            '_bag': bag, '_series': series, '_rig': rig}
+            '_bag': bag, '_series': plot.series(), '_plot': plot.extras(), '_rig': rig}
+
+
+def _blocks(chunks, joiner, on_columns):
+    """Blocks of aligned samples from per-chunk columns."""
+    for cols in chunks:
+        on_columns(cols)
+        joiner.add(cols)
+        blk = joiner.take()
+        if blk is not None:
+            yield blk
+    blk = joiner.take(final=True)
+    if blk is not None:
+        yield blk

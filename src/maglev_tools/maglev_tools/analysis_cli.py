@@ -52,7 +52,7 @@ def _analyze(args) -> int:
         from .plots import figure4
         res['plot'] = str(figure4(res, args.plot))
     if args.csv:
-        res['csv'] = export_csv(res, Path(args.csv))
+        res['csv'] = export_csv(args.bag, Path(args.csv))
     if args.json:
         print(json.dumps(public(res), indent=2))
         return 0
@@ -81,22 +81,32 @@ def _analyze(args) -> int:
     return 0
 
 
-def export_csv(res: dict, folder: Path) -> list[str]:
-    """One CSV per topic: receive_ns, stamp_ns and the named channels."""
+def export_csv(bag_path: str | Path, folder: Path) -> list[str]:
+    """One CSV per topic: receive_ns, stamp_ns and the named channels (streamed chunk by
+    chunk, in the bag's order)."""
+    from .bagread import iter_columns
     folder.mkdir(parents=True, exist_ok=True)
-    written = []
-    for key, col in res['_bag'].columns.items():
-        if col is None:
-            continue
-        path = folder / f'{key.strip("/").replace("/", "_")}.csv'
-        with open(path, 'w', newline='') as fh:
-            w = csv.writer(fh)
-            w.writerow(['receive_ns', 'stamp_ns', *col.names])
-            for i in range(len(col.stamp_ns)):
-                w.writerow([int(col.receive_ns[i]), int(col.stamp_ns[i]),
-                            *(repr(float(v)) for v in col.values[i])])
-        written.append(str(path))
-    return written
+    files: dict[str, tuple] = {}
+    _, chunks = iter_columns(bag_path)
+    try:
+        for cols in chunks:
+            for key, col in cols.items():
+                if col is None:
+                    continue
+                if key not in files:
+                    path = folder / f'{key.strip("/").replace("/", "_")}.csv'
+                    fh = open(path, 'w', newline='')
+                    w = csv.writer(fh)
+                    w.writerow(['receive_ns', 'stamp_ns', *col.names])
+                    files[key] = (path, fh, w)
+                w = files[key][2]
+                for i in range(len(col.stamp_ns)):
+                    w.writerow([int(col.receive_ns[i]), int(col.stamp_ns[i]),
+                                *(repr(float(v)) for v in col.values[i])])
+    finally:
+        for _, fh, _ in files.values():
+            fh.close()
+    return [str(p) for p, _, _ in files.values()]
 
 
 def _compare(args) -> int:

@@ -70,9 +70,8 @@ def _topic_key(name: str) -> str | None:
     return None
 
 
-def read_bag(path: str | Path, decode: str = 'generic', progress: bool = False) -> BagData:
-    """Read the rig topics of a bag into columns (one streaming pass)."""
-    path = Path(path)
+def _open(path: Path):
+    """(rosbags reader, BagData with context and counts, rig connections)."""
     if not path.exists():
         raise BagError(f'{path}: no such bag')
     if not (path / 'metadata.yaml').exists():
@@ -84,19 +83,71 @@ def read_bag(path: str | Path, decode: str = 'generic', progress: bool = False) 
     except Exception as exc:  # rosbags raises its own error types
         raise BagError(f'{path}: cannot open the bag: {exc}') from None
     out = BagData(path, bag_context(path), {})
+    conns = []
+    for conn in reader.connections:
+        key = _topic_key(conn.topic)
+        out.counts[conn.topic] = conn.msgcount
+        if key is None:
+            out.warnings.append(f'topic {conn.topic} ({conn.msgtype}) is not part of the '
+                                f'rig contract: ignored')
+            continue
+        conns.append(conn)
+    return reader, out, conns
+
+
+def iter_columns(path: str | Path, progress: bool = False, out: BagData | None = None):
+    """(BagData, iterator of {contract key: Columns}): one dict per MCAP chunk on the
+    direct path (memory stays flat), else one dict for the whole bag. Diagnostics and
+    warnings go to the BagData as they are read."""
+    path = Path(path)
+    reader, bag, conns = _open(path)
+    if out is not None:
+        bag = out
+    opened = _direct(path)
+    if opened is None:
+        reader.close()
+        full = read_bag(path, decode='fast', progress=progress)
+        bag.diagnostics[:] = full.diagnostics
+        bag.warnings[:] = full.warnings
+        return bag, iter([full.columns])
+    reader.close()
+    chans, chunks = opened
+    from .direct import iter_chunk_columns
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=sum(x.msgcount for x in conns), unit='msg', desc='reading bag',
+                   leave=False)
+
+    def gen():
+        try:
+            yield from iter_chunk_columns(chunks, chans, {x.topic: x for x in conns},
+                                          {x.topic: _topic_key(x.topic) for x in conns}, bag,
+                                          bar)
+        finally:
+            if bar is not None:
+                bar.close()
+    return bag, gen()
+
+
+def _direct(path: Path):
+    """open_chunks() of the bag's single MCAP file in the recorder's layout, else None."""
+    from .mcapfast import open_chunks
+    info = yaml.safe_load((path / 'metadata.yaml').read_text()).get(
+        'rosbag2_bagfile_information', {})
+    files = info.get('relative_file_paths') or []
+    if len(files) != 1 or not str(files[0]).endswith('.mcap'):
+        return None
+    return open_chunks(path / files[0])
+
+
+def read_bag(path: str | Path, decode: str = 'generic', progress: bool = False) -> BagData:
+    """Read the rig topics of a bag into columns (one streaming pass)."""
+    path = Path(path)
+    reader, out, conns = _open(path)
     try:
-        by_topic: dict[str, list] = {}
-        conns = []
-        for conn in reader.connections:
-            key = _topic_key(conn.topic)
-            out.counts[conn.topic] = conn.msgcount
-            if key is None:
-                out.warnings.append(f'topic {conn.topic} ({conn.msgtype}) is not part of the '
-                                    f'rig contract: ignored')
-                continue
-            conns.append(conn)
-            by_topic[key] = []
-        if decode == 'fast' and _read_fast(path, reader, conns, out, progress):
+        by_topic: dict[str, list] = {_topic_key(x.topic): [] for x in conns}
+        if decode == 'fast' and _read_fast(path, conns, out, progress):
             return out
         from .decode import assemble, decoder_for
         decoders = {conn.id: decoder_for(conn, _topic_key(conn.topic), decode) for conn in conns}
@@ -120,16 +171,11 @@ def read_bag(path: str | Path, decode: str = 'generic', progress: bool = False) 
     return out
 
 
-def _read_fast(path: Path, reader, conns, out: BagData, progress: bool) -> bool:
-    """The direct chunk reader on a single MCAP file in the recorder's layout; False if
-    the bag is not like that (the caller then streams it through rosbags)."""
+def _read_fast(path: Path, conns, out: BagData, progress: bool) -> bool:
+    """The direct chunk reader (:mod:`.direct`); False if the bag is not in the recorder's
+    layout (the caller then streams it through rosbags)."""
     from .direct import read_direct
-    from .mcapfast import open_chunks
-    info = yaml.safe_load((path / 'metadata.yaml').read_text()).get(
-        'rosbag2_bagfile_information', {})
-    files = info.get('relative_file_paths') or []
-    opened = (open_chunks(path / files[0]) if len(files) == 1 and str(files[0]).endswith('.mcap')
-              else None)
+    opened = _direct(path)
     if opened is None:
         return False
     chans, chunks = opened

@@ -17,27 +17,39 @@ from .mcapfast import ChannelMessages
 
 
 class _Topic:
-    """Accumulates one rig topic: vectorised parts plus the generic leftovers."""
+    """Decodes one rig topic chunk by chunk: vectorised where the layout allows, rosbags'
+    deserialiser for the rest."""
 
     def __init__(self, key: str, conn) -> None:
         self.key, self.conn = key, conn
         self.ref: bytes | None = None
-        self.parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-        self.slow: list = []
         self.generic = decoder_for(conn, key, 'generic')
+        self.vector = self.key in _JOINT or self.key in (c.LOAD.name, c.CLOCK.name)
+        self.names = (_JOINT[key].channels if key in _JOINT else
+                      c.LOAD.channels if key == c.LOAD.name else ())
 
-    def add(self, cm: ChannelMessages) -> None:
+    def chunk(self, cm: ChannelMessages, out) -> Any:
+        """This chunk's messages as Columns (diagnostics: appended to ``out``), in
+        receive order, NaN/Inf and off-contract rows dropped with a warning."""
+        from .bagread import Columns
         if self.ref is None:
             self.ref = cm.raw(0)
-        if self.key in _JOINT or self.key in (c.LOAD.name, c.CLOCK.name):
-            same, rows = cm.fixed(len(self.ref))
-            st, vals, ok = self._decode(rows)
-            idx = np.flatnonzero(same)
-            self.parts.append((cm.log_ns[idx[ok]], st[ok], vals[ok]))
-            rest = np.concatenate([np.flatnonzero(~same), idx[~ok]])
-        else:
-            rest = np.arange(len(cm.log_ns))
-        self.slow += [self.generic(cm.raw(i), int(cm.log_ns[i])) for i in np.sort(rest)]
+        if not self.vector:
+            rows = [self.generic(cm.raw(i), int(cm.log_ns[i])) for i in range(len(cm.log_ns))]
+            return assemble(self.key, rows, out)
+        same, raws = cm.fixed(len(self.ref))
+        st, vals, ok = self._decode(raws)
+        idx = np.flatnonzero(same)
+        rx, st, vals = cm.log_ns[idx[ok]], st[ok], vals[ok]
+        rest = np.sort(np.concatenate([np.flatnonzero(~same), idx[~ok]]))
+        if len(rest):
+            gen = assemble(self.key, [self.generic(cm.raw(i), int(cm.log_ns[i]))
+                                      for i in rest], out)
+            rx, st = np.concatenate([rx, gen.receive_ns]), np.concatenate([st, gen.stamp_ns])
+            vals = np.concatenate([vals, gen.values.reshape(len(gen.stamp_ns), len(self.names))])
+            o = np.argsort(rx, kind='stable')
+            rx, st, vals = rx[o], st[o], vals[o]
+        return _finite(Columns(self.key, tuple(self.names), rx, st, vals), out)
 
     def _decode(self, rows: np.ndarray):
         if self.key in _JOINT:
@@ -55,39 +67,49 @@ class _Topic:
         ok = np.full(len(rows), len(self.ref) == 12)
         return sec * 1_000_000_000 + nsec, np.zeros((len(rows), 0)), ok
 
-    def columns(self, out) -> Any:
-        from .bagread import Columns
-        if self.key == c.DIAGNOSTICS.name or (not self.parts and self.key not in _JOINT
-                                              and self.key not in (c.LOAD.name, c.CLOCK.name)):
-            return assemble(self.key, self.slow, out)
-        names = (_JOINT[self.key].channels if self.key in _JOINT else
-                 c.LOAD.channels if self.key == c.LOAD.name else ())
-        width = len(names)
-        parts = self.parts or [(np.zeros(0, np.int64), np.zeros(0, np.int64),
-                                np.zeros((0, width)))]
-        rx, st, vals = (np.concatenate(x) for x in zip(*parts))
-        if self.slow:
-            gen = assemble(self.key, self.slow, out)
-            rx, st = np.concatenate([rx, gen.receive_ns]), np.concatenate([st, gen.stamp_ns])
-            vals = np.concatenate([vals, gen.values.reshape(len(gen.stamp_ns), width)])
-        o = np.argsort(rx, kind='stable')
-        return _finite(Columns(self.key, tuple(names), rx[o], st[o], vals[o]), out)
 
-
-def read_direct(chunks, chans: dict[int, str], conns: dict[str, Any], keys: dict[str, str],
-                out, bar=None) -> None:
-    """Fill ``out.columns`` from the chunks; ``conns``/``keys`` map topic -> connection /
-    contract key (only the rig topics)."""
+def iter_chunk_columns(chunks, chans: dict[int, str], conns: dict[str, Any],
+                       keys: dict[str, str], out, bar=None):
+    """Per chunk: {contract key: Columns of that chunk}; diagnostics go to ``out``.
+    ``conns``/``keys`` map topic -> connection / contract key (only the rig topics)."""
     topics: dict[int, _Topic] = {}
     for cid, topic in chans.items():
         if topic in keys:
             topics[cid] = _Topic(keys[topic], conns[topic])
     for chunk in chunks:
+        cols = {}
         for cid, cm in chunk.items():
             t = topics.get(cid)
             if t is not None and len(cm.log_ns):
-                t.add(cm)
+                col = t.chunk(cm, out)
+                if col is not None:
+                    cols[t.key] = col
             if bar is not None:
                 bar.update(len(cm.log_ns))
-    for t in topics.values():
-        out.columns[t.key] = t.columns(out)
+        yield cols
+
+
+def concat(key: str, parts: list, width: int):
+    """One topic's per-chunk Columns as one."""
+    from .bagread import Columns
+    names = (_JOINT[key].channels if key in _JOINT else
+             c.LOAD.channels if key == c.LOAD.name else ())
+    if not parts:
+        return Columns(key, tuple(names), np.zeros(0, np.int64), np.zeros(0, np.int64),
+                       np.zeros((0, len(names))))
+    return Columns(key, tuple(names), np.concatenate([p.receive_ns for p in parts]),
+                   np.concatenate([p.stamp_ns for p in parts]),
+                   np.concatenate([p.values.reshape(len(p.stamp_ns), len(names))
+                                   for p in parts]))
+
+
+def read_direct(chunks, chans, conns, keys, out, bar=None) -> None:
+    """Fill ``out.columns`` from all chunks (the in-memory fast path)."""
+    parts: dict[str, list] = {k: [] for k in keys.values() if k != c.DIAGNOSTICS.name}
+    for cols in iter_chunk_columns(chunks, chans, conns, keys, out, bar):
+        for k, col in cols.items():
+            parts[k].append(col)
+    for k, p in parts.items():
+        out.columns[k] = concat(k, p, 0)
+    if c.DIAGNOSTICS.name in keys.values():
+        out.columns[c.DIAGNOSTICS.name] = None      # as on the generic path: in out.diagnostics

@@ -36,16 +36,6 @@ class Series:
     touch_y: np.ndarray | None = None   # (N, 2) m, true y_a, y_b for touchdowns (sim)
 
 
-def _movavg(x: np.ndarray, n: int) -> np.ndarray:
-    if n <= 1 or len(x) < n:
-        return x.copy()
-    c = np.cumsum(np.insert(x, 0, 0.0))
-    out = np.empty_like(x)
-    out[n - 1:] = (c[n:] - c[:-n]) / n
-    out[:n - 1] = c[1:n] / np.arange(1, n)
-    return out
-
-
 def segments(load: np.ndarray, t: np.ndarray, tol: float = 1e-6) -> list[tuple[int, int]]:
     """Index ranges [start, end) over which the load is constant (to ``tol``)."""
     if len(t) == 0:
@@ -56,100 +46,241 @@ def segments(load: np.ndarray, t: np.ndarray, tol: float = 1e-6) -> list[tuple[i
     return [(a, b) for a, b in zip(edges[:-1], edges[1:]) if b - a > 1]
 
 
-def _settling(x: np.ndarray, t: np.ndarray, final: float, initial: float) -> float | None:
-    band = BAND * max(abs(final - initial), 1e-9)
-    outside = np.nonzero(np.abs(x - final) > band)[0]
-    if len(outside) == 0:
-        return 0.0
-    last = outside[-1]
-    return None if last >= len(x) - 1 else float(t[last + 1] - t[0])
+def window_means(ext: np.ndarray, k: int, p0: int, n: int) -> np.ndarray:
+    """Moving average over ``n`` samples that restarts at a segment start. ``ext[:k]`` are
+    the segment's values just before (k = min(n - 1, p0)), ``ext[k:]`` the new ones, the
+    first at segment position ``p0``; returns, for each new value at position p, the mean
+    of positions max(0, p - n + 1)..p. Each window is summed on its own, so the result does
+    not depend on how a run is cut into blocks."""
+    m = len(ext) - k
+    out = np.empty(max(m, 0))
+    head = max(0, min(m, n - 1 - p0))             # p < n - 1: the window is still growing
+    for j in range(head):
+        out[j] = ext[:k + j + 1].sum() / (p0 + j + 1)
+    if m > head:
+        win = np.lib.stride_tricks.sliding_window_view(ext[k + head - n + 1:], n)
+        out[head:] = win.sum(axis=1) / n
+    return out
+
+
+class Summary:
+    """The metrics of one run, fed in blocks of consecutive samples (two passes over the
+    data: pass 1 finds the segments and their steady states, pass 2 the settling, peaks
+    and zero-power times against them). Memory does not grow with the run length."""
+
+    def __init__(self, rig: Rig, settle_window: float = 0.5) -> None:
+        self.rig = rig
+        self.T = T = rig.period
+        self.win = max(1, int(round(settle_window / T)))
+        self.n_avg = max(1, int(round(0.02 / T)))   # position smoothing (20 ms)
+        self.n_zp = max(1, int(round(0.1 / T)))     # current smoothing (100 ms: passive roll)
+        self.n = 0
+        self.t0 = self.t_last = None
+        self.ax = {k: dict(peak=0.0, u2=0.0, umax=0.0, di2=0.0, sat=0) for k in 'ab'}
+        self.touch_prev, self.touch_events, self.touched = None, 0, False
+        self.last_load: np.ndarray | None = None
+        self.run_start = 0
+        self.segs: list[dict[str, Any]] = []
+        self.keep = max(self.win, self.n_avg)
+        self.ring = np.zeros((0, 6))              # last `keep` rows of [a, b, y, psi, di_a, di_b]
+        self.ring_t = np.zeros(0)
+        self.run_initial: dict[str, float] | None = None
+        self.run_t0 = 0.0
+        self.pass2 = False
+
+    # ---------------------------------------------------------------- both passes
+    def _rows(self, s: Series) -> np.ndarray:
+        y, psi = to_platform(self.rig, s.y_a, s.y_b)
+        return np.column_stack([s.y_a, s.y_b, y, psi, s.di_a, s.di_b])
+
+    def feed(self, s: Series) -> None:
+        """One block of consecutive samples (pass 1, then :meth:`start_pass2` and the same
+        blocks again)."""
+        if len(s.t) == 0:
+            return
+        if self.pass2:
+            self._feed2(s)
+        else:
+            self._feed1(s)
+
+    # ---------------------------------------------------------------- pass 1
+    def _feed1(self, s: Series) -> None:
+        rig, m = self.rig, len(s.t)
+        if self.t0 is None:
+            self.t0 = float(s.t[0])
+        self.t_last = float(s.t[-1])
+        rows = self._rows(s)
+        for k, ch in (('a', 0), ('b', 1)):
+            u, a = s.u[:, ch], self.ax[k]
+            a['peak'] = max(a['peak'], float(np.max(np.abs(rows[:, ch]))))
+            a['u2'] += float(np.sum(u ** 2))
+            a['umax'] = max(a['umax'], float(np.max(np.abs(u))))
+            a['di2'] += float(np.sum((s.di_a if k == 'a' else s.di_b) ** 2))
+            a['sat'] += int(np.sum(np.abs(u) >= rig.dv_limit * (1 - 1e-9)))
+        ya, yb = (s.y_a, s.y_b) if s.touch_y is None else (s.touch_y[:, 0], s.touch_y[:, 1])
+        touching = (np.abs(ya) >= rig.stops.lateral) | (np.abs(yb) >= rig.stops.lateral)
+        prev = np.concatenate([[self.touch_prev if self.touch_prev is not None else False],
+                               touching[:-1]])
+        self.touch_events += int(np.sum(touching & ~prev))
+        self.touch_prev = bool(touching[-1])
+        self.touched |= bool(touching.any())
+        # segments: runs of constant load; steady states from the ring of recent rows
+        ext = np.concatenate([self.ring, rows])
+        ext_t = np.concatenate([self.ring_t, s.t])
+        off = self.n - len(self.ring)                 # global index of ext[0]
+        loads = s.load if self.last_load is None else np.vstack([self.last_load, s.load])
+        change = np.any(np.abs(np.diff(loads, axis=0)) > 1e-6, axis=1)
+        starts = np.nonzero(change)[0] + (self.n if self.last_load is not None else 1)
+        if self.n == 0:
+            self._open_run(0, ext, off, ext_t, s.load[0])
+        for b in starts:
+            self._close_run(int(b), ext, off, ext_t)
+            self._open_run(int(b), ext, off, ext_t, s.load[b - self.n])
+        self.last_load = s.load[-1].copy()
+        self.n += m
+        self.ring, self.ring_t = ext[-self.keep:], ext_t[-self.keep:]
+
+    def _open_run(self, a: int, ext, off: int, ext_t, load) -> None:
+        self.run_start, self.run_load = a, np.array(load, dtype=float)
+        self.run_t0 = float(ext_t[a - off])
+        i = a - off
+        before = ext[max(0, i - self.n_avg):i] if a > 0 else ext[i:i + 1]
+        self.run_initial = {k: float(np.mean(before[:, j]))
+                            for j, k in enumerate(('a', 'b', 'y', 'psi'))}
+
+    def _close_run(self, b: int, ext, off: int, ext_t) -> None:
+        a = self.run_start
+        if b - a <= 1:          # a transition (ramp, the limiter's slew): not a segment
+            return
+        i, j = max(a, b - self.win) - off, b - off
+        tail = ext[i:j]
+        rig = self.rig
+        w = self.run_load
+        pred = zero_power_offset(rig, float(w[0]), float(w[1]))
+        pred_y, pred_psi = to_platform(rig, pred[0], pred[1])
+        seg: dict[str, Any] = {'start_s': self.run_t0, 'end_s': float(ext_t[j - 1] + self.T),
+                               'force_y_n': float(w[0]), 'torque_z_nm': float(w[1]),
+                               'predicted_y_m': float(pred_y), 'predicted_psi_rad': float(pred_psi),
+                               '_a': a, '_b': b}
+        for col, k in enumerate(('a', 'b', 'y', 'psi')):
+            seg[f'{k}_steady'] = float(np.mean(tail[:, col]))
+            seg[f'_{k}_initial'] = self.run_initial[k]
+            seg[f'{k}_step'] = seg[f'{k}_steady'] - self.run_initial[k]
+        for col, k in ((4, 'a'), (5, 'b')):
+            seg[f'di_{k}_steady_a'] = float(np.mean(tail[:, col]))
+            seg[f'di_{k}_steady_fraction'] = abs(seg[f'di_{k}_steady_a']) / \
+                rig.electromagnets.bias_current
+        self.segs.append(seg)
+
+    def start_pass2(self) -> None:
+        """End of pass 1: close the last segment; feed the blocks again."""
+        if self.n:
+            ext = self.ring
+            self._close_run(self.n, ext, self.n - len(ext), self.ring_t)
+        self.pass2, self.pos = True, 0
+        for g in self.segs:
+            g.update(_peak={k: 0.0 for k in ('a', 'b', 'y', 'psi')},
+                     _last={k: None for k in ('a', 'b', 'y', 'psi', 'di_a', 'di_b')},
+                     _t_after={}, _carry={})
+
+    # ---------------------------------------------------------------- pass 2
+    def _feed2(self, s: Series) -> None:
+        n0, m = self.pos, len(s.t)
+        rows = self._rows(s)
+        i0 = self.rig.electromagnets.bias_current
+        for g in self.segs:
+            a, b = g['_a'], g['_b']
+            lo, hi = max(a, n0), min(b, n0 + m)
+            for name, wait in list(g['_t_after'].items()):   # t of the sample after a mark
+                if wait == 'next' and n0 < b:
+                    g['_t_after'][name] = float(s.t[0])
+            if lo >= hi:
+                continue
+            for col, k in enumerate(('a', 'b', 'y', 'psi', 'di_a', 'di_b')):
+                x = rows[lo - n0:hi - n0, col]
+                n = self.n_avg if col < 4 else self.n_zp
+                carry = g['_carry'].get(k, np.zeros(0))
+                ext = np.concatenate([carry, x])
+                if b - a < n or n <= 1:
+                    xs = x                               # too short to smooth
+                else:
+                    xs = window_means(ext, len(carry), lo - a, n)
+                g['_carry'][k] = ext[-(n - 1):] if n > 1 else np.zeros(0)
+                if col < 4:
+                    init, final = g[f'_{k}_initial'], g[f'{k}_steady']
+                    g['_peak'][k] = max(g['_peak'][k], float(np.max(np.abs(x - init))))
+                    band = BAND * max(abs(final - init), 1e-9)
+                    bad = np.nonzero(np.abs(xs - final) > band)[0]
+                else:
+                    bad = np.nonzero(np.abs(xs) >= ZERO_POWER_FRACTION * i0)[0]
+                if len(bad):
+                    p = lo + int(bad[-1])
+                    g['_last'][k] = p
+                    g['_t_after'][k] = (float(s.t[p + 1 - n0]) if p + 1 < n0 + m else 'next')
+        self.pos += m
+
+    # ---------------------------------------------------------------- result
+    def result(self) -> dict[str, Any]:
+        T, rig = self.T, self.rig
+        out: dict[str, Any] = {'duration_s': (self.t_last - self.t0 + T) if self.n else 0.0,
+                               'samples': int(self.n)}
+        R = rig.electromagnets.resistance
+        out['axes'] = {k: {
+            'peak_position_m': a['peak'],
+            'rms_command_v': float(np.sqrt(a['u2'] / self.n)) if self.n else 0.0,
+            'peak_command_v': a['umax'], 'control_energy_j': float(R * a['di2'] * T),
+            'saturation_time_s': float(a['sat'] * T)} for k, a in self.ax.items()}
+        out['touchdown_events'] = self.touch_events
+        segs = []
+        for g in self.segs:
+            seg = {k: v for k, v in g.items() if not k.startswith('_')}
+            b = g['_b']
+            for k in ('a', 'b', 'y', 'psi'):
+                seg[f'{k}_peak_deviation'] = g['_peak'][k]
+                last = g['_last'][k]
+                seg[f'{k}_settling_s'] = (0.0 if last is None else None if last >= b - 1
+                                          else g['_t_after'][k] - g['start_s'])
+            for k in ('a', 'b'):
+                last = g['_last'][f'di_{k}']
+                seg[f'zero_power_{k}_s'] = (0.0 if last is None else None if last >= b - 1
+                                            else g['_t_after'][f'di_{k}'] - g['start_s'])
+            seg['zero_power'] = all(seg[f'di_{k}_steady_fraction'] < ZERO_POWER_FRACTION
+                                    for k in 'ab')
+            pred_y, pred_psi = seg['predicted_y_m'], seg['predicted_psi_rad']
+            if abs(pred_y) > 1e-7 or abs(pred_psi) > 1e-7:
+                ey = abs(seg['y_steady'] - pred_y) / max(abs(pred_y), 1e-12) \
+                    if abs(pred_y) > 1e-7 else 0.0
+                ep = abs(seg['psi_steady'] - pred_psi) / max(abs(pred_psi), 1e-12) \
+                    if abs(pred_psi) > 1e-7 else 0.0
+                seg['offset_error'] = float(max(ey, ep))
+            else:
+                seg['offset_error'] = float(max(abs(seg['y_steady']), abs(seg['a_steady'])))
+                seg['offset_error_is_absolute_m'] = True
+            limit = 5e-5 if seg.get('offset_error_is_absolute_m') else OFFSET_TOLERANCE
+            seg['offset_ok'] = bool(seg['offset_error'] < limit)
+            segs.append(seg)
+        out['segments'] = segs
+        loaded = [g for g in segs if abs(g['force_y_n']) > 0 or abs(g['torque_z_nm']) > 0]
+        after = (max((max(g['zero_power_a_s'] if g['zero_power_a_s'] is not None else np.inf,
+                          g['zero_power_b_s'] if g['zero_power_b_s'] is not None else np.inf)
+                      for g in loaded), default=None) if loaded else None)
+        out['verdict'] = {
+            'levitated': bool(self.n and not self.touched),
+            'zero_power': bool(loaded) and all(g['zero_power'] for g in loaded),
+            'zero_power_after_s': None if after is None or after == np.inf else float(after),
+            'offset_ok': bool(loaded) and all(g['offset_ok'] for g in loaded),
+        }
+        return out
 
 
 def summarize(s: Series, rig: Rig, settle_window: float = 0.5) -> dict[str, Any]:
-    """Metrics per axis, per load segment and a verdict table (a JSON-able dict)."""
-    T = rig.period
-    i0 = rig.electromagnets.bias_current
-    R = rig.electromagnets.resistance
-    stop = rig.stops.lateral
-    n_avg = max(1, int(round(0.02 / T)))   # position smoothing (20 ms)
-    n_zp = max(1, int(round(0.1 / T)))     # current smoothing (100 ms: averages out passive roll)
-    y, psi = to_platform(rig, s.y_a, s.y_b)
-    sig = {'a': s.y_a, 'b': s.y_b, 'y': y, 'psi': psi}
-    di = {'a': s.di_a, 'b': s.di_b}
-    out: dict[str, Any] = {'duration_s': float(s.t[-1] - s.t[0] + T) if len(s.t) else 0.0,
-                           'samples': int(len(s.t))}
-    axes = {}
-    for k, ch in (('a', 0), ('b', 1)):
-        u = s.u[:, ch]
-        sat = np.abs(u) >= rig.dv_limit * (1 - 1e-9)
-        axes[k] = {
-            'peak_position_m': float(np.max(np.abs(sig[k]))) if len(u) else 0.0,
-            'rms_command_v': float(np.sqrt(np.mean(u ** 2))) if len(u) else 0.0,
-            'peak_command_v': float(np.max(np.abs(u))) if len(u) else 0.0,
-            'control_energy_j': float(np.sum(R * di[k] ** 2) * T),
-            'saturation_time_s': float(np.sum(sat) * T),
-        }
-    out['axes'] = axes
-    ya, yb = (s.y_a, s.y_b) if s.touch_y is None else (s.touch_y[:, 0], s.touch_y[:, 1])
-    touching = (np.abs(ya) >= stop) | (np.abs(yb) >= stop)   # the truth where recorded:
-    # a stuck or saturated sensor does not show a touchdown
-    out['touchdown_events'] = int(np.sum(np.diff(touching.astype(int)) == 1) + int(touching[0])) \
-        if len(touching) else 0
-    segs = []
-    for a, b in segments(s.load, s.t):
-        w = s.load[a]
-        pred = zero_power_offset(rig, float(w[0]), float(w[1]))
-        pred_y, pred_psi = to_platform(rig, pred[0], pred[1])
-        win = max(1, int(round(settle_window / T)))
-        tail = slice(max(a, b - win), b)
-        seg: dict[str, Any] = {'start_s': float(s.t[a]), 'end_s': float(s.t[b - 1] + T),
-                               'force_y_n': float(w[0]), 'torque_z_nm': float(w[1]),
-                               'predicted_y_m': float(pred_y), 'predicted_psi_rad': float(pred_psi)}
-        for k in ('a', 'b', 'y', 'psi'):
-            x = sig[k][a:b]
-            xs = _movavg(x, n_avg)
-            final = float(np.mean(sig[k][tail]))
-            initial = float(np.mean(sig[k][max(0, a - n_avg):a])) if a > 0 else float(x[0])
-            seg[f'{k}_steady'] = final
-            seg[f'{k}_peak_deviation'] = float(np.max(np.abs(x - initial)))
-            seg[f'{k}_step'] = final - initial
-            seg[f'{k}_settling_s'] = _settling(xs, s.t[a:b], final, initial)
-        for k in ('a', 'b'):
-            dseg = di[k][a:b]
-            seg[f'di_{k}_steady_a'] = float(np.mean(dseg[tail.start - a:]))
-            seg[f'di_{k}_steady_fraction'] = abs(seg[f'di_{k}_steady_a']) / i0
-            m = np.abs(_movavg(dseg, n_zp)) >= ZERO_POWER_FRACTION * i0
-            bad = np.nonzero(m)[0]
-            seg[f'zero_power_{k}_s'] = (0.0 if len(bad) == 0 else
-                                        (None if bad[-1] >= len(dseg) - 1 else
-                                         float(s.t[a + bad[-1] + 1] - s.t[a])))
-        seg['zero_power'] = all(seg[f'di_{k}_steady_fraction'] < ZERO_POWER_FRACTION
-                                for k in 'ab')
-        if abs(pred_y) > 1e-7 or abs(pred_psi) > 1e-7:
-            ey = abs(seg['y_steady'] - pred_y) / max(abs(pred_y), 1e-12) if abs(pred_y) > 1e-7 else 0.0
-            ep = abs(seg['psi_steady'] - pred_psi) / max(abs(pred_psi), 1e-12) \
-                if abs(pred_psi) > 1e-7 else 0.0
-            seg['offset_error'] = float(max(ey, ep))
-        else:
-            seg['offset_error'] = float(max(abs(seg['y_steady']), abs(seg['a_steady'])))
-            seg['offset_error_is_absolute_m'] = True
-        limit = 5e-5 if seg.get('offset_error_is_absolute_m') else OFFSET_TOLERANCE
-        seg['offset_ok'] = bool(seg['offset_error'] < limit)
-        segs.append(seg)
-    out['segments'] = segs
-    levitated = bool(len(s.t) and not touching.any())
-    loaded = [g for g in segs if abs(g['force_y_n']) > 0 or abs(g['torque_z_nm']) > 0]
-    out['verdict'] = {
-        'levitated': levitated,
-        'zero_power': bool(loaded) and all(g['zero_power'] for g in loaded),
-        'zero_power_after_s': (max((max(g['zero_power_a_s'] or np.inf, g['zero_power_b_s']
-                                        or np.inf) for g in loaded), default=None)
-                               if loaded else None),
-        'offset_ok': bool(loaded) and all(g['offset_ok'] for g in loaded),
-    }
-    if out['verdict']['zero_power_after_s'] == np.inf:
-        out['verdict']['zero_power_after_s'] = None
-    return out
+    """Metrics per axis, per load segment and a verdict table (a JSON-able dict) of a whole
+    series at once (:class:`Summary` in one block)."""
+    acc = Summary(rig, settle_window)
+    acc.feed(s)
+    acc.start_pass2()
+    acc.feed(s)
+    return acc.result()
 
 
 def format_summary(m: dict[str, Any]) -> str:

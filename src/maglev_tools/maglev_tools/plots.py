@@ -14,13 +14,14 @@ def figure4(res: dict[str, Any], path: str | Path) -> Path:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     from maglev_plant.linear import zero_power_offset
-    from .quality import true_state
-    s, rig, bag = res['_series'], res['_rig'], res['_bag']
-    has_truth = true_state(bag, rig) is not None
+    s, rig, extra = res['_series'], res['_rig'], res.get('_plot') or {}
+    has_truth = len(extra.get('est_t', ())) > 0
     rows = 4 if has_truth else 3
     fig, ax = plt.subplots(rows, 2, figsize=(12, 2.6 * rows + 0.8), sharex='col',
                            squeeze=False)
-    pred = np.array([zero_power_offset(rig, f, m) for f, m in s.load])   # (N, 2)
+    loads, inv = np.unique(s.load, axis=0, return_inverse=True)   # few distinct loads
+    pred = np.array([zero_power_offset(rig, f, m) for f, m in loads]).reshape(-1, 2)[
+        inv.ravel()] if len(s.load) else np.zeros((0, 2))
     i0 = rig.electromagnets.bias_current
     for j, (name, y, di) in enumerate((('a', s.y_a, s.di_a), ('b', s.y_b, s.di_b))):
         ax[0, j].plot(s.t, s.u[:, j], lw=0.8, color='C0')
@@ -37,29 +38,17 @@ def figure4(res: dict[str, Any], path: str | Path) -> Path:
         ax[2, j].axhspan(-0.01 * i0, 0.01 * i0, color='C2', alpha=0.15, label='±1 % of i0')
         ax[2, j].set_ylabel(f'Δi_{name} [A]')
         ax[2, j].legend(loc='upper right', fontsize=8)
-    from maglev_msgs_py import contract as c
     if has_truth:   # observer error (left) and loop timing (right)
-        ts, z = true_state(bag, rig)
-        est = bag.columns[c.STATE.name]
-        idx = np.searchsorted(ts, est.stamp_ns).clip(0, len(ts) - 1)
-        t_est = (est.stamp_ns - ts[0]) * 1e-9
-        ax[3, 0].plot(t_est, (est.values[:, 6] - z[idx, 6]) * 1e6, lw=0.6, color='C4')
+        t_est, err = extra['est_t'], extra['est_err']
+        ax[3, 0].plot(t_est, err[:, 0] * 1e6, lw=0.6, color='C4')
         ax[3, 0].set_ylabel('y_a est − true [µm]', color='C4')
         tw = ax[3, 0].twinx()
-        tw.plot(t_est, (est.values[:, 2] - z[idx, 2]) * 1e3, lw=0.6, color='C5', alpha=0.7)
+        tw.plot(t_est, err[:, 1] * 1e3, lw=0.6, color='C5', alpha=0.7)
         tw.set_ylabel('vy_a est − true [mm/s]', color='C5')
         ax[3, 0].set_title('observer error (position, velocity)')
-    meas, cmd = bag.columns.get(c.MEASUREMENT.name), bag.columns.get(c.COMMAND.name)
-    if has_truth and meas is not None and cmd is not None and len(cmd.stamp_ns):
-        rx = dict(zip(meas.stamp_ns.tolist(), meas.receive_ns.tolist()))
-        pairs = [(st, r - rx[st]) for st, r in zip(cmd.stamp_ns.tolist(), cmd.receive_ns.tolist())
-                 if st in rx]
-        if pairs:
-            p = np.array(pairs, dtype=float)
-            t0 = meas.stamp_ns.min()
-            ax[3, 1].plot((p[:, 0] - t0) * 1e-9, p[:, 1] * 1e-6, '.', ms=1.5, color='C7')
-            ax[3, 1].axhline(s.t[1] * 1e3 if len(s.t) > 1 else 1.0, color='C3', lw=0.8,
-                             ls='--', label='one period')
+        if len(extra['lat_t']):
+            ax[3, 1].plot(extra['lat_t'], extra['lat_s'] * 1e3, '.', ms=1.5, color='C7')
+            ax[3, 1].axhline(rig.period * 1e3, color='C3', lw=0.8, ls='--', label='one period')
             ax[3, 1].set_ylabel('sensor→command [ms]')
             ax[3, 1].set_title('loop timing (receive times at the recorder)')
             ax[3, 1].legend(loc='upper right', fontsize=8)

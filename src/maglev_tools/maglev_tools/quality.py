@@ -1,123 +1,197 @@
-"""Observer quality and loop timing from a bag (no ROS)."""
+"""Observer quality, loop timing and fault events of a run (no ROS), accumulated block by
+block so memory stays flat: percentiles come from a log-spaced histogram (0.1 %
+resolution), lost messages from one bit per sample and topic."""
 from __future__ import annotations
 
+from collections import Counter
 from typing import Any
 
 import numpy as np
 
 from maglev_msgs_py import contract as c
 
-from .bagread import BagData
-
 PER_SAMPLE = (c.MEASUREMENT, c.STATE, c.INNOVATION, c.COMMAND, c.TRUTH)
 
 
-def true_state(bag: BagData, rig) -> tuple[np.ndarray, np.ndarray] | None:
-    """(stamps, (N, 8) true [Δi, ẏ, q, y] at the sensor points) from /truth, if recorded."""
-    tr = bag.columns.get(c.TRUTH.name)
-    if tr is None or len(tr.stamp_ns) == 0:
-        return None
-    o = np.argsort(tr.stamp_ns, kind='stable')
-    x = tr.values[o]
-    col = {n: x[:, i] for i, n in enumerate(tr.names)}
-    a2, he = rig.platform.a2, rig.electromagnets.height
-    dia, dib = col['i1'] - col['i2'], col['i3'] - col['i4']
-    T = rig.period
-    qa = np.concatenate([[0.0], np.cumsum(dia)[:-1]]) * T   # the digital integral
-    qb = np.concatenate([[0.0], np.cumsum(dib)[:-1]]) * T
-    z = np.column_stack([dia, dib,
-                         col['vy'] + a2 * col['vpsi'] - he * col['vphi'],
-                         col['vy'] - a2 * col['vpsi'] - he * col['vphi'],
-                         qa, qb,
-                         col['y'] + a2 * col['psi'] - he * col['phi'],
-                         col['y'] - a2 * col['psi'] - he * col['phi']])
-    return tr.stamp_ns[o], z
+class Percentiles:
+    """p50/p99/max of positive durations [s] from a log histogram (1 ns .. 1e3 s)."""
+
+    BINS_PER_DECADE = 1000
+    LO, DECADES = 1e-9, 12
+
+    def __init__(self) -> None:
+        self.counts = np.zeros(self.BINS_PER_DECADE * self.DECADES + 1, np.int64)
+        self.max = -np.inf
+        self.n = 0
+
+    def add(self, x: np.ndarray) -> None:
+        x = np.asarray(x, float)
+        if not len(x):
+            return
+        self.max = max(self.max, float(x.max()))
+        i = np.floor(np.log10(np.maximum(x, self.LO) / self.LO) * self.BINS_PER_DECADE)
+        np.add.at(self.counts, np.clip(i.astype(np.int64), 0, len(self.counts) - 1), 1)
+        self.n += len(x)
+
+    def _q(self, q: float) -> float:
+        k = np.searchsorted(np.cumsum(self.counts), q * self.n, side='left')
+        return float(self.LO * 10 ** ((k + 0.5) / self.BINS_PER_DECADE))
+
+    def result(self) -> dict[str, float]:
+        if not self.n:
+            return {}
+        return {'p50': min(self._q(0.5), self.max), 'p99': min(self._q(0.99), self.max),
+                'max': self.max}
 
 
-def observer_quality(bag: BagData, rig) -> dict[str, Any] | None:
-    """RMS and peak estimation error per state (estimate vs truth, same stamps), up to a
-    declared sensor fault (after it the estimate is not used)."""
-    truth = true_state(bag, rig)
-    est = bag.columns.get(c.STATE.name)
-    if truth is None or est is None or len(est.stamp_ns) == 0:
-        return None
-    ts, z = truth
-    idx = np.searchsorted(ts, est.stamp_ns)
-    ok = (idx < len(ts)) & (ts[np.minimum(idx, len(ts) - 1)] == est.stamp_ns)
-    st = bag.columns.get(c.SENSOR_STATUS.name)
-    if st is not None and (st.col('fault') > 0).any():
-        ok &= est.stamp_ns < st.stamp_ns[np.flatnonzero(st.col('fault') > 0)[0]]
-    err = est.values[ok] - z[idx[ok]]
-    return {'samples': int(ok.sum()),
-            'rms': {n: float(np.sqrt(np.mean(err[:, i] ** 2))) for i, n in enumerate(est.names)},
-            'peak': {n: float(np.max(np.abs(err[:, i]))) for i, n in enumerate(est.names)},
-            'units': dict(zip(c.STATE.channels, c.STATE.units))}
+class _Bits:
+    """Which sample indices were seen (one bit each)."""
+
+    def __init__(self) -> None:
+        self.bits = np.zeros(0, np.uint8)
+
+    def add(self, k: np.ndarray) -> None:
+        k = k[k >= 0]
+        if not len(k):
+            return
+        need = int(k.max()) // 8 + 1
+        if need > len(self.bits):
+            self.bits = np.concatenate([self.bits, np.zeros(max(need - len(self.bits),
+                                                                len(self.bits)), np.uint8)])
+        np.bitwise_or.at(self.bits, k >> 3, (1 << (k & 7)).astype(np.uint8))
+
+    def count(self) -> int:
+        return int(np.unpackbits(self.bits).sum())
 
 
-def _pct(x: np.ndarray) -> dict[str, float]:
-    if len(x) == 0:
-        return {}
-    return {'p50': float(np.percentile(x, 50)), 'p99': float(np.percentile(x, 99)),
-            'max': float(np.max(x))}
+class Timing:
+    """Sample period, receive intervals, sensor-to-command latency, lost messages."""
 
+    def __init__(self, period_ns: int) -> None:
+        self.period_ns = period_ns
+        self.diffs: Counter = Counter()
+        self.last_stamp: int | None = None
+        self.last_rx: int | None = None
+        self.rx = Percentiles()
+        self.lat = Percentiles()
+        self.lo, self.hi = None, None
+        self.seen = {t.name: None for t in PER_SAMPLE}
 
-def loop_timing(bag: BagData) -> dict[str, Any]:
-    """Sample intervals, sensor-to-command latency (recorder receive times), late/missing
-    commands (the plant's own counters) and messages lost per topic (stamp gaps)."""
-    out: dict[str, Any] = {}
-    meas = bag.columns.get(c.MEASUREMENT.name)
-    if meas is None or len(meas.stamp_ns) < 2:
+    def feed_columns(self, cols: dict) -> None:
+        """Raw per-chunk columns (receive order): intervals and stamps per topic."""
+        m = cols.get(c.MEASUREMENT.name)
+        if m is not None and len(m.receive_ns):
+            rx = m.receive_ns if self.last_rx is None else np.concatenate([[self.last_rx],
+                                                                           m.receive_ns])
+            self.rx.add(np.diff(rx) * 1e-9)
+            self.last_rx = int(m.receive_ns[-1])
+        for t in PER_SAMPLE:
+            col = cols.get(t.name)
+            if col is None or not len(col.stamp_ns):
+                continue
+            if self.seen[t.name] is None:
+                self.seen[t.name] = _Bits()
+            self.seen[t.name].add(np.round(col.stamp_ns / self.period_ns).astype(np.int64))
+            lo, hi = int(col.stamp_ns.min()), int(col.stamp_ns.max())
+            self.lo = lo if self.lo is None else min(self.lo, lo)
+            self.hi = hi if self.hi is None else max(self.hi, hi)
+
+    def feed_block(self, blk) -> None:
+        st = blk.stamp_ns
+        if len(st):
+            d = np.diff(st if self.last_stamp is None else np.concatenate([[self.last_stamp], st]))
+            self.diffs.update(d.tolist())
+            self.last_stamp = int(st[-1])
+        ok = blk.cmd_rx >= 0
+        self.lat.add((blk.cmd_rx[ok] - blk.meas_rx[ok]) * 1e-9)
+
+    def result(self, diagnostics: list[dict]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        if sum(self.diffs.values()) < 1:
+            return out
+        vals = sorted(self.diffs.items())
+        total, acc, period = sum(self.diffs.values()), 0, vals[0][0]
+        for v, n in vals:                       # the median of the stamp intervals
+            acc += n
+            if acc * 2 >= total:
+                period = v
+                break
+        out['period_s'] = period * 1e-9
+        out['receive_interval_s'] = self.rx.result()
+        if self.lat.n:
+            out['sensor_to_command_latency_s'] = self.lat.result()
+        expected = (self.hi - self.lo) // period + 1   # samples the run produced, any topic
+        out['lost_messages'] = {k: (int(expected - b.count()) if b is not None else None)
+                                for k, b in self.seen.items()}
+        plant = [d for d in diagnostics if d['name'].endswith(('plant_sim', 'hardware_driver'))]
+        if plant:
+            v = plant[-1]['values']
+            out['commands'] = {k: int(v[f'commands_{k}']) for k in ('on_time', 'late', 'missing')
+                               if f'commands_{k}' in v}
+            n = sum(out['commands'].get(k, 0) for k in ('on_time', 'late'))
+            out['on_time_fraction'] = out['commands'].get('on_time', 0) / n if n else None
+            out['watchdog'] = v.get('watchdog')
         return out
-    st = np.sort(meas.stamp_ns)
-    period = int(np.median(np.diff(st)))
-    out['period_s'] = period * 1e-9
-    out['receive_interval_s'] = _pct(np.diff(np.sort(meas.receive_ns)) * 1e-9)
-    cmd = bag.columns.get(c.COMMAND.name)
-    if cmd is not None and len(cmd.stamp_ns):
-        rx = dict(zip(meas.stamp_ns.tolist(), meas.receive_ns.tolist()))
-        lat = np.array([r - rx[s] for s, r in zip(cmd.stamp_ns.tolist(), cmd.receive_ns.tolist())
-                        if s in rx]) * 1e-9
-        out['sensor_to_command_latency_s'] = _pct(lat)
-    cols = [bag.columns.get(t.name) for t in PER_SAMPLE]
-    stamps = [c_.stamp_ns for c_ in cols if c_ is not None and len(c_.stamp_ns)]
-    lo, hi = min(x.min() for x in stamps), max(x.max() for x in stamps)
-    expected = (hi - lo) // period + 1      # samples the run produced, on any topic
-    lost = {t.name: (int(expected - len(np.unique(c_.stamp_ns))) if c_ is not None else None)
-            for t, c_ in zip(PER_SAMPLE, cols)}
-    out['lost_messages'] = lost
-    plant = [d for d in bag.diagnostics if d['name'].endswith(('plant_sim', 'hardware_driver'))]
-    if plant:
-        v = plant[-1]['values']
-        out['commands'] = {k: int(v[f'commands_{k}']) for k in ('on_time', 'late', 'missing')
-                           if f'commands_{k}' in v}
-        total = sum(out['commands'].get(k, 0) for k in ('on_time', 'late'))
-        out['on_time_fraction'] = out['commands'].get('on_time', 0) / total if total else None
-        out['watchdog'] = v.get('watchdog')
-    return out
 
 
-def fault_events(bag: BagData) -> dict[str, Any]:
-    """What went wrong, from /diagnostics and sensor_status: the first WARN/ERROR status of
-    each node and message (with how often it was sent), and when the observer declared a
-    sensor fault (sample time from the first measurement) [s]."""
-    seen: dict[tuple[str, str], dict[str, Any]] = {}
-    for d in bag.diagnostics:
-        if d['level'] < 1:
-            continue
-        key = (d['name'], d['message'])
-        if key not in seen:
-            seen[key] = {'node': d['name'], 'level': 'ERROR' if d['level'] >= 2 else 'WARN',
-                         'message': d['message'], 'count': 0}
-        seen[key]['count'] += 1
-    fault_at = None
-    st = bag.columns.get(c.SENSOR_STATUS.name)
-    meas = bag.columns.get(c.MEASUREMENT.name)
-    if st is not None and len(st.stamp_ns):
-        hit = np.flatnonzero(st.col('fault') > 0)
-        if hit.size:
-            t0 = int(meas.stamp_ns.min()) if meas is not None and len(meas.stamp_ns) else 0
-            fault_at = float((st.stamp_ns[hit[0]] - t0) * 1e-9)
-    return {'sensor_fault_at_s': fault_at,
-            'coasted_samples': int((st.values[:, :2] > 0).sum()) if st is not None else 0,
-            'events': [e for e in seen.values() if e['level'] == 'ERROR']
-            + [e for e in seen.values() if e['level'] == 'WARN']}
+class ObserverQuality:
+    """RMS and peak of estimate − truth per state, up to a declared sensor fault (after it
+    the estimate is not used)."""
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.sq = np.zeros(8)
+        self.peak = np.zeros(8)
+
+    def feed_block(self, blk, fault_stamp: int | None) -> None:
+        err = blk.est_err
+        if fault_stamp is not None:
+            err = err[blk.est_stamp < fault_stamp]
+        if len(err):
+            self.n += len(err)
+            self.sq += np.sum(err ** 2, axis=0)
+            self.peak = np.maximum(self.peak, np.max(np.abs(err), axis=0))
+
+    def result(self) -> dict[str, Any] | None:
+        if not self.n:
+            return None
+        names = c.STATE.channels
+        return {'samples': int(self.n),
+                'rms': {k: float(np.sqrt(self.sq[i] / self.n)) for i, k in enumerate(names)},
+                'peak': {k: float(self.peak[i]) for i, k in enumerate(names)},
+                'units': dict(zip(c.STATE.channels, c.STATE.units))}
+
+
+class Faults:
+    """The first sensor-fault stamp and the coasted readings, from sensor_status."""
+
+    def __init__(self) -> None:
+        self.fault_stamp: int | None = None
+        self.coasted = 0
+
+    def feed_columns(self, cols: dict) -> None:
+        st = cols.get(c.SENSOR_STATUS.name)
+        if st is None or not len(st.stamp_ns):
+            return
+        self.coasted += int((st.values[:, :2] > 0).sum())
+        hit = st.stamp_ns[st.values[:, 2] > 0]
+        if len(hit):
+            first = int(hit.min())
+            self.fault_stamp = first if self.fault_stamp is None else min(self.fault_stamp, first)
+
+    def result(self, diagnostics: list[dict], t0_ns: int | None) -> dict[str, Any]:
+        """Plus the first WARN/ERROR status of each node and message (and how often)."""
+        seen: dict[tuple[str, str], dict[str, Any]] = {}
+        for d in diagnostics:
+            if d['level'] < 1:
+                continue
+            key = (d['name'], d['message'])
+            if key not in seen:
+                seen[key] = {'node': d['name'], 'level': 'ERROR' if d['level'] >= 2 else 'WARN',
+                             'message': d['message'], 'count': 0}
+            seen[key]['count'] += 1
+        at = (None if self.fault_stamp is None else
+              float((self.fault_stamp - (t0_ns or 0)) * 1e-9))
+        return {'sensor_fault_at_s': at, 'coasted_samples': self.coasted,
+                'events': [e for e in seen.values() if e['level'] == 'ERROR']
+                + [e for e in seen.values() if e['level'] == 'WARN']}
