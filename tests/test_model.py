@@ -195,3 +195,23 @@ def test_controller_survives_a_stiffer_tabulated_magnet(tmp_path, rig, poles):
     K_y = 1.2 * rig.permanent_magnets.K_y                           # the map's slope
     expected = -100.0 / (4 * abs(K_y) + 4 * rig.k_b)
     assert tr[:, 0].mean() == pytest.approx(expected, rel=0.03)      # the real stiffness rules
+
+
+def test_compiled_step_equals_the_python_model(rig):
+    """maglev_plant.kernel (numba) against the Python reference, on and off the stops,
+    with currents at zero and saturating commands."""
+    from maglev_plant import kernel
+    if not kernel.available:
+        pytest.skip('numba not installed')
+    fast, ref = PlantModel(rig), PlantModel(rig, compiled=False)
+    assert fast._kernel is not None and ref._kernel is None
+    rng = np.random.default_rng(0)
+    scale = np.array([1e-3, 1e-4, 1e-3, 1e-3, 1e-3, 1e-2, 1e-3, 1e-2, 1e-2, 1e-2, 1, 1, 1, 1])
+    for i in range(300):
+        x = ref.equilibrium() + rng.standard_normal(14) * scale
+        if i % 3 == 0:
+            x[0] = 4.2e-3                       # pressed into a stop
+        if i % 5 == 0:
+            x[10] = 0.0                          # a coil at zero current
+        args = (1e-3, *rng.uniform(-150, 150, 2), *rng.uniform(-200, 200, 2))
+        assert_allclose(fast.step(x, *args), ref.step(x, *args), rtol=1e-12, atol=1e-15)

@@ -69,23 +69,26 @@ class SensorMonitor:
         """Validity of the two position readings ``y`` [m] given their ``innovation`` [m]
         (None at the first sample); updates the fault state."""
         lim = self.limits
-        valid = np.abs(y) <= lim.max_abs_position
-        if self.fault:       # declared: the estimate only follows plausible readings
-            self.invalid_total += ~valid
-            return valid
-        if innovation is not None:
-            at_stop = (np.abs(y) > lim.contact_position) & (
-                np.abs(y - innovation) > lim.contact_position)
-            valid &= (np.abs(innovation) <= lim.innovation_gate) | at_stop
-        same = y == self._last
-        self._same = np.where(same, self._same + 1, 0)
-        self._last = np.array(y, dtype=float)
-        if lim.frozen_samples > 0:
-            valid &= self._same < lim.frozen_samples - 1
-        for ch in range(2):
-            self._window[ch].append(not valid[ch])
-        self.invalid_total += ~valid
-        self._check_window()
+        valid = np.ones(2, dtype=bool)
+        for ch in range(2):       # two channels: plain floats beat numpy calls here
+            yc = float(y[ch])
+            ok = abs(yc) <= lim.max_abs_position
+            same = yc == self._last[ch]
+            self._same[ch] = self._same[ch] + 1 if same else 0
+            self._last[ch] = yc
+            if not self.fault:
+                if innovation is not None:
+                    e = float(innovation[ch])
+                    at_stop = (abs(yc) > lim.contact_position
+                               and abs(yc - e) > lim.contact_position)
+                    ok = ok and (abs(e) <= lim.innovation_gate or at_stop)
+                if lim.frozen_samples > 0:
+                    ok = ok and self._same[ch] < lim.frozen_samples - 1
+                self._window[ch].append(not ok)
+            valid[ch] = ok
+            self.invalid_total[ch] += int(not ok)
+        if not self.fault:
+            self._check_window()
         return valid
 
     def _check_window(self) -> None:

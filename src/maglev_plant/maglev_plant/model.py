@@ -54,7 +54,7 @@ class PlantModel:
         Validated rig parameters.
     """
 
-    def __init__(self, rig: Rig) -> None:
+    def __init__(self, rig: Rig, compiled: bool = True) -> None:
         self.rig = rig
         p, pm, em = rig.platform, rig.permanent_magnets, rig.electromagnets
         m, h = p.mass, p.h
@@ -80,6 +80,9 @@ class PlantModel:
             Vs=rig.amplifier.supply_voltage, Kcm=rig.amplifier.common_mode_gain,
             stop=rig.stops.lateral, kst=rig.stops.stiffness, cst=rig.stops.damping,
         )
+        from . import kernel
+        self._kernel = (kernel.pack(self._c, self._mh_inv, self._pts)
+                        if compiled and kernel.available and self._map is None else None)
 
     def equilibrium(self) -> np.ndarray:
         """Centred state with all coils at the bias current."""
@@ -167,8 +170,13 @@ class PlantModel:
 
     def step(self, x, dt: float, dv_a: float, dv_b: float, fy: float = 0.0,
              mz: float = 0.0, substeps: int | None = None) -> np.ndarray:
-        """Advance ``x`` by ``dt`` [s] with classic RK4 in ``substeps`` equal substeps."""
+        """Advance ``x`` by ``dt`` [s] with classic RK4 in ``substeps`` equal substeps
+        (compiled by :mod:`.kernel` where it applies; the Python below is the reference)."""
         n = substeps or self.rig.simulation.substeps
+        if self._kernel is not None:
+            from .kernel import step
+            return step(np.asarray(x, dtype=float), float(dt), int(n), float(dv_a),
+                        float(dv_b), float(fy), float(mz), *self._kernel)
         h = dt / n
         s = [float(v) for v in x]
         f = self.derivative

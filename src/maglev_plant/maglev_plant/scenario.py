@@ -189,17 +189,25 @@ class LoadLimiter:
 
     def __init__(self, rig: Rig, period: float) -> None:
         lim = rig.limits
-        self.max = np.array([lim.max_force, lim.max_torque])
-        self.step = np.array([lim.max_force_rate, lim.max_torque_rate]) * period
+        self.max = (float(lim.max_force), float(lim.max_torque))
+        self.step = (lim.max_force_rate * period, lim.max_torque_rate * period)
         self.value = np.zeros(2)
         self.clamped = 0
 
     def __call__(self, requested) -> np.ndarray:
-        req = np.clip(np.nan_to_num(np.asarray(requested, float)), -self.max, self.max)
-        new = self.value + np.clip(req - self.value, -self.step, self.step)
-        self.clamped += int(np.any(np.abs(new - np.asarray(requested, float)) > 1e-12))
-        self.value = new
-        return new.copy()
+        out = []                      # two scalars: plain floats beat numpy calls here
+        clamped = False
+        for j in range(2):
+            r = float(requested[j])
+            q = 0.0 if math.isnan(r) else r          # NaN -> 0, +-Inf -> the limit
+            q = min(max(q, -self.max[j]), self.max[j])
+            v = float(self.value[j])
+            v = v + min(max(q - v, -self.step[j]), self.step[j])
+            clamped |= not (abs(v - r) <= 1e-12)
+            out.append(v)
+        self.clamped += int(clamped)
+        self.value = np.array(out)
+        return self.value.copy()
 
 
 class ScenarioPlayer:

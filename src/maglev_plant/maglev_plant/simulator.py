@@ -22,6 +22,7 @@ class Simulator:
         self.period_ns = int(round(self.period * 1e9))
         self.faults = SensorFaults.from_specs(sensor_faults, self.sensors, seed)
         self.x = self.model.equilibrium()
+        self.model.step(self.x, self.period, 0.0, 0.0)   # compile the kernel now, not mid-run
         self.k = 0
         self.touchdowns = 0
         self.touching = False

@@ -1,0 +1,123 @@
+"""Compiled RK4 step of the nonlinear plant (numba), the same equations as
+:meth:`maglev_plant.model.PlantModel.derivative` line by line.
+
+The Python model stays the reference: ``tests/test_model.py`` checks that both give the
+same step to 1e-12. The kernel covers the analytic magnet law; a rig with a tabulated
+magnet map (``map_file``) uses the Python path. Without numba installed, ``available`` is
+False and everything runs in Python (slower, same results).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:
+    from numba import njit
+    available = True
+except ImportError:            # pragma: no cover - numba is in requirements.txt
+    available = False
+
+    def njit(*a, **k):
+        return (lambda f: f) if not (a and callable(a[0])) else a[0]
+
+# parameter vector layout (see pack())
+_NAMES = ('m', 'Jy', 'h', 'mgh', 'a2', 'hem', 'Ky', 'Kz', 'Kyz', 'Cy', 'Cz', 'vlin', 'gam',
+          'd', 'i0', 'R', 'Vs', 'Kcm', 'stop', 'kst', 'cst')
+_I = {n: i for i, n in enumerate(_NAMES)}
+
+
+def pack(c: dict, mh_inv, pts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(parameters, 3x3 inverse mass matrix, quadrature points) as float arrays."""
+    return (np.array([float(c[n]) for n in _NAMES]), np.array(mh_inv, dtype=float),
+            np.array(pts, dtype=float))
+
+
+@njit(cache=True)
+def _clip(v, lo, hi):
+    return min(hi, max(lo, v))
+
+
+@njit(cache=True)
+def derivative(x, dva, dvb, fy, mz, p, mi, pts):  # pragma: no cover - compiled
+    m, Jy, h, mgh, a2, hem = p[0], p[1], p[2], p[3], p[4], p[5]
+    ky, kz, kyz, cy, cz, vlin = p[6], p[7], p[8], p[9], p[10], p[11]
+    gam, d, i0, r, vs, kcm = p[12], p[13], p[14], p[15], p[16], p[17]
+    stop, kst, cst = p[18], p[19], p[20]
+    y, z, phi, th, psi = x[0], x[1], x[2], x[3], x[4]
+    vy, vz, vphi, vth, vpsi = x[5], x[6], x[7], x[8], x[9]
+    i1, i2, i3, i4 = x[10], x[11], x[12], x[13]
+    qy = qz = qphi = qth = qpsi = 0.0
+    for k in range(pts.shape[0]):
+        xp, sb, wt = pts[k, 0], pts[k, 1], pts[k, 2]
+        v = y + xp * psi
+        vd = vy + xp * vpsi
+        w = z - xp * th + sb * phi
+        wd = vz - xp * vth + sb * vphi
+        vc = v if -vlin < v < vlin else math.copysign(vlin, v)
+        f_y = -wt * ((ky + kyz * w) * vc + cy * vd)
+        f_z = -wt * (kz * w + 0.5 * kyz * vc * vc + cz * wd)
+        qy += f_y
+        qpsi += xp * f_y
+        qz += f_z
+        qth -= xp * f_z
+        qphi += sb * f_z
+    qphi += mgh * math.sin(phi)
+    qth += mgh * math.sin(th)
+    qy += fy
+    qphi -= h * fy
+    qpsi += mz
+    base = r * i0
+    vca = base + kcm * (i0 - 0.5 * (i1 + i2))
+    vcb = base + kcm * (i0 - 0.5 * (i3 + i4))
+    volts = (_clip(vca + 0.5 * dva, -vs, vs), _clip(vca - 0.5 * dva, -vs, vs),
+             _clip(vcb + 0.5 * dvb, -vs, vs), _clip(vcb - 0.5 * dvb, -vs, vs))
+    gmin = d - stop
+    out = np.empty(14)
+    for ax in range(2):
+        xs = a2 if ax == 0 else -a2
+        ip = i1 if ax == 0 else i3
+        ineg = i2 if ax == 0 else i4
+        vp, vn = volts[2 * ax], volts[2 * ax + 1]
+        ys = y + xs * psi - hem * phi
+        yd = vy + xs * vpsi - hem * vphi
+        gp = max(d - ys, gmin)
+        gn = max(d + ys, gmin)
+        f = 0.5 * gam * (ip * ip / (gp * gp) - ineg * ineg / (gn * gn))
+        pen = abs(ys) - stop
+        if pen > 0.0:
+            fs = -math.copysign(kst * pen, ys) - cst * yd
+            if fs * ys > 0.0:
+                fs = 0.0
+            f += fs
+        qy += f
+        qpsi += xs * f
+        qphi -= hem * f
+        dp = (gp / gam) * (vp - r * ip - gam * ip * yd / (gp * gp))
+        dn = (gn / gam) * (vn - r * ineg + gam * ineg * yd / (gn * gn))
+        out[10 + 2 * ax] = 0.0 if (ip <= 0.0 and dp < 0.0) else dp
+        out[11 + 2 * ax] = 0.0 if (ineg <= 0.0 and dn < 0.0) else dn
+    out[0], out[1], out[2], out[3], out[4] = vy, vz, vphi, vth, vpsi
+    out[5] = mi[0, 0] * qy + mi[0, 1] * qphi + mi[0, 2] * qpsi
+    out[6] = qz / m
+    out[7] = mi[1, 0] * qy + mi[1, 1] * qphi + mi[1, 2] * qpsi
+    out[8] = qth / Jy
+    out[9] = mi[2, 0] * qy + mi[2, 1] * qphi + mi[2, 2] * qpsi
+    return out
+
+
+@njit(cache=True)
+def step(x, dt, n, dva, dvb, fy, mz, p, mi, pts):  # pragma: no cover - compiled
+    """``n`` classic RK4 substeps over ``dt``; currents clamped at zero after each."""
+    hh = dt / n
+    s = x.copy()
+    for _ in range(n):
+        k1 = derivative(s, dva, dvb, fy, mz, p, mi, pts)
+        k2 = derivative(s + 0.5 * hh * k1, dva, dvb, fy, mz, p, mi, pts)
+        k3 = derivative(s + 0.5 * hh * k2, dva, dvb, fy, mz, p, mi, pts)
+        k4 = derivative(s + hh * k3, dva, dvb, fy, mz, p, mi, pts)
+        s = s + hh / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        for j in range(10, 14):
+            if s[j] < 0.0:
+                s[j] = 0.0
+    return s
