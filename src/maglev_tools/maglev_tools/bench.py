@@ -183,9 +183,11 @@ def decoding(root: Path, minutes: float, repeats: int) -> dict:
             'speedup': generic / fast, 'target_speedup': 5.0}
 
 
-def analysis_scaling(root: Path, env: dict) -> dict:
+def analysis_scaling(root: Path, env: dict, hour: bool = False) -> dict:
+    """`maglev analyze`'s streaming path on 1 and 10 min (and with ``hour`` 60 min) bags:
+    wall time and the analysing process's own peak memory."""
     out = {}
-    for minutes in (1.0, 10.0):
+    for minutes in (1.0, 10.0) + ((60.0,) if hour else ()):
         bag = root / f'synthetic-{minutes:g}min'
         if not (bag / 'metadata.yaml').exists():
             synthetic_bag(bag, minutes)
@@ -219,6 +221,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='maglev-bench', description=__doc__.splitlines()[0])
     p.add_argument('--quick', action='store_true', help='short runs (a smoke test)')
     p.add_argument('--out', default='runs/bench')
+    p.add_argument('--hour', action='store_true',
+                   help='also analyse a 60 min bag (writes ~3.6 GB once, ~5 min)')
     a = p.parse_args(argv)
     root = Path(a.out).resolve()
     root.mkdir(parents=True, exist_ok=True)
@@ -232,8 +236,8 @@ def main(argv: list[str] | None = None) -> int:
         ('lockstep', lambda: lockstep(root, env, 5.0 if q else 60.0, 1 if q else 3)),
         ('realtime', lambda: realtime(root, env, 5.0 if q else 60.0, 1000.0, 'rt1000')),
         ('rate_limit', lambda: rate_limit(root, env, 5.0 if q else 15.0)),
-        ('decoding', lambda: decoding(root, 1.0 if q else 10.0, 1)),
-        ('analysis', lambda: analysis_scaling(root, env)),
+        ('decoding', lambda: decoding(root, 1.0 if q else 10.0, 3)),
+        ('analysis', lambda: analysis_scaling(root, env, a.hour)),
     ]
     for name, fn in steps:
         t = time.perf_counter()

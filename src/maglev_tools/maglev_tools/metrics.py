@@ -177,7 +177,7 @@ class Summary:
         if self.n:
             ext = self.ring
             self._close_run(self.n, ext, self.n - len(ext), self.ring_t)
-        self.pass2, self.pos = True, 0
+        self.pass2, self.pos, self.first = True, 0, 0
         for g in self.segs:
             g.update(_peak={k: 0.0 for k in ('a', 'b', 'y', 'psi')},
                      _last={k: None for k in ('a', 'b', 'y', 'psi', 'di_a', 'di_b')},
@@ -188,8 +188,13 @@ class Summary:
         n0, m = self.pos, len(s.t)
         rows = self._rows(s)
         i0 = self.rig.electromagnets.bias_current
-        for g in self.segs:
+        while self.first < len(self.segs) and self.segs[self.first]['_b'] < n0:
+            self.segs[self.first]['_carry'] = {}      # done: its history is not needed
+            self.first += 1
+        for g in self.segs[self.first:]:
             a, b = g['_a'], g['_b']
+            if a >= n0 + m:
+                break                                  # segments are in time order
             lo, hi = max(a, n0), min(b, n0 + m)
             for name, wait in list(g['_t_after'].items()):   # t of the sample after a mark
                 if wait == 'next' and n0 < b:
@@ -205,7 +210,8 @@ class Summary:
                     xs = x                               # too short to smooth
                 else:
                     xs = window_means(ext, len(carry), lo - a, n)
-                g['_carry'][k] = ext[-(n - 1):] if n > 1 else np.zeros(0)
+                # a copy: a view would keep this whole block alive for every segment
+                g['_carry'][k] = ext[-(n - 1):].copy() if n > 1 else np.zeros(0)
                 if col < 4:
                     init, final = g[f'_{k}_initial'], g[f'{k}_steady']
                     g['_peak'][k] = max(g['_peak'][k], float(np.max(np.abs(x - init))))
