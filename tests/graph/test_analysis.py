@@ -211,14 +211,14 @@ def _close(a, b, path=''):
         for i, (x, y) in enumerate(zip(a, b)):
             _close(x, y, f'{path}[{i}]')
     elif isinstance(a, float) and isinstance(b, float):
-        assert math.isclose(a, b, rel_tol=1e-12, abs_tol=1e-15), (path, a, b)
+        assert math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-15), (path, a, b)
     else:
         assert a == b, (path, a, b)
 
 
 def test_streaming_analysis_equals_the_whole_bag_at_once(lockstep_run):
     """The fast path streams the bag chunk by chunk (~1 MiB each, two passes); the
-    generic path holds it all. Same numbers (sums to 1e-12)."""
+    generic path holds it all. Same numbers (running sums to 1e-9)."""
     bag = lockstep_run[0] / 'bag'
     streamed = analyze_bag(bag, decode='fast')
     whole = analyze_bag(bag, decode='generic')

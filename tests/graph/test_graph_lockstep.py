@@ -6,7 +6,7 @@ from rosbags.highlevel import AnyReader
 from maglev_msgs_py import contract as c
 from maglev_plant.linear import zero_power_offset
 from maglev_tools.analysis import analyze_bag
-from maglev_tools.bagread import STORE
+from maglev_tools.bagread import STORE, read_bag
 
 DATA_TOPICS = ['/maglev/measurement', '/maglev/state', '/maglev/innovation',
                '/maglev/command', '/maglev/load', '/maglev/truth', '/clock']
@@ -24,7 +24,7 @@ def test_levitates_and_reaches_zero_power_at_the_predicted_offset(lockstep_run, 
     assert seg['y_steady'] == pytest.approx(predicted, rel=0.02)
     assert seg['y_steady'] < 0        # toward the side the load comes from
     # the true state agrees with the measured one
-    truth = res['_bag'].columns[c.TRUTH.name]
+    truth = read_bag(out / 'bag', decode='fast').columns[c.TRUTH.name]
     y_true = truth.col('y')[-500:].mean()
     assert y_true == pytest.approx(predicted, rel=0.02)
 
@@ -46,7 +46,7 @@ def test_two_runs_give_identical_payloads(lockstep_run, lockstep_rerun):
 
 
 def test_every_node_reports_diagnostics(lockstep_run):
-    bag = analyze_bag(lockstep_run[0] / 'bag')['_bag']
+    bag = read_bag(lockstep_run[0] / 'bag', decode='fast')
     names = {d['name'] for d in bag.diagnostics}
     for node in ('maglev/plant_sim', 'maglev/observer', 'maglev/controller', 'maglev/injector',
                  'maglev/recorder'):
@@ -58,7 +58,7 @@ def test_every_node_reports_diagnostics(lockstep_run):
 
 
 def test_command_stamps_answer_measurements(lockstep_run):
-    bag = analyze_bag(lockstep_run[0] / 'bag')['_bag']
+    bag = read_bag(lockstep_run[0] / 'bag', decode='fast')
     meas, cmd = bag.columns[c.MEASUREMENT.name], bag.columns[c.COMMAND.name]
     assert np.array_equal(np.sort(meas.stamp_ns), np.sort(cmd.stamp_ns))
     assert np.all(np.diff(np.sort(meas.stamp_ns)) == 1_000_000)   # one sample per 1 ms
