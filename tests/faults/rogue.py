@@ -55,14 +55,19 @@ def bad_load(i: int) -> WrenchStamped:
     return m
 
 
-def main() -> int:
+def main(argv: list[str]) -> int:
+    """rogue.py [TOPIC,TOPIC... [MIN_SUBSCRIBERS]]: default every topic, 2 subscribers
+    each (the node and the recorder)."""
     rclpy.init()
     node = rclpy.create_node('rogue', namespace=c.DEFAULT_NAMESPACE)
     targets = [(c.COMMAND, JointState), (c.LOAD, WrenchStamped), (c.MEASUREMENT, JointState),
                (c.STATE, JointState), (c.SENSOR_STATUS, JointState)]
+    if argv:
+        targets = [(t, mt) for t, mt in targets if t.name in argv[0].split(',')]
+    need = int(argv[1]) if len(argv) > 1 else 2
     pubs = [(t, node.create_publisher(mt, t.name, profile(t))) for t, mt in targets]
     deadline = time.monotonic() + 30
-    while any(p.get_subscription_count() < 2 for _, p in pubs):   # the node and the recorder
+    while any(p.get_subscription_count() < need for _, p in pubs):
         rclpy.spin_once(node, timeout_sec=0.05)
         if time.monotonic() > deadline:
             print('rogue: subscribers not matched', flush=True)
@@ -79,4 +84,4 @@ def main() -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

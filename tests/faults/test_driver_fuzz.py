@@ -94,3 +94,34 @@ def test_driver_survives_a_fuzzed_stream_and_counts_every_rejection(tmp_path):
     assert stop(proc) == 0
     board.close()
     other.close()
+
+
+def test_driver_rejects_bad_commands_and_sends_the_board_nothing_for_them(tmp_path):
+    """NaN/Inf/wrong-length commands on /maglev/command: counted, no frame to the board."""
+    import subprocess
+    import sys
+    from pathlib import Path
+    from faults.rogue import N_PER_TOPIC
+    board_port, local_port = _port(), _port()
+    log, env = tmp_path / 'driver.log', fresh_env()
+    proc = start([str(find_executable('maglev_plant', 'hardware_driver')), '--ros-args',
+                  '-p', f'local_address:=127.0.0.1:{local_port}',
+                  '-p', f'board_address:=127.0.0.1:{board_port}'], env, log)
+    wait_for(lambda: 'hardware_driver:' in log.read_text(), 60, what='driver start')
+    board = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    board.bind(('127.0.0.1', board_port))
+    board.settimeout(0.5)
+    rogue = subprocess.run([sys.executable, str(Path(__file__).parent / 'rogue.py'), 'command',
+                            '1'], env=env, capture_output=True, text=True, timeout=60)
+    assert rogue.returncode == 0, rogue.stdout + rogue.stderr
+    board.sendto(_frame(1000), ('127.0.0.1', local_port))
+    wait_for(lambda: 'progress 1000' in log.read_text(), 30, what='the marker frame')
+    line = [x for x in log.read_text().splitlines() if 'progress 1000' in x][0]
+    assert f'rejected messages {N_PER_TOPIC}' in line, line
+    try:
+        data = board.recv(4096)
+    except socket.timeout:
+        data = None
+    assert data is None                        # nothing was sent for the bad commands
+    assert proc.poll() is None and stop(proc) == 0
+    board.close()

@@ -55,7 +55,7 @@ def test_no_false_alarm_on_healthy_runs(rig, default_gains, scenario):
     ('stuck:y_a:2.0:0', 0.040),         # 10 identical readings, then 20 invalid
     ('saturated:y_b:2.0:0', 0.030),
     ('noise:y_a:2.0:0:0.002', 0.040),
-    ('missing:all:2.0:0.1', 0.030),
+    ('missing:all:2.0:0.2', 0.100),    # missing_limit: 100 in a row
 ])
 def test_long_faults_are_declared_and_the_controller_goes_safe(rig, default_gains, step100,
                                                               spec, within_s):
@@ -80,11 +80,13 @@ def test_short_faults_are_coasted_through(rig, default_gains, step100, spec):
 
 
 def test_monitor_declares_a_run_of_missing_samples():
-    m = SensorMonitor(SensorLimits(coast_limit=5))
+    m = SensorMonitor(SensorLimits(missing_limit=5))
+    m.missing(4)
+    m.check(np.zeros(2) + 1e-5, np.zeros(2))       # a sample arrived: the run restarts
     m.missing(4)
     assert not m.fault
-    m.missing(5)
-    assert m.fault and 'missing' in m.reason
+    m.missing(1)
+    assert m.fault and '5 measurement samples missing' in m.reason
 
 
 def test_touchdown_is_not_a_sensor_fault():

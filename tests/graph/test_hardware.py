@@ -1,6 +1,8 @@
 """Issue 6: the hardware driver against the board emulator over UDP on 127.0.0.1."""
 import socket
 
+import pytest
+
 from maglev_plant.protocol import MeasurementFrame, encode_measurement
 from maglev_tools.analysis import analyze_bag
 from maglev_tools.bringup import find_executable
@@ -43,24 +45,30 @@ def test_frames_from_another_sender_are_ignored_and_counted(tmp_path):
     assert 'enable=False' in log.read_text()   # never enabled implicitly
 
 
-def test_driver_and_emulator_run_the_graph_over_udp(tmp_path):
-    """The full graph with driver + emulator over UDP on 127.0.0.1: frames flow both ways,
-    the contract topics are recorded (no truth: it is hardware), and when the computer side
-    stops the board goes to the safe state on its own within its hold periods.
-
-    Levitation over UDP is NOT asserted: on this 2-core machine it succeeded in most runs
-    but not all (a limit cycle on the stops in the others); see the issue note."""
+def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
+    """The full graph with driver + emulator over UDP on 127.0.0.1 levitates and reaches
+    zero power after the 100 N step; its steady offset and currents agree with the
+    simulator's lockstep run of the same scenario (tolerance: 3 % of the offset, currents
+    both below 1 % of i0). When the computer side stops, the board goes to the safe state
+    on its own within its hold periods."""
     import re
     out = tmp_path / 'hw'
     res = maglev('run', '--plant', 'hardware', '--mode', 'realtime', '--emulator',
-                 '--duration', '4', '--out', str(out), '--quiet', env=fresh_env(), timeout=180)
+                 '--duration', '6', '--out', str(out), '--quiet', env=fresh_env(), timeout=180)
     assert res.returncode == 0, res.stderr
     hw = analyze_bag(out / 'bag')
     counts = {k.rsplit('/', 1)[-1]: v for k, v in hw['counts'].items()}
-    assert counts['measurement'] > 500 and counts['command'] > 500   # realtime: lossy recorder
-    assert counts['load'] > 0 and counts['truth'] == 0
+    assert counts['measurement'] > 5000 and counts['command'] > 5000
+    assert counts['load'] > 0 and counts['truth'] == 0          # hardware: no truth
+    v = hw['metrics']['verdict']
+    assert v['levitated'] and v['zero_power'] and v['offset_ok'], res.stdout
+    sim = analyze_bag(lockstep_run[0] / 'bag')
+    seg_hw = [g for g in hw['metrics']['segments'] if g['force_y_n'] > 99][0]
+    seg_sim = [g for g in sim['metrics']['segments'] if g['force_y_n'] > 99][0]
+    assert seg_hw['y_steady'] == pytest.approx(seg_sim['y_steady'], rel=0.03)
+    assert seg_hw['psi_steady'] == pytest.approx(seg_sim['psi_steady'], abs=5e-6)
     drv = [d for d in hw['_bag'].diagnostics if d['name'] == 'maglev/hardware_driver']
-    assert drv and int(drv[-1]['values']['commands_sent']) > 2000    # the driver's own count
+    assert drv and int(drv[-1]['values']['commands_sent']) > 5000   # the driver's own count
     log = (out / 'logs' / 'board_emulator.log').read_text()
     m = re.search(r'safe state: True, tripped at (\d+), last command answered (\d+), hold (\d+)',
                   log)

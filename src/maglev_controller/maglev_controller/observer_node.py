@@ -36,7 +36,10 @@ class ObserverNode(Node):
                     'after which the sensor fault is declared', lo=1, hi=100000),
             declare(self, 'contact_position', d.contact_position, 'beyond this [m] the '
                     'platform is at a stop: no outlier gate (default 0.9 x the stops)',
-                    lo=0.0, hi=1.0))
+                    lo=0.0, hi=1.0),
+            declare(self, 'missing_limit', d.missing_limit, 'measurement samples missing in a '
+                    'row that declare the sensor fault (default: as the plant watchdog, for '
+                    "this machine's stalls)", lo=1, hi=100000))
         self.core = StateObserver(gains, limits)
         self.period_ns = int(round(gains.period * 1e9))
         self.pub_state = publisher(self, JointState, c.STATE)

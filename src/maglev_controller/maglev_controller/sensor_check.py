@@ -14,7 +14,7 @@ Each sample of each position channel is valid or not:
 
 The observer coasts (predicts without that channel's correction) through invalid samples.
 When ``coast_limit`` of the last ``2 * coast_limit`` samples of a channel were invalid, or
-``coast_limit`` samples in a row were missing, the sensor fault is declared and latched:
+``missing_limit`` samples in a row were missing, the sensor fault is declared and latched:
 the estimate is no longer trusted and the controller goes to its safe state. After that the
 observer corrects with every plausible reading again, so its (unused) output stays bounded.
 """
@@ -33,6 +33,7 @@ class SensorLimits:
     frozen_samples: int = 10         # samples (0: off)
     coast_limit: int = 20            # samples
     contact_position: float = 3.6e-3  # m
+    missing_limit: int = 100         # samples in a row (as the plant's watchdog: stalls)
 
     @classmethod
     def for_rig(cls, rig, **overrides) -> 'SensorLimits':
@@ -53,22 +54,23 @@ class SensorMonitor:
         self._same = np.zeros(2, dtype=int)
         self.invalid_total = np.zeros(2, dtype=int)
         self.missing_total = 0
+        self.missing_run = 0
         self.fault = False
         self.reason = ''
 
     def missing(self, n: int) -> None:
-        """``n`` samples never arrived (both channels invalid)."""
+        """``n`` more samples in a row never arrived (predicted through). Not invalid
+        readings: they count against ``missing_limit``, not the coasting window."""
         self.missing_total += n
-        for ch in range(2):
-            self._window[ch].extend([True] * min(n, self._window[ch].maxlen))
-        if n >= self.limits.coast_limit and not self.fault:
-            self._declare(f'{n} measurement samples missing in a row')
-        self._check_window()
+        self.missing_run += n
+        if self.missing_run >= self.limits.missing_limit and not self.fault:
+            self._declare(f'{self.missing_run} measurement samples missing in a row')
 
     def check(self, y: np.ndarray, innovation: np.ndarray | None) -> np.ndarray:
         """Validity of the two position readings ``y`` [m] given their ``innovation`` [m]
         (None at the first sample); updates the fault state."""
         lim = self.limits
+        self.missing_run = 0
         valid = np.ones(2, dtype=bool)
         for ch in range(2):       # two channels: plain floats beat numpy calls here
             yc = float(y[ch])

@@ -125,7 +125,8 @@ class HardwareDriverNode(Node):
                 self.get_logger().info(f'progress {f.seq}/{self.n_samples or "-"}, lost '
                                        f'{self.seq.lost}, duplicate {self.seq.duplicate}, '
                                        f'out_of_order {self.seq.out_of_order}, rejected '
-                                       f'{dict(sorted(self.rejects.items()))}')
+                                       f'{dict(sorted(self.rejects.items()))}, rejected '
+                                       f'messages {self.rejected}')
             if self.n_samples and self.samples >= self.n_samples:
                 self._done = True
                 return

@@ -64,6 +64,8 @@ def offline(repeats: int = 3, seconds: float = 10.0) -> dict:
 
 
 def _run(args: list[str], out: Path, env: dict) -> tuple[float, dict]:
+    import shutil
+    shutil.rmtree(out, ignore_errors=True)       # a rerun replaces the previous run folder
     t = time.perf_counter()
     res = subprocess.run([sys.executable, '-m', 'maglev_tools.cli', 'run', *args, '--out',
                           str(out), '--quiet'], env=env, capture_output=True, text=True)
@@ -221,6 +223,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='maglev-bench', description=__doc__.splitlines()[0])
     p.add_argument('--quick', action='store_true', help='short runs (a smoke test)')
     p.add_argument('--out', default='runs/bench')
+    p.add_argument('--only', default='', help='comma-separated benchmarks to run, e.g. '
+                   'lockstep,realtime (default: all)')
     p.add_argument('--hour', action='store_true',
                    help='also analyse a 60 min bag (writes ~3.6 GB once, ~5 min)')
     a = p.parse_args(argv)
@@ -230,6 +234,7 @@ def main(argv: list[str] | None = None) -> int:
                ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '42'))
     q = a.quick
     results = {'machine': machine(), 'command': 'make bench' + (' (--quick)' if q else '')}
+    only = set(a.only.split(',')) if a.only else None
     steps = [
         ('model', lambda: model_step()),
         ('offline', lambda: offline(seconds=2.0 if q else 10.0)),
@@ -240,6 +245,8 @@ def main(argv: list[str] | None = None) -> int:
         ('analysis', lambda: analysis_scaling(root, env, a.hour)),
     ]
     for name, fn in steps:
+        if only and name not in only:
+            continue
         t = time.perf_counter()
         print(f'[bench] {name} ...', flush=True)
         try:
@@ -248,8 +255,9 @@ def main(argv: list[str] | None = None) -> int:
             results[name] = {'error': str(exc)}
         print(f'[bench] {name}: {json.dumps(results[name])[:400]} '
               f'({time.perf_counter() - t:.0f} s)', flush=True)
-    (root / 'results.json').write_text(json.dumps(results, indent=2))
-    print(f'\nresults: {root / "results.json"}')
+    name = 'results.json' if not only else f'results-{"-".join(sorted(only))}.json'
+    (root / name).write_text(json.dumps(results, indent=2))
+    print(f'\nresults: {root / name}')
     return 0
 
 
