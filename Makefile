@@ -34,7 +34,7 @@ test: build
 	source env.sh && python -m pytest tests -q
 
 bench: build
-	source env.sh && python -m maglev_tools.bench
+	source env.sh && python -m maglev_tools.bench $(ARGS)
 
 clean:
 	rm -rf build install log build.log

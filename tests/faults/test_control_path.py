@@ -51,12 +51,13 @@ def _trip(bag) -> tuple[int, dict]:
     return tick, tripped[0]
 
 
-def _check_safe_state(bag, tick: int) -> None:
+def _check_safe_state(bag, tick: int, trip: dict) -> None:
+    newest = int(trip['values']['newest_command_sample'])   # what the plant had
+    # hold: the command answering sample k-1 applies during tick k; the watchdog trips
+    # once the newest is PERIODS old: at tick newest + 1 + PERIODS exactly
+    assert tick == newest + 1 + PERIODS
     cmd = np.sort(bag.columns[c.COMMAND.name].stamp_ns) // 1_000_000
-    newest = int(cmd[cmd < tick].max())        # the last command before the trip
-    # hold: the command answering sample k-1 applies during tick k; trip when it is
-    # PERIODS old, so at tick newest + 1 + PERIODS (the tick itself may land one later)
-    assert newest + 1 + PERIODS <= tick <= newest + 2 + PERIODS
+    assert newest in cmd and cmd[cmd < tick].max() - newest <= 2   # the recorder saw it too
     meas = np.sort(bag.columns[c.MEASUREMENT.name].stamp_ns) // 1_000_000
     assert meas.max() > tick                   # recorded past the trip: the bag is finalized
     assert (bag.path / 'metadata.yaml').exists()
@@ -69,8 +70,8 @@ def test_controller_killed_trips_the_watchdog(tmp_path):
     assert rc == 1
     assert 'node controller failed (killed by SIGKILL)' in stderr
     bag = read_bag(out / 'bag', decode='fast')
-    tick, _ = _trip(bag)
-    _check_safe_state(bag, tick)
+    tick, trip = _trip(bag)
+    _check_safe_state(bag, tick, trip)
     assert 'ERROR maglev/plant_sim: watchdog tripped: zero voltage' in stdout
 
 
@@ -82,8 +83,8 @@ def test_observer_hung_trips_the_watchdog_and_is_named(tmp_path):
     assert 'node plant_sim failed (exit code 4: watchdog tripped' in stderr
     assert 'node observer was not running (stopped, state T)' in stderr
     bag = read_bag(out / 'bag', decode='fast')
-    tick, _ = _trip(bag)
-    _check_safe_state(bag, tick)
+    tick, trip = _trip(bag)
+    _check_safe_state(bag, tick, trip)
     codes = {n: p for n, p in yaml.safe_load((out / 'pids.yaml').read_text()).items()}
     for pid in codes.values():                 # nothing left behind, not even the stopped one
         assert not os.path.exists(f'/proc/{pid}') or \

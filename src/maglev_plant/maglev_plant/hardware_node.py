@@ -46,7 +46,7 @@ class HardwareDriverNode(Node):
                                            'the only accepted sender (HOST:PORT)'), 'board_address')
         self.enable_requested = declare(self, 'enable', False, 'drive the amplifiers '
                                         '(explicit; never at start by default)', read_only=False)
-        self.warmup = declare(self, 'warmup_samples', 1000, 'samples answered before an enable '
+        self.warmup = declare(self, 'warmup_samples', 300, 'samples answered before an enable '
                               'takes effect', lo=0, hi=100000)
         self.clock_divider = declare(self, 'clock_divider', 10, 'publish /clock every n-th '
                                      'sample', lo=1, hi=1000)

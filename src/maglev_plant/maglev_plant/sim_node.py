@@ -256,6 +256,7 @@ class PlantSimNode(Node):
                           commands_on_time=h.on_time, commands_late=h.late,
                           commands_missing=h.missing, commands_stale=h.stale,
                           watchdog=('tripped at tick %d' % h.tripped_at) if h.tripped else 'ok',
+                          newest_command_sample=h.newest_k if h.newest_k is not None else -1,
                           rejected_messages=self.rejected, touchdowns=self.sim.touchdowns,
                           touching=self.sim.touching, measurements_missing=self.missing_samples,
                           resends=self._resends, final=final)
