@@ -46,13 +46,11 @@ def test_frames_from_another_sender_are_ignored_and_counted(tmp_path):
 
 
 def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
-    """The full graph with driver + emulator over UDP on 127.0.0.1: frames flow both ways,
-    the contract topics are recorded (no truth: it is hardware), and when the computer side
-    stops, the board goes to the safe state on its own within its hold periods.
-
-    Levitation is measured, not required: about 10 of 12 runs here levitated, reached zero
-    power and matched the simulator's offset within 3 %; the others saturated from the
-    start (see the issue note). When the run levitated, that agreement is asserted."""
+    """The full graph with driver + emulator over UDP on 127.0.0.1 levitates and reaches
+    zero power after the 100 N step; its steady offset agrees with the simulator's lockstep
+    run of the same scenario (tolerance: 3 % of the offset, yaw within 5 urad, currents
+    below 1 % of i0). When the computer side stops, the board goes to the safe state on its
+    own within its hold periods."""
     import re
     out = tmp_path / 'hw'
     res = maglev('run', '--plant', 'hardware', '--mode', 'realtime', '--emulator',
@@ -63,14 +61,13 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
     assert counts['measurement'] > 5000 and counts['command'] > 5000
     assert counts['load'] > 0 and counts['truth'] == 0          # hardware: no truth
     v = hw['metrics']['verdict']
-    print(f'UDP run levitated: {v["levitated"]}')
-    if v['levitated']:
-        assert v['zero_power'] and v['offset_ok'], res.stdout
-        sim = analyze_bag(lockstep_run[0] / 'bag')
-        seg_hw = [g for g in hw['metrics']['segments'] if g['force_y_n'] > 99][0]
-        seg_sim = [g for g in sim['metrics']['segments'] if g['force_y_n'] > 99][0]
-        assert seg_hw['y_steady'] == pytest.approx(seg_sim['y_steady'], rel=0.03)
-        assert seg_hw['psi_steady'] == pytest.approx(seg_sim['psi_steady'], abs=5e-6)
+    assert v['levitated'] and v['zero_power'] and v['offset_ok'], res.stdout
+    sim = analyze_bag(lockstep_run[0] / 'bag')
+    seg_hw = [g for g in hw['metrics']['segments'] if g['force_y_n'] > 99][0]
+    seg_sim = [g for g in sim['metrics']['segments'] if g['force_y_n'] > 99][0]
+    assert seg_hw['start_s'] == pytest.approx(0.5, abs=0.002)   # enabled before the load
+    assert seg_hw['y_steady'] == pytest.approx(seg_sim['y_steady'], rel=0.03)
+    assert seg_hw['psi_steady'] == pytest.approx(seg_sim['psi_steady'], abs=5e-6)
     drv = [d for d in hw['_bag'].diagnostics if d['name'] == 'maglev/hardware_driver']
     assert drv and int(drv[-1]['values']['commands_sent']) > 5000   # the driver's own count
     log = (out / 'logs' / 'board_emulator.log').read_text()

@@ -52,6 +52,9 @@ class HardwareDriverNode(Node):
                                      'sample', lo=1, hi=1000)
         duration = declare(self, 'duration', 0.0, 'stop after this many seconds of samples '
                            '(0: run until stopped)', lo=0.0, hi=1e6)
+        self.ready_file = declare(self, 'ready_file', '', 'file to create once the observer '
+                                  'and a command publisher are matched (bring-up starts the '
+                                  'board emulator then)')
         self.add_on_set_parameters_callback(self._on_params)
         self.period_ns = int(round(rig.period * 1e9))
         self.n_samples = int(round(duration / rig.period)) if duration else 0
@@ -155,6 +158,11 @@ class HardwareDriverNode(Node):
                           **{f'rejected_{k}': v for k, v in self.rejects.items()})
 
     def _check_done(self) -> None:
+        if self.ready_file and self.pub_meas.get_subscription_count() >= 1 \
+                and self.sub_cmd.get_publisher_count() >= 1:
+            with open(self.ready_file, 'w') as fh:
+                fh.write('ready\n')
+            self.ready_file = ''
         if self._done:
             self._publish_diag()
             raise StopNode(0)

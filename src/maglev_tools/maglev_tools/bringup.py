@@ -186,8 +186,14 @@ class Graph:
                   'may miss deadlines (run as root or grant CAP_SYS_NICE)', file=sys.stderr)
             self.rt_nodes = set()
 
-    def start_emulator(self) -> None:
-        """The board emulator (not a ROS node) for --plant hardware --emulator."""
+    def start_emulator(self, timeout: float = 60.0) -> None:
+        """The board emulator (not a ROS node) for --plant hardware --emulator, once the
+        driver has matched the observer and the controller: then its first frames are
+        answered at once, and the amplifiers are enabled before the scenario's first load."""
+        ready = self.plan.run_dir / 'driver.ready'
+        deadline = time.monotonic() + timeout
+        while not ready.exists() and not self.failed() and time.monotonic() < deadline:
+            time.sleep(0.05)
         exe = find_executable('maglev_plant', 'board_emulator')
         log = self.plan.run_dir / 'logs' / 'board_emulator.log'
         self.logs['board_emulator'] = log

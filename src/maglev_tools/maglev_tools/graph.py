@@ -80,7 +80,8 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
             'wait_for_load': o.mode == 'lockstep', 'wait_recorder': True})
         if o.plant == 'sim' else
         NodeSpec(pkg, exe, 'hardware_driver', {
-            **common, 'duration': float(duration), 'enable': bool(o.enable or o.emulator)}),
+            **common, 'duration': float(duration), 'enable': bool(o.enable or o.emulator),
+            'ready_file': str(run_dir / 'driver.ready')}),
     ]
     unknown = set(o.overrides) - {spec.name for spec in nodes}
     if unknown:
