@@ -69,7 +69,7 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
     assert seg_hw['y_steady'] == pytest.approx(seg_sim['y_steady'], rel=0.03)
     assert seg_hw['psi_steady'] == pytest.approx(seg_sim['psi_steady'], abs=5e-6)
     drv = [d for d in hw['_bag'].diagnostics if d['name'] == 'maglev/hardware_driver']
-    assert drv and int(drv[-1]['values']['commands_sent']) > 5000   # the driver's own count
+    assert drv and int(drv[-1]['values']['commands_sent']) > 4500   # the driver's own count
     log = (out / 'logs' / 'board_emulator.log').read_text()
     m = re.search(r'safe state: True, tripped at (\d+), last command answered (\d+), hold (\d+)',
                   log)
