@@ -55,3 +55,24 @@ def stop(proc: subprocess.Popen, sig=signal.SIGINT, timeout: float = 20.0) -> in
         proc.kill()
         proc.wait()
         raise
+
+
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that is free right now."""
+    import socket
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(('127.0.0.1', 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def start_driver(log: Path, env: dict[str, str] | None = None):
+    """A running hardware_driver on free ports: (process, board port, driver port)."""
+    from maglev_tools.bringup import find_executable
+    board_port, local_port = free_udp_port(), free_udp_port()
+    proc = start([str(find_executable('maglev_plant', 'hardware_driver')), '--ros-args',
+                  '-p', f'local_address:=127.0.0.1:{local_port}',
+                  '-p', f'board_address:=127.0.0.1:{board_port}'], env or fresh_env(), log)
+    wait_for(lambda: 'hardware_driver:' in log.read_text(), 60, what='driver start')
+    return proc, board_port, local_port

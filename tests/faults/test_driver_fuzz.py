@@ -13,16 +13,7 @@ from collections import Counter
 
 from maglev_plant.protocol import (MeasurementFrame, ProtocolError, decode_measurement,
                                    encode_measurement)
-from maglev_tools.bringup import find_executable
-from rosgraph import fresh_env, start, stop, wait_for
-
-
-def _port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(('127.0.0.1', 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
+from rosgraph import fresh_env, start_driver, stop, wait_for
 
 
 def _frame(seq: int) -> bytes:
@@ -53,12 +44,8 @@ def _fuzz(rng: random.Random, n: int):
 
 
 def test_driver_survives_a_fuzzed_stream_and_counts_every_rejection(tmp_path):
-    board_port, local_port = _port(), _port()
     log = tmp_path / 'driver.log'
-    proc = start([str(find_executable('maglev_plant', 'hardware_driver')), '--ros-args',
-                  '-p', f'local_address:=127.0.0.1:{local_port}',
-                  '-p', f'board_address:=127.0.0.1:{board_port}'], fresh_env(), log)
-    wait_for(lambda: 'hardware_driver:' in log.read_text(), 60, what='driver start')
+    proc, board_port, local_port = start_driver(log)
     rng = random.Random(8)
     stream = _fuzz(rng, 600)
     expect, replays = Counter(), 0
@@ -102,12 +89,8 @@ def test_driver_rejects_bad_commands_and_sends_the_board_nothing_for_them(tmp_pa
     import sys
     from pathlib import Path
     from faults.rogue import N_PER_TOPIC
-    board_port, local_port = _port(), _port()
     log, env = tmp_path / 'driver.log', fresh_env()
-    proc = start([str(find_executable('maglev_plant', 'hardware_driver')), '--ros-args',
-                  '-p', f'local_address:=127.0.0.1:{local_port}',
-                  '-p', f'board_address:=127.0.0.1:{board_port}'], env, log)
-    wait_for(lambda: 'hardware_driver:' in log.read_text(), 60, what='driver start')
+    proc, board_port, local_port = start_driver(log, env)
     board = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     board.bind(('127.0.0.1', board_port))
     board.settimeout(0.5)
