@@ -89,7 +89,7 @@ def iter_chunk_columns(chunks, chans: dict[int, str], conns: dict[str, Any],
         yield cols
 
 
-def concat(key: str, parts: list, width: int):
+def concat(key: str, parts: list):
     """One topic's per-chunk Columns as one."""
     from .bagread import Columns
     names = (_JOINT[key].channels if key in _JOINT else
@@ -110,6 +110,6 @@ def read_direct(chunks, chans, conns, keys, out, bar=None) -> None:
         for k, col in cols.items():
             parts[k].append(col)
     for k, p in parts.items():
-        out.columns[k] = concat(k, p, 0)
+        out.columns[k] = concat(k, p)
     if c.DIAGNOSTICS.name in keys.values():
         out.columns[c.DIAGNOSTICS.name] = None      # as on the generic path: in out.diagnostics
