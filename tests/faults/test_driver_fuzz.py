@@ -8,7 +8,6 @@ import random
 import re
 import socket
 import struct
-import time
 from collections import Counter
 
 from maglev_plant.protocol import (MeasurementFrame, ProtocolError, decode_measurement,
@@ -43,6 +42,22 @@ def _fuzz(rng: random.Random, n: int):
     return out
 
 
+def _socket_state(port: int) -> tuple[int, int] | None:
+    """(bytes queued, datagrams dropped) of the UDP socket bound to 127.0.0.1:port, from
+    /proc/net/udp; None if not found."""
+    want = f'0100007F:{port:04X}'
+    for line in open('/proc/net/udp').read().splitlines()[1:]:
+        f = line.split()
+        if f[1] == want:
+            return int(f[4].split(':')[1], 16), int(f[-1])
+    return None
+
+
+def _drained(port: int) -> bool:
+    st = _socket_state(port)
+    return st is None or st[0] == 0
+
+
 def test_driver_survives_a_fuzzed_stream_and_counts_every_rejection(tmp_path):
     log = tmp_path / 'driver.log'
     proc, board_port, local_port = start_driver(log)
@@ -67,13 +82,15 @@ def test_driver_survives_a_fuzzed_stream_and_counts_every_rejection(tmp_path):
         if i % 7 == 0:
             other.sendto(_frame(10**6 + i), dest)       # a second sender, valid frames
             expect['foreign_sender'] += 1
-        if i % 40 == 39:
-            time.sleep(0.004)     # pace the sender: loopback drops a full receive buffer
+        if i % 20 == 19:          # let the driver empty its receive buffer: a full one drops
+            wait_for(lambda: _drained(local_port), 10, interval=0.001, what='driver reads')
     board.sendto(_frame(2000), dest)                   # marker: the driver logs it
     wait_for(lambda: 'progress 2000' in log.read_text(), 30, what='the marker frame')
     line = [x for x in log.read_text().splitlines() if 'progress 2000' in x][0]
     m = re.search(r'lost (\d+), duplicate (\d+), out_of_order (\d+), rejected (\{.*\})', line)
     lost, dup, ooo, rejected = int(m[1]), int(m[2]), int(m[3]), ast.literal_eval(m[4])
+    state = _socket_state(local_port)
+    assert state is None or state[1] == 0              # the kernel dropped nothing
     assert rejected == dict(expect)                    # every rejection, by kind
     assert dup + ooo == replays                        # replays refused by the sequence check
     assert lost == 2000 - 600 - 1                      # the jump to the marker
