@@ -51,7 +51,10 @@ def _trip(bag) -> tuple[int, dict]:
     return tick, tripped[0]
 
 
-def _check_safe_state(bag, tick: int, trip: dict) -> None:
+def _check_safe_state(out) -> None:
+    """The run's bag: the watchdog tripped on time, recorded past it, finalized."""
+    bag = read_bag(out / 'bag', decode='fast')
+    tick, trip = _trip(bag)
     newest = int(trip['values']['newest_command_sample'])   # what the plant had
     # hold: the command answering sample k-1 applies during tick k; the watchdog trips
     # once the newest is PERIODS old: at tick newest + 1 + PERIODS exactly
@@ -69,9 +72,7 @@ def test_controller_killed_trips_the_watchdog(tmp_path):
     rc, stdout, stderr = _fault_mid_run(out, 'controller', signal.SIGKILL)
     assert rc == 1
     assert 'node controller failed (killed by SIGKILL)' in stderr
-    bag = read_bag(out / 'bag', decode='fast')
-    tick, trip = _trip(bag)
-    _check_safe_state(bag, tick, trip)
+    _check_safe_state(out)
     assert 'ERROR maglev/plant_sim: watchdog tripped: zero voltage' in stdout
 
 
@@ -82,9 +83,7 @@ def test_observer_hung_trips_the_watchdog_and_is_named(tmp_path):
     assert rc == 1
     assert 'node plant_sim failed (exit code 4: watchdog tripped' in stderr
     assert 'node observer was not running (stopped, state T)' in stderr
-    bag = read_bag(out / 'bag', decode='fast')
-    tick, trip = _trip(bag)
-    _check_safe_state(bag, tick, trip)
+    _check_safe_state(out)
     codes = {n: p for n, p in yaml.safe_load((out / 'pids.yaml').read_text()).items()}
     for pid in codes.values():                 # nothing left behind, not even the stopped one
         assert not os.path.exists(f'/proc/{pid}') or \

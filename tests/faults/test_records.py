@@ -26,6 +26,19 @@ def _start_run(out, *extra: str) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
+def _fault_mid_run(out, samples: int, inject, *extra: str) -> tuple[subprocess.Popen, str, str]:
+    """Start a run, call ``inject()`` once the plant passed ``samples``, wait for the end."""
+    proc = _start_run(out, *extra)
+    try:
+        wait_for(lambda: _progress(out, samples), 120, what=f'{samples} samples')
+        inject()
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return proc, stdout, stderr
+
+
 def _progress(out, n: int):
     log = out / 'logs' / 'plant_sim.log'
     return (out / 'pids.yaml').exists() and log.exists() and f'progress {n}' in log.read_text()
@@ -33,16 +46,14 @@ def _progress(out, n: int):
 
 def test_sigkill_of_the_recorder_loses_at_most_the_flush_interval(tmp_path):
     out, flush = tmp_path / 'run', 0.2
-    proc = _start_run(out, '--param', f'recorder.flush_interval={flush}')
-    try:
-        wait_for(lambda: _progress(out, 2000), 120, what='two simulated seconds')
-        pid = yaml.safe_load((out / 'pids.yaml').read_text())['recorder']
-        os.kill(pid, signal.SIGKILL)
-        t_kill = time.time_ns()
-        stdout, stderr = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    killed = {}
+
+    def kill_recorder():
+        os.kill(yaml.safe_load((out / 'pids.yaml').read_text())['recorder'], signal.SIGKILL)
+        killed['t'] = time.time_ns()
+    proc, stdout, stderr = _fault_mid_run(out, 2000, kill_recorder, '--param',
+                                          f'recorder.flush_interval={flush}')
+    t_kill = killed['t']
     assert proc.returncode == 1
     assert 'node recorder failed (killed by SIGKILL)' in stderr
     assert 'recovering what it flushed' in stderr and 'recovered' in stderr
@@ -111,19 +122,13 @@ def test_disk_filling_up_during_a_run_stops_it_with_the_bag_closed(tmp_path):
         pytest.skip('needs root to mount a small tmpfs')
     try:
         out = disk / 'run'
-        proc = _start_run(out)
-        try:
-            wait_for(lambda: _progress(out, 1000), 120, what='one simulated second')
+        def fill_the_disk():                             # another writer fills it
             free = shutil.disk_usage(disk).free
-            with open(disk / 'filler', 'wb') as fh:      # another writer fills the disk
-                fh.truncate(0)
+            with open(disk / 'filler', 'wb') as fh:
                 chunk = b'\0' * 2 ** 20
                 for _ in range(int(free / 2 ** 20) - 16):
                     fh.write(chunk)
-            stdout, stderr = proc.communicate(timeout=60)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
+        proc, stdout, stderr = _fault_mid_run(out, 1000, fill_the_disk)
         assert proc.returncode == 1
         assert 'node recorder failed (exit code 5: recording failed' in stderr
         assert 'disk nearly full' in stderr

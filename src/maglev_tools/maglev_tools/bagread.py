@@ -101,16 +101,23 @@ def iter_columns(path: str | Path, progress: bool = False, out: BagData | None =
     warnings go to the BagData as they are read."""
     path = Path(path)
     reader, bag, conns = _open(path)
+    reader.close()
     if out is not None:
         bag = out
-    opened = _direct(path)
-    if opened is None:
-        reader.close()
+    chunks = _chunk_columns(path, conns, bag, progress)
+    if chunks is None:
         full = read_bag(path, decode='fast', progress=progress)
         bag.diagnostics[:] = full.diagnostics
         bag.warnings[:] = full.warnings
         return bag, iter([full.columns])
-    reader.close()
+    return bag, chunks
+
+
+def _chunk_columns(path: Path, conns, out: BagData, progress: bool):
+    """Per-chunk columns of the bag's MCAP file in the recorder's layout, else None."""
+    opened = _direct(path)
+    if opened is None:
+        return None
     chans, chunks = opened
     from .direct import iter_chunk_columns
     bar = None
@@ -122,12 +129,12 @@ def iter_columns(path: str | Path, progress: bool = False, out: BagData | None =
     def gen():
         try:
             yield from iter_chunk_columns(chunks, chans, {x.topic: x for x in conns},
-                                          {x.topic: _topic_key(x.topic) for x in conns}, bag,
+                                          {x.topic: _topic_key(x.topic) for x in conns}, out,
                                           bar)
         finally:
             if bar is not None:
                 bar.close()
-    return bag, gen()
+    return gen()
 
 
 def _direct(path: Path):
@@ -175,19 +182,8 @@ def _read_fast(path: Path, conns, out: BagData, progress: bool) -> bool:
     """The direct chunk reader (:mod:`.direct`); False if the bag is not in the recorder's
     layout (the caller then streams it through rosbags)."""
     from .direct import read_direct
-    opened = _direct(path)
-    if opened is None:
+    chunks = _chunk_columns(path, conns, out, progress)
+    if chunks is None:
         return False
-    chans, chunks = opened
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=sum(x.msgcount for x in conns), unit='msg', desc='reading bag',
-                   leave=False)
-    try:
-        read_direct(chunks, chans, {x.topic: x for x in conns},
-                    {x.topic: _topic_key(x.topic) for x in conns}, out, bar)
-    finally:
-        if bar is not None:
-            bar.close()
+    read_direct(chunks, [_topic_key(x.topic) for x in conns], out)
     return True

@@ -103,13 +103,14 @@ def concat(key: str, parts: list):
                                    for p in parts]))
 
 
-def read_direct(chunks, chans, conns, keys, out, bar=None) -> None:
-    """Fill ``out.columns`` from all chunks (the in-memory fast path)."""
-    parts: dict[str, list] = {k: [] for k in keys.values() if k != c.DIAGNOSTICS.name}
-    for cols in iter_chunk_columns(chunks, chans, conns, keys, out, bar):
+def read_direct(per_chunk, keys, out) -> None:
+    """Fill ``out.columns`` from the per-chunk columns of :func:`iter_chunk_columns` (the
+    in-memory fast path); ``keys`` are the contract keys of the bag's rig topics."""
+    parts: dict[str, list] = {k: [] for k in keys if k != c.DIAGNOSTICS.name}
+    for cols in per_chunk:
         for k, col in cols.items():
             parts[k].append(col)
     for k, p in parts.items():
         out.columns[k] = concat(k, p)
-    if c.DIAGNOSTICS.name in keys.values():
+    if c.DIAGNOSTICS.name in keys:
         out.columns[c.DIAGNOSTICS.name] = None      # as on the generic path: in out.diagnostics
