@@ -4,6 +4,8 @@ import importlib.util
 import sys
 import types
 
+import yaml
+
 from maglev_plant.paths import share_path
 from maglev_tools.bringup import prepare_run
 from maglev_tools.graph import RunOptions
@@ -55,3 +57,33 @@ def test_launch_file_starts_the_graph_description(monkeypatch, tmp_path):
     for n in nodes:
         assert n.kwargs['namespace'] == '/maglev'
         assert (out / 'params' / f'{n.kwargs["name"]}.yaml').exists()
+
+
+def _launch_nodes(monkeypatch, values):
+    _fake_launch(monkeypatch, values)
+    path = share_path('maglev_tools', 'launch', 'rig.launch.py')
+    spec = importlib.util.spec_from_file_location('rig_launch', path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    entities = mod.generate_launch_description()
+    defaults = {e.args[0]: e.kwargs['default_value'] for e in entities[:-1]}
+    return entities[-1].kwargs['function']({**defaults, **values})
+
+
+def test_composed_graph_runs_observer_and_controller_in_one_process(monkeypatch, tmp_path):
+    plan = prepare_run(RunOptions(out=str(tmp_path / 'run'), compose=True,
+                                  overrides={'controller': {'saturation_alarm': 0.5}}))
+    names = [s.name for s in plan.nodes]
+    assert names == ['recorder', 'estimator_controller', 'injector', 'plant_sim']
+    spec = plan.nodes[1]
+    assert (spec.package, spec.executable) == ('maglev_controller', 'estimator_controller')
+    assert spec.node_names == ('observer', 'controller')
+    doc = yaml.safe_load(spec.params_file.read_text())
+    assert set(doc) == {'/**/observer', '/**/controller'}
+    assert doc['/**/controller']['ros__parameters']['saturation_alarm'] == 0.5
+    assert doc['/**/observer']['ros__parameters']['gains_file'].endswith('gains.yaml')
+    # the launch file keeps the nodes' own names for the composed process
+    nodes = _launch_nodes(monkeypatch, {'out': str(tmp_path / 'launched'), 'compose': 'true'})
+    composed = [n for n in nodes if n.kwargs['executable'] == 'estimator_controller']
+    assert len(composed) == 1 and composed[0].kwargs['name'] is None
+

@@ -47,3 +47,25 @@ def test_offline_run_is_deterministic_for_a_seed(rig, default_gains):
     c = simulate(rig, default_gains, sc, seed=2)
     assert np.array_equal(a.meas, b.meas) and np.array_equal(a.u, b.u)
     assert not np.array_equal(a.meas, c.meas)
+
+
+@pytest.mark.parametrize('name', ['step100', 'mixed', 'yaw20'])
+def test_compiled_loop_equals_the_python_loop(rig, default_gains, name):
+    """The compiled driver runs the same kernels in the same order: identical results."""
+    from maglev_plant.scenario import load_scenario
+    sc = load_scenario(name, rig)
+    a = simulate(rig, default_gains, sc, seed=3, duration=1.5, compiled=False)
+    b = simulate(rig, default_gains, sc, seed=3, duration=1.5)
+    for field in ('truth', 'meas', 'z_hat', 'u', 'load', 'saturated', 'valid', 'fault'):
+        assert np.array_equal(getattr(a, field), getattr(b, field)), field
+
+
+def test_sensor_noise_drawn_in_one_block_is_the_per_sample_stream(rig):
+    """The compiled loop draws all noise at once: the same numbers as sample by sample."""
+    from maglev_plant.model import PlantModel, Sensors
+    pm = PlantModel(rig)
+    x = pm.equilibrium()
+    one, block = Sensors(rig, pm, seed=5), Sensors(rig, pm, seed=5)
+    z = block.rng.standard_normal((50, 6))
+    assert np.array_equal(np.array([one.counts(x) for _ in range(50)]),
+                          np.array([block.counts_for(x, zk) for zk in z]))

@@ -22,7 +22,8 @@ setup(
     entry_points={
         'console_scripts': [
             'observer = maglev_controller.observer_node:main',
-            'controller = maglev_controller.controller_node:main'
+            'controller = maglev_controller.controller_node:main',
+            'estimator_controller = maglev_controller.composed_node:main',
         ],
     },
 )

@@ -12,27 +12,36 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernel
 from .gains import Gains
 
 
 class ZeroPowerLaw:
-    """State feedback with integral action on the coil current difference."""
+    """State feedback with integral action on the coil current difference. The arithmetic
+    is :func:`.kernel.law_update` (state in ``ls``, see there)."""
 
     def __init__(self, gains: Gains, saturation_alarm: int = 100) -> None:
         self.g = gains
-        self.limit = gains.dv_limit
+        self.limit = float(gains.dv_limit)
         self.alarm_samples = max(1, int(saturation_alarm))
+        self._K = np.ascontiguousarray(gains.K, dtype=float)
+        self.reset()
+        self.update(np.zeros(8))      # compile (or load the cached kernel) now, not mid-run
         self.reset()
 
     def reset(self) -> None:
-        self.d = np.zeros(2)            # command applied now (previous output) [V]
-        self.q_offset = np.zeros(2)     # integral absorbed while saturated [A*s]
-        self._q_last: np.ndarray | None = None
-        self.saturated = False
-        self.saturated_count = 0
-        self.saturated_run = 0          # samples saturated in a row
-        self.alarms = 0                 # saturation episodes longer than the alarm time
-        self.safe = False
+        self.ls = np.zeros(kernel.N_LAW)
+
+    d = property(lambda self: self.ls[0:2].copy(),
+                 doc='command applied now (the previous output) [V]')
+    q_offset = property(lambda self: self.ls[2:4].copy(),
+                        doc='integral absorbed while saturated [A*s]')
+    saturated = property(lambda self: bool(self.ls[7]), doc='the last output was clipped')
+    saturated_count = property(lambda self: int(self.ls[8]), doc='samples saturated in all')
+    saturated_run = property(lambda self: int(self.ls[9]), doc='samples saturated in a row')
+    alarms = property(lambda self: int(self.ls[10]),
+                      doc='saturation episodes longer than the alarm time')
+    safe = property(lambda self: bool(self.ls[11]), doc='latched in the safe state')
 
     @property
     def alarm(self) -> bool:
@@ -41,25 +50,11 @@ class ZeroPowerLaw:
 
     def enter_safe_state(self) -> None:
         """Latch zero output (until :meth:`reset`)."""
-        self.safe = True
+        self.ls[11] = 1.0
 
     def update(self, z_hat: np.ndarray) -> np.ndarray:
         """Command [V] for the 8-state estimate ``z_hat``; applied from the next sample."""
-        if self.safe:
-            self.d = np.zeros(2)
-            self.saturated, self.saturated_run = False, 0
-            return self.d
-        q = z_hat[4:6]
-        if self.saturated and self._q_last is not None:
-            self.q_offset = self.q_offset + (q - self._q_last)
-        self._q_last = q.copy()
-        z = z_hat.copy()
-        z[4:6] = q - self.q_offset
-        u_raw = -(self.g.K[:, :8] @ z + self.g.K[:, 8:] @ self.d)
-        u = np.clip(u_raw, -self.limit, self.limit)
-        self.saturated = bool(np.any(u != u_raw))
-        self.saturated_count += int(self.saturated)
-        self.saturated_run = self.saturated_run + 1 if self.saturated else 0
-        self.alarms += int(self.saturated_run == self.alarm_samples)
-        self.d = u
+        u = np.empty(2)
+        kernel.law_update(self.ls, self._K, self.limit, float(self.alarm_samples),
+                          np.asarray(z_hat, dtype=float), u)
         return u

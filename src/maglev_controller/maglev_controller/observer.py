@@ -11,33 +11,46 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernel
 from .gains import Gains
 from .sensor_check import SensorLimits, SensorMonitor
 
 
 class StateObserver:
-    """Observer for velocities and filtered positions; integrators of measured current."""
+    """Observer for velocities and filtered positions; integrators of measured current.
+    The arithmetic is :func:`.kernel.observer_update` (state in ``s``, see there)."""
 
     def __init__(self, gains: Gains, limits: SensorLimits | None = None) -> None:
         self.g = gains
         self.limits = limits or SensorLimits()
+        self._m = tuple(np.ascontiguousarray(a, dtype=float)
+                        for a in (gains.Phi, gains.G0, gains.G1, gains.C, gains.L))
+        self._G = np.ascontiguousarray(gains.G0 + gains.G1, dtype=float)
+        self.reset()
+        self.update(np.zeros(4))      # compile (or load the cached kernels) now, not mid-run
+        self.coast(1)
         self.reset()
 
     def reset(self) -> None:
-        self.x_post = np.zeros(4)    # x̂_m[k] = [ẏ_a, ẏ_b, y_a, y_b]
-        self.q = np.zeros(2)         # q[k] = T·Σ_{j<k} Δi[j]
-        self._last_di: np.ndarray | None = None
+        self.s = np.zeros(kernel.N_OBS)
         self.monitor = SensorMonitor(self.limits)
-        self.valid = np.ones(2, dtype=bool)    # position channels used at the last sample
+        self.valid = np.ones(2, dtype=np.bool_)  # position channels used at the last sample
+
+    @property
+    def x_post(self) -> np.ndarray:
+        """x̂_m[k] = [ẏ_a, ẏ_b, y_a, y_b]."""
+        return self.s[0:4].copy()
+
+    @property
+    def q(self) -> np.ndarray:
+        """q[k] = T·Σ_{j<k} Δi[j] [A*s]."""
+        return self.s[4:6].copy()
 
     def coast(self, n: int) -> None:
         """Predict through ``n`` missing samples (the last measured Δi held)."""
-        if self._last_di is None or n <= 0:
+        if self.s[8] == 0.0 or n <= 0:
             return
-        g = self.g
-        for _ in range(n):
-            self.x_post = g.Phi @ self.x_post + (g.G0 + g.G1) @ self._last_di
-            self.q = self.q + g.period * self._last_di
+        kernel.observer_coast(self.s, self._m[0], self._G, self.g.period, int(n))
         self.monitor.missing(n)
 
     def update(self, meas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -55,20 +68,12 @@ class StateObserver:
         innovation : (2,) array
             Position prediction error ``y − C·x̄`` [m].
         """
-        g = self.g
-        di, y = meas[0:2], meas[2:4]
-        if self._last_di is None:
-            prior = np.array([0.0, 0.0, y[0], y[1]])
-        else:
-            prior = g.Phi @ self.x_post + g.G0 @ self._last_di + g.G1 @ di
-            self.q = self.q + g.period * self._last_di
-        innovation = y - g.C @ prior
-        self.valid = self.monitor.check(y, innovation if self._last_di is not None else None)
-        self.x_post = prior + g.L[:, self.valid] @ innovation[self.valid]
-        self._last_di = np.array(di, dtype=float)
-        z = np.empty(8)
-        z[0:2] = di
-        z[2:4] = self.x_post[0:2]
-        z[4:6] = self.q
-        z[6:8] = self.x_post[2:4]
-        return z, innovation
+        z, innov = np.empty(8), np.empty(2)
+        valid = np.ones(2, dtype=np.bool_)
+        mon = self.monitor
+        Phi, G0, G1, C, L = self._m
+        kernel.observer_update(self.s, Phi, G0, G1, C, L, self.g.period,
+                               np.asarray(meas, dtype=float), mon.mi, mon.mf, mon.win,
+                               mon.lim, z, innov, valid)
+        self.valid = valid
+        return z, innov

@@ -20,10 +20,11 @@ observer corrects with every plausible reading again, so its (unused) output sta
 """
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+
+from . import kernel
 
 
 @dataclass(frozen=True)
@@ -44,64 +45,57 @@ class SensorLimits:
 
 
 class SensorMonitor:
-    """Per-channel validity, coasting count and the latched fault."""
+    """Per-channel validity, coasting count and the latched fault (arithmetic in
+    :mod:`.kernel`; its state lives in ``mi``, ``mf``, ``win``)."""
 
     def __init__(self, limits: SensorLimits) -> None:
         self.limits = limits
-        n = max(1, 2 * limits.coast_limit)
-        self._window = [deque(maxlen=n), deque(maxlen=n)]
-        self._last = np.full(2, np.nan)
-        self._same = np.zeros(2, dtype=int)
-        self.invalid_total = np.zeros(2, dtype=int)
-        self.missing_total = 0
-        self.missing_run = 0
-        self.fault = False
-        self.reason = ''
+        lim = limits
+        self.lim = np.array([lim.max_abs_position, lim.innovation_gate, lim.frozen_samples,
+                             lim.coast_limit, lim.contact_position, lim.missing_limit], float)
+        self.mi = np.zeros(kernel.N_MON, dtype=np.int64)
+        self.mf = np.full(2, np.nan)
+        self.win = np.zeros((2, max(1, 2 * limits.coast_limit)), dtype=np.int8)
+
+    @property
+    def fault(self) -> bool:
+        return bool(self.mi[6])
+
+    @property
+    def reason(self) -> str:
+        """Why the fault was declared ('' before)."""
+        code, n = int(self.mi[7]), int(self.mi[8])
+        if code == 1:
+            return f'{n} measurement samples missing in a row'
+        if code >= 2:
+            return (f'position sensor {kernel.REASONS[code]}: {n} of the last '
+                    f'{int(self.mi[9])} samples invalid')
+        return ''
+
+    @property
+    def invalid_total(self) -> np.ndarray:
+        return self.mi[2:4].copy()
+
+    @property
+    def missing_total(self) -> int:
+        return int(self.mi[4])
+
+    @property
+    def missing_run(self) -> int:
+        return int(self.mi[5])
 
     def missing(self, n: int) -> None:
         """``n`` more samples in a row never arrived (predicted through). Not invalid
         readings: they count against ``missing_limit``, not the coasting window."""
-        self.missing_total += n
-        self.missing_run += n
-        if self.missing_run >= self.limits.missing_limit and not self.fault:
-            self._declare(f'{self.missing_run} measurement samples missing in a row')
+        kernel.monitor_missing(self.mi, self.lim, int(n))
 
     def check(self, y: np.ndarray, innovation: np.ndarray | None) -> np.ndarray:
         """Validity of the two position readings ``y`` [m] given their ``innovation`` [m]
         (None at the first sample); updates the fault state."""
-        lim = self.limits
-        self.missing_run = 0
-        valid = np.ones(2, dtype=bool)
-        for ch in range(2):       # two channels: plain floats beat numpy calls here
-            yc = float(y[ch])
-            ok = abs(yc) <= lim.max_abs_position
-            same = yc == self._last[ch]
-            self._same[ch] = self._same[ch] + 1 if same else 0
-            self._last[ch] = yc
-            if not self.fault:
-                if innovation is not None:
-                    e = float(innovation[ch])
-                    at_stop = (abs(yc) > lim.contact_position
-                               and abs(yc - e) > lim.contact_position)
-                    ok = ok and (abs(e) <= lim.innovation_gate or at_stop)
-                if lim.frozen_samples > 0:
-                    ok = ok and self._same[ch] < lim.frozen_samples - 1
-                self._window[ch].append(not ok)
-            valid[ch] = ok
-            self.invalid_total[ch] += int(not ok)
-        if not self.fault:
-            self._check_window()
+        valid = np.ones(2, dtype=np.bool_)
+        has = innovation is not None
+        kernel.monitor_check(self.mi, self.mf, self.win, self.lim,
+                             np.asarray(y, dtype=float),
+                             np.asarray(innovation if has else (0.0, 0.0), dtype=float),
+                             has, valid)
         return valid
-
-    def _check_window(self) -> None:
-        if self.fault:
-            return
-        for ch, name in enumerate(('y_a', 'y_b')):
-            bad = sum(self._window[ch])
-            if bad >= self.limits.coast_limit:
-                self._declare(f'position sensor {name}: {bad} of the last '
-                              f'{len(self._window[ch])} samples invalid')
-                return
-
-    def _declare(self, reason: str) -> None:
-        self.fault, self.reason = True, reason

@@ -7,7 +7,7 @@ import gc
 import os
 import sys
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -17,6 +17,7 @@ from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallba
 from rclpy.callback_groups import CallbackGroup
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from . import contract
 from .qos import profile
@@ -77,22 +78,25 @@ def quiet_gc() -> None:
     gc.set_threshold(20000, 50, 1000)
 
 
-def spin(node: Node, stop: Callable[[], bool] = lambda: False, service_period: float = 0.02
-         ) -> None:
-    """Spin ``node``: hot subscriptions in a lean wait loop (one WaitSet, every queued
-    message taken per wake-up), everything else (timers, parameter services) through a
-    standard executor every ``service_period`` seconds. Returns when ``stop()`` is true;
+def spin(node: Node | Sequence[Node], stop: Callable[[], bool] = lambda: False,
+         service_period: float = 0.02) -> None:
+    """Spin ``node`` (or several nodes composed in one process): hot subscriptions in a
+    lean wait loop (one WaitSet, every queued message taken per wake-up), everything else
+    (timers, parameter services) through a standard executor every ``service_period``
+    seconds. Returns when ``stop()`` is true;
     raises ExternalShutdownException when the context shuts down (Ctrl-C, SIGTERM).
 
     Measured on the rig graph: rclpy's executor spends ~300 us of CPU per message on
     rebuilding its wait set; this loop removes that from the 1 kHz path.
     """
-    ctx = node.context
+    nodes = [node] if isinstance(node, Node) else list(node)
+    ctx = nodes[0].context
     quiet_gc()
     try:
         std = rclpy.executors.SingleThreadedExecutor(context=ctx)
-        std.add_node(node)
-        _lean_loop(node, std, ctx, stop, service_period)
+        for n in nodes:
+            std.add_node(n)
+        _lean_loop(nodes, std, ctx, stop, service_period)
     except (ExternalShutdownException, KeyboardInterrupt):
         raise
     except Exception:
@@ -103,9 +107,9 @@ def spin(node: Node, stop: Callable[[], bool] = lambda: False, service_period: f
         raise ExternalShutdownException()
 
 
-def _lean_loop(node: Node, std, ctx, stop, service_period: float) -> None:
+def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None:
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-    hot = [s for s in node.subscriptions if isinstance(s.callback_group, HotGroup)]
+    hot = [s for n in nodes for s in n.subscriptions if isinstance(s.callback_group, HotGroup)]
     with contextlib.ExitStack() as stack:
         for s in hot:
             stack.enter_context(s.handle)
@@ -165,6 +169,11 @@ def declare(node: Node, name: str, default: Any, description: str, *,
         else:
             desc.floating_point_range = [FloatingPointRange(from_value=float(lo),
                                                             to_value=float(hi), step=0.0)]
+    given = node._parameter_overrides.get(name)   # rclpy keeps the file/-p values here
+    if (isinstance(default, float) and given is not None
+            and given.type_ == Parameter.Type.INTEGER):   # `x:=0` for a float: mean 0.0
+        node._parameter_overrides[name] = Parameter(name, Parameter.Type.DOUBLE,
+                                                    float(given.value))
     value = node.declare_parameter(name, default, desc).value
     if choices and value not in choices:
         raise ValueError(f'parameter {name} = {value!r}; allowed: {", ".join(choices)}')
@@ -211,18 +220,24 @@ class Diagnostics:
         self.pub.publish(arr)
 
 
-def run(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
+        args: list[str] | None = None) -> int:
     """The Jazzy node ``main()``: init, spin in ``try``, clean shutdown on Ctrl-C/SIGTERM.
 
-    A start-up error (bad parameter, bad file) is logged and gives exit code 2.
+    ``factory`` may be several node classes: they are composed in this one process (one
+    context, one spin loop; see :func:`spin`). A start-up error (bad parameter, bad file)
+    is logged and gives exit code 2.
     """
     localhost_default()
     rclpy.init(args=args)
-    node = None
+    factories = [factory] if callable(factory) else list(factory)
+    nodes: list[Node] = []
     code = 0
     try:
-        node = factory()
-        spin(node)
+        for make in factories:
+            nodes.append(make())
+        with _profiled(nodes[0].get_name()):
+            spin(nodes)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except StopNode as stop:
@@ -231,10 +246,28 @@ def run(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         print(f'[FATAL] {exc}', file=sys.stderr, flush=True)
         code = 2
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+@contextlib.contextmanager
+def _profiled(name: str):
+    """With ``MAGLEV_PROFILE_DIR`` set, write a cProfile of the spin to ``DIR/<name>.prof``
+    (how docs/benchmarks.md found where the loop's time goes)."""
+    folder = os.environ.get('MAGLEV_PROFILE_DIR')
+    if not folder:
+        yield
+        return
+    import cProfile
+    prof = cProfile.Profile()
+    prof.enable()
+    try:
+        yield
+    finally:
+        prof.disable()
+        prof.dump_stats(os.path.join(folder, f'{name}.prof'))
 
 
 class StopNode(Exception):

@@ -121,3 +121,15 @@ def step(x, dt, n, dva, dvb, fy, mz, p, mi, pts):  # pragma: no cover - compiled
             if s[j] < 0.0:
                 s[j] = 0.0
     return s
+
+
+@njit(cache=True)
+def sensor_counts(x, a2, hem, gains, noise, z, lsb, cmax, out):  # pragma: no cover
+    """Converter counts of (y_a, y_b, i1..i4) for state ``x`` and standard-normal draws
+    ``z`` (6,): gain * (true + noise * z), rounded half to even, clipped to the converter."""
+    true0 = x[0] + a2 * x[4] - hem * x[2]
+    true1 = x[0] - a2 * x[4] - hem * x[2]
+    for j in range(6):
+        t = true0 if j == 0 else true1 if j == 1 else x[8 + j]
+        c = np.rint(gains[j] * (t + noise[j] * z[j]) / lsb)
+        out[j] = min(max(c, -cmax - 1.0), cmax)

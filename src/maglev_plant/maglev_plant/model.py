@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 
+from . import kernel
 from .rig import GRAVITY, Rig
 
 STATE_NAMES: tuple[str, ...] = (
@@ -80,7 +81,6 @@ class PlantModel:
             Vs=rig.amplifier.supply_voltage, Kcm=rig.amplifier.common_mode_gain,
             stop=rig.stops.lateral, kst=rig.stops.stiffness, cst=rig.stops.damping,
         )
-        from . import kernel
         self._kernel = (kernel.pack(self._c, self._mh_inv, self._pts)
                         if compiled and kernel.available and self._map is None else None)
 
@@ -222,10 +222,17 @@ class Sensors:
 
     def counts(self, x) -> np.ndarray:
         """Raw signed converter counts for the six channels (noise drawn from the seed)."""
-        ya, yb = self.model.sensor_positions(x)
-        true = np.array([ya, yb, x[10], x[11], x[12], x[13]])
-        volts = self.gains * (true + self.noise * self.rng.standard_normal(6))
-        return np.clip(np.round(volts / self.lsb), -self.cmax - 1, self.cmax).astype(np.int64)
+        return self.counts_for(x, self.rng.standard_normal(6))
+
+    def counts_for(self, x, z) -> np.ndarray:
+        """Counts for state ``x`` with the standard-normal draws ``z`` (6,) given
+        (:func:`.kernel.sensor_counts`)."""
+        c = self.model._c
+        out = np.empty(6)
+        kernel.sensor_counts(np.asarray(x, dtype=float), c['a2'], c['hem'], self.gains,
+                             self.noise, np.asarray(z, dtype=float), self.lsb,
+                             float(self.cmax), out)
+        return out.astype(np.int64)
 
     def to_si(self, counts) -> np.ndarray:
         """Calibrate counts back to SI units (m, m, A, A, A, A)."""

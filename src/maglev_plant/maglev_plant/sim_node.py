@@ -85,6 +85,7 @@ class PlantSimNode(Node):
         self._reported_trip = False
         self._reported_touch = False
         self._trip_wall: float | None = None
+        self._run_started: float | None = None
         self._gate = self.create_timer(0.05, self._startup)
         self.get_logger().info(f'plant_sim: rig {self.rig.name!r}, {self.mode}, '
                                f'{1 / self.sim.period:g} Hz, duration {self.duration:g} s')
@@ -124,6 +125,7 @@ class PlantSimNode(Node):
         if time.monotonic() - self._ready_at < 0.3:
             return
         self.started = True
+        self._run_started = self._last_progress = time.monotonic()
         self.get_logger().info('graph connected: starting')
         with self.lock:        # lockstep, and the warm-up of realtime
             if not self._publish_sample():
@@ -223,11 +225,11 @@ class PlantSimNode(Node):
     def _publish_sample(self, resend: bool = False) -> bool:
         """Publish sample k; False if its measurement is missing (an injected fault)."""
         stamp = self.sim.stamp_ns
-        if self.sim.k % self.clock_divider == 0:
-            self.pub_clock.publish(Clock(clock=ns_to_stamp(stamp)))
         _, si = self.sim.measure() if not resend else (None, self._last_si)
         k = self.sim.k
-        self.pub_truth.publish(truth_to_msg(Truth(stamp, self.sim.x)))
+        # critical path first: the measurement (observer, controller: the longest answer),
+        # then /clock (the injector's load), then the truth (only the recorder reads it);
+        # each reliable publish costs ~0.1-0.3 ms here (docs/benchmarks.md)
         if si is None:
             self._missing_k = k
             self.missing_samples += 1
@@ -236,6 +238,9 @@ class PlantSimNode(Node):
             self.pub_meas.publish(measurement_to_msg(Measurement(stamp, si)))
             if not resend:
                 self.published += 1
+        if k % self.clock_divider == 0:
+            self.pub_clock.publish(Clock(clock=ns_to_stamp(stamp)))
+        self.pub_truth.publish(truth_to_msg(Truth(stamp, self.sim.x)))
         if k % max(1, int(round(1.0 / self.sim.period))) == 0:
             self._publish_diag()
             self.get_logger().info(f'progress {k}/{self.n_ticks or "-"}')
@@ -264,6 +269,10 @@ class PlantSimNode(Node):
     def _finish(self) -> None:
         with self.lock:
             self._publish_diag(final=True)
+        if self._run_started is not None:
+            wall = time.monotonic() - self._run_started
+            self.get_logger().info(f'stepped {self.sim.k} ticks in {wall:.3f} s wall: '
+                                   f'{self.sim.k * self.sim.period / wall:.3f} sim s per wall s')
         for pub in (self.pub_meas, self.pub_truth, self.pub_clock, self.diag.pub):
             pub.wait_for_all_acked(Duration(seconds=2.0))  # nothing in flight is lost at exit
         self.get_logger().info(f'finished after {self.sim.k} ticks; late {self.hold.late}, '

@@ -13,7 +13,8 @@ from maglev_tools.bringup import prepare_run
 from maglev_tools.graph import RunOptions
 
 ARGUMENTS = {'plant': 'sim', 'mode': 'lockstep', 'rig': '', 'scenario': 'step100', 'rate': '0',
-             'duration': '0', 'out': '', 'seed': '0', 'gains': '', 'poles': ''}
+             'duration': '0', 'out': '', 'seed': '0', 'gains': '', 'poles': '',
+             'compose': 'false'}
 
 
 def _nodes(context, *args, **kwargs):
@@ -21,8 +22,11 @@ def _nodes(context, *args, **kwargs):
     plan = prepare_run(RunOptions(plant=v['plant'], mode=v['mode'], rig=v['rig'],
                                   scenario=v['scenario'], rate=float(v['rate']),
                                   duration=float(v['duration']), out=v['out'],
-                                  seed=int(v['seed']), gains=v['gains'], poles=v['poles']))
-    return [Node(package=s.package, executable=s.executable, name=s.name,
+                                  seed=int(v['seed']), gains=v['gains'], poles=v['poles'],
+                                  compose=v['compose'].lower() in ('true', '1')))
+    # a composed process keeps its nodes' own names (its parameters file names them)
+    return [Node(package=s.package, executable=s.executable,
+                 name=None if s.members else s.name,
                  namespace=plan.namespace, parameters=[str(s.params_file)], output='screen')
             for s in plan.nodes]
 

@@ -59,8 +59,12 @@ def offline(repeats: int = 3, seconds: float = 10.0) -> dict:
     rig = load_rig()
     g = gains_of(design(rig, load_poles()))
     sc = load_scenario('step100', rig)
+    simulate(rig, g, sc, duration=0.01)          # numba compiles (or loads its cache) once
     wall = _median_time(lambda: simulate(rig, g, sc, duration=seconds), repeats)
-    return {'offline_sim_s_per_wall_s': seconds / wall, 'target': 50, 'aim': 200}
+    python = _median_time(lambda: simulate(rig, g, sc, duration=seconds, compiled=False),
+                          repeats)
+    return {'offline_sim_s_per_wall_s': seconds / wall,
+            'python_loop_sim_s_per_wall_s': seconds / python, 'target': 50, 'aim': 200}
 
 
 def _run(args: list[str], out: Path, env: dict) -> tuple[float, dict]:
@@ -77,28 +81,34 @@ def _run(args: list[str], out: Path, env: dict) -> tuple[float, dict]:
 
 
 def _plant_wall(out: Path) -> float:
-    """Wall time between the plant's start and finish lines (excludes process start-up)."""
+    """Wall time [s] the plant took for its ticks: from 'graph connected' to the last tick
+    (the plant's own figure; excludes process start-up and the exit, where the plant waits
+    up to 2 s for the acknowledgements of its last samples)."""
     import re
     text = (out / 'logs' / 'plant_sim.log').read_text()
-    stamps = [float(m) for m in re.findall(r'\[(\d+\.\d+)\] \[maglev\.plant_sim\]: (?:graph '
-                                           r'connected|finished)', text)]
-    return stamps[-1] - stamps[0] if len(stamps) >= 2 else float('nan')
+    m = re.findall(r'stepped \d+ ticks in (\d+\.\d+) s wall', text)
+    return float(m[-1]) if m else float('nan')
 
 
 def lockstep(root: Path, env: dict, seconds: float, repeats: int) -> dict:
-    speeds = []
+    """Separate processes and, side by side in the same repeat, observer and controller
+    composed in one process (``--compose``: a lever, not the benchmark's definition)."""
+    speeds, composed = [], []
     for i in range(repeats):
-        out = root / f'lockstep{i}'
-        _run(['--duration', str(seconds)], out, env)
-        speeds.append(seconds / _plant_wall(out))
+        for extra, into in (([], speeds), (['--compose'], composed)):
+            out = root / f'lockstep{"-composed" if extra else ""}{i}'
+            _run(['--duration', str(seconds), *extra], out, env)
+            into.append(seconds / _plant_wall(out))
     return {'lockstep_sim_s_per_wall_s': statistics.median(speeds), 'runs': speeds,
+            'composed_sim_s_per_wall_s': statistics.median(composed), 'composed_runs': composed,
             'duration_s': seconds, 'target': 1.5, 'aim': 3.0}
 
 
-def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str) -> dict:
+def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str,
+             extra: tuple[str, ...] = ()) -> dict:
     out = root / tag
-    _, res = _run(['--mode', 'realtime', '--duration', str(seconds), '--rate', str(rate)],
-                  out, env)
+    _, res = _run(['--mode', 'realtime', '--duration', str(seconds), '--rate', str(rate),
+                   *extra], out, env)
     tm = res['metrics']['timing']
     lat = tm.get('sensor_to_command_latency_s', {})
     return {'rate_hz': rate, 'duration_s': seconds,
@@ -240,6 +250,8 @@ def main(argv: list[str] | None = None) -> int:
         ('offline', lambda: offline(seconds=2.0 if q else 10.0)),
         ('lockstep', lambda: lockstep(root, env, 5.0 if q else 60.0, 1 if q else 3)),
         ('realtime', lambda: realtime(root, env, 5.0 if q else 60.0, 1000.0, 'rt1000')),
+        ('realtime_composed', lambda: realtime(root, env, 5.0 if q else 60.0, 1000.0,
+                                               'rt1000-composed', ('--compose',))),
         ('rate_limit', lambda: rate_limit(root, env, 5.0 if q else 15.0)),
         ('decoding', lambda: decoding(root, 1.0 if q else 10.0, 3)),
         ('analysis', lambda: analysis_scaling(root, env, a.hour)),

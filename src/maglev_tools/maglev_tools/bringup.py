@@ -115,8 +115,7 @@ def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
     nodes = describe(o, run_dir, rig_file, gains_file, scenario_file, duration)
     for spec in nodes:
         spec.params_file = run_dir / 'params' / f'{spec.name}.yaml'
-        spec.params_file.write_text(yaml.safe_dump(
-            {'/**': {'ros__parameters': spec.parameters}}, sort_keys=False))
+        spec.params_file.write_text(yaml.safe_dump(spec.params_document(), sort_keys=False))
     return RunPlan(run_dir, o.namespace, nodes, duration)
 
 
@@ -179,7 +178,8 @@ class Graph:
         self.env = child_env(network)
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Path] = {}
-        self.rt_nodes = ({plan.nodes[-1].name, 'observer', 'controller', 'board_emulator'}
+        self.rt_nodes = ({plan.nodes[-1].name, 'observer', 'controller', 'estimator_controller',
+                          'board_emulator'}
                          if realtime else set())
         if self.rt_nodes and not can_realtime():
             print('warning: no permission for real-time scheduling (SCHED_FIFO); the loop '
@@ -214,8 +214,9 @@ class Graph:
             exe = find_executable(spec.package, spec.executable)
             log = self.plan.run_dir / 'logs' / f'{spec.name}.log'
             self.logs[spec.name] = log
-            cmd = [str(exe), '--ros-args', '-r', f'__node:={spec.name}', '-r',
-                   f'__ns:={self.plan.namespace}', '--params-file', str(spec.params_file)]
+            rename = [] if spec.members else ['-r', f'__node:={spec.name}']  # composed: own names
+            cmd = [str(exe), '--ros-args', *rename, '-r', f'__ns:={self.plan.namespace}',
+                   '--params-file', str(spec.params_file)]
             with open(log, 'wb') as fh:
                 self.procs[spec.name] = subprocess.Popen(
                     cmd, stdout=fh, stderr=subprocess.STDOUT, env=self.env,
@@ -419,6 +420,9 @@ def add_parser(sub) -> None:
     p.add_argument('--network', action='store_true',
                    help='allow DDS discovery beyond this machine (see README: risk)')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.add_argument('--compose', action='store_true',
+                   help='run observer and controller in one process (estimator_controller): '
+                   'one inter-process hop less on the sensor-to-command path')
     p.add_argument('--enable', action='store_true',
                    help='hardware: drive the amplifiers once the loop runs (explicit step)')
     p.add_argument('--emulator', action='store_true',
@@ -427,4 +431,4 @@ def add_parser(sub) -> None:
         plant=a.plant, mode=a.mode, rig=a.rig, scenario=a.scenario, rate=a.rate,
         duration=a.duration, out=a.out, seed=a.seed, gains=a.gains, poles=a.poles,
         namespace=a.namespace, overrides=_overrides(a.param), enable=a.enable,
-        emulator=a.emulator), a.network, a.quiet))
+        emulator=a.emulator, compose=a.compose), a.network, a.quiet))

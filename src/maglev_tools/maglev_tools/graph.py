@@ -34,6 +34,7 @@ class RunOptions:
     flush_interval: float = 0.5
     enable: bool = False       # hardware: drive the amplifiers (explicit)
     emulator: bool = False     # hardware: also start the board emulator on 127.0.0.1
+    compose: bool = False      # observer and controller in one process (estimator_controller)
     overrides: dict[str, dict[str, Any]] = field(default_factory=dict)  # node -> {param: v}
 
     def __post_init__(self) -> None:
@@ -53,6 +54,17 @@ class NodeSpec:
     name: str
     parameters: dict[str, Any]
     params_file: Path | None = None
+    members: dict[str, dict[str, Any]] = field(default_factory=dict)  # composed: node -> params
+
+    def params_document(self) -> dict:
+        """The ROS 2 parameters file of this process: one section per node it runs."""
+        if self.members:
+            return {f'/**/{n}': {'ros__parameters': p} for n, p in self.members.items()}
+        return {'/**': {'ros__parameters': self.parameters}}
+
+    @property
+    def node_names(self) -> tuple[str, ...]:
+        return tuple(self.members) or (self.name,)
 
 
 def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
@@ -83,13 +95,31 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
             **common, 'duration': float(duration), 'enable': bool(o.enable or o.emulator),
             'ready_file': str(run_dir / 'driver.ready')}),
     ]
-    unknown = set(o.overrides) - {spec.name for spec in nodes}
+    names = [spec.name for spec in nodes]
+    unknown = set(o.overrides) - set(names)
     if unknown:
         raise ValueError(f'--param for {", ".join(sorted(unknown))}: no such node in this run; '
-                         f'nodes: {", ".join(spec.name for spec in nodes)}')
+                         f'nodes: {", ".join(names)}')
     for spec in nodes:
         spec.parameters.update(o.overrides.get(spec.name, {}))
+    if o.compose:
+        nodes = _compose(nodes, 'maglev_controller', 'estimator_controller',
+                         ('observer', 'controller'))
     return nodes
+
+
+def _compose(nodes: list[NodeSpec], package: str, executable: str,
+             members: tuple[str, ...]) -> list[NodeSpec]:
+    """Replace the processes of ``members`` by one process running them all (at the place
+    of the first member in the start order)."""
+    out, parts = [], {s.name: s for s in nodes if s.name in members}
+    for spec in nodes:
+        if spec.name == members[0]:
+            out.append(NodeSpec(package, executable, executable, {},
+                                members={n: parts[n].parameters for n in members}))
+        elif spec.name not in members:
+            out.append(spec)
+    return out
 
 
 def _period(rig_file: Path) -> float:

@@ -1,18 +1,26 @@
 """Closed-loop offline simulation in one process (no ROS): nonlinear plant, sensors,
 observer, zero-power law and a scenario, with the same cores and timing as the node graph
-in lockstep (command from sample k applied from k+1)."""
+in lockstep (command from sample k applied from k+1).
+
+Two drivers of the same per-sample kernels (:mod:`maglev_plant.kernel`,
+:mod:`maglev_controller.kernel`): a compiled loop over the whole run (no sensor faults,
+analytic magnet law) and the Python loop below, which also injects sensor faults and runs
+tabulated magnet maps. Both give the same result (tests/test_offline.py); the compiled
+one is about twice as fast (docs/benchmarks.md)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
 
+from maglev_controller import kernel as ck
 from maglev_controller.gains import Gains
 from maglev_controller.law import ZeroPowerLaw
 from maglev_controller.observer import StateObserver
 from maglev_controller.sensor_check import SensorLimits
 from maglev_msgs_py.types import Measurement
 from maglev_plant.model import PlantModel, Sensors
+from maglev_plant import kernel as pk
 from maglev_plant.rig import Rig
 from maglev_plant.sensor_faults import SensorFaults
 
@@ -36,11 +44,12 @@ class SimResult:
 
 def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
              duration: float | None = None, progress: bool = False,
-             sensor_faults: tuple[str, ...] = (), limits: SensorLimits | None = None
-             ) -> SimResult:
+             sensor_faults: tuple[str, ...] = (), limits: SensorLimits | None = None,
+             compiled: bool = True) -> SimResult:
     """Run the closed loop for ``duration`` [s] (default: the scenario's), optionally with
     sensor faults (:mod:`maglev_plant.sensor_faults`). A missing sample gets no command:
-    the previous one is held, as the plant does in the graph."""
+    the previous one is held, as the plant does in the graph. ``compiled=False`` forces
+    the Python loop (the compiled one has no progress bar: it is done in seconds)."""
     T = gains.period
     n = int(round((scenario.duration if duration is None else duration) / T))
     plant = PlantModel(rig)
@@ -53,6 +62,17 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
     out = SimResult(np.arange(n) * T, np.zeros((n, 14)), np.zeros((n, 6)), np.zeros((n, 8)),
                     np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n, bool),
                     np.zeros((n, 2), bool), np.zeros(n, bool))
+    if compiled and not faults.faults and plant._kernel is not None:
+        loads = np.array([player.load(k) for k in range(n)]).reshape(n, 2)
+        noise = sensors.rng.standard_normal((n, 6))   # the same stream as per-sample draws
+        c, mon = plant._c, obs.monitor
+        g = obs.g
+        _loop(x, T, plant.rig.simulation.substeps, *plant._kernel, c['a2'], c['hem'],
+              sensors.gains, sensors.noise, float(sensors.lsb), float(sensors.cmax), noise,
+              loads, obs.s, *obs._m, mon.mi, mon.mf, mon.win, mon.lim, law.ls, law._K,
+              law.limit, float(law.alarm_samples), out.truth, out.meas, out.z_hat, out.u,
+              out.load, out.saturated, out.valid, out.fault)
+        return out
     applied = np.zeros(2)       # command applied during [t_k, t_k+1)
     it = range(n)
     if progress:
@@ -78,3 +98,36 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
         x = plant.step(x, T, applied[0], applied[1], w[0], w[1])
         applied = u
     return out
+
+
+@pk.njit(cache=True)
+def _loop(x, T, nsub, p, mh, pts, a2, hem, sgain, snoise, lsb, cmax, noise, loads,
+          s, Phi, G0, G1, C, L, mi, mf, win, lim, ls, K, limit, alarm,
+          truth, meas, z_hat, u_out, load, saturated, valid, fault):  # pragma: no cover
+    """The Python loop of :func:`simulate` without faults, compiled: same kernels, same
+    order (command of sample k applied from k+1)."""
+    counts = np.empty(6)
+    v = np.empty(4)
+    z = np.empty(8)
+    innov = np.empty(2)
+    ok = np.ones(2, dtype=np.bool_)
+    u = np.empty(2)
+    applied0, applied1 = 0.0, 0.0
+    for k in range(loads.shape[0]):
+        pk.sensor_counts(x, a2, hem, sgain, snoise, noise[k], lsb, cmax, counts)
+        m = counts * lsb / sgain
+        v[0], v[1], v[2], v[3] = m[2] - m[3], m[4] - m[5], m[0], m[1]
+        ck.observer_update(s, Phi, G0, G1, C, L, T, v, mi, mf, win, lim, z, innov, ok)
+        if mi[6] != 0:
+            ls[11] = 1.0
+        ck.law_update(ls, K, limit, alarm, z, u)
+        valid[k, 0], valid[k, 1] = ok[0], ok[1]
+        truth[k] = x
+        meas[k] = m
+        z_hat[k] = z
+        u_out[k] = u
+        load[k] = loads[k]
+        saturated[k] = ls[7] != 0.0
+        fault[k] = mi[6] != 0
+        x = pk.step(x, T, nsub, applied0, applied1, loads[k, 0], loads[k, 1], p, mh, pts)
+        applied0, applied1 = u[0], u[1]

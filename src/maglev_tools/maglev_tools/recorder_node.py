@@ -125,7 +125,7 @@ def main(args=None) -> int:
                                      or time.monotonic() - node.last_rx > 0.3))
     except ExternalShutdownException:
         pass
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, rclpy.exceptions.ParameterException) as exc:
         print(f'[FATAL] {exc}', flush=True)
         code = 2
     finally:

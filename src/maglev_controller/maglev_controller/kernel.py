@@ -1,0 +1,162 @@
+"""Compiled per-sample arithmetic of the observer, its sensor checks and the zero-power law.
+
+The one implementation: :class:`~.observer.StateObserver`, :class:`~.sensor_check.SensorMonitor`
+and :class:`~.law.ZeroPowerLaw` keep their state in the small arrays below and call these
+functions, in the nodes and in the offline loop alike (which also calls them from its
+compiled loop). Compiled with numba when it is installed (cached on disk); plain Python
+otherwise, with the same results.
+
+State layouts (float64 unless noted):
+
+* observer ``s``: ``x_post[0:4]`` (ẏ_a, ẏ_b, y_a, y_b), ``q[4:6]`` [A*s], last Δi ``[6:8]``
+  [A], ``[8]`` 1 once a sample was processed.
+* monitor ``mi`` (int64): same-reading runs ``[0:2]``, invalid totals ``[2:4]``, missing
+  total ``[4]``, missing run ``[5]``, fault ``[6]``, reason ``[7]`` (:data:`REASONS`), the
+  count behind the reason ``[8]``, window fill ``[9]``, window position ``[10]``;
+  ``mf``: last readings ``[0:2]`` [m]; ``win`` (int8, 2 x 2*coast_limit): invalid flags.
+* limits ``lim``: max_abs_position, innovation_gate, frozen_samples, coast_limit,
+  contact_position, missing_limit (see :class:`~.sensor_check.SensorLimits`).
+* law ``ls``: applied command ``d[0:2]`` [V], integral offset ``[2:4]`` [A*s], last q
+  ``[4:6]``, ``[6]`` 1 once q was seen, saturated ``[7]``, saturated count ``[8]``,
+  saturated run ``[9]``, alarms ``[10]``, safe ``[11]``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+try:
+    from numba import njit
+except ImportError:            # pragma: no cover - numba is in requirements.txt
+    def njit(*a, **k):
+        return (lambda f: f) if not (a and callable(a[0])) else a[0]
+
+REASONS = ('', 'missing', 'y_a', 'y_b')
+N_OBS, N_MON, N_LAW = 9, 11, 12
+
+
+@njit(cache=True)
+def monitor_missing(mi, lim, n):  # pragma: no cover - compiled
+    """``n`` more samples in a row never arrived."""
+    mi[4] += n
+    mi[5] += n
+    if mi[5] >= lim[5] and mi[6] == 0:
+        mi[6], mi[7], mi[8] = 1, 1, mi[5]
+
+
+@njit(cache=True)
+def monitor_check(mi, mf, win, lim, y, innov, has_innov, valid):  # pragma: no cover
+    """Validity of the readings ``y`` (2,) given ``innov`` (2,) into ``valid`` (2,)."""
+    mi[5] = 0
+    for ch in range(2):
+        yc = y[ch]
+        ok = abs(yc) <= lim[0]
+        mi[ch] = mi[ch] + 1 if yc == mf[ch] else 0
+        mf[ch] = yc
+        if mi[6] == 0:
+            if has_innov:
+                e = innov[ch]
+                at_stop = abs(yc) > lim[4] and abs(yc - e) > lim[4]
+                ok = ok and (abs(e) <= lim[1] or at_stop)
+            if lim[2] > 0:
+                ok = ok and mi[ch] < lim[2] - 1
+            win[ch, mi[10]] = 0 if ok else 1
+        valid[ch] = ok
+        if not ok:
+            mi[2 + ch] += 1
+    if mi[6] == 0:
+        n = win.shape[1]
+        mi[10] = (mi[10] + 1) % n
+        mi[9] = min(mi[9] + 1, n)
+        for ch in range(2):
+            bad = 0
+            for j in range(n):
+                bad += win[ch, j]
+            if bad >= lim[3]:
+                mi[6], mi[7], mi[8] = 1, 2 + ch, bad
+                return
+
+
+@njit(cache=True)
+def observer_coast(s, Phi, G, T, n):  # pragma: no cover - compiled
+    """Predict ``n`` samples with the last Δi held (``G`` = G0 + G1)."""
+    x = np.empty(4)
+    for _ in range(n):
+        for i in range(4):
+            acc = G[i, 0] * s[6] + G[i, 1] * s[7]
+            for j in range(4):
+                acc += Phi[i, j] * s[j]
+            x[i] = acc
+        s[0:4] = x
+        s[4] += T * s[6]
+        s[5] += T * s[7]
+
+
+@njit(cache=True)
+def observer_update(s, Phi, G0, G1, C, L, T, meas, mi, mf, win, lim,
+                    z, innov, valid):  # pragma: no cover - compiled
+    """Sample k: ``meas`` = [Δi_a, Δi_b, y_a, y_b] -> ``z`` (8,), ``innov`` (2,), ``valid``."""
+    prior = np.empty(4)
+    first = s[8] == 0.0
+    if first:
+        prior[0], prior[1], prior[2], prior[3] = 0.0, 0.0, meas[2], meas[3]
+    else:
+        for i in range(4):
+            acc = G0[i, 0] * s[6] + G0[i, 1] * s[7] + G1[i, 0] * meas[0] + G1[i, 1] * meas[1]
+            for j in range(4):
+                acc += Phi[i, j] * s[j]
+            prior[i] = acc
+        s[4] += T * s[6]
+        s[5] += T * s[7]
+    for r in range(2):
+        acc = 0.0
+        for j in range(4):
+            acc += C[r, j] * prior[j]
+        innov[r] = meas[2 + r] - acc
+    monitor_check(mi, mf, win, lim, meas[2:4], innov, not first, valid)
+    for i in range(4):
+        acc = prior[i]
+        for r in range(2):
+            if valid[r]:
+                acc += L[i, r] * innov[r]
+        s[i] = acc
+    s[6], s[7], s[8] = meas[0], meas[1], 1.0
+    z[0], z[1] = meas[0], meas[1]
+    z[2], z[3] = s[0], s[1]
+    z[4], z[5] = s[4], s[5]
+    z[6], z[7] = s[2], s[3]
+
+
+@njit(cache=True)
+def law_update(ls, K, limit, alarm_samples, z_hat, u):  # pragma: no cover - compiled
+    """u = −K·[z; d] with saturation, conditional integration and the safe state."""
+    if ls[11] != 0.0:
+        ls[0], ls[1], ls[7], ls[9] = 0.0, 0.0, 0.0, 0.0
+        u[0], u[1] = 0.0, 0.0
+        return
+    if ls[7] != 0.0 and ls[6] != 0.0:
+        ls[2] += z_hat[4] - ls[4]
+        ls[3] += z_hat[5] - ls[5]
+    ls[4], ls[5], ls[6] = z_hat[4], z_hat[5], 1.0
+    sat = False
+    for r in range(2):
+        acc = K[r, 8] * ls[0] + K[r, 9] * ls[1]
+        for j in range(8):
+            zj = z_hat[j] - (ls[2 + j - 4] if j == 4 or j == 5 else 0.0)
+            acc += K[r, j] * zj
+        raw = -acc
+        v = raw
+        if v > limit:
+            v = limit
+        elif v < -limit:
+            v = -limit
+        sat = sat or v != raw
+        u[r] = v
+    ls[0], ls[1] = u[0], u[1]
+    ls[7] = 1.0 if sat else 0.0
+    if sat:
+        ls[8] += 1.0
+        ls[9] += 1.0
+    else:
+        ls[9] = 0.0
+    if ls[9] == alarm_samples:
+        ls[10] += 1.0
