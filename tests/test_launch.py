@@ -4,6 +4,7 @@ import importlib.util
 import sys
 import types
 
+import pytest
 import yaml
 
 from maglev_plant.paths import share_path
@@ -71,19 +72,33 @@ def _launch_nodes(monkeypatch, values):
 
 
 def test_composed_graph_runs_observer_and_controller_in_one_process(monkeypatch, tmp_path):
-    plan = prepare_run(RunOptions(out=str(tmp_path / 'run'), compose=True,
+    plan = prepare_run(RunOptions(out=str(tmp_path / 'run'), compose=('observer', 'controller'),
                                   overrides={'controller': {'saturation_alarm': 0.5}}))
     names = [s.name for s in plan.nodes]
-    assert names == ['recorder', 'estimator_controller', 'injector', 'plant_sim']
+    assert names == ['recorder', 'observer+controller', 'injector', 'plant_sim']
     spec = plan.nodes[1]
-    assert (spec.package, spec.executable) == ('maglev_controller', 'estimator_controller')
-    assert spec.node_names == ('observer', 'controller')
+    assert (spec.package, spec.executable) == ('maglev_tools', 'container')
+    assert spec.node_names == ('observer', 'controller') == tuple(spec.arguments)
     doc = yaml.safe_load(spec.params_file.read_text())
     assert set(doc) == {'/**/observer', '/**/controller'}
     assert doc['/**/controller']['ros__parameters']['saturation_alarm'] == 0.5
     assert doc['/**/observer']['ros__parameters']['gains_file'].endswith('gains.yaml')
     # the launch file keeps the nodes' own names for the composed process
-    nodes = _launch_nodes(monkeypatch, {'out': str(tmp_path / 'launched'), 'compose': 'true'})
-    composed = [n for n in nodes if n.kwargs['executable'] == 'estimator_controller']
+    nodes = _launch_nodes(monkeypatch, {'out': str(tmp_path / 'launched'),
+                                        'compose': 'observer,controller'})
+    composed = [n for n in nodes if n.kwargs['executable'] == 'container']
     assert len(composed) == 1 and composed[0].kwargs['name'] is None
+    assert composed[0].kwargs['arguments'] == ['observer', 'controller']
 
+
+def test_a_composed_plant_still_starts_last(tmp_path):
+    plan = prepare_run(RunOptions(out=str(tmp_path / 'run'),
+                                  compose=('plant', 'controller', 'observer', 'injector')))
+    assert [s.name for s in plan.nodes] == ['recorder', 'observer+controller+injector+plant_sim']
+    assert plan.nodes[-1].node_names == ('observer', 'controller', 'injector', 'plant_sim')
+
+
+@pytest.mark.parametrize('names', [('observer',), ('observer', 'recorder'), ('observer', 'x')])
+def test_bad_compositions_are_refused_with_the_choices(tmp_path, names):
+    with pytest.raises(ValueError, match='give two or more of .*observer'):
+        prepare_run(RunOptions(out=str(tmp_path / 'run'), compose=names))

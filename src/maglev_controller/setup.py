@@ -22,8 +22,7 @@ setup(
     entry_points={
         'console_scripts': [
             'observer = maglev_controller.observer_node:main',
-            'controller = maglev_controller.controller_node:main',
-            'estimator_controller = maglev_controller.composed_node:main',
+            'controller = maglev_controller.controller_node:main'
         ],
     },
 )

@@ -22,6 +22,7 @@ setup(
     entry_points={
         'console_scripts': [
             'injector = maglev_tools.injector_node:main',
+            'container = maglev_tools.container:main',
             'recorder = maglev_tools.recorder_node:main',
             'rig = maglev_tools.cli:rig_main',
             'maglev = maglev_tools.cli:main'

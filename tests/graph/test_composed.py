@@ -1,5 +1,6 @@
-"""Observer and controller composed in one process (`maglev run --compose`): the same
-nodes, names, parameters and topics, so the bag is the same as with separate processes."""
+"""Nodes composed in one process (`maglev run --compose`, `maglev_tools container`): the
+same nodes, names, parameters and topics, so the bag is the same as with separate
+processes."""
 import yaml
 
 from maglev_tools.bagread import read_bag
@@ -15,8 +16,8 @@ def test_composed_run_records_the_same_bag(lockstep_run, tmp_path):
                  env=fresh_env())
     assert res.returncode == 0, res.stdout + res.stderr
     pids = yaml.safe_load((out / 'pids.yaml').read_text())
-    assert 'estimator_controller' in pids and 'observer' not in pids and 'controller' not in pids
-    params = yaml.safe_load((out / 'params' / 'estimator_controller.yaml').read_text())
+    assert 'observer+controller' in pids and 'observer' not in pids and 'controller' not in pids
+    params = yaml.safe_load((out / 'params' / 'observer+controller.yaml').read_text())
     assert params['/**/controller']['ros__parameters']['saturation_alarm'] == 1   # an int for a float: accepted
     assert 'saturation_alarm' not in params['/**/observer']['ros__parameters']
     # same payloads as the separate-process run of the same seed (the override does not act:
@@ -26,3 +27,16 @@ def test_composed_run_records_the_same_bag(lockstep_run, tmp_path):
         assert sorted(a[topic]) == sorted(b[topic]), topic
     names = {d['name'] for d in read_bag(out / 'bag', decode='fast').diagnostics}
     assert {'maglev/observer', 'maglev/controller'} <= names, names
+
+
+def test_the_whole_loop_in_one_process_records_the_same_bag(lockstep_run, tmp_path):
+    out = tmp_path / 'run'
+    res = maglev('run', '--compose', 'plant,observer,controller,injector', '--scenario',
+                 'step100', '--duration', '5', '--seed', '1', '--out', str(out), '--quiet',
+                 env=fresh_env())
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert set(yaml.safe_load((out / 'pids.yaml').read_text())) == {
+        'recorder', 'observer+controller+injector+plant_sim'}
+    a, b = _payloads(lockstep_run[0] / 'bag'), _payloads(out / 'bag')
+    for topic in DATA_TOPICS:
+        assert sorted(a[topic]) == sorted(b[topic]), topic

@@ -3,6 +3,7 @@
 A thin reader of maglev_tools.graph: the same run preparation (run folder, gains,
 parameter files) and the same node list as `maglev run`. Arguments mirror its flags:
     ros2 launch maglev_tools rig.launch.py scenario:=step100 mode:=lockstep duration:=6
+compose:=observer,controller runs those nodes in one `maglev_tools container` process.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
@@ -14,7 +15,7 @@ from maglev_tools.graph import RunOptions
 
 ARGUMENTS = {'plant': 'sim', 'mode': 'lockstep', 'rig': '', 'scenario': 'step100', 'rate': '0',
              'duration': '0', 'out': '', 'seed': '0', 'gains': '', 'poles': '',
-             'compose': 'false'}
+             'compose': ''}
 
 
 def _nodes(context, *args, **kwargs):
@@ -23,9 +24,9 @@ def _nodes(context, *args, **kwargs):
                                   scenario=v['scenario'], rate=float(v['rate']),
                                   duration=float(v['duration']), out=v['out'],
                                   seed=int(v['seed']), gains=v['gains'], poles=v['poles'],
-                                  compose=v['compose'].lower() in ('true', '1')))
+                                  compose=tuple(n for n in v['compose'].split(',') if n)))
     # a composed process keeps its nodes' own names (its parameters file names them)
-    return [Node(package=s.package, executable=s.executable,
+    return [Node(package=s.package, executable=s.executable, arguments=s.arguments,
                  name=None if s.members else s.name,
                  namespace=plan.namespace, parameters=[str(s.params_file)], output='screen')
             for s in plan.nodes]

@@ -85,23 +85,31 @@ def _plant_wall(out: Path) -> float:
     (the plant's own figure; excludes process start-up and the exit, where the plant waits
     up to 2 s for the acknowledgements of its last samples)."""
     import re
-    text = (out / 'logs' / 'plant_sim.log').read_text()
+    text = ''.join(f.read_text() for f in sorted((out / 'logs').glob('*.log')))  # composed too
     m = re.findall(r'stepped \d+ ticks in (\d+\.\d+) s wall', text)
     return float(m[-1]) if m else float('nan')
 
 
+# the composition levers, measured side by side with the separate processes
+COMPOSED = {'control': 'observer,controller', 'loop': 'plant,observer,controller,injector'}
+
+
 def lockstep(root: Path, env: dict, seconds: float, repeats: int) -> dict:
-    """Separate processes and, side by side in the same repeat, observer and controller
-    composed in one process (``--compose``: a lever, not the benchmark's definition)."""
-    speeds, composed = [], []
+    """Separate processes (the row's definition) and, in the same repeats, the composition
+    levers: observer + controller in one process, and the whole loop (plant, observer,
+    controller, injector) in one process with the recorder outside."""
+    speeds: dict[str, list[float]] = {'separate': [], **{k: [] for k in COMPOSED}}
     for i in range(repeats):
-        for extra, into in (([], speeds), (['--compose'], composed)):
-            out = root / f'lockstep{"-composed" if extra else ""}{i}'
+        for tag in speeds:
+            extra = ['--compose', COMPOSED[tag]] if tag in COMPOSED else []
+            out = root / f'lockstep-{tag}{i}'
             _run(['--duration', str(seconds), *extra], out, env)
-            into.append(seconds / _plant_wall(out))
-    return {'lockstep_sim_s_per_wall_s': statistics.median(speeds), 'runs': speeds,
-            'composed_sim_s_per_wall_s': statistics.median(composed), 'composed_runs': composed,
-            'duration_s': seconds, 'target': 1.5, 'aim': 3.0}
+            speeds[tag].append(seconds / _plant_wall(out))
+    return {'lockstep_sim_s_per_wall_s': statistics.median(speeds['separate']),
+            'runs': speeds['separate'],
+            **{f'composed_{k}_sim_s_per_wall_s': statistics.median(speeds[k]) for k in COMPOSED},
+            **{f'composed_{k}_runs': speeds[k] for k in COMPOSED},
+            'composed': COMPOSED, 'duration_s': seconds, 'target': 1.5, 'aim': 3.0}
 
 
 def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str,
@@ -120,17 +128,19 @@ def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str,
             'levitated': res['metrics']['verdict']['levitated'], 'watchdog': tm.get('watchdog')}
 
 
-def rate_limit(root: Path, env: dict, seconds: float) -> dict:
+def rate_limit(root: Path, env: dict, seconds: float, extra: tuple[str, ...] = (),
+               tag: str = 'rate') -> dict:
     """Realtime at several rates; the highest with >= 99 % of commands on time."""
     rows = []
     for r in (250.0, 500.0, 1000.0, 2000.0):
         try:
-            rows.append(realtime(root, env, seconds, r, f'rate{int(r)}'))
+            rows.append(realtime(root, env, seconds, r, f'{tag}{int(r)}', extra))
         except Exception as exc:
             rows.append({'rate_hz': r, 'error': str(exc)[-300:]})
     ok = [x['rate_hz'] for x in rows if (x.get('on_time_fraction') or 0) >= 0.99
           and x.get('levitated')]
-    return {'rates': rows, 'highest_rate_99_on_time_hz': max(ok) if ok else None}
+    return {'rates': rows, 'highest_rate_99_on_time_hz': max(ok) if ok else None,
+            'compose': ','.join(extra[1:])}
 
 
 def synthetic_bag(path: Path, minutes: float) -> int:
@@ -250,9 +260,12 @@ def main(argv: list[str] | None = None) -> int:
         ('offline', lambda: offline(seconds=2.0 if q else 10.0)),
         ('lockstep', lambda: lockstep(root, env, 5.0 if q else 60.0, 1 if q else 3)),
         ('realtime', lambda: realtime(root, env, 5.0 if q else 60.0, 1000.0, 'rt1000')),
-        ('realtime_composed', lambda: realtime(root, env, 5.0 if q else 60.0, 1000.0,
-                                               'rt1000-composed', ('--compose',))),
+        *[(f'realtime_composed_{k}', lambda k=k: realtime(
+            root, env, 5.0 if q else 60.0, 1000.0, f'rt1000-{k}', ('--compose', COMPOSED[k])))
+          for k in COMPOSED],
         ('rate_limit', lambda: rate_limit(root, env, 5.0 if q else 15.0)),
+        ('rate_limit_composed_loop', lambda: rate_limit(
+            root, env, 5.0 if q else 15.0, ('--compose', COMPOSED['loop']), 'rate-loop')),
         ('decoding', lambda: decoding(root, 1.0 if q else 10.0, 3)),
         ('analysis', lambda: analysis_scaling(root, env, a.hour)),
     ]

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import yaml
 
-from .graph import NodeSpec, RunOptions, describe
+from .graph import COMPOSE_DEFAULT, NodeSpec, RunOptions, describe
 
 MIN_FREE_BYTES = 200 * 2 ** 20
 FAIL_GRACE = 2.0   # s the rest keeps running after a node died: the plant's watchdog trips
@@ -178,9 +178,8 @@ class Graph:
         self.env = child_env(network)
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Path] = {}
-        self.rt_nodes = ({plan.nodes[-1].name, 'observer', 'controller', 'estimator_controller',
-                          'board_emulator'}
-                         if realtime else set())
+        self.rt_nodes = ({'plant_sim', 'hardware_driver', 'observer', 'controller',
+                          'board_emulator'} if realtime else set())
         if self.rt_nodes and not can_realtime():
             print('warning: no permission for real-time scheduling (SCHED_FIFO); the loop '
                   'may miss deadlines (run as root or grant CAP_SYS_NICE)', file=sys.stderr)
@@ -215,13 +214,13 @@ class Graph:
             log = self.plan.run_dir / 'logs' / f'{spec.name}.log'
             self.logs[spec.name] = log
             rename = [] if spec.members else ['-r', f'__node:={spec.name}']  # composed: own names
-            cmd = [str(exe), '--ros-args', *rename, '-r', f'__ns:={self.plan.namespace}',
-                   '--params-file', str(spec.params_file)]
+            cmd = [str(exe), *spec.arguments, '--ros-args', *rename,
+                   '-r', f'__ns:={self.plan.namespace}', '--params-file', str(spec.params_file)]
             with open(log, 'wb') as fh:
                 self.procs[spec.name] = subprocess.Popen(
                     cmd, stdout=fh, stderr=subprocess.STDOUT, env=self.env,
                     start_new_session=True,   # Ctrl-C reaches us only; we stop them in order
-                    preexec_fn=(_realtime_priority if spec.name in self.rt_nodes else
+                    preexec_fn=(_realtime_priority if set(spec.node_names) & self.rt_nodes else
                                 _fifo(RECORDER_PRIORITY) if spec.name == 'recorder'
                                 and self.rt_nodes else None))
 
@@ -420,9 +419,10 @@ def add_parser(sub) -> None:
     p.add_argument('--network', action='store_true',
                    help='allow DDS discovery beyond this machine (see README: risk)')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
-    p.add_argument('--compose', action='store_true',
-                   help='run observer and controller in one process (estimator_controller): '
-                   'one inter-process hop less on the sensor-to-command path')
+    p.add_argument('--compose', nargs='?', const=','.join(COMPOSE_DEFAULT), default='',
+                   metavar='NODES', help='run these nodes in one process (`maglev_tools '
+                   'container`): fewer inter-process hops on the loop. Comma-separated, '
+                   '"plant" for the run\'s plant; alone: observer,controller')
     p.add_argument('--enable', action='store_true',
                    help='hardware: drive the amplifiers once the loop runs (explicit step)')
     p.add_argument('--emulator', action='store_true',
@@ -431,4 +431,5 @@ def add_parser(sub) -> None:
         plant=a.plant, mode=a.mode, rig=a.rig, scenario=a.scenario, rate=a.rate,
         duration=a.duration, out=a.out, seed=a.seed, gains=a.gains, poles=a.poles,
         namespace=a.namespace, overrides=_overrides(a.param), enable=a.enable,
-        emulator=a.emulator, compose=a.compose), a.network, a.quiet))
+        emulator=a.emulator, compose=tuple(n for n in a.compose.split(',') if n)),
+        a.network, a.quiet))

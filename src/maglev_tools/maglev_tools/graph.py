@@ -34,7 +34,7 @@ class RunOptions:
     flush_interval: float = 0.5
     enable: bool = False       # hardware: drive the amplifiers (explicit)
     emulator: bool = False     # hardware: also start the board emulator on 127.0.0.1
-    compose: bool = False      # observer and controller in one process (estimator_controller)
+    compose: tuple[str, ...] = ()   # nodes to run in one process (`maglev_tools container`)
     overrides: dict[str, dict[str, Any]] = field(default_factory=dict)  # node -> {param: v}
 
     def __post_init__(self) -> None:
@@ -55,6 +55,7 @@ class NodeSpec:
     parameters: dict[str, Any]
     params_file: Path | None = None
     members: dict[str, dict[str, Any]] = field(default_factory=dict)  # composed: node -> params
+    arguments: list[str] = field(default_factory=list)   # before --ros-args
 
     def params_document(self) -> dict:
         """The ROS 2 parameters file of this process: one section per node it runs."""
@@ -103,20 +104,41 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
     for spec in nodes:
         spec.parameters.update(o.overrides.get(spec.name, {}))
     if o.compose:
-        nodes = _compose(nodes, 'maglev_controller', 'estimator_controller',
-                         ('observer', 'controller'))
+        nodes = compose(nodes, o.compose)
     return nodes
 
 
-def _compose(nodes: list[NodeSpec], package: str, executable: str,
-             members: tuple[str, ...]) -> list[NodeSpec]:
-    """Replace the processes of ``members`` by one process running them all (at the place
-    of the first member in the start order)."""
-    out, parts = [], {s.name: s for s in nodes if s.name in members}
+COMPOSE_DEFAULT = ('observer', 'controller')
+# nodes `maglev_tools container` can run together: name -> module:class
+COMPOSABLE = {
+    'plant_sim': 'maglev_plant.sim_node:PlantSimNode',
+    'hardware_driver': 'maglev_plant.hardware_node:HardwareDriverNode',
+    'observer': 'maglev_controller.observer_node:ObserverNode',
+    'controller': 'maglev_controller.controller_node:ControllerNode',
+    'injector': 'maglev_tools.injector_node:InjectorNode',
+}
+
+
+def compose(nodes: list[NodeSpec], names: tuple[str, ...]) -> list[NodeSpec]:
+    """Replace the processes of the nodes ``names`` ('plant' stands for the run's plant) by
+    one `maglev_tools container` process, at the place of the last of them in the start
+    order (so a composed plant still starts last)."""
+    plant = nodes[-1].name
+    members = tuple(dict.fromkeys(plant if n == 'plant' else n for n in names))
+    bad = [n for n in members if n not in COMPOSABLE or n not in {s.name for s in nodes}]
+    if bad or len(members) < 2:
+        raise ValueError(f'--compose {",".join(names)}: give two or more of '
+                         f'{", ".join(s.name for s in nodes if s.name in COMPOSABLE)} '
+                         f'(or plant){"; not composable here: " + ", ".join(bad) if bad else ""}')
+    parts = {s.name: s for s in nodes}
+    order = [s.name for s in nodes if s.name in members]     # start order
+    last = order[-1]
+    out = []
     for spec in nodes:
-        if spec.name == members[0]:
-            out.append(NodeSpec(package, executable, executable, {},
-                                members={n: parts[n].parameters for n in members}))
+        if spec.name == last:
+            out.append(NodeSpec('maglev_tools', 'container', '+'.join(order), {},
+                                members={n: parts[n].parameters for n in order},
+                                arguments=order))
         elif spec.name not in members:
             out.append(spec)
     return out
