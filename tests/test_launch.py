@@ -102,3 +102,17 @@ def test_a_composed_plant_still_starts_last(tmp_path):
 def test_bad_compositions_are_refused_with_the_choices(tmp_path, names):
     with pytest.raises(ValueError, match='give two or more of .*observer'):
         prepare_run(RunOptions(out=str(tmp_path / 'run'), compose=names))
+
+
+def test_one_run_per_domain_and_namespace(monkeypatch, tmp_path):
+    from maglev_tools.bringup import RunError, claim_graph
+    monkeypatch.setenv('TMPDIR', str(tmp_path))
+    import tempfile
+    monkeypatch.setattr(tempfile, 'tempdir', None)     # re-read TMPDIR
+    held = claim_graph({'ROS_DOMAIN_ID': '77'}, '/maglev')
+    with pytest.raises(RunError, match='ROS_DOMAIN_ID=77 and namespace /maglev'):
+        claim_graph({'ROS_DOMAIN_ID': '77'}, '/maglev')
+    other = claim_graph({'ROS_DOMAIN_ID': '77'}, '/maglev2')      # another namespace: fine
+    other.close()
+    held.close()
+    claim_graph({'ROS_DOMAIN_ID': '77'}, '/maglev').close()       # free again

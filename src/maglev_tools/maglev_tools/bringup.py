@@ -296,7 +296,34 @@ class Graph:
         return int(m[-1]) if m else 0
 
 
+def claim_graph(env: dict[str, str], namespace: str):
+    """One `maglev run` per DDS domain and namespace on this machine: two graphs with the
+    same topic names would exchange samples (a plant taking another run's commands).
+    Returns the open lock file (held until the process exits); RunError if taken."""
+    import fcntl
+    import tempfile
+    key = f'{env.get("ROS_DOMAIN_ID", "0")}{namespace.replace("/", "_")}'
+    path = Path(tempfile.gettempdir()) / f'maglev-run-domain{key}.lock'
+    fh = open(path, 'a+')
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.seek(0)
+        other = fh.read().strip() or '?'
+        fh.close()
+        raise RunError(f'another maglev run (pid {other}) uses ROS_DOMAIN_ID='
+                       f'{env.get("ROS_DOMAIN_ID", "0")} and namespace {namespace}: its '
+                       f'nodes would answer ours. Wait for it, or give this run another '
+                       f'--namespace or ROS_DOMAIN_ID') from None
+    fh.seek(0)
+    fh.truncate()
+    fh.write(str(os.getpid()))
+    fh.flush()
+    return fh
+
+
 def run(o: RunOptions, network: bool = False, quiet: bool = False) -> int:
+    lock = claim_graph(child_env(network), o.namespace)   # noqa: F841 (held until exit)
     plan = prepare_run(o, root=Path.cwd())
     graph = Graph(plan, network, realtime=o.mode == 'realtime')
     interrupted = {'flag': False}
