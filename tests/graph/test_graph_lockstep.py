@@ -62,3 +62,10 @@ def test_command_stamps_answer_measurements(lockstep_run):
     meas, cmd = bag.columns[c.MEASUREMENT.name], bag.columns[c.COMMAND.name]
     assert np.array_equal(np.sort(meas.stamp_ns), np.sort(cmd.stamp_ns))
     assert np.all(np.diff(np.sort(meas.stamp_ns)) == 1_000_000)   # one sample per 1 ms
+
+
+def test_the_plant_measures_its_sensor_to_command_latency(lockstep_run):
+    tm = analyze_bag(lockstep_run[0] / 'bag')['metrics']['timing']
+    lat = tm['sensor_to_command_latency_at_plant_s']
+    assert lat['n'] == 5000                        # every sample answered, counted once
+    assert 0 < lat['p50'] <= lat['p99'] <= lat['max'] < 2.0

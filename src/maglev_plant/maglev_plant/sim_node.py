@@ -23,6 +23,7 @@ from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, acce
                                     publisher, run, subscribe)
 from maglev_msgs_py.types import Measurement, Truth
 
+from .latency import LoopLatency
 from .rig import load_rig
 from .simulator import Simulator
 from .watchdog import CommandHold
@@ -63,6 +64,7 @@ class PlantSimNode(Node):
         self.sim = Simulator(self.rig, seed, rate or None, [f for f in faults if f])
         self.n_ticks = int(round(self.duration / self.sim.period)) if self.duration else 0
         self.hold = CommandHold(self.sim.period_ns, wd)
+        self.latency = LoopLatency()      # measurement published -> its command received
         self.pub_meas = publisher(self, JointState, c.MEASUREMENT)
         self.pub_truth = publisher(self, JointState, c.TRUTH)
         self.pub_clock = publisher(self, Clock, c.CLOCK)
@@ -133,10 +135,12 @@ class PlantSimNode(Node):
 
     # ------------------------------------------------------------------ inputs
     def _on_command(self, msg: JointState) -> None:
+        now = time.perf_counter_ns()
         cmd = accept(self, command_from_msg, msg, 'command')
         if cmd is None:
             return
         with self.lock:
+            self.latency.answered(int(round(cmd.stamp_ns / self.sim.period_ns)), now)
             self.hold.offer(cmd.stamp_ns, cmd.dv)
             if self.paced:
                 self._try_advance()
@@ -235,9 +239,11 @@ class PlantSimNode(Node):
             self.missing_samples += 1
         else:
             self._last_si = si
-            self.pub_meas.publish(measurement_to_msg(Measurement(stamp, si)))
+            msg = measurement_to_msg(Measurement(stamp, si))
             if not resend:
+                self.latency.sent(k, time.perf_counter_ns())
                 self.published += 1
+            self.pub_meas.publish(msg)
         if k % self.clock_divider == 0:
             self.pub_clock.publish(Clock(clock=ns_to_stamp(stamp)))
         self.pub_truth.publish(truth_to_msg(Truth(stamp, self.sim.x)))
@@ -251,6 +257,7 @@ class PlantSimNode(Node):
 
     def _publish_diag(self, final: bool = False) -> None:
         h = self.hold
+        lat = self.latency.summary()
         level = ERROR if h.tripped else (WARN if h.late or h.missing or self.sim.touching
                                          else OK)
         msg = ('watchdog tripped: zero voltage' if h.tripped else
@@ -264,7 +271,9 @@ class PlantSimNode(Node):
                           newest_command_sample=h.newest_k if h.newest_k is not None else -1,
                           rejected_messages=self.rejected, touchdowns=self.sim.touchdowns,
                           touching=self.sim.touching, measurements_missing=self.missing_samples,
-                          resends=self._resends, final=final)
+                          resends=self._resends,
+                          **{f'latency_{q}_us': f'{v * 1e6:.0f}' for q, v in lat.items()
+                             if q != 'n'}, latency_samples=lat['n'], final=final)
 
     def _finish(self) -> None:
         with self.lock:

@@ -68,8 +68,12 @@ def _analyze(args) -> int:
     tm = res['metrics'].get('timing') or {}
     if tm.get('sensor_to_command_latency_s'):
         lat = tm['sensor_to_command_latency_s']
-        print(f'  sensor-to-command latency: p50 {lat["p50"] * 1e3:.2f} ms, p99 '
-              f'{lat["p99"] * 1e3:.2f} ms, max {lat["max"] * 1e3:.2f} ms')
+        print(f'  sensor-to-command latency at the recorder: p50 {lat["p50"] * 1e3:.2f} ms, '
+              f'p99 {lat["p99"] * 1e3:.2f} ms, max {lat["max"] * 1e3:.2f} ms')
+    if tm.get('sensor_to_command_latency_at_plant_s'):
+        lat = tm['sensor_to_command_latency_at_plant_s']
+        print(f'  sensor-to-command latency at the plant: p50 {lat["p50"] * 1e3:.2f} ms, '
+              f'p99 {lat["p99"] * 1e3:.2f} ms, max {lat["max"] * 1e3:.2f} ms')
     if tm.get('commands'):
         print(f'  commands: {tm["commands"]}, lost per topic: {tm["lost_messages"]}')
     for w in res['warnings']:

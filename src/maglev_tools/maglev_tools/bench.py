@@ -119,11 +119,14 @@ def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str,
                    *extra], out, env)
     tm = res['metrics']['timing']
     lat = tm.get('sensor_to_command_latency_s', {})
+    at_plant = tm.get('sensor_to_command_latency_at_plant_s', {})
     return {'rate_hz': rate, 'duration_s': seconds,
             'on_time_fraction': tm.get('on_time_fraction'), 'commands': tm.get('commands'),
             'latency_p50_ms': lat.get('p50', float('nan')) * 1e3,
             'latency_p99_ms': lat.get('p99', float('nan')) * 1e3,
             'latency_max_ms': lat.get('max', float('nan')) * 1e3,
+            **{f'plant_latency_{q}_ms': at_plant.get(q, float('nan')) * 1e3
+               for q in ('p50', 'p99', 'max')},
             'recorder_lost': sum(v or 0 for v in tm.get('lost_messages', {}).values()),
             'levitated': res['metrics']['verdict']['levitated'], 'watchdog': tm.get('watchdog')}
 

@@ -1,0 +1,52 @@
+"""Sensor-to-command latency measured where the command is applied (no ROS).
+
+From the moment the plant (or the hardware driver) publishes the measurement of sample k
+to the moment the command answering sample k arrives, on the plant's monotonic clock
+[ns]. Kept as a histogram (10 µs bins up to 100 ms, one overflow bin) so a long run costs
+no memory; the maximum is exact.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+BIN_NS = 10_000
+N_BINS = 10_000            # 100 ms; later answers go to the overflow bin
+
+
+class LoopLatency:
+    def __init__(self, keep: int = 4096) -> None:
+        self._k = np.full(keep, -1, dtype=np.int64)     # sample whose send time is kept
+        self._t = np.zeros(keep, dtype=np.int64)
+        self.hist = np.zeros(N_BINS + 1, dtype=np.int64)
+        self.max_ns = 0
+        self.n = 0
+
+    def sent(self, k: int, t_ns: int) -> None:
+        """The measurement of sample ``k`` was published at ``t_ns``."""
+        j = k % len(self._k)
+        self._k[j], self._t[j] = k, t_ns
+
+    def answered(self, k: int, t_ns: int) -> int | None:
+        """The command answering sample ``k`` arrived at ``t_ns``; its latency [ns], or None
+        for a sample not (or no longer) kept, or answered before."""
+        j = k % len(self._k)
+        if self._k[j] != k:
+            return None
+        self._k[j] = -1
+        lat = max(0, int(t_ns - self._t[j]))
+        self.hist[min(lat // BIN_NS, N_BINS)] += 1
+        self.max_ns = max(self.max_ns, lat)
+        self.n += 1
+        return lat
+
+    def quantile(self, q: float) -> float:
+        """Upper edge of the bin holding quantile ``q`` [s] (NaN before any answer)."""
+        if not self.n:
+            return float('nan')
+        i = int(np.searchsorted(np.cumsum(self.hist), q * self.n))
+        return min((i + 1) * BIN_NS, self.max_ns) * 1e-9
+
+    def summary(self) -> dict[str, float]:
+        """p50, p99, max [s] and the number of answers."""
+        return {'p50': self.quantile(0.5), 'p99': self.quantile(0.99),
+                'max': self.max_ns * 1e-9, 'n': self.n}
