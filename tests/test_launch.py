@@ -40,27 +40,8 @@ def _fake_launch(monkeypatch, values):
         monkeypatch.setitem(sys.modules, name, mod)
 
 
-def test_launch_file_starts_the_graph_description(monkeypatch, tmp_path):
-    out = tmp_path / 'launched'
-    _fake_launch(monkeypatch, {'out': str(out)})
-    path = share_path('maglev_tools', 'launch', 'rig.launch.py')
-    spec = importlib.util.spec_from_file_location('rig_launch', path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    entities = mod.generate_launch_description()
-    defaults = {e.args[0]: e.kwargs['default_value'] for e in entities[:-1]}
-    assert defaults['scenario'] == 'step100' and defaults['mode'] == 'lockstep'
-    opaque = entities[-1]
-    nodes = opaque.kwargs['function']({**defaults, 'out': str(out)})
-    plan = prepare_run(RunOptions(out=str(tmp_path / 'direct')))
-    assert [(n.kwargs['package'], n.kwargs['executable'], n.kwargs['name']) for n in nodes] == \
-        [(s.package, s.executable, s.name) for s in plan.nodes]
-    for n in nodes:
-        assert n.kwargs['namespace'] == '/maglev'
-        assert (out / 'params' / f'{n.kwargs["name"]}.yaml').exists()
-
-
-def _launch_nodes(monkeypatch, values):
+def _launch(monkeypatch, values):
+    """The launch file's entities with ``values`` for its arguments; the nodes it makes."""
     _fake_launch(monkeypatch, values)
     path = share_path('maglev_tools', 'launch', 'rig.launch.py')
     spec = importlib.util.spec_from_file_location('rig_launch', path)
@@ -68,7 +49,23 @@ def _launch_nodes(monkeypatch, values):
     spec.loader.exec_module(mod)
     entities = mod.generate_launch_description()
     defaults = {e.args[0]: e.kwargs['default_value'] for e in entities[:-1]}
-    return entities[-1].kwargs['function']({**defaults, **values})
+    return defaults, entities[-1].kwargs['function']({**defaults, **values})
+
+
+def _launch_nodes(monkeypatch, values):
+    return _launch(monkeypatch, values)[1]
+
+
+def test_launch_file_starts_the_graph_description(monkeypatch, tmp_path):
+    out = tmp_path / 'launched'
+    defaults, nodes = _launch(monkeypatch, {'out': str(out)})
+    assert defaults['scenario'] == 'step100' and defaults['mode'] == 'lockstep'
+    plan = prepare_run(RunOptions(out=str(tmp_path / 'direct')))
+    assert [(n.kwargs['package'], n.kwargs['executable'], n.kwargs['name']) for n in nodes] == \
+        [(s.package, s.executable, s.name) for s in plan.nodes]
+    for n in nodes:
+        assert n.kwargs['namespace'] == '/maglev'
+        assert (out / 'params' / f'{n.kwargs["name"]}.yaml').exists()
 
 
 def test_composed_graph_runs_observer_and_controller_in_one_process(monkeypatch, tmp_path):
