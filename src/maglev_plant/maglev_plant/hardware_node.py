@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import socket
 import threading
+import time
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -22,6 +23,7 @@ from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, acce
                                     publisher, run, subscribe)
 from maglev_msgs_py.types import Measurement
 
+from .latency import LoopLatency
 from .model import PlantModel, Sensors
 from .protocol import (AMP_FAULT, SAFE_STATE, CommandFrame, ProtocolError, SequenceCheck,
                        decode_measurement, encode_command)
@@ -72,6 +74,7 @@ class HardwareDriverNode(Node):
         self.status = 0
         self.samples = 0
         self.lock = threading.Lock()
+        self.latency = LoopLatency()      # measurement published -> its command received
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.bind(self.local)
@@ -117,12 +120,14 @@ class HardwareDriverNode(Node):
                 continue
             si = self.sensors.to_si(self.io.to_signals(f.counts))   # wiring, offsets, K_s/R_s
             stamp = f.seq * self.period_ns
+            msg = measurement_to_msg(Measurement(stamp, si))
             with self.lock:
                 self.status = f.status
                 self.samples += 1
+                self.latency.sent(f.seq, time.perf_counter_ns())
+            self.pub_meas.publish(msg)                    # the measurement first
             if f.seq % self.clock_divider == 0:
                 self.pub_clock.publish(Clock(clock=ns_to_stamp(stamp)))
-            self.pub_meas.publish(measurement_to_msg(Measurement(stamp, si)))
             if f.seq % 1000 == 0:
                 self._publish_diag()
                 self.get_logger().info(f'progress {f.seq}/{self.n_samples or "-"}, lost '
@@ -135,9 +140,12 @@ class HardwareDriverNode(Node):
                 return
 
     def _on_command(self, msg: JointState) -> None:
+        now = time.perf_counter_ns()
         cmd = accept(self, command_from_msg, msg, 'command')
         if cmd is None:
             return
+        with self.lock:
+            self.latency.answered(int(round(cmd.stamp_ns / self.period_ns)), now)
         self.answered += 1
         enable = self.enable_requested and self.answered > self.warmup
         self.cmd_seq += 1
@@ -154,7 +162,7 @@ class HardwareDriverNode(Node):
                           samples=n, lost=self.seq.lost, duplicate=self.seq.duplicate,
                           out_of_order=self.seq.out_of_order, status=st,
                           enabled=self.enable_requested, commands_sent=self.cmd_seq,
-                          rejected_messages=self.rejected,
+                          rejected_messages=self.rejected, **self.latency.diag_values(),
                           **{f'rejected_{k}': v for k, v in self.rejects.items()})
 
     def _check_done(self) -> None:

@@ -50,3 +50,10 @@ class LoopLatency:
         """p50, p99, max [s] and the number of answers."""
         return {'p50': self.quantile(0.5), 'p99': self.quantile(0.99),
                 'max': self.max_ns * 1e-9, 'n': self.n}
+
+    def diag_values(self) -> dict[str, str | int]:
+        """The ``/diagnostics`` values: latency_p50_us, latency_p99_us, latency_max_us,
+        latency_samples (read back by the analysis)."""
+        s = self.summary()
+        return {**{f'latency_{q}_us': f'{s[q] * 1e6:.0f}' for q in ('p50', 'p99', 'max')},
+                'latency_samples': s['n']}

@@ -257,7 +257,6 @@ class PlantSimNode(Node):
 
     def _publish_diag(self, final: bool = False) -> None:
         h = self.hold
-        lat = self.latency.summary()
         level = ERROR if h.tripped else (WARN if h.late or h.missing or self.sim.touching
                                          else OK)
         msg = ('watchdog tripped: zero voltage' if h.tripped else
@@ -271,9 +270,7 @@ class PlantSimNode(Node):
                           newest_command_sample=h.newest_k if h.newest_k is not None else -1,
                           rejected_messages=self.rejected, touchdowns=self.sim.touchdowns,
                           touching=self.sim.touching, measurements_missing=self.missing_samples,
-                          resends=self._resends,
-                          **{f'latency_{q}_us': f'{v * 1e6:.0f}' for q, v in lat.items()
-                             if q != 'n'}, latency_samples=lat['n'], final=final)
+                          resends=self._resends, **self.latency.diag_values(), final=final)
 
     def _finish(self) -> None:
         with self.lock:
