@@ -100,11 +100,23 @@ def spin(node: Node | Sequence[Node], stop: Callable[[], bool] = lambda: False,
     except (ExternalShutdownException, KeyboardInterrupt):
         raise
     except Exception:
-        if not ctx.ok():   # shut down (Ctrl-C, SIGTERM) at any point here: not an error
+        if _shutting_down(ctx):   # shut down (Ctrl-C, SIGTERM) at any point here: not an error
             raise ExternalShutdownException() from None
         raise
     if not ctx.ok():
         raise ExternalShutdownException()
+
+
+def _shutting_down(ctx, wait: float = 0.5) -> bool:
+    """True if ``ctx`` is shut down or goes down within ``wait`` [s]. An rclpy call cut by
+    Ctrl-C/SIGTERM can fail before the context reports the shutdown (seen once: a
+    RuntimeError from ``take_message`` in the plant, mid-run SIGINT)."""
+    deadline = time.monotonic() + wait
+    while ctx.ok():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.01)
+    return True
 
 
 def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None:
