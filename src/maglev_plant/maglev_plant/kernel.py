@@ -124,11 +124,17 @@ def step(x, dt, n, dva, dvb, fy, mz, p, mi, pts):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def sensor_positions(x, a2, hem):  # pragma: no cover - compiled
+    """Lateral positions y_a, y_b [m] of the two sensor points for state ``x`` (14,) or
+    states (14, N): y ± a2·ψ − hem·φ."""
+    return x[0] + a2 * x[4] - hem * x[2], x[0] - a2 * x[4] - hem * x[2]
+
+
+@njit(cache=True)
 def sensor_counts(x, a2, hem, gains, noise, z, lsb, cmax, out):  # pragma: no cover
     """Converter counts of (y_a, y_b, i1..i4) for state ``x`` and standard-normal draws
     ``z`` (6,): gain * (true + noise * z), rounded half to even, clipped to the converter."""
-    true0 = x[0] + a2 * x[4] - hem * x[2]
-    true1 = x[0] - a2 * x[4] - hem * x[2]
+    true0, true1 = sensor_positions(x, a2, hem)
     for j in range(6):
         t = true0 if j == 0 else true1 if j == 1 else x[8 + j]
         c = np.rint(gains[j] * (t + noise[j] * z[j]) / lsb)

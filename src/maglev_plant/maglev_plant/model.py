@@ -194,9 +194,9 @@ class PlantModel:
 
     def sensor_positions(self, x) -> tuple[float, float]:
         """True lateral positions y_a, y_b [m] at the two sensor/actuator points."""
-        c = self._c
-        return (x[0] + c['a2'] * x[4] - c['hem'] * x[2],
-                x[0] - c['a2'] * x[4] - c['hem'] * x[2])
+        ya, yb = kernel.sensor_positions(np.asarray(x, dtype=float), self._c['a2'],
+                                         self._c['hem'])
+        return (float(ya), float(yb)) if np.ndim(ya) == 0 else (ya, yb)
 
     def touching(self, x) -> bool:
         """True while either sensor point is at or beyond a touchdown stop."""
