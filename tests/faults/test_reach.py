@@ -84,3 +84,12 @@ def test_injector_node_refuses_a_scenario_above_the_limit(tmp_path):
                   f'scenario:={sc}'], fresh_env(), log)
     assert proc.wait(60) == 2
     assert 'max_force' in log.read_text()
+
+
+def test_a_crashing_node_leaves_its_python_stack(monkeypatch):
+    """Nodes run with faulthandler on: a SIGSEGV prints the Python stack into the node's log
+    (which `maglev run` shows), unless the user set PYTHONFAULTHANDLER themselves."""
+    monkeypatch.delenv('PYTHONFAULTHANDLER', raising=False)
+    assert child_env()['PYTHONFAULTHANDLER'] == '1'
+    monkeypatch.setenv('PYTHONFAULTHANDLER', '')
+    assert child_env()['PYTHONFAULTHANDLER'] == ''

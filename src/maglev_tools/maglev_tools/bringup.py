@@ -139,6 +139,7 @@ def child_env(network: bool = False) -> dict[str, str]:
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'   # env.sh's default would undo it
     env.setdefault('ROS_DOMAIN_ID', '42')
     env['PYTHONUNBUFFERED'] = '1'
+    env.setdefault('PYTHONFAULTHANDLER', '1')   # a crash leaves its Python stack in the log
     return env
 
 
