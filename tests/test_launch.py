@@ -113,3 +113,24 @@ def test_one_run_per_domain_and_namespace(monkeypatch, tmp_path):
     other.close()
     held.close()
     claim_graph({'ROS_DOMAIN_ID': '77'}, '/maglev').close()       # free again
+
+
+@pytest.mark.parametrize('priority', ['true', 'false'])
+def test_launch_file_sets_the_loop_priorities_as_maglev_run(monkeypatch, tmp_path, priority):
+    import maglev_tools.bringup as bringup
+    monkeypatch.setattr(bringup, 'can_realtime', lambda: True)
+    nodes = _launch_nodes(monkeypatch, {'out': str(tmp_path / 'launched'), 'priority': priority})
+    got = {n.kwargs['name']: n.kwargs['prefix'] for n in nodes}
+    if priority == 'false':
+        assert set(got.values()) == {None}
+        return
+    assert got == {'recorder': 'chrt -f 10', 'observer': 'chrt -f 50',
+                   'controller': 'chrt -f 50', 'injector': 'chrt -f 50',
+                   'plant_sim': 'chrt -f 50'}
+
+
+def test_composed_processes_get_the_loop_priority():
+    from maglev_tools.bringup import RECORDER_PRIORITY, RT_PRIORITY, fifo_priority
+    assert fifo_priority(('observer', 'controller')) == RT_PRIORITY
+    assert fifo_priority(('recorder',)) == RECORDER_PRIORITY
+    assert fifo_priority(('something_else',)) is None

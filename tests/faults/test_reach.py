@@ -1,6 +1,7 @@
 """Reach: what the bring-up gives its children, and the injector's load limits."""
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -8,7 +9,8 @@ import numpy as np
 import pytest
 import yaml
 
-from maglev_tools.bringup import child_env, find_executable
+from maglev_tools.bringup import (RECORDER_PRIORITY, RT_PRIORITY, can_realtime, child_env,
+                                   find_executable)
 from maglev_plant.scenario import LoadLimiter
 from rosgraph import fresh_env, start, wait_for
 
@@ -18,9 +20,14 @@ def _environ(pid: int) -> dict[str, str]:
     return dict(x.decode(errors='replace').split('=', 1) for x in raw if b'=' in x)
 
 
+def _scheduling(pid: int) -> tuple[int, int]:
+    return os.sched_getscheduler(pid), os.sched_getparam(pid).sched_priority
+
+
 def test_children_run_localhost_only_in_the_run_domain(tmp_path):
     """Even when the user's shell says SUBNET, every node of a run gets LOCALHOST (no
-    --network), and the domain id of the shell."""
+    --network), and the domain id of the shell. Where permitted, the loop's processes run
+    at SCHED_FIFO RT_PRIORITY, the recorder below them (lockstep too)."""
     env = fresh_env()
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'    # the bring-up itself opens no DDS
     out = tmp_path / 'run'
@@ -32,6 +39,7 @@ def test_children_run_localhost_only_in_the_run_domain(tmp_path):
                         and yaml.safe_load((out / 'pids.yaml').read_text()), 120,
                         what='the nodes')
         seen = {name: _environ(pid) for name, pid in pids.items()}
+        sched = {name: _scheduling(pid) for name, pid in pids.items()}
     finally:
         proc.send_signal(2)
         _, stderr = proc.communicate(timeout=60)
@@ -39,6 +47,12 @@ def test_children_run_localhost_only_in_the_run_domain(tmp_path):
     for name, e in seen.items():
         assert e['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST', name
         assert e['ROS_DOMAIN_ID'] == env['ROS_DOMAIN_ID'], name
+    if can_realtime():
+        assert sched == {'recorder': (os.SCHED_FIFO, RECORDER_PRIORITY),
+                         **{n: (os.SCHED_FIFO, RT_PRIORITY) for n in
+                            ('observer', 'controller', 'injector', 'plant_sim')}}
+    else:
+        assert {s[0] for s in sched.values()} == {os.SCHED_OTHER}
     assert proc.returncode == 0, stderr
 
 

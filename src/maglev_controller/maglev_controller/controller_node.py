@@ -5,7 +5,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import command_to_msg, sensor_status_from_msg, state_from_msg
+from maglev_msgs_py.convert import command_to_wire, sensor_status_from_msg, state_from_wire
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, accept, declare, publisher,
                                     run, subscribe)
 from maglev_msgs_py.types import Command
@@ -26,18 +26,18 @@ class ControllerNode(Node):
                         'reported as an error', lo=1e-3, hi=3600.0)
         self.core = ZeroPowerLaw(gains, int(round(alarm * gains.rate_hz)))
         self.pub = publisher(self, JointState, c.COMMAND)
-        subscribe(self, JointState, c.STATE, self._on_state)
+        subscribe(self, JointState, c.STATE, self._on_state, raw=True)
         subscribe(self, JointState, c.SENSOR_STATUS, self._on_status)
         self.fault_reason = ''
         self.diag = Diagnostics(self)
         self.last_stamp = -1
-        self.last_msg: JointState | None = None
+        self.last_msg: bytes | None = None
         self.count = self.rejected = self.duplicates = 0
         self.get_logger().info(f'controller: gains for rig {gains.rig_name!r} at '
                                f'{gains.rate_hz:g} Hz, limit +-{gains.dv_limit:g} V')
 
-    def _on_state(self, msg: JointState) -> None:
-        s = accept(self, state_from_msg, msg, 'state')
+    def _on_state(self, raw: bytes) -> None:
+        s = accept(self, state_from_wire, raw, 'state')
         if s is None:
             return
         if s.stamp_ns <= self.last_stamp:
@@ -52,7 +52,7 @@ class ControllerNode(Node):
             self.get_logger().error(f'actuator saturated for {self.core.alarm_samples} samples '
                                     f'(saturation_alarm) at stamp {s.stamp_ns} ns')
             self._diag()
-        self.last_msg = command_to_msg(Command(s.stamp_ns, u))
+        self.last_msg = command_to_wire(Command(s.stamp_ns, u))
         self.pub.publish(self.last_msg)
         self.count += 1
         if self.count % 1000 == 0:

@@ -5,8 +5,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import (innovation_to_msg, measurement_from_msg,
-                                    sensor_status_to_msg, state_to_msg)
+from maglev_msgs_py.convert import (innovation_to_wire, measurement_from_wire,
+                                    sensor_status_to_msg, state_to_wire)
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, accept, declare, publisher,
                                     run, subscribe)
 from maglev_msgs_py.types import Innovation, SensorStatus, StateEstimate
@@ -46,7 +46,7 @@ class ObserverNode(Node):
         self.pub_innov = publisher(self, JointState, c.INNOVATION)
         self.pub_status = publisher(self, JointState, c.SENSOR_STATUS)
         self._status_set = False
-        subscribe(self, JointState, c.MEASUREMENT, self._on_measurement)
+        subscribe(self, JointState, c.MEASUREMENT, self._on_measurement, raw=True)
         self.diag = Diagnostics(self)
         self.last_stamp = -1
         self.last_msgs: tuple | None = None
@@ -54,8 +54,8 @@ class ObserverNode(Node):
         self.get_logger().info(f'observer: gains for rig {gains.rig_name!r} at '
                                f'{gains.rate_hz:g} Hz')
 
-    def _on_measurement(self, msg: JointState) -> None:
-        m = accept(self, measurement_from_msg, msg, 'measurement')
+    def _on_measurement(self, raw: bytes) -> None:
+        m = accept(self, measurement_from_wire, raw, 'measurement')
         if m is None:        # keep the last valid estimate; counted
             return
         if m.stamp_ns <= self.last_stamp:
@@ -71,8 +71,8 @@ class ObserverNode(Node):
         was_fault = self.core.monitor.fault
         z, innov = self.core.update(m.vector())
         self._status(m.stamp_ns, was_fault)
-        self.last_msgs = (state_to_msg(StateEstimate(m.stamp_ns, z)),
-                          innovation_to_msg(Innovation(m.stamp_ns, innov)))
+        self.last_msgs = (state_to_wire(StateEstimate(m.stamp_ns, z)),
+                          innovation_to_wire(Innovation(m.stamp_ns, innov)))
         self.pub_state.publish(self.last_msgs[0])
         self.pub_innov.publish(self.last_msgs[1])
         self.count += 1

@@ -2,6 +2,11 @@
 
 ``from_msg`` functions raise :class:`InterfaceError` for wrong channel names or lengths and
 for NaN/Inf values, so a node can reject a message, count it and keep running.
+
+The nodes publish and take the rig topics in wire form (``*_to_wire``/``*_from_wire``:
+serialized bytes, :mod:`maglev_msgs_py.wire`), which skips rclpy's message objects on the
+1 kHz path. ``from_wire`` reads bytes off our template with the generic deserializer, so
+it accepts and rejects exactly what ``from_msg`` does.
 """
 from __future__ import annotations
 
@@ -10,9 +15,12 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from . import contract as c
+from . import wire
 from .types import (Command, Innovation, Load, Measurement, SensorStatus, StateEstimate,
                     Truth)
 
@@ -44,11 +52,94 @@ def _values(msg: JointState, names: tuple[str, ...], what: str) -> np.ndarray:
                              f'{len(msg.position)}')
     if msg.name and tuple(msg.name) != names:
         raise InterfaceError(f'{what}: channel names {tuple(msg.name)} != {names}')
-    v = np.array(msg.position, dtype=float)
+    return _finite(np.array(msg.position, dtype=float), names, what)
+
+
+def _finite(v: np.ndarray, names: tuple[str, ...], what: str) -> np.ndarray:
     if not np.all(np.isfinite(v)):
         bad = [n for n, x in zip(names, v) if not math.isfinite(x)]
         raise InterfaceError(f'{what}: non-finite value in {bad}')
     return v
+
+
+def _deserialize(raw: bytes, msg_type, what: str):
+    try:
+        return deserialize_message(raw, msg_type)
+    except Exception as exc:   # rclpy raises several types for bytes it cannot read
+        raise InterfaceError(f'{what}: not a valid {msg_type.__name__} message '
+                             f'({type(exc).__name__}: {exc})') from None
+
+
+_JOINT_WIRE = {t.name: wire.joint_state(t.channels, c.FRAME_ID)
+               for t in (c.MEASUREMENT, c.STATE, c.INNOVATION, c.COMMAND, c.TRUTH)}
+_LOAD_WIRE = wire.wrench_stamped(c.LOAD_FRAME_ID)
+_CLOCK_WIRE = wire.ClockWire()
+
+
+def _to_wire(topic: c.Topic, stamp_ns: int, values) -> bytes:
+    return _JOINT_WIRE[topic.name].encode(stamp_ns, values)
+
+
+def _from_wire(topic: c.Topic, raw: bytes) -> tuple[int, np.ndarray]:
+    what = topic.name
+    got = _JOINT_WIRE[topic.name].decode(raw)
+    if got is None:                      # another layout: the generic path, same checks
+        msg = _deserialize(raw, JointState, what)
+        return stamp_to_ns(msg.header.stamp), _values(msg, topic.channels, what)
+    return got[0], _finite(got[1], topic.channels, what)
+
+
+def measurement_to_wire(m: Measurement) -> bytes:
+    return _to_wire(c.MEASUREMENT, m.stamp_ns, m.values)
+
+
+def measurement_from_wire(raw: bytes) -> Measurement:
+    return Measurement(*_from_wire(c.MEASUREMENT, raw))
+
+
+def state_to_wire(s: StateEstimate) -> bytes:
+    return _to_wire(c.STATE, s.stamp_ns, s.z)
+
+
+def state_from_wire(raw: bytes) -> StateEstimate:
+    return StateEstimate(*_from_wire(c.STATE, raw))
+
+
+def innovation_to_wire(i: Innovation) -> bytes:
+    return _to_wire(c.INNOVATION, i.stamp_ns, i.values)
+
+
+def command_to_wire(cmd: Command) -> bytes:
+    return _to_wire(c.COMMAND, cmd.stamp_ns, cmd.dv)
+
+
+def command_from_wire(raw: bytes) -> Command:
+    return Command(*_from_wire(c.COMMAND, raw))
+
+
+def truth_to_wire(t: Truth) -> bytes:
+    return _to_wire(c.TRUTH, t.stamp_ns, t.x)
+
+
+def load_to_wire(w: Load) -> bytes:
+    return _LOAD_WIRE.encode(w.stamp_ns, (0.0, w.force_y, 0.0, 0.0, 0.0, w.torque_z))
+
+
+def load_from_wire(raw: bytes) -> Load:
+    got = _LOAD_WIRE.decode(raw)
+    if got is None:
+        return load_from_msg(_deserialize(raw, WrenchStamped, 'load'))
+    return _load(got[0], got[1])
+
+
+def clock_to_wire(stamp_ns: int) -> bytes:
+    return _CLOCK_WIRE.encode(stamp_ns)
+
+
+def clock_from_wire(raw: bytes) -> int:
+    """/clock time [ns]."""
+    got = _CLOCK_WIRE.decode(raw)
+    return got if got is not None else stamp_to_ns(_deserialize(raw, Clock, '/clock').clock)
 
 
 def measurement_to_msg(m: Measurement) -> JointState:
@@ -114,10 +205,15 @@ def load_to_msg(w: Load) -> WrenchStamped:
 
 def load_from_msg(msg: WrenchStamped) -> Load:
     f, t = msg.wrench.force, msg.wrench.torque
-    vals = (f.x, f.y, f.z, t.x, t.y, t.z)
-    if not all(math.isfinite(v) for v in vals):
+    return _load(stamp_to_ns(msg.header.stamp), (f.x, f.y, f.z, t.x, t.y, t.z))
+
+
+def _load(stamp_ns: int, vals) -> Load:
+    """Load from the six wrench components (force x, y, z, torque x, y, z)."""
+    fx, fy, fz, tx, ty, tz = (float(v) for v in vals)
+    if not all(math.isfinite(v) for v in (fx, fy, fz, tx, ty, tz)):
         raise InterfaceError('load: non-finite wrench component')
-    if f.x or f.z or t.x or t.y:
+    if fx or fz or tx or ty:
         raise InterfaceError('load: only force.y and torque.z are applied; the other '
                              'components must be zero')
-    return Load(stamp_to_ns(msg.header.stamp), float(f.y), float(t.z))
+    return Load(stamp_ns, fy, tz)

@@ -18,7 +18,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import command_from_msg, measurement_to_msg, ns_to_stamp
+from maglev_msgs_py.convert import clock_to_wire, command_from_wire, measurement_to_wire
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, accept, declare,
                                     publisher, run, subscribe)
 from maglev_msgs_py.types import Measurement
@@ -64,7 +64,7 @@ class HardwareDriverNode(Node):
         self.io = rig.io
         self.pub_meas = publisher(self, JointState, c.MEASUREMENT)
         self.pub_clock = publisher(self, Clock, c.CLOCK)
-        self.sub_cmd = subscribe(self, JointState, c.COMMAND, self._on_command)
+        self.sub_cmd = subscribe(self, JointState, c.COMMAND, self._on_command, raw=True)
         self.diag = Diagnostics(self, 'maglev_rig/io_board')
         self.seq = SequenceCheck()
         self.rejects: dict[str, int] = {}     # frames refused, by kind
@@ -120,14 +120,14 @@ class HardwareDriverNode(Node):
                 continue
             si = self.sensors.to_si(self.io.to_signals(f.counts))   # wiring, offsets, K_s/R_s
             stamp = f.seq * self.period_ns
-            msg = measurement_to_msg(Measurement(stamp, si))
+            msg = measurement_to_wire(Measurement(stamp, si))
             with self.lock:
                 self.status = f.status
                 self.samples += 1
                 self.latency.sent(f.seq, time.perf_counter_ns())
             self.pub_meas.publish(msg)                    # the measurement first
             if f.seq % self.clock_divider == 0:
-                self.pub_clock.publish(Clock(clock=ns_to_stamp(stamp)))
+                self.pub_clock.publish(clock_to_wire(stamp))
             if f.seq % 1000 == 0:
                 self._publish_diag()
                 self.get_logger().info(f'progress {f.seq}/{self.n_samples or "-"}, lost '
@@ -139,9 +139,9 @@ class HardwareDriverNode(Node):
                 self._done = True
                 return
 
-    def _on_command(self, msg: JointState) -> None:
+    def _on_command(self, raw: bytes) -> None:
         now = time.perf_counter_ns()
-        cmd = accept(self, command_from_msg, msg, 'command')
+        cmd = accept(self, command_from_wire, raw, 'command')
         if cmd is None:
             return
         with self.lock:

@@ -17,8 +17,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import (command_from_msg, load_from_msg,
-                                    measurement_to_msg, ns_to_stamp, truth_to_msg)
+from maglev_msgs_py.convert import (clock_to_wire, command_from_wire, load_from_wire,
+                                    measurement_to_wire, truth_to_wire)
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, accept, declare,
                                     publisher, run, subscribe)
 from maglev_msgs_py.types import Measurement, Truth
@@ -68,8 +68,8 @@ class PlantSimNode(Node):
         self.pub_meas = publisher(self, JointState, c.MEASUREMENT)
         self.pub_truth = publisher(self, JointState, c.TRUTH)
         self.pub_clock = publisher(self, Clock, c.CLOCK)
-        self.sub_cmd = subscribe(self, JointState, c.COMMAND, self._on_command)
-        self.sub_load = subscribe(self, WrenchStamped, c.LOAD, self._on_load)
+        self.sub_cmd = subscribe(self, JointState, c.COMMAND, self._on_command, raw=True)
+        self.sub_load = subscribe(self, WrenchStamped, c.LOAD, self._on_load, raw=True)
         self.diag = Diagnostics(self, 'maglev_rig/sim')
         self.loads: dict[int, np.ndarray] = {}
         self.load_now = np.zeros(2)
@@ -134,9 +134,9 @@ class PlantSimNode(Node):
                 self._try_advance()
 
     # ------------------------------------------------------------------ inputs
-    def _on_command(self, msg: JointState) -> None:
+    def _on_command(self, raw: bytes) -> None:
         now = time.perf_counter_ns()
-        cmd = accept(self, command_from_msg, msg, 'command')
+        cmd = accept(self, command_from_wire, raw, 'command')
         if cmd is None:
             return
         with self.lock:
@@ -150,8 +150,8 @@ class PlantSimNode(Node):
         """True while the plant advances on the graph's answers (not the wall clock)."""
         return self.mode == 'lockstep' or (self.sim.k < self.warmup and not self._rt_started)
 
-    def _on_load(self, msg: WrenchStamped) -> None:
-        w = accept(self, load_from_msg, msg, 'load')
+    def _on_load(self, raw: bytes) -> None:
+        w = accept(self, load_from_wire, raw, 'load')
         if w is None:
             return
         k = int(round(w.stamp_ns / self.sim.period_ns))
@@ -239,14 +239,14 @@ class PlantSimNode(Node):
             self.missing_samples += 1
         else:
             self._last_si = si
-            msg = measurement_to_msg(Measurement(stamp, si))
+            msg = measurement_to_wire(Measurement(stamp, si))
             if not resend:
                 self.latency.sent(k, time.perf_counter_ns())
                 self.published += 1
             self.pub_meas.publish(msg)
         if k % self.clock_divider == 0:
-            self.pub_clock.publish(Clock(clock=ns_to_stamp(stamp)))
-        self.pub_truth.publish(truth_to_msg(Truth(stamp, self.sim.x)))
+            self.pub_clock.publish(clock_to_wire(stamp))
+        self.pub_truth.publish(truth_to_wire(Truth(stamp, self.sim.x)))
         if k % max(1, int(round(1.0 / self.sim.period))) == 0:
             self._publish_diag()
             self.get_logger().info(f'progress {k}/{self.n_ticks or "-"}')

@@ -4,18 +4,20 @@ A thin reader of maglev_tools.graph: the same run preparation (run folder, gains
 parameter files) and the same node list as `maglev run`. Arguments mirror its flags:
     ros2 launch maglev_tools rig.launch.py scenario:=step100 mode:=lockstep duration:=6
 compose:=observer,controller runs those nodes in one `maglev_tools container` process.
+priority:=true (default) starts the loop's processes with `chrt -f 50` and the recorder with
+`chrt -f 10` where this user may (as `maglev run` does; docs/benchmarks.md).
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from maglev_tools.bringup import prepare_run
+from maglev_tools.bringup import can_realtime, fifo_priority, prepare_run
 from maglev_tools.graph import RunOptions
 
 ARGUMENTS = {'plant': 'sim', 'mode': 'lockstep', 'rig': '', 'scenario': 'step100', 'rate': '0',
              'duration': '0', 'out': '', 'seed': '0', 'gains': '', 'poles': '',
-             'compose': ''}
+             'compose': '', 'priority': 'true'}
 
 
 def _nodes(context, *args, **kwargs):
@@ -25,9 +27,14 @@ def _nodes(context, *args, **kwargs):
                                   duration=float(v['duration']), out=v['out'],
                                   seed=int(v['seed']), gains=v['gains'], poles=v['poles'],
                                   compose=tuple(n for n in v['compose'].split(',') if n)))
+    fifo = v['priority'].lower() in ('true', '1', 'yes') and can_realtime()
+
+    def prefix(names):
+        prio = fifo_priority(names) if fifo else None
+        return f'chrt -f {prio}' if prio else None
     # a composed process keeps its nodes' own names (its parameters file names them)
     return [Node(package=s.package, executable=s.executable, arguments=s.arguments,
-                 name=None if s.members else s.name,
+                 name=None if s.members else s.name, prefix=prefix(s.node_names),
                  namespace=plan.namespace, parameters=[str(s.params_file)], output='screen')
             for s in plan.nodes]
 

@@ -143,8 +143,13 @@ def child_env(network: bool = False) -> dict[str, str]:
     return env
 
 
-RT_PRIORITY = 50        # SCHED_FIFO priority of the control path in realtime runs
-RECORDER_PRIORITY = 10  # below the control path, above everything else
+RT_PRIORITY = 50        # SCHED_FIFO priority of the loop's processes
+RECORDER_PRIORITY = 10  # below the loop, above everything else
+# the processes of the loop. In lockstep the plant waits for the injector's load too, so it
+# is on the critical path; at one priority, no loop process preempts another when it wakes
+# it with a message (docs/benchmarks.md: lockstep 1.0x -> 1.5x)
+LOOP_NODES = frozenset({'plant_sim', 'hardware_driver', 'observer', 'controller', 'injector',
+                        'board_emulator'})
 
 
 def _fifo(priority: int):
@@ -157,7 +162,11 @@ def _fifo(priority: int):
     return set_priority
 
 
-_realtime_priority = _fifo(RT_PRIORITY)
+def fifo_priority(names: tuple[str, ...]) -> int | None:
+    """SCHED_FIFO priority of the process that runs the nodes ``names`` (None: normal)."""
+    if set(names) & LOOP_NODES:
+        return RT_PRIORITY
+    return RECORDER_PRIORITY if 'recorder' in names else None
 
 
 def can_realtime() -> bool:
@@ -174,17 +183,17 @@ def can_realtime() -> bool:
 class Graph:
     """The running processes of a plan."""
 
-    def __init__(self, plan: RunPlan, network: bool = False, realtime: bool = False) -> None:
+    def __init__(self, plan: RunPlan, network: bool = False, priority: bool = True) -> None:
         self.plan = plan
         self.env = child_env(network)
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Path] = {}
-        self.rt_nodes = ({'plant_sim', 'hardware_driver', 'observer', 'controller',
-                          'board_emulator'} if realtime else set())
-        if self.rt_nodes and not can_realtime():
-            print('warning: no permission for real-time scheduling (SCHED_FIFO); the loop '
-                  'may miss deadlines (run as root or grant CAP_SYS_NICE)', file=sys.stderr)
-            self.rt_nodes = set()
+        self.priority = priority
+        if priority and not can_realtime():
+            print('warning: no permission for real-time scheduling (SCHED_FIFO): realtime runs '
+                  'may miss deadlines, lockstep runs are slower (run as root or grant '
+                  'CAP_SYS_NICE; --no-realtime-priority silences this)', file=sys.stderr)
+            self.priority = False
 
     def start_emulator(self, timeout: float = 60.0) -> None:
         """The board emulator (not a ROS node) for --plant hardware --emulator, once the
@@ -202,8 +211,8 @@ class Graph:
                 [str(exe), '--rig', str(self.plan.run_dir / 'rig.yaml'), '--scenario',
                  str(self.plan.run_dir / 'scenario.yaml'), '--duration',
                  str(self.plan.duration + 5.0)], stdout=fh, stderr=subprocess.STDOUT,
-                env=self.env, start_new_session=True, preexec_fn=(
-                    _realtime_priority if self.rt_nodes else None))
+                env=self.env, start_new_session=True,
+                preexec_fn=self._preexec(('board_emulator',)))
 
     def start(self, ready_timeout: float = 60.0) -> None:
         """Start the nodes; the plant (last) only once the recorder has matched every
@@ -221,9 +230,11 @@ class Graph:
                 self.procs[spec.name] = subprocess.Popen(
                     cmd, stdout=fh, stderr=subprocess.STDOUT, env=self.env,
                     start_new_session=True,   # Ctrl-C reaches us only; we stop them in order
-                    preexec_fn=(_realtime_priority if set(spec.node_names) & self.rt_nodes else
-                                _fifo(RECORDER_PRIORITY) if spec.name == 'recorder'
-                                and self.rt_nodes else None))
+                    preexec_fn=self._preexec(spec.node_names))
+
+    def _preexec(self, names: tuple[str, ...]):
+        prio = fifo_priority(names) if self.priority else None
+        return _fifo(prio) if prio else None
 
     def _wait_recorder(self, timeout: float) -> None:
         ready = Path(self.plan.nodes[0].parameters.get('ready_file', ''))
@@ -323,10 +334,11 @@ def claim_graph(env: dict[str, str], namespace: str):
     return fh
 
 
-def run(o: RunOptions, network: bool = False, quiet: bool = False) -> int:
+def run(o: RunOptions, network: bool = False, quiet: bool = False,
+        priority: bool = True) -> int:
     lock = claim_graph(child_env(network), o.namespace)   # noqa: F841 (held until exit)
     plan = prepare_run(o, root=Path.cwd())
-    graph = Graph(plan, network, realtime=o.mode == 'realtime')
+    graph = Graph(plan, network, priority)
     interrupted = {'flag': False}
     old = signal.signal(signal.SIGINT, lambda *a: interrupted.__setitem__('flag', True))
     old_term = signal.signal(signal.SIGTERM, lambda *a: interrupted.__setitem__('flag', True))
@@ -447,6 +459,9 @@ def add_parser(sub) -> None:
     p.add_argument('--network', action='store_true',
                    help='allow DDS discovery beyond this machine (see README: risk)')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.add_argument('--no-realtime-priority', dest='priority', action='store_false',
+                   help='run every node at normal priority (default: the loop at SCHED_FIFO '
+                   f'{RT_PRIORITY}, the recorder at {RECORDER_PRIORITY}, where permitted)')
     p.add_argument('--compose', nargs='?', const=','.join(COMPOSE_DEFAULT), default='',
                    metavar='NODES', help='run these nodes in one process (`maglev_tools '
                    'container`): fewer inter-process hops on the loop. Comma-separated, '
@@ -460,4 +475,4 @@ def add_parser(sub) -> None:
         duration=a.duration, out=a.out, seed=a.seed, gains=a.gains, poles=a.poles,
         namespace=a.namespace, overrides=_overrides(a.param), enable=a.enable,
         emulator=a.emulator, compose=tuple(n for n in a.compose.split(',') if n)),
-        a.network, a.quiet))
+        a.network, a.quiet, a.priority))

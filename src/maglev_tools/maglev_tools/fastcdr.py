@@ -12,9 +12,7 @@ import struct
 
 import numpy as np
 
-
-def _align(off: int, n: int) -> int:
-    return (off + n - 1) // n * n
+from maglev_msgs_py.wire import align as _align
 
 
 def layout(raw: bytes) -> tuple[int, int, int, tuple[str, ...]]:

@@ -6,8 +6,9 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import load_to_msg, stamp_to_ns
-from maglev_msgs_py.runtime import OK, WARN, Diagnostics, declare, publisher, run, subscribe
+from maglev_msgs_py.convert import clock_from_wire, load_to_wire
+from maglev_msgs_py.runtime import (OK, WARN, Diagnostics, accept, declare, publisher, run,
+                                    subscribe)
 from maglev_msgs_py.types import Load
 from maglev_plant.rig import load_rig
 
@@ -23,22 +24,25 @@ class InjectorNode(Node):
         self.player = ScenarioPlayer(self.sc, rig)
         self.period_ns = int(round(rig.period * 1e9))
         self.pub = publisher(self, WrenchStamped, c.LOAD)
-        subscribe(self, Clock, c.CLOCK, self._on_clock)
+        subscribe(self, Clock, c.CLOCK, self._on_clock, raw=True)
         self.diag = Diagnostics(self)
         self.last_k = -1
-        self.last_msg: WrenchStamped | None = None
+        self.last_msg: bytes | None = None
         self.count = 0
         self.get_logger().info(f'injector: scenario {self.sc.name!r}, {self.sc.duration:g} s')
 
-    def _on_clock(self, msg: Clock) -> None:
-        k = int(round(stamp_to_ns(msg.clock) / self.period_ns))
+    def _on_clock(self, raw: bytes) -> None:
+        t = accept(self, clock_from_wire, raw, '/clock')
+        if t is None:
+            return
+        k = int(round(t / self.period_ns))
         if k <= self.last_k:
             if k == self.last_k and self.last_msg is not None:   # resent sample
                 self.pub.publish(self.last_msg)
             return
         w = self.player.load(k)
         self.last_k = k
-        self.last_msg = load_to_msg(Load(k * self.period_ns, float(w[0]), float(w[1])))
+        self.last_msg = load_to_wire(Load(k * self.period_ns, float(w[0]), float(w[1])))
         self.pub.publish(self.last_msg)
         self.count += 1
         if self.count % 1000 == 0:

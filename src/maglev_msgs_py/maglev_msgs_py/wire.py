@@ -1,0 +1,135 @@
+"""The wire form of the rig's messages: the CDR bytes of one message, built and read
+directly (numpy and struct only, no ROS import).
+
+Every message of a rig topic has the same frame id and channel names, so its serialized
+bytes are a fixed template in which only the stamp and the doubles change. Packing them
+takes ~1 us. Building a rclpy message object and letting rclpy convert it takes 25-40 us
+more per message on the project machine, on every hop of the 1 kHz loop
+(docs/benchmarks.md).
+
+The bytes are the standard serialization (CDR, little endian, as rmw_fastrtps writes it)
+of the declared types ``sensor_msgs/msg/JointState``, ``geometry_msgs/msg/WrenchStamped``
+and ``rosgraph_msgs/msg/Clock``, so any ROS node reads them; tests compare them with
+rclpy's own serialization. ``decode`` returns None for bytes off the template (another
+publisher's names, padding or encoding). The caller then uses the generic deserializer
+(:mod:`maglev_msgs_py.convert`), so the result is the same either way.
+"""
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+CDR_LE = b'\x00\x01\x00\x00'     # encapsulation header: plain CDR, little endian
+_STAMP = struct.Struct('<iI')    # builtin_interfaces/Time: sec, nanosec
+_ZERO8 = bytes(8)
+_NS = 1_000_000_000
+
+
+def align(off: int, n: int) -> int:
+    """``off`` rounded up to a multiple of ``n`` (CDR alignment counts from byte 4)."""
+    return (off + n - 1) // n * n
+
+
+class _Builder:
+    """Append CDR fields to a message, with the alignment of each."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray(CDR_LE)
+
+    def pad(self, n: int) -> None:
+        self.buf += bytes(align(len(self.buf) - 4, n) - (len(self.buf) - 4))
+
+    def u32(self, v: int) -> None:
+        self.pad(4)
+        self.buf += struct.pack('<I', v)
+
+    def string(self, s: str) -> None:
+        data = s.encode() + b'\0'
+        self.u32(len(data))
+        self.buf += data
+
+    def header(self, frame_id: str) -> None:
+        self.buf += bytes(_STAMP.size)
+        self.string(frame_id)
+
+    def doubles(self, n: int) -> int:
+        """Room for ``n`` doubles; returns their offset."""
+        self.pad(8)
+        off = len(self.buf)
+        self.buf += bytes(8 * n)
+        return off
+
+
+def _stamp(stamp_ns: int) -> tuple[int, int]:
+    sec, nsec = divmod(int(stamp_ns), _NS)
+    return sec, nsec
+
+
+class _Template:
+    """A message whose bytes differ only in the stamp (bytes 4-12) and ``n`` doubles at
+    ``offset``; ``head`` is every byte between them that must match, ``tail`` the bytes
+    right after the doubles."""
+
+    def __init__(self, b: _Builder, offset: int, n: int, tail: bytes) -> None:
+        self.offset, self.n = offset, n
+        self.end = offset + 8 * n
+        b.buf += tail
+        self.template = bytes(b.buf)
+        self.head = self.template[12:offset]
+        self.tail = tail
+
+    def encode(self, stamp_ns: int, values) -> bytes:
+        """The message with ``stamp_ns`` [ns] and the ``n`` doubles ``values``."""
+        buf = bytearray(self.template)
+        _STAMP.pack_into(buf, 4, *_stamp(stamp_ns))
+        v = np.asarray(values, dtype='<f8')
+        if v.shape != (self.n,):
+            raise ValueError(f'expected {self.n} values, got shape {v.shape}')
+        buf[self.offset:self.end] = v.tobytes()
+        return bytes(buf)
+
+    def decode(self, raw: bytes) -> tuple[int, np.ndarray] | None:
+        """(stamp [ns], the doubles) if ``raw`` has this template's layout, else None."""
+        if (len(raw) < self.end + len(self.tail) or raw[:2] != CDR_LE[:2]
+                or raw[12:self.offset] != self.head
+                or raw[self.end:self.end + len(self.tail)] != self.tail):
+            return None
+        sec, nsec = _STAMP.unpack_from(raw, 4)
+        return sec * _NS + nsec, np.frombuffer(raw, '<f8', self.n, self.offset).copy()
+
+
+def joint_state(names: tuple[str, ...], frame_id: str) -> _Template:
+    """sensor_msgs/JointState with these names and frame id; position only (velocity and
+    effort empty)."""
+    b = _Builder()
+    b.header(frame_id)
+    b.u32(len(names))
+    for name in names:
+        b.string(name)
+    b.u32(len(names))
+    off = b.doubles(len(names))
+    return _Template(b, off, len(names), struct.pack('<II', 0, 0))
+
+
+def wrench_stamped(frame_id: str) -> _Template:
+    """geometry_msgs/WrenchStamped: the six doubles force x, y, z, torque x, y, z."""
+    b = _Builder()
+    b.header(frame_id)
+    off = b.doubles(6)
+    return _Template(b, off, 6, b'')
+
+
+class ClockWire:
+    """rosgraph_msgs/Clock: the stamp only."""
+
+    size = 4 + _STAMP.size
+
+    def encode(self, stamp_ns: int) -> bytes:
+        return CDR_LE + _STAMP.pack(*_stamp(stamp_ns))
+
+    def decode(self, raw: bytes) -> int | None:
+        if len(raw) < self.size or raw[:2] != CDR_LE[:2]:
+            return None
+        sec, nsec = _STAMP.unpack_from(raw, 4)
+        return sec * _NS + nsec
