@@ -80,6 +80,54 @@ def _run(args: list[str], out: Path, env: dict) -> tuple[float, dict]:
     return wall, analyze_bag(out / 'bag', decode='fast')
 
 
+class RunFailed(RuntimeError):
+    """A benchmark run that failed, with the steal figures of its time."""
+
+    def __init__(self, message: str, steal: dict) -> None:
+        super().__init__(message)
+        self.steal = steal
+
+
+class StealMonitor:
+    """CPU time the hypervisor took from this VM during a run ("steal" in /proc/stat,
+    sampled every 20 ms in a thread): the total [ms] and the largest amount in any 200 ms
+    window. Tells a stall of the machine from a stall of the graph."""
+
+    def __enter__(self) -> 'StealMonitor':
+        import threading
+        self.samples: list[tuple[float, int]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._sample, daemon=True)
+        self._thread.start()
+        return self
+
+    @staticmethod
+    def _steal() -> int:
+        try:
+            with open('/proc/stat') as f:
+                return int(f.readline().split()[8])      # jiffies, all CPUs
+        except (OSError, IndexError, ValueError):
+            return 0
+
+    def _sample(self) -> None:
+        while not self._stop.wait(0.02):
+            self.samples.append((time.monotonic(), self._steal()))
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+
+    def figures(self) -> dict:
+        if len(self.samples) < 2:
+            return {'steal_total_ms': None, 'steal_max_200ms_window_ms': None}
+        t = np.array([x[0] for x in self.samples])
+        j = np.array([x[1] for x in self.samples], dtype=float)
+        jiffy_ms = 1000.0 / os.sysconf('SC_CLK_TCK')
+        lo = np.searchsorted(t, t - 0.2)
+        return {'steal_total_ms': float((j[-1] - j[0]) * jiffy_ms),
+                'steal_max_200ms_window_ms': float(np.max(j - j[lo]) * jiffy_ms)}
+
+
 def _plant_wall(out: Path) -> float:
     """Wall time [s] the plant took for its ticks: from 'graph connected' to the last tick
     (the plant's own figure; excludes process start-up and the exit, where the plant waits
@@ -115,8 +163,12 @@ def lockstep(root: Path, env: dict, seconds: float, repeats: int) -> dict:
 def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str,
              extra: tuple[str, ...] = ()) -> dict:
     out = root / tag
-    _, res = _run(['--mode', 'realtime', '--duration', str(seconds), '--rate', str(rate),
-                   *extra], out, env)
+    with StealMonitor() as steal:
+        try:
+            _, res = _run(['--mode', 'realtime', '--duration', str(seconds), '--rate',
+                           str(rate), *extra], out, env)
+        except RuntimeError as exc:        # e.g. a watchdog trip: keep what the VM did
+            raise RunFailed(str(exc), steal.figures()) from None
     tm = res['metrics']['timing']
     lat = tm.get('sensor_to_command_latency_s', {})
     at_plant = tm.get('sensor_to_command_latency_at_plant_s', {})
@@ -128,7 +180,39 @@ def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str,
             **{f'plant_latency_{q}_ms': at_plant.get(q, float('nan')) * 1e3
                for q in ('p50', 'p99', 'max')},
             'recorder_lost': sum(v or 0 for v in tm.get('lost_messages', {}).values()),
-            'levitated': res['metrics']['verdict']['levitated'], 'watchdog': tm.get('watchdog')}
+            'levitated': res['metrics']['verdict']['levitated'], 'watchdog': tm.get('watchdog'),
+            **steal.figures()}
+
+
+def realtime_repeated(root: Path, env: dict, seconds: float, rate: float, tag: str,
+                      extra: tuple[str, ...] = (), repeats: int = 3) -> dict:
+    """:func:`realtime` ``repeats`` times: the medians, each run's figures, and the run
+    with the median on-time share in full. A run that fails (a watchdog trip) counts as
+    0 % on time and not levitated."""
+    runs = []
+    for i in range(repeats):
+        try:
+            runs.append(realtime(root, env, seconds, rate, f'{tag}-{i}', extra))
+        except Exception as exc:   # a failed run is a finding, not a crash of the bench
+            runs.append({'error': str(exc)[-300:], 'on_time_fraction': 0.0,
+                         'levitated': False, **getattr(exc, 'steal', {})})
+    order = sorted(range(repeats), key=lambda i: runs[i].get('on_time_fraction') or 0.0)
+    med = runs[order[repeats // 2]]
+    ok = [r for r in runs if 'error' not in r]
+
+    def median(key):
+        vals = [r[key] for r in ok if r.get(key) is not None]
+        return statistics.median(vals) if vals else None
+    return {**med, 'repeats': repeats,
+            'on_time_fraction': statistics.median(r.get('on_time_fraction') or 0.0
+                                                  for r in runs),
+            **{f'median_{k}': median(k) for k in ('latency_p99_ms', 'plant_latency_p99_ms')},
+            'runs': [{k: r.get(k) for k in ('on_time_fraction', 'latency_p99_ms',
+                                            'plant_latency_p99_ms', 'latency_max_ms',
+                                            'recorder_lost', 'levitated', 'error',
+                                            'steal_total_ms', 'steal_max_200ms_window_ms')}
+                     for r in runs],
+            'targets': {'on_time_fraction': 0.99, 'latency_p99_ms': 1.0, 'recorder_lost': 0}}
 
 
 def rate_limit(root: Path, env: dict, seconds: float, extra: tuple[str, ...] = (),
@@ -262,10 +346,11 @@ def main(argv: list[str] | None = None) -> int:
         ('model', lambda: model_step()),
         ('offline', lambda: offline(seconds=2.0 if q else 10.0)),
         ('lockstep', lambda: lockstep(root, env, 5.0 if q else 60.0, 1 if q else 3)),
-        ('realtime', lambda: realtime(root, env, 5.0 if q else 60.0, 1000.0, 'rt1000')),
-        *[(f'realtime_composed_{k}', lambda k=k: realtime(
-            root, env, 5.0 if q else 60.0, 1000.0, f'rt1000-{k}', ('--compose', COMPOSED[k])))
-          for k in COMPOSED],
+        ('realtime', lambda: realtime_repeated(root, env, 5.0 if q else 60.0, 1000.0, 'rt1000',
+                                               repeats=1 if q else 3)),
+        *[(f'realtime_composed_{k}', lambda k=k: realtime_repeated(
+            root, env, 5.0 if q else 60.0, 1000.0, f'rt1000-{k}', ('--compose', COMPOSED[k]),
+            repeats=1 if q else 3)) for k in COMPOSED],
         ('rate_limit', lambda: rate_limit(root, env, 5.0 if q else 15.0)),
         ('rate_limit_composed_loop', lambda: rate_limit(
             root, env, 5.0 if q else 15.0, ('--compose', COMPOSED['loop']), 'rate-loop')),

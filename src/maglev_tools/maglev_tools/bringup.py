@@ -218,7 +218,9 @@ class Graph:
         """Start the nodes; the plant (last) only once the recorder has matched every
         other publisher, so the bag misses nothing from the first sample on."""
         for spec in self.plan.nodes:
-            if spec is self.plan.nodes[-1]:
+            # a composed last process publishes some of the topics the recorder waits for:
+            # there the plant's own wait for the recorder's subscriptions is the guard
+            if spec is self.plan.nodes[-1] and not spec.members:
                 self._wait_recorder(ready_timeout)
             exe = find_executable(spec.package, spec.executable)
             log = self.plan.run_dir / 'logs' / f'{spec.name}.log'

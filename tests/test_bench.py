@@ -1,0 +1,50 @@
+"""The benchmark's aggregation of repeated realtime runs (no runs: canned results)."""
+import pytest
+
+from maglev_tools import bench
+
+
+def _fake_runs(monkeypatch, results):
+    it = iter(results)
+
+    def fake(root, env, seconds, rate, tag, extra=()):
+        r = next(it)
+        if isinstance(r, Exception):
+            raise r
+        return {'on_time_fraction': r[0], 'latency_p99_ms': r[1], 'plant_latency_p99_ms': r[2],
+                'latency_max_ms': 5.0, 'recorder_lost': 0, 'levitated': True, 'tag': tag}
+    monkeypatch.setattr(bench, 'realtime', fake)
+
+
+def test_realtime_repeats_report_medians_and_the_median_run(monkeypatch, tmp_path):
+    _fake_runs(monkeypatch, [(0.985, 0.9, 1.1), (0.991, 0.8, 1.0), (0.990, 1.2, 0.9)])
+    r = bench.realtime_repeated(tmp_path, {}, 60.0, 1000.0, 'rt', repeats=3)
+    assert r['on_time_fraction'] == pytest.approx(0.990)
+    assert r['tag'] == 'rt-2'                       # the run with the median on-time share
+    assert r['median_latency_p99_ms'] == pytest.approx(0.9)
+    assert r['median_plant_latency_p99_ms'] == pytest.approx(1.0)
+    assert [x['on_time_fraction'] for x in r['runs']] == [0.985, 0.991, 0.990]
+
+
+def test_a_failed_run_counts_as_not_on_time(monkeypatch, tmp_path):
+    _fake_runs(monkeypatch, [(0.99, 0.9, 1.0), RuntimeError('watchdog tripped'),
+                             RuntimeError('watchdog tripped')])
+    r = bench.realtime_repeated(tmp_path, {}, 60.0, 1000.0, 'rt', repeats=3)
+    assert r['on_time_fraction'] == 0.0 and not r['levitated']
+    assert sum(1 for x in r['runs'] if x['error']) == 2
+    assert r['median_latency_p99_ms'] == pytest.approx(0.9)    # of the runs that finished
+
+
+def test_steal_monitor_reports_the_vm_steal_of_its_time(monkeypatch):
+    readings = iter(range(0, 10_000, 2))            # +2 jiffies per 20 ms sample
+    monkeypatch.setattr(bench.StealMonitor, '_steal', staticmethod(lambda: next(readings)))
+    import time
+    with bench.StealMonitor() as mon:
+        deadline = time.monotonic() + 5.0
+        while len(mon.samples) < 20 and time.monotonic() < deadline:
+            time.sleep(0.01)
+    f = mon.figures()
+    jiffy = 1000.0 / bench.os.sysconf('SC_CLK_TCK')
+    n = len(mon.samples)
+    assert f['steal_total_ms'] == pytest.approx(2 * (n - 1) * jiffy)
+    assert 0 < f['steal_max_200ms_window_ms'] <= f['steal_total_ms']
