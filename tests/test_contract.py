@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
+from badmsg import mutate
 from maglev_msgs_py import contract as c
 from maglev_msgs_py.convert import (InterfaceError, command_from_msg, command_to_msg,
                                     innovation_from_msg, innovation_to_msg, load_from_msg,
@@ -43,14 +44,7 @@ def test_channel_names_are_in_the_message(cls, to_msg, from_msg, field, n):
 @pytest.mark.parametrize('bad', ['nan', 'inf', 'short', 'names'])
 def test_bad_messages_are_refused(cls, to_msg, from_msg, field, n, bad):
     msg = to_msg(cls(0, np.zeros(n)))
-    if bad == 'nan':
-        msg.position[0] = math.nan
-    elif bad == 'inf':
-        msg.position[-1] = -math.inf
-    elif bad == 'short':
-        msg.position = list(msg.position)[:-1]
-    else:
-        msg.name = ['x'] * n
+    mutate(msg, bad)
     with pytest.raises(InterfaceError):
         from_msg(msg)
 

@@ -11,6 +11,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from badmsg import mutate
 from maglev_msgs_py import contract as c
 from maglev_msgs_py import convert as cv
 from maglev_msgs_py.types import (Command, Innovation, Load, Measurement, StateEstimate,
@@ -54,30 +55,13 @@ def test_wire_round_trip_takes_the_fast_path(topic, cls, to_msg, to_wire, field)
     assert_array_equal(values, getattr(sample, field))
 
 
-def _mutate(msg: JointState, how: str) -> None:
-    if how == 'nan':
-        msg.position[0] = math.nan
-    elif how == 'inf':
-        msg.position[-1] = -math.inf
-    elif how == 'short':
-        msg.position = list(msg.position)[:-1]
-    elif how == 'names':
-        msg.name = ['x'] * len(msg.name)
-    elif how == 'no_names':          # allowed by the contract: positions in channel order
-        msg.name = []
-    elif how == 'velocity':          # ignored, as by from_msg
-        msg.velocity = [1.0] * len(msg.position)
-    elif how == 'frame':
-        msg.header.frame_id = 'elsewhere'
-
-
 @pytest.mark.parametrize('topic, cls, to_msg, to_wire, field', CASES)
 @pytest.mark.parametrize('how', ['none', 'nan', 'inf', 'short', 'names', 'no_names',
                                  'velocity', 'frame'])
 def test_other_publishers_bytes_read_as_from_msg(topic, cls, to_msg, to_wire, field, how):
     """rclpy's serialization of any message: the same value or the same refusal."""
     msg = to_msg(_sample(topic, cls, seed=5))
-    _mutate(msg, how)
+    mutate(msg, how)
     from_msg = {c.MEASUREMENT.name: cv.measurement_from_msg, c.STATE.name: cv.state_from_msg,
                 c.INNOVATION.name: cv.innovation_from_msg, c.COMMAND.name: cv.command_from_msg,
                 c.TRUTH.name: cv.truth_from_msg}[topic.name]
