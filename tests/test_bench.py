@@ -48,3 +48,28 @@ def test_steal_monitor_reports_the_vm_steal_of_its_time(monkeypatch):
     n = len(mon.samples)
     assert f['steal_total_ms'] == pytest.approx(2 * (n - 1) * jiffy)
     assert 0 < f['steal_max_200ms_window_ms'] <= f['steal_total_ms']
+
+
+def test_the_table_of_the_published_figures_states_each_verdict():
+    """docs/benchmarks.json (what make bench wrote, plus the kept rows) as the table."""
+    import json
+    from pathlib import Path
+    from maglev_tools.bench_table import format_table, rows
+    res = json.loads((Path(__file__).parents[1] / 'docs' / 'benchmarks.json').read_text())
+    table = {r[0]: r for r in rows(res)}
+    assert table['lockstep speed (separate processes)'][3] == (
+        'met' if res['lockstep']['lockstep_sim_s_per_wall_s'] >= 1.5 else 'MISSED')
+    rt = table['realtime 1 kHz']
+    assert rt[3] == 'met' or rt[3].startswith('MISSED: ')
+    if res['realtime']['on_time_fraction'] < 0.99:
+        assert 'on time' in rt[3]
+    assert table['bag decoding'][3] == 'met' and table['analysis scaling'][3] == 'met'
+    text = format_table(list(table.values()))
+    assert text.count('\n') == len(table) + 1 and 'realtime 1 kHz, composed loop' in text
+
+
+def test_a_failed_benchmark_is_a_missed_row():
+    from maglev_tools.bench_table import rows
+    got = dict((r[0], r) for r in rows({'realtime': {'error': 'watchdog tripped'},
+                                         'lockstep': {'error': 'no plant'}}))
+    assert got['realtime 1 kHz'][3] == 'MISSED' and got['lockstep speed'][3] == 'MISSED'

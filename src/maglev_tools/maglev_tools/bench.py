@@ -370,7 +370,10 @@ def main(argv: list[str] | None = None) -> int:
               f'({time.perf_counter() - t:.0f} s)', flush=True)
     name = 'results.json' if not only else f'results-{"-".join(sorted(only))}.json'
     (root / name).write_text(json.dumps(results, indent=2))
-    print(f'\nresults: {root / name}')
+    from .bench_table import format_table, rows
+    table = format_table(rows(results))
+    (root / name).with_suffix('.md').write_text(table + '\n')
+    print(f'\n{table}\n\nresults: {root / name} (table: {(root / name).with_suffix(".md")})')
     return 0
 
 

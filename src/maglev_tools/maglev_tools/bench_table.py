@@ -1,0 +1,86 @@
+"""The table `make bench` prints: one row per benchmark with the figure, the target and a
+plain verdict (met / missed / report), from the results dictionary it writes as JSON."""
+from __future__ import annotations
+
+from typing import Any
+
+Row = tuple[str, str, str, str]    # benchmark, measured, target, verdict
+
+
+def _verdict(ok: bool) -> str:
+    return 'met' if ok else 'MISSED'
+
+
+def _realtime(name: str, r: dict) -> Row:
+    if 'on_time_fraction' not in r:
+        return name, f'error: {r.get("error", "?")[:80]}', '99 %, p99 1 ms, 0 lost', 'MISSED'
+    on = r['on_time_fraction']
+    p99 = r.get('median_latency_p99_ms', r.get('latency_p99_ms'))
+    p99_plant = r.get('median_plant_latency_p99_ms', r.get('plant_latency_p99_ms'))
+    lost = r.get('recorder_lost')
+    runs = r.get('runs', [r])
+    lev = sum(1 for x in runs if x.get('levitated'))
+    checks = {'on time': on >= 0.99,
+              'p99 (recorder)': p99 is not None and p99 <= 1.0,
+              'p99 (plant)': p99_plant is not None and p99_plant <= 1.0,
+              '0 lost': lost == 0}
+    missed = [k for k, ok in checks.items() if not ok]
+    measured = (f'{100 * on:.1f} % on time, p99 {p99:.2f} ms (recorder) / '
+                f'{p99_plant:.2f} ms (plant), lost {lost}, levitated {lev} of {len(runs)}')
+    return (name, measured, '>= 99 %, p99 <= 1 ms, 0 lost',
+            'met' if not missed else 'MISSED: ' + ', '.join(missed))
+
+
+def rows(res: dict[str, Any]) -> list[Row]:
+    """Table rows for the benchmarks present in ``res``."""
+    out: list[Row] = []
+    if 'model' in res:
+        m = res['model']
+        out.append(('model step', f'plant {m["model_step_us"]:.1f} us, observer + controller '
+                    f'{m["observer_controller_us"]:.1f} us', 'report', 'report'))
+    if 'offline' in res:
+        o = res['offline']
+        v = o['offline_sim_s_per_wall_s']
+        out.append(('offline simulation', f'{v:.0f} sim s / wall s', f'>= {o["target"]:g} '
+                    f'(aim {o["aim"]:g})', _verdict(v >= o['target'])))
+    if 'lockstep' in res:
+        ls = res['lockstep']
+        if 'lockstep_sim_s_per_wall_s' in ls:
+            v = ls['lockstep_sim_s_per_wall_s']
+            out.append(('lockstep speed (separate processes)', f'{v:.2f} sim s / wall s',
+                        f'>= {ls["target"]:g} (aim {ls["aim"]:g})', _verdict(v >= ls['target'])))
+            for k in ls.get('composed', {}):
+                out.append((f'lockstep, {k} composed', f'{ls[f"composed_{k}_sim_s_per_wall_s"]:.2f}'
+                            ' sim s / wall s', '(lever)', 'report'))
+        else:
+            out.append(('lockstep speed', f'error: {ls.get("error", "?")[:80]}', '>= 1.5',
+                        'MISSED'))
+    for key in [k for k in res if k.startswith('realtime')]:
+        name = 'realtime 1 kHz' + key[len('realtime'):].replace('_composed_', ', composed ')
+        out.append(_realtime(name, res[key]))
+    for key in [k for k in res if k.startswith('rate_limit')]:
+        r = res[key]
+        best = r.get('highest_rate_99_on_time_hz')
+        name = 'rate limit' + (f' ({r["compose"]})' if r.get('compose') else '')
+        out.append((name, f'{best:g} Hz' if best else 'none of the rates', 'report',
+                    'report'))
+    if 'decoding' in res:
+        d = res['decoding']
+        out.append(('bag decoding', f'{d["speedup"]:.1f}x faster than rosbags '
+                    f'({d["fast_s"]:.2f} s vs {d["generic_s"]:.1f} s)',
+                    f'>= {d["target_speedup"]:g}x', _verdict(d['speedup'] >= d['target_speedup'])))
+    if 'analysis' in res:
+        a = res['analysis']
+        t, m = a['time_ratio_10_to_1'], a['memory_ratio_10_to_1']
+        out.append(('analysis scaling', f'10 min / 1 min: time x{t:.1f}, memory x{m:.2f}',
+                    'time ~linear, memory flat', _verdict(t <= 20 and m <= 1.5)))
+    return out
+
+
+def format_table(table: list[Row]) -> str:
+    """A Markdown table (readable as plain text too)."""
+    head: Row = ('benchmark', 'measured', 'target', 'verdict')
+    widths = [max(len(r[i]) for r in [head, *table]) for i in range(4)]
+    line = lambda r: '| ' + ' | '.join(c.ljust(w) for c, w in zip(r, widths)) + ' |'  # noqa: E731
+    return '\n'.join([line(head), '|' + '|'.join('-' * (w + 2) for w in widths) + '|',
+                      *map(line, table)])
