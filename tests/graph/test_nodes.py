@@ -96,3 +96,33 @@ def test_realtime_short_run_levitates_and_reports_late_commands(tmp_path):
     assert on_time + late >= 3000 - warmup - 2   # every wall-clock tick counted
     assert final['watchdog'] == 'ok'
     print(f'realtime 3 s: on time {on_time}, late {late}, missing {final["commands_missing"]}')
+
+
+def test_a_failing_realtime_tick_ends_the_plant_with_an_error(monkeypatch):
+    """An exception in the wall-clock tick thread is not silent: ERROR diagnostics and
+    exit code 6 (EXIT_REASONS) instead of a node that stops ticking unseen."""
+    from maglev_msgs_py.runtime import StopNode
+    from maglev_plant.sim_node import PlantSimNode
+    from maglev_tools.bringup import EXIT_REASONS
+    monkeypatch.setenv('ROS_DOMAIN_ID', fresh_env()['ROS_DOMAIN_ID'])
+    rclpy.init(args=['--ros-args', '-p', 'mode:=realtime', '-p', 'duration:=1.0'])
+    try:
+        node = PlantSimNode()
+        sent = []
+        monkeypatch.setattr(node.diag, 'publish', lambda level, msg, **v: sent.append((level, msg)))
+
+        def broken(*args):
+            raise RuntimeError('model blew up')
+        monkeypatch.setattr(node.sim, 'advance', broken)
+        node.started = True
+        node._realtime_loop()                      # the thread's body, here synchronously
+        assert node.finished and node.tick_error == 'RuntimeError: model blew up'
+        with pytest.raises(StopNode) as stop_:
+            node._finish()
+        assert stop_.value.code == 6 and 'tick failed' in EXIT_REASONS[6]
+        assert sent[-1][1] == 'realtime tick failed: RuntimeError: model blew up'
+        from diagnostic_msgs.msg import DiagnosticStatus
+        assert sent[-1][0] == DiagnosticStatus.ERROR
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()

@@ -87,6 +87,7 @@ class PlantSimNode(Node):
         self._reported_trip = False
         self._reported_touch = False
         self._trip_wall: float | None = None
+        self.tick_error = ''            # why the realtime tick thread failed (empty: it did not)
         self._run_started: float | None = None
         self._gate = self.create_timer(0.05, self._startup)
         self.get_logger().info(f'plant_sim: rig {self.rig.name!r}, {self.mode}, '
@@ -212,6 +213,18 @@ class PlantSimNode(Node):
 
     # ------------------------------------------------------------------ realtime
     def _realtime_loop(self) -> None:
+        """The wall-clock tick (its own thread). An exception ends the run loudly: ERROR on
+        /diagnostics and exit code 6, instead of a node that stops ticking unseen."""
+        try:
+            self._tick()
+        except Exception as exc:         # noqa: BLE001: any failure of the tick is fatal
+            import traceback
+            self.tick_error = f'{type(exc).__name__}: {exc}'
+            self.get_logger().error(f'realtime tick failed at tick {self.sim.k}: '
+                                    f'{self.tick_error}\n{traceback.format_exc()}')
+            self.finished = True
+
+    def _tick(self) -> None:
         T = self.sim.period
         t_start = time.perf_counter()
         while not self.finished:
@@ -257,9 +270,10 @@ class PlantSimNode(Node):
 
     def _publish_diag(self, final: bool = False) -> None:
         h = self.hold
-        level = ERROR if h.tripped else (WARN if h.late or h.missing or self.sim.touching
-                                         else OK)
-        msg = ('watchdog tripped: zero voltage' if h.tripped else
+        level = ERROR if h.tripped or self.tick_error else (
+            WARN if h.late or h.missing or self.sim.touching else OK)
+        msg = (f'realtime tick failed: {self.tick_error}' if self.tick_error else
+               'watchdog tripped: zero voltage' if h.tripped else
                'touchdown on the stops' if self.sim.touching else
                'finished' if final else 'running')
         self.diag.publish(level, msg, mode=self.mode, tick=self.sim.k,
@@ -283,6 +297,8 @@ class PlantSimNode(Node):
             pub.wait_for_all_acked(Duration(seconds=2.0))  # nothing in flight is lost at exit
         self.get_logger().info(f'finished after {self.sim.k} ticks; late {self.hold.late}, '
                                f'missing {self.hold.missing}')
+        if self.tick_error:
+            raise StopNode(6)
         if self.hold.tripped and self.stop_after_trip:
             self.get_logger().error('ended after a watchdog trip (stop_after_trip)')
             raise StopNode(4)

@@ -26,7 +26,8 @@ FAIL_GRACE = 2.0   # s the rest keeps running after a node died: the plant's wat
                    # and its safe state is on record before everything stops
 EXIT_REASONS = {2: 'start-up error', 3: 'the graph did not come up',
                 4: 'watchdog tripped: no command within watchdog_periods',
-                5: 'recording failed (disk or I/O)'}
+                5: 'recording failed (disk or I/O)',
+                6: "the simulator's realtime tick failed (traceback in its log)"}
 
 
 class RunError(ValueError):
