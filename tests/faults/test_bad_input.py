@@ -18,9 +18,10 @@ HERE = Path(__file__).resolve().parent
 def test_nan_inf_and_wrong_lengths_are_rejected_and_counted(tmp_path):
     from faults.rogue import N_PER_TOPIC
     out, env = tmp_path / 'run', fresh_env()
-    # 10 s: the nodes report rejections with their diagnostics every 1000 samples, so the
-    # run must go on for a while after the rogue has sent (lockstep runs ~1.5x real time)
-    run = subprocess.Popen([sys.executable, '-m', 'maglev_tools.cli', 'run', '--duration', '10',
+    # 30 s: the nodes report rejections with their diagnostics every 1000 samples, so the
+    # run must go on after the rogue has sent. Lockstep runs ~1.5x real time, and a cold
+    # rogue (fresh clone) took ~6 s from start to sent: 10 s runs had ended by then
+    run = subprocess.Popen([sys.executable, '-m', 'maglev_tools.cli', 'run', '--duration', '30',
                             '--out', str(out), '--quiet'], env=env, stdout=subprocess.PIPE,
                            stderr=subprocess.PIPE, text=True)
     try:
