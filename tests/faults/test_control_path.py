@@ -18,13 +18,15 @@ from maglev_tools.bagread import read_bag
 from rosgraph import fresh_env, wait_for
 
 PERIODS = 50
+HORIZON = 30      # shorter than the watchdog: it decides when the trip comes
 
 
 def _realtime_run(out) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, '-m', 'maglev_tools.cli', 'run', '--mode', 'realtime', '--duration',
          '20', '--out', str(out), '--quiet', '--param',
-         f'plant_sim.watchdog_periods={PERIODS}'], env=fresh_env(),
+         f'plant_sim.watchdog_periods={PERIODS}', '--param',
+         f'controller.horizon_samples={HORIZON}'], env=fresh_env(),
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 

@@ -3,14 +3,17 @@ from __future__ import annotations
 
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import command_to_wire, sensor_status_from_msg, state_from_wire
+from maglev_msgs_py.convert import (command_horizon_to_wire, command_to_wire,
+                                    sensor_status_from_msg, state_from_wire)
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, accept, declare, publisher,
                                     run, subscribe)
-from maglev_msgs_py.types import Command
+from maglev_msgs_py.types import Command, CommandHorizon
 from maglev_plant.rig import load_rig
 
+from .horizon import DEFAULT_SAMPLES, CommandPredictor
 from .law import ZeroPowerLaw
 from .loading import gains_for
 
@@ -24,14 +27,22 @@ class ControllerNode(Node):
                           declare(self, 'poles_file', '', 'pole set for a start-up design'))
         alarm = declare(self, 'saturation_alarm', 0.1, 'saturation lasting this long [s] is '
                         'reported as an error', lo=1e-3, hi=3600.0)
+        horizon = declare(self, 'horizon_samples', DEFAULT_SAMPLES, 'length of the command '
+                          'horizon sent with each command [samples] (0: off); the plant '
+                          'side applies it while fresh commands are missing '
+                          '(docs/design.md, "Command horizon")', lo=0, hi=5000)
         self.core = ZeroPowerLaw(gains, int(round(alarm * gains.rate_hz)))
+        self.predictor = CommandPredictor(rig, gains, horizon)
+        self._horizon_ns = self.predictor.offsets * int(round(gains.period * 1e9))
         self.pub = publisher(self, JointState, c.COMMAND)
+        self.pub_horizon = publisher(self, JointTrajectory, c.COMMAND_HORIZON)
         subscribe(self, JointState, c.STATE, self._on_state, raw=True)
         subscribe(self, JointState, c.SENSOR_STATUS, self._on_status)
         self.fault_reason = ''
         self.diag = Diagnostics(self)
         self.last_stamp = -1
         self.last_msg: bytes | None = None
+        self.last_horizon: bytes | None = None
         self.count = self.rejected = self.duplicates = 0
         self.get_logger().info(f'controller: gains for rig {gains.rig_name!r} at '
                                f'{gains.rate_hz:g} Hz, limit +-{gains.dv_limit:g} V')
@@ -44,16 +55,22 @@ class ControllerNode(Node):
             self.duplicates += 1
             if s.stamp_ns == self.last_stamp and self.last_msg is not None:
                 self.pub.publish(self.last_msg)
+                self.pub_horizon.publish(self.last_horizon)
             return
         self.last_stamp = s.stamp_ns
         alarms = self.core.alarms
+        applied = self.core.d
         u = self.core.update(s.z)
         if self.core.alarms != alarms:
             self.get_logger().error(f'actuator saturated for {self.core.alarm_samples} samples '
                                     f'(saturation_alarm) at stamp {s.stamp_ns} ns')
             self._diag()
         self.last_msg = command_to_wire(Command(s.stamp_ns, u))
-        self.pub.publish(self.last_msg)
+        self.pub.publish(self.last_msg)          # the command first: the plant waits for it
+        self.predictor.observe(s.z)
+        self.last_horizon = command_horizon_to_wire(CommandHorizon(
+            s.stamp_ns, self._horizon_ns, self.predictor.predict(s.z, applied, self.core)))
+        self.pub_horizon.publish(self.last_horizon)
         self.count += 1
         if self.count % 1000 == 0:
             self._diag()
@@ -78,6 +95,9 @@ class ControllerNode(Node):
                           rate_hz=f'{self.diag.rate(self.count):.1f}',
                           saturated_samples=core.saturated_count, saturation_alarms=core.alarms,
                           safe_state=core.safe, rejected_messages=self.rejected,
+                          horizon_samples=self.predictor.samples,
+                          load_estimate=f'{self.predictor.load[0]:.1f} N, '
+                                        f'{self.predictor.load[1]:.1f} N*m',
                           duplicates=self.duplicates)
 
 

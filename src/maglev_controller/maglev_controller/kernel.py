@@ -160,3 +160,76 @@ def law_update(ls, K, limit, alarm_samples, z_hat, u):  # pragma: no cover - com
         ls[9] = 0.0
     if ls[9] == alarm_samples:
         ls[10] += 1.0
+
+
+# --------------------------------------------------------------------- command horizon
+# load estimator state ``hs``: the load estimate [F_y, M_z] (low-passed) and the previous
+# velocity estimate, named by these slots.
+HS_LOAD, HS_V_PREV, HS_SEEN, N_HS = slice(0, 2), slice(2, 4), 4, 5
+
+
+@njit(cache=True)
+def load_estimate(hs, z, W, T, alpha):  # pragma: no cover - compiled
+    """Update the low-passed load estimate in ``hs`` from the estimate ``z`` (8,).
+
+    ``W`` (2, 8) maps ``[Δi, ẏ, ẏ_prev, y]`` to the load [F_y, M_z] that balances them:
+    the generalised force ``M·ÿ + C·ẏ + K·y − k_i·Δi`` (ÿ from the velocity difference),
+    mapped back to the centre of gravity."""
+    if hs[4] == 0.0:
+        hs[2], hs[3], hs[4] = z[2], z[3], 1.0
+    for r in range(2):
+        raw = (W[r, 0] * z[0] + W[r, 1] * z[1] + W[r, 2] * z[2] + W[r, 3] * z[3]
+               + W[r, 4] * hs[2] + W[r, 5] * hs[3] + W[r, 6] * z[6] + W[r, 7] * z[7])
+        hs[r] += alpha * (raw - hs[r])
+    hs[2], hs[3] = z[2], z[3]
+
+
+@njit(cache=True)
+def horizon_predict(hs, z_hat, d, ls, K, Phi, Gam, Gw, Bias, limit, offsets,
+                    out):  # pragma: no cover - compiled
+    """The commands the law would send at the sample offsets ``offsets`` (ascending, ≥ 1)
+    if no new measurement came: the closed loop ``ξ ← Φ·ξ + Γ·u + Γ_w·ŵ``, ``u = −K·ξ``
+    (clipped) of the design model from ``ξ = [z − bias(ŵ); d]``, with the load estimate
+    ``ŵ`` held. ``d`` is the command applied during the sample (the law's input), ``ls``
+    the law's state (integral offset, safe state). The observer's known steady-state bias
+    under a load (it is blind to the load) is removed from the start state first.
+    ``out`` (n, 2) [V]."""
+    n = offsets.shape[0]
+    if ls[11] != 0.0:                  # safe state: zero from now on
+        for j in range(n):
+            out[j, 0], out[j, 1] = 0.0, 0.0
+        return
+    xi = np.empty(10)
+    nxt = np.empty(10)
+    for i in range(8):
+        xi[i] = z_hat[i]
+    xi[4] -= ls[2]
+    xi[5] -= ls[3]
+    for i in range(4):                 # bias rows: vy_a, vy_b, y_a, y_b
+        e = Bias[i, 0] * hs[0] + Bias[i, 1] * hs[1]
+        xi[2 + i if i < 2 else 4 + i] += e
+    xi[8], xi[9] = d[0], d[1]
+    u = np.empty(2)
+    step = 0
+    for j in range(n):
+        while True:
+            for r in range(2):
+                acc = 0.0
+                for c in range(10):
+                    acc += K[r, c] * xi[c]
+                v = -acc
+                if v > limit:
+                    v = limit
+                elif v < -limit:
+                    v = -limit
+                u[r] = v
+            if step == offsets[j]:
+                break
+            for i in range(10):
+                acc = Gam[i, 0] * u[0] + Gam[i, 1] * u[1] + Gw[i, 0] * hs[0] + Gw[i, 1] * hs[1]
+                for c in range(10):
+                    acc += Phi[i, c] * xi[c]
+                nxt[i] = acc
+            xi[:] = nxt
+            step += 1
+        out[j, 0], out[j, 1] = u[0], u[1]

@@ -44,6 +44,11 @@ class ZeroPowerLaw:
     safe = property(lambda self: bool(self.ls[11]), doc='latched in the safe state')
 
     @property
+    def gain_matrix(self) -> np.ndarray:
+        """K (2, 10) of ``u = −K·[z; d]`` (read-only view)."""
+        return self._K
+
+    @property
     def alarm(self) -> bool:
         """True while the current saturation has lasted the alarm time or longer."""
         return self.saturated_run >= self.alarm_samples

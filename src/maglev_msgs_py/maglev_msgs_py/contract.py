@@ -58,6 +58,12 @@ SENSOR_STATUS = Topic('sensor_status', 'sensor_msgs/msg/JointState', SENSOR_STAT
                       'observer: position readings it did not use (coasting) and the latched '
                       'sensor fault; sent while any is set and once when all clear, stamp = '
                       'the measurement')
+COMMAND_HORIZON = Topic('command_horizon', 'trajectory_msgs/msg/JointTrajectory',
+                        COMMAND_CHANNELS, ('V', 'V'), CONTROL_QOS,
+                        'the controller\'s predicted next commands if no new measurement '
+                        'came: joint_names dv_a, dv_b; point j = the answer to the sample '
+                        'at stamp + time_from_start (positions only); one per command, after '
+                        'it, stamp = the measurement answered (empty points: horizon off)')
 LOAD = Topic('load', 'geometry_msgs/msg/WrenchStamped', ('force_y', 'torque_z'),
              ('N', 'N*m'), CONTROL_QOS, 'applied load, equivalent wrench at the centre of '
              'gravity, stamp = the sample it applies from')
@@ -71,7 +77,8 @@ CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', (), (), QosSpec(depth=1000),
 PARAMETER_EVENTS = Topic('/parameter_events', 'rcl_interfaces/msg/ParameterEvent', (), (),
                          QosSpec(depth=1000), 'parameter changes of every node')
 
-RIG_TOPICS = (MEASUREMENT, STATE, INNOVATION, COMMAND, LOAD, TRUTH, SENSOR_STATUS)
+RIG_TOPICS = (MEASUREMENT, STATE, INNOVATION, COMMAND, COMMAND_HORIZON, LOAD, TRUTH,
+              SENSOR_STATUS)
 ALL_TOPICS = RIG_TOPICS + (DIAGNOSTICS, CLOCK, PARAMETER_EVENTS)
 
 

@@ -21,8 +21,8 @@ from sensor_msgs.msg import JointState
 
 from . import contract as c
 from . import wire
-from .types import (Command, Innovation, Load, Measurement, SensorStatus, StateEstimate,
-                    Truth)
+from .types import (Command, CommandHorizon, Innovation, Load, Measurement, SensorStatus,
+                    StateEstimate, Truth)
 
 
 class InterfaceError(ValueError):
@@ -115,6 +115,89 @@ def command_to_wire(cmd: Command) -> bytes:
 
 def command_from_wire(raw: bytes) -> Command:
     return Command(*_from_wire(c.COMMAND, raw))
+
+
+MAX_HORIZON_POINTS = 10_000
+
+
+class _HorizonWires:
+    """Templates of the command horizon, one per set of point times (the publisher's
+    configuration; a receiver learns it from the first message of a layout)."""
+
+    def __init__(self) -> None:
+        self.by_times: dict[tuple[int, ...], wire.TrajectoryWire] = {}
+        self.last: wire.TrajectoryWire | None = None
+
+    def get(self, times_ns) -> wire.TrajectoryWire:
+        key = tuple(int(t) for t in times_ns)
+        w = self.by_times.get(key)
+        if w is None:
+            if len(self.by_times) > 16:
+                self.by_times.clear()
+            w = self.by_times[key] = wire.TrajectoryWire(c.COMMAND_CHANNELS, c.FRAME_ID, key)
+        self.last = w
+        return w
+
+
+_HORIZON_WIRES = _HorizonWires()
+
+
+def command_horizon_to_wire(h: CommandHorizon) -> bytes:
+    return _HORIZON_WIRES.get(h.offsets_ns).encode(h.stamp_ns, h.dv)
+
+
+def command_horizon_from_wire(raw: bytes) -> CommandHorizon:
+    w = _HORIZON_WIRES.last
+    got = w.decode(raw) if w is not None else None
+    if got is None:
+        from trajectory_msgs.msg import JointTrajectory
+        h = command_horizon_from_msg(_deserialize(raw, JointTrajectory, 'command_horizon'))
+        _HORIZON_WIRES.get(h.offsets_ns)      # the layout of this publisher, for next time
+        return h
+    return _horizon(got[0], np.array(w.times_ns, dtype=np.int64), got[1])
+
+
+def command_horizon_to_msg(h: CommandHorizon):
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    msg = JointTrajectory()
+    msg.header.stamp = ns_to_stamp(h.stamp_ns)
+    msg.header.frame_id = c.FRAME_ID
+    msg.joint_names = list(c.COMMAND_CHANNELS)
+    for t, dv in zip(h.offsets_ns, h.dv):
+        sec, nsec = divmod(int(t), 1_000_000_000)
+        msg.points.append(JointTrajectoryPoint(positions=[float(v) for v in dv],
+                                               time_from_start=Duration(sec=sec, nanosec=nsec)))
+    return msg
+
+
+def command_horizon_from_msg(msg) -> CommandHorizon:
+    what = 'command_horizon'
+    names = tuple(msg.joint_names)
+    if names != c.COMMAND_CHANNELS:
+        raise InterfaceError(f'{what}: joint_names {names} != {c.COMMAND_CHANNELS}')
+    if len(msg.points) > MAX_HORIZON_POINTS:
+        raise InterfaceError(f'{what}: {len(msg.points)} points; at most '
+                             f'{MAX_HORIZON_POINTS}')
+    dv = np.zeros((len(msg.points), 2))
+    times = np.zeros(len(msg.points), dtype=np.int64)
+    for j, p in enumerate(msg.points):
+        if len(p.positions) != 2:
+            raise InterfaceError(f'{what}: point {j} has {len(p.positions)} positions, '
+                                 f'expected 2 (dv_a, dv_b)')
+        dv[j] = p.positions
+        times[j] = int(p.time_from_start.sec) * 1_000_000_000 + int(p.time_from_start.nanosec)
+    return _horizon(stamp_to_ns(msg.header.stamp), times, dv)
+
+
+def _horizon(stamp_ns: int, times_ns: np.ndarray, dv: np.ndarray) -> CommandHorizon:
+    what = 'command_horizon'
+    if not np.all(np.isfinite(dv)):
+        raise InterfaceError(f'{what}: non-finite value in the points')
+    if len(times_ns) and (times_ns[0] <= 0 or np.any(np.diff(times_ns) <= 0)):
+        raise InterfaceError(f'{what}: time_from_start must be positive and increase from '
+                             f'point to point')
+    return CommandHorizon(stamp_ns, times_ns, dv)
 
 
 def truth_to_wire(t: Truth) -> bytes:

@@ -36,6 +36,17 @@ class Command:
 
 
 @dataclass
+class CommandHorizon:
+    stamp_ns: int             # the measurement answered (as the command's)
+    offsets_ns: np.ndarray    # (n,) int: point j answers the sample at stamp + offsets_ns[j]
+    dv: np.ndarray            # (n, 2) V: dv_a, dv_b
+
+    def offsets(self, period_ns: int) -> np.ndarray:
+        """The points' sample offsets (int, ascending, ≥ 1) at the loop period [ns]."""
+        return np.rint(self.offsets_ns / period_ns).astype(np.int64)
+
+
+@dataclass
 class Load:
     stamp_ns: int
     force_y: float            # N, at the centre of gravity

@@ -133,3 +133,58 @@ class ClockWire:
             return None
         sec, nsec = _STAMP.unpack_from(raw, 4)
         return sec * _NS + nsec
+
+
+class TrajectoryWire:
+    """trajectory_msgs/JointTrajectory with these joint names, frame id and point times
+    (``time_from_start`` [ns]); each point has ``len(names)`` positions and empty
+    velocities, accelerations and efforts. Only the stamp and the positions change."""
+
+    def __init__(self, names: tuple[str, ...], frame_id: str, times_ns) -> None:
+        b = _Builder()
+        b.header(frame_id)
+        b.u32(len(names))
+        for name in names:
+            b.string(name)
+        times = [int(t) for t in times_ns]
+        b.u32(len(times))
+        self.offsets: list[int] = []
+        for t in times:
+            b.u32(len(names))
+            self.offsets.append(b.doubles(len(names)))
+            b.u32(0), b.u32(0), b.u32(0)
+            sec, nsec = _stamp(t)
+            b.buf += struct.pack('<iI', sec, nsec)
+        self.template = bytes(b.buf)
+        self.times_ns = tuple(times)
+        self.n, self.m = len(times), len(names)
+        mask = np.ones(len(self.template), dtype=bool)
+        mask[4:12] = False
+        for off in self.offsets:
+            mask[off:off + 8 * self.m] = False
+        self._fixed = np.flatnonzero(mask)
+        self._ref = np.frombuffer(self.template, np.uint8)[self._fixed]
+        self._pos = (np.array(self.offsets, dtype=np.int64)[:, None]
+                     + 8 * np.arange(self.m)[None, :])
+
+    def encode(self, stamp_ns: int, values) -> bytes:
+        """The message with ``stamp_ns`` [ns] and positions ``values`` (n, m)."""
+        v = np.asarray(values, dtype='<f8')
+        if v.shape != (self.n, self.m):
+            raise ValueError(f'expected ({self.n}, {self.m}) values, got shape {v.shape}')
+        buf = bytearray(self.template)
+        _STAMP.pack_into(buf, 4, *_stamp(stamp_ns))
+        view = np.frombuffer(buf, np.uint8)
+        view[self._pos.ravel()[:, None] + np.arange(8)] = v.reshape(-1, 1).view(np.uint8)
+        return bytes(buf)
+
+    def decode(self, raw: bytes) -> tuple[int, np.ndarray] | None:
+        """(stamp [ns], positions (n, m)) if ``raw`` has this layout, else None."""
+        if len(raw) != len(self.template) or raw[:2] != CDR_LE[:2]:
+            return None
+        arr = np.frombuffer(raw, np.uint8)
+        if not np.array_equal(arr[self._fixed], self._ref):
+            return None
+        sec, nsec = _STAMP.unpack_from(raw, 4)
+        pos = arr[self._pos.ravel()[:, None] + np.arange(8)].copy().view('<f8')
+        return sec * _NS + nsec, pos.reshape(self.n, self.m)

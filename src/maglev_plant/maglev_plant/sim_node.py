@@ -15,9 +15,11 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import (clock_to_wire, command_from_wire, load_from_wire,
+from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
+                                    command_horizon_from_wire, load_from_wire,
                                     measurement_to_wire, truth_to_wire)
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, accept, declare,
                                     publisher, run, subscribe)
@@ -26,7 +28,7 @@ from maglev_msgs_py.types import Measurement, Truth
 from .latency import LoopLatency
 from .rig import load_rig
 from .simulator import Simulator
-from .watchdog import CommandHold
+from .watchdog import CommandHold, parse_command_faults
 
 
 class PlantSimNode(Node):
@@ -44,6 +46,13 @@ class PlantSimNode(Node):
                      'watchdog to zero voltage', lo=1, hi=100000)
         self.wait_for_load = declare(self, 'wait_for_load', False,
                                      'lockstep: also wait for the load of each sample')
+        self.wait_for_horizon = declare(self, 'wait_for_horizon', True,
+                                        'lockstep: also wait for the command horizon of '
+                                        'each sample (the controller sends one with every '
+                                        'command, empty when it is off)')
+        drops = declare(self, 'command_faults', [''], 'treat the commands (and horizons) '
+                        'answering these samples as missing, as in a stall of the computer '
+                        'side: drop:START:DURATION [s] (docs/reliability.md)')
         self.wait_recorder = declare(self, 'wait_recorder', False,
                                      'wait for a recorder on every topic before starting')
         self.clock_divider = declare(self, 'clock_divider', 1, 'publish /clock every n-th '
@@ -64,12 +73,16 @@ class PlantSimNode(Node):
         self.sim = Simulator(self.rig, seed, rate or None, [f for f in faults if f])
         self.n_ticks = int(round(self.duration / self.sim.period)) if self.duration else 0
         self.hold = CommandHold(self.sim.period_ns, wd)
+        self.drops = parse_command_faults([d for d in drops if d], self.sim.period)
+        self._answered_k = self._horizon_k = -1   # newest sample answered (dropped too)
         self.latency = LoopLatency()      # measurement published -> its command received
         self.pub_meas = publisher(self, JointState, c.MEASUREMENT)
         self.pub_truth = publisher(self, JointState, c.TRUTH)
         self.pub_clock = publisher(self, Clock, c.CLOCK)
         self.sub_cmd = subscribe(self, JointState, c.COMMAND, self._on_command, raw=True)
         self.sub_load = subscribe(self, WrenchStamped, c.LOAD, self._on_load, raw=True)
+        self.sub_horizon = subscribe(self, JointTrajectory, c.COMMAND_HORIZON,
+                                     self._on_horizon, raw=True)
         self.diag = Diagnostics(self, 'maglev_rig/sim')
         self.loads: dict[int, np.ndarray] = {}
         self.load_now = np.zeros(2)
@@ -103,8 +116,10 @@ class PlantSimNode(Node):
                and self.pub_truth.get_subscription_count() >= rec
                and self.pub_clock.get_subscription_count() >= load + rec
                and self.sub_cmd.get_publisher_count() >= 1
+               and self.sub_horizon.get_publisher_count() >= (1 if self.wait_for_horizon else 0)
                and self.sub_load.get_publisher_count() >= load)
-        graph = {c.STATE: 1 + rec, c.INNOVATION: rec, c.COMMAND: 1 + rec, c.LOAD: load + rec}
+        graph = {c.STATE: 1 + rec, c.INNOVATION: rec, c.COMMAND: 1 + rec, c.LOAD: load + rec,
+                 c.COMMAND_HORIZON: rec}
         return own and all(self.count_subscribers(self._abs(t)) >= n for t, n in graph.items())
 
     def _abs(self, topic: c.Topic) -> str:
@@ -140,11 +155,29 @@ class PlantSimNode(Node):
         cmd = accept(self, command_from_wire, raw, 'command')
         if cmd is None:
             return
+        k = int(round(cmd.stamp_ns / self.sim.period_ns))
         with self.lock:
-            self.latency.answered(int(round(cmd.stamp_ns / self.sim.period_ns)), now)
-            self.hold.offer(cmd.stamp_ns, cmd.dv)
+            self.latency.answered(k, now)
+            self._answered_k = max(self._answered_k, k)
+            if not self._dropped(k):
+                self.hold.offer(cmd.stamp_ns, cmd.dv)
             if self.paced:
                 self._try_advance()
+
+    def _on_horizon(self, raw: bytes) -> None:
+        h = accept(self, command_horizon_from_wire, raw, 'command_horizon')
+        if h is None:
+            return
+        k = int(round(h.stamp_ns / self.sim.period_ns))
+        with self.lock:
+            self._horizon_k = max(self._horizon_k, k)
+            if not self._dropped(k):
+                self.hold.offer_horizon(h.stamp_ns, h.offsets(self.sim.period_ns), h.dv)
+            if self.paced:
+                self._try_advance()
+
+    def _dropped(self, k: int) -> bool:
+        return any(a <= k < b for a, b in self.drops)
 
     @property
     def paced(self) -> bool:
@@ -169,7 +202,9 @@ class PlantSimNode(Node):
             k = self.sim.k
             if not self.started or self.finished:
                 return
-            if not (self.hold.has(k) or self._missing_k == k):
+            answered = self._answered_k >= k and (self._horizon_k >= k
+                                                  or not self.wait_for_horizon)
+            if not (answered or self._missing_k == k):
                 return
             if self.wait_for_load and k not in self.loads:
                 return
@@ -280,6 +315,8 @@ class PlantSimNode(Node):
                           samples_published=self.published, rate_hz=f'{self.diag.rate(self.sim.k):.1f}',
                           commands_on_time=h.on_time, commands_late=h.late,
                           commands_missing=h.missing, commands_stale=h.stale,
+                          commands_on_horizon=h.on_horizon,
+                          horizon_longest_run=h.horizon_longest,
                           watchdog=('tripped at tick %d' % h.tripped_at) if h.tripped else 'ok',
                           newest_command_sample=h.newest_k if h.newest_k is not None else -1,
                           rejected_messages=self.rejected, touchdowns=self.sim.touchdowns,

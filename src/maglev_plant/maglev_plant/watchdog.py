@@ -1,15 +1,25 @@
-"""Command hold and watchdog (no ROS), shared by the simulator and the hardware driver.
+"""Command hold, command horizon and watchdog (no ROS), shared by the simulator, the
+hardware driver and the board emulator.
 
 During tick k (``[t_k, t_k+1)``) the plant applies the command that answers sample k-1:
-the one-sample computation delay of the design. If it has not arrived, the newest older
-command is held (counted late); a command that never arrives is counted missing. When the
-held command is ``max_age`` or more periods old the watchdog trips: the safe state is zero
+the one-sample computation delay of the design. If it has not arrived (counted late), the
+plant applies the controller's own prediction of it: the newest **command horizon**
+(:mod:`maglev_controller.horizon`) whose base sample is at least as new as the newest
+command and that reaches k-1, linearly interpolated between its points (counted
+``on_horizon``). Without one, the newest older command is held. A command that never
+arrives is counted missing. The watchdog trips when the newest command is ``max_age``
+periods old or more and no horizon covers the tick (so never before the horizon is used
+up; between a horizon's end and ``max_age`` its last point is held): the safe state is zero
 differential voltage, latched until the node restarts (a platform that dropped onto its
 stops is not re-levitated automatically).
 """
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
+
+KEEP_HORIZONS = 8   # the newest horizons kept: the one a tick needs may not be the newest
 
 
 class CommandHold:
@@ -19,6 +29,10 @@ class CommandHold:
         self._recent: dict[int, np.ndarray] = {}
         self.newest_k: int | None = None
         self.on_time = self.late = self.missing = self.stale = 0
+        self.on_horizon = 0          # ticks that ran on a horizon point
+        self.horizon_run = 0         # ticks in a row on the horizon, now
+        self.horizon_longest = 0     # the longest such run [ticks]
+        self._horizons: deque[tuple[int, np.ndarray, np.ndarray]] = deque(maxlen=KEEP_HORIZONS)
         self.tripped = False
         self.tripped_at: int | None = None
 
@@ -36,31 +50,91 @@ class CommandHold:
             del self._recent[old]
         return True
 
+    def offer_horizon(self, stamp_ns: int, offsets, dv) -> bool:
+        """The controller's predicted answers to samples ``base + offsets`` (ascending
+        sample offsets ≥ 1; ``dv`` (n, 2) [V]), predicted at the sample ``stamp_ns``.
+        False if older than the horizon held (kept: the newer one)."""
+        k = int(round(stamp_ns / self.period_ns))
+        if self._horizons and k <= self._horizons[-1][0]:
+            return False
+        self._horizons.append((k, np.asarray(offsets, dtype=np.int64),
+                               np.asarray(dv, dtype=float).reshape(-1, 2)))
+        return True
+
     def has(self, k: int) -> bool:
         """True once the command answering sample k arrived."""
         return self.newest_k is not None and self.newest_k >= k
 
     def applied(self, k: int) -> np.ndarray:
         """Voltages to hold during tick k."""
-        if self.tripped:
-            return np.zeros(2)
-        if k == 0:
+        if self.tripped or k == 0:
+            self.horizon_run = 0
             return np.zeros(2)
         target = k - 1
         older = [j for j in self._recent if j <= target]
-        if not older:
-            if k > self.max_age:
-                self._trip(k)
-            return np.zeros(2)
-        j = max(older)
+        j = max(older) if older else None
         if j == target:
             self.on_time += 1
-        else:
+            self.horizon_run = 0
+            return self._recent[j]
+        if j is not None:
             self.late += 1
-            if target - j >= self.max_age:
-                self._trip(k)
-                return np.zeros(2)
-        return self._recent[j]
+        horizon = self._horizon_for(target, j)
+        if horizon is not None:
+            base, offs, dv = horizon
+            o = target - base
+            if 1 <= o <= offs[-1]:
+                self.on_horizon += 1
+                self.horizon_run += 1
+                self.horizon_longest = max(self.horizon_longest, self.horizon_run)
+                return _interpolate(offs, dv, o)
+        self.horizon_run = 0
+        if (j is None and k > self.max_age) or (j is not None and target - j >= self.max_age):
+            self._trip(k)
+            return np.zeros(2)
+        if horizon is not None:
+            return horizon[2][-1]                  # past the horizon: its last point
+        return self._recent[j] if j is not None else np.zeros(2)
+
+    def _horizon_for(self, target: int, newest: int | None):
+        """The newest horizon predicted at or before ``target`` and not older than the
+        newest command (``None`` if there is none, or it has no points)."""
+        for base, offs, dv in reversed(self._horizons):
+            if base <= target:
+                if (newest is not None and base < newest) or not len(offs):
+                    return None
+                return base, offs, dv
+        return None
 
     def _trip(self, k: int) -> None:
         self.tripped, self.tripped_at = True, k
+
+
+def _interpolate(offs: np.ndarray, dv: np.ndarray, o: int) -> np.ndarray:
+    """The horizon's value at sample offset ``o`` (1 <= o <= offs[-1]): linear between
+    points, the first point held before it."""
+    i = int(np.searchsorted(offs, o))
+    if offs[i] == o or i == 0:
+        return dv[i]
+    w = (o - offs[i - 1]) / (offs[i] - offs[i - 1])
+    return (1 - w) * dv[i - 1] + w * dv[i]
+
+
+def parse_command_faults(specs: list[str], period: float) -> list[tuple[int, int]]:
+    """``drop:START:DURATION`` [s] -> sample windows ``[k0, k1)`` whose answers are treated
+    as missing; raises ValueError naming the spec and the fix."""
+    out = []
+    for spec in specs:
+        parts = spec.split(':')
+        try:
+            if len(parts) != 3 or parts[0] != 'drop':
+                raise ValueError
+            start, dur = float(parts[1]), float(parts[2])
+            if not (start >= 0 and dur > 0 and np.isfinite(start + dur)):
+                raise ValueError
+        except ValueError:
+            raise ValueError(f'command_faults: {spec!r} is not drop:START:DURATION with '
+                             f'START >= 0 and DURATION > 0 in seconds, e.g. drop:2.0:0.15'
+                             ) from None
+        out.append((int(round(start / period)), int(round((start + dur) / period))))
+    return out

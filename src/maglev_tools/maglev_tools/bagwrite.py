@@ -22,7 +22,7 @@ from maglev_msgs_py.contract import QosSpec
 
 CONTEXT_FILE = 'run_context.yaml'
 # per-sample topics: one message per loop period, so a missing stamp is a lost message
-_PER_SAMPLE = ('measurement', 'state', 'innovation', 'command', 'truth')
+_PER_SAMPLE = ('measurement', 'state', 'innovation', 'command', 'command_horizon', 'truth')
 
 
 def rosbags_qos(spec: QosSpec) -> Qos:

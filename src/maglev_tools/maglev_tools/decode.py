@@ -40,6 +40,9 @@ def decoder_for(conn, key: str, mode: str = 'generic') -> Callable[[bytes, int],
         return load
     if key == c.CLOCK.name:
         return lambda raw, t: (t, _ns(des(raw, msgtype).clock), (), ())
+    if key == c.COMMAND_HORIZON.name:     # the stamp only (header first: bytes 4-12)
+        from .bagwrite import header_stamp_ns
+        return lambda raw, t: (t, header_stamp_ns(raw), (), ())
     if key == c.DIAGNOSTICS.name:
         def diag(raw, t):
             m = des(raw, msgtype)

@@ -40,16 +40,27 @@ class SimResult:
     saturated: np.ndarray  # (N,) bool
     valid: np.ndarray      # (N, 2) bool: position reading used by the observer
     fault: np.ndarray      # (N,) bool: sensor fault declared (controller in safe state)
+    # with command drops only (the plant side's hold, see simulate):
+    on_horizon: np.ndarray | None = None   # (N,) bool: tick k ran on a horizon point
+    touching: np.ndarray | None = None     # (N,) bool: on a stop after tick k
+    tripped_at: int | None = None          # tick of the watchdog trip (None: no trip)
 
 
 def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
              duration: float | None = None, progress: bool = False,
              sensor_faults: tuple[str, ...] = (), limits: SensorLimits | None = None,
-             compiled: bool = True) -> SimResult:
+             compiled: bool = True, command_drops: tuple[tuple[float, float], ...] = (),
+             horizon: int = 0, watchdog_periods: int = 100) -> SimResult:
     """Run the closed loop for ``duration`` [s] (default: the scenario's), optionally with
     sensor faults (:mod:`maglev_plant.sensor_faults`). A missing sample gets no command:
     the previous one is held, as the plant does in the graph. ``compiled=False`` forces
-    the Python loop (the compiled one has no progress bar: it is done in seconds)."""
+    the Python loop (the compiled one has no progress bar: it is done in seconds).
+
+    ``command_drops``: ``(start, duration)`` windows [s] in which the controller's answers
+    (and its command horizons) never reach the plant, as in a stall of the computer side;
+    the plant side then runs as in the graph: the plant's :class:`CommandHold` with its
+    watchdog (``watchdog_periods``) and the controller's horizon of ``horizon`` samples
+    (0: plain hold), :mod:`maglev_controller.horizon`."""
     T = gains.period
     n = int(round((scenario.duration if duration is None else duration) / T))
     plant = PlantModel(rig)
@@ -62,6 +73,9 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
     out = SimResult(np.arange(n) * T, np.zeros((n, 14)), np.zeros((n, 6)), np.zeros((n, 8)),
                     np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n, bool),
                     np.zeros((n, 2), bool), np.zeros(n, bool))
+    if command_drops:
+        return _simulate_plant_side(plant, sensors, obs, law, player, x, out, T, rig, gains,
+                                    command_drops, horizon, watchdog_periods)
     if compiled and not faults.faults and plant._kernel is not None:
         loads = np.array([player.load(k) for k in range(n)]).reshape(n, 2)
         noise = sensors.rng.standard_normal((n, 6))   # the same stream as per-sample draws
@@ -97,6 +111,42 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
         out.fault[k] = obs.monitor.fault
         x = plant.step(x, T, applied[0], applied[1], w[0], w[1])
         applied = u
+    return out
+
+
+def _simulate_plant_side(plant, sensors, obs, law, player, x, out, T, rig, gains, drops,
+                         horizon, watchdog_periods):
+    """The loop with the plant side's command hold, horizon and watchdog (see simulate)."""
+    from maglev_controller.horizon import CommandPredictor
+    from maglev_plant.watchdog import CommandHold
+    period_ns = int(round(T * 1e9))
+    hold = CommandHold(period_ns, watchdog_periods)
+    pred = CommandPredictor(rig, gains, horizon)
+    gone = [(int(round(a / T)), int(round((a + d) / T))) for a, d in drops]
+    out.on_horizon = np.zeros(len(out.t), bool)
+    out.touching = np.zeros(len(out.t), bool)
+    for k in range(len(out.t)):
+        w = player.load(k)
+        m = sensors.to_si(sensors.counts(x))
+        z, _ = obs.update(Measurement(0, m).vector())
+        if obs.monitor.fault:
+            law.enter_safe_state()
+        d = law.d
+        u = law.update(z)
+        pred.observe(z)
+        before = hold.on_horizon
+        dv = hold.applied(k)        # tick k applies the answer to k-1: before u_k arrives
+        out.on_horizon[k] = hold.on_horizon > before
+        if not any(a <= k < b for a, b in gone):
+            hold.offer(k * period_ns, u)
+            hold.offer_horizon(k * period_ns, pred.offsets, pred.predict(z, d, law))
+        out.valid[k] = obs.valid
+        out.truth[k], out.meas[k], out.z_hat[k], out.u[k], out.load[k] = x, m, z, u, w
+        out.saturated[k] = law.saturated
+        out.fault[k] = obs.monitor.fault
+        x = plant.step(x, T, dv[0], dv[1], w[0], w[1])
+        out.touching[k] = plant.touching(x)
+    out.tripped_at = hold.tripped_at
     return out
 
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from maglev_msgs_py import contract as c
 
-PER_SAMPLE = (c.MEASUREMENT, c.STATE, c.INNOVATION, c.COMMAND, c.TRUTH)
+PER_SAMPLE = (c.MEASUREMENT, c.STATE, c.INNOVATION, c.COMMAND, c.COMMAND_HORIZON, c.TRUTH)
 
 
 class Percentiles:
@@ -126,8 +126,11 @@ class Timing:
         plant = [d for d in diagnostics if d['name'].endswith(('plant_sim', 'hardware_driver'))]
         if plant:
             v = plant[-1]['values']
-            out['commands'] = {k: int(v[f'commands_{k}']) for k in ('on_time', 'late', 'missing')
+            out['commands'] = {k: int(v[f'commands_{k}'])
+                               for k in ('on_time', 'late', 'missing', 'on_horizon')
                                if f'commands_{k}' in v}
+            if 'horizon_longest_run' in v:      # ticks in a row on the command horizon
+                out['horizon_longest_run'] = int(v['horizon_longest_run'])
             n = sum(out['commands'].get(k, 0) for k in ('on_time', 'late'))
             out['on_time_fraction'] = out['commands'].get('on_time', 0) / n if n else None
             out['watchdog'] = v.get('watchdog')

@@ -1,0 +1,168 @@
+"""The predictive command horizon: the controller's prediction, the plant side's hold
+that applies it, its wire form, and the ride-through it buys (offline, deterministic)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from maglev_controller.design import discretize
+from maglev_controller.horizon import DEFAULT_SAMPLES, CommandPredictor, horizon_offsets
+from maglev_controller.law import ZeroPowerLaw
+from maglev_plant.linear import linear_model
+from maglev_plant.scenario import load_scenario
+from maglev_plant.watchdog import CommandHold, parse_command_faults
+from maglev_tools.offline import simulate
+
+NS = 1_000_000      # 1 ms period
+
+
+@pytest.mark.parametrize('samples, expected', [
+    (0, []), (3, [1, 2, 3]), (12, list(range(1, 11)) + [12]),
+    (20, list(range(1, 11)) + [15, 20])])
+def test_horizon_offsets(samples, expected):
+    assert horizon_offsets(samples).tolist() == expected
+
+
+def _hold_with_horizon():
+    h = CommandHold(NS, max_age=5)
+    h.offer(10 * NS, [1.0, -1.0])
+    offs = np.array([1, 2, 4, 8])
+    h.offer_horizon(10 * NS, offs, np.array([[2, 0], [3, 0], [5, 0], [9, 0]], float))
+    return h
+
+
+def test_hold_applies_the_horizon_interpolated_while_commands_are_missing():
+    h = _hold_with_horizon()
+    assert_allclose(h.applied(11), [1.0, -1.0])        # on time: the answer to 10
+    got = [h.applied(k)[0] for k in range(12, 20)]     # answers to 11..18 never came
+    assert_allclose(got, [2, 3, 4, 5, 6, 7, 8, 9])     # interpolated between the points
+    assert h.on_horizon == 8 and h.horizon_longest == 8 and h.late == 8
+    assert not h.tripped                               # older than max_age, but covered
+    h.applied(20)                                      # answer to 19: beyond the horizon
+    assert h.tripped and h.tripped_at == 20
+
+
+def test_a_fresh_command_ends_the_horizon_run():
+    h = _hold_with_horizon()
+    h.applied(11), h.applied(12), h.applied(13)
+    h.offer(13 * NS, [7.0, 7.0])
+    assert_allclose(h.applied(14), [7.0, 7.0])
+    assert h.horizon_run == 0 and h.horizon_longest == 2 and h.on_time == 2
+
+
+def test_a_horizon_older_than_the_newest_command_is_not_used():
+    h = _hold_with_horizon()
+    h.offer(11 * NS, [4.0, 4.0])                        # newer command, no horizon of its own
+    assert_allclose(h.applied(13), [4.0, 4.0])          # hold it, not the older prediction
+    assert h.on_horizon == 0
+    assert not h.offer_horizon(9 * NS, [1], [[0.0, 0.0]])   # older than the newest: refused
+
+
+def test_without_a_horizon_the_watchdog_trips_as_before():
+    h = CommandHold(NS, max_age=5)
+    h.offer(10 * NS, [1.0, 1.0])
+    h.offer_horizon(10 * NS, np.zeros(0, int), np.zeros((0, 2)))   # horizon off: no points
+    for k in range(11, 16):
+        h.applied(k)
+    assert not h.tripped
+    h.applied(16)
+    assert h.tripped and h.tripped_at == 16
+
+
+@pytest.mark.parametrize('spec', ['drop:1', 'stall:1:1', 'drop:-1:1', 'drop:1:0', 'drop:a:1'])
+def test_bad_command_fault_specs_are_refused_with_the_fix(spec):
+    with pytest.raises(ValueError, match='drop:START:DURATION'):
+        parse_command_faults([spec], 1e-3)
+
+
+def test_the_prediction_starts_with_the_laws_next_answers(rig, default_gains):
+    """With no noise and no load, the prediction is the law run on the design model: its
+    first point (the answer to k+1) equals the law's answer to the model's next state."""
+    p = CommandPredictor(rig, default_gains, 20)
+    law = ZeroPowerLaw(default_gains)
+    z = np.array([0.01, -0.02, 1e-3, 2e-3, 0.0, 0.0, 1e-5, -2e-5])
+    d = law.d
+    u0 = law.update(z)
+    h = p.predict(z, d, law)
+    dm = discretize(linear_model(rig), default_gains.period)
+    xi1 = dm.Phi @ np.concatenate([z, d]) + dm.Gam @ u0   # the design model, one sample on
+    u1 = np.clip(-default_gains.K @ xi1, -default_gains.dv_limit, default_gains.dv_limit)
+    assert_allclose(h[0], u1, rtol=1e-9, atol=1e-12)
+    assert h.shape == (len(p.offsets), 2)
+
+
+def test_the_safe_state_predicts_zero(rig, default_gains):
+    p = CommandPredictor(rig, default_gains)
+    law = ZeroPowerLaw(default_gains)
+    law.enter_safe_state()
+    assert not p.predict(np.full(8, 1e-3), np.ones(2), law).any()
+
+
+def _touchdowns(r) -> int:
+    return int(np.sum(np.diff(r.touching.astype(int)) == 1))
+
+
+@pytest.fixture(scope='module')
+def step100():
+    return load_scenario('step100')
+
+
+@pytest.mark.parametrize('start', [0.3, 2.5])      # unloaded; settled under 100 N
+def test_a_150_ms_command_blackout_rides_through_on_the_horizon(rig, default_gains, step100,
+                                                                 start):
+    """The issue's deterministic stall: the controller's answers (and horizons) never reach
+    the plant for 150 ms. With the horizon: no touchdown, no trip, zero power returns.
+    With plain hold (horizon 0) the same stall trips the watchdog and touches down."""
+    kw = dict(seed=1, duration=4.5, command_drops=((start, 0.15),), watchdog_periods=100)
+    r = simulate(rig, default_gains, step100, horizon=DEFAULT_SAMPLES, **kw)
+    assert _touchdowns(r) == 0 and r.tripped_at is None
+    assert r.on_horizon.sum() == 150
+    i0 = rig.electromagnets.bias_current
+    di = r.meas[-300:, 2] - r.meas[-300:, 3]             # zero power again at the end
+    assert abs(di.mean()) < 0.01 * i0
+    plain = simulate(rig, default_gains, step100, horizon=0, **kw)
+    assert _touchdowns(plain) > 0 and plain.tripped_at is not None
+
+
+# ------------------------------------------------------------------ wire form
+def _horizon(n=38):
+    from maglev_msgs_py.types import CommandHorizon
+    rng = np.random.default_rng(3)
+    return CommandHorizon(12_345_678_901, horizon_offsets(150)[:n] * NS, rng.normal(size=(n, 2)))
+
+
+def test_horizon_wire_bytes_are_the_message_rclpy_reads():
+    from rclpy.serialization import deserialize_message, serialize_message
+    from trajectory_msgs.msg import JointTrajectory
+    from maglev_msgs_py.convert import (command_horizon_from_msg, command_horizon_from_wire,
+                                        command_horizon_to_msg, command_horizon_to_wire)
+    h = _horizon()
+    raw = command_horizon_to_wire(h)
+    msg = deserialize_message(raw, JointTrajectory)
+    assert msg == command_horizon_to_msg(h)
+    for back in (command_horizon_from_wire(raw),                       # our template
+                 command_horizon_from_wire(serialize_message(msg)),     # rclpy's bytes
+                 command_horizon_from_msg(msg)):
+        assert back.stamp_ns == h.stamp_ns
+        assert_allclose(back.offsets_ns, h.offsets_ns, rtol=0, atol=0)
+        assert_allclose(back.dv, h.dv, rtol=0, atol=0)
+    assert command_horizon_from_wire(command_horizon_to_wire(_horizon(0))).dv.shape == (0, 2)
+
+
+@pytest.mark.parametrize('spoil, match', [
+    (lambda m: setattr(m, 'joint_names', ['dv_b', 'dv_a']), 'joint_names'),
+    (lambda m: setattr(m.points[3], 'positions', [1.0]), 'positions'),
+    (lambda m: setattr(m.points[3], 'positions', [float('nan'), 0.0]), 'non-finite'),
+    (lambda m: setattr(m.points[2].time_from_start, 'nanosec', 0), 'increase'),
+])
+def test_off_contract_horizons_are_refused_on_both_paths(spoil, match):
+    from rclpy.serialization import serialize_message
+    from maglev_msgs_py.convert import (InterfaceError, command_horizon_from_msg,
+                                        command_horizon_from_wire, command_horizon_to_msg)
+    msg = command_horizon_to_msg(_horizon())
+    spoil(msg)
+    for decode, data in ((command_horizon_from_msg, msg),
+                         (command_horizon_from_wire, serialize_message(msg))):
+        with pytest.raises(InterfaceError, match=match):
+            decode(data)
