@@ -1,6 +1,7 @@
 """Records survive: a recorder killed mid-run, a torn MCAP file, a disk that fills up."""
 from __future__ import annotations
 
+import errno
 import os
 import shutil
 import signal
@@ -123,11 +124,16 @@ def test_disk_filling_up_during_a_run_stops_it_with_the_bag_closed(tmp_path):
     try:
         out = disk / 'run'
         def fill_the_disk():                             # another writer fills it
-            free = shutil.disk_usage(disk).free
-            with open(disk / 'filler', 'wb') as fh:
-                chunk = b'\0' * 2 ** 20
-                for _ in range(int(free / 2 ** 20) - 16):
-                    fh.write(chunk)
+            chunk = b'\0' * 2 ** 20                      # to 16 MiB free, while the bag
+            with open(disk / 'filler', 'wb') as fh:      # grows too (ENOSPC: it is full)
+                while shutil.disk_usage(disk).free > 16 * 2 ** 20:
+                    try:
+                        fh.write(chunk)
+                        fh.flush()
+                    except OSError as exc:
+                        if exc.errno != errno.ENOSPC:
+                            raise
+                        break
         proc, stdout, stderr = _fault_mid_run(out, 1000, fill_the_disk)
         assert proc.returncode == 1
         assert 'node recorder failed (exit code 5: recording failed' in stderr

@@ -99,7 +99,7 @@ def test_realtime_short_run_levitates_and_reports_late_commands(tmp_path):
 
 
 def test_a_failing_realtime_tick_ends_the_plant_with_an_error(monkeypatch):
-    """An exception in the wall-clock tick thread is not silent: ERROR diagnostics and
+    """An exception in the wall-clock tick is not silent: ERROR diagnostics and
     exit code 6 (EXIT_REASONS) instead of a node that stops ticking unseen."""
     from maglev_msgs_py.runtime import StopNode
     from maglev_plant.sim_node import PlantSimNode
@@ -115,7 +115,8 @@ def test_a_failing_realtime_tick_ends_the_plant_with_an_error(monkeypatch):
             raise RuntimeError('model blew up')
         monkeypatch.setattr(node.sim, 'advance', broken)
         node.started = True
-        node._realtime_loop()                      # the thread's body, here synchronously
+        node._rt_next = 0                          # due now
+        node._realtime_tick()                      # what the spin loop calls
         assert node.finished and node.tick_error == 'RuntimeError: model blew up'
         with pytest.raises(StopNode) as stop_:
             node._finish()

@@ -70,6 +70,21 @@ def _hot_group(node: Node) -> 'HotGroup':
     return group
 
 
+class Ticker:
+    """A wall-clock tick served by :func:`spin`'s own loop, in the spin thread: the loop
+    wakes for ``deadline()`` (``time.perf_counter_ns``; None: no tick due) as for a message,
+    and calls ``tick()``. So a realtime node has one Python thread, and no other thread of
+    it can hold the GIL while its tick is due (docs/benchmarks.md, "Stalls")."""
+
+    def __init__(self, deadline: Callable[[], int | None], tick: Callable[[], None]) -> None:
+        self.deadline, self.tick = deadline, tick
+
+
+def set_ticker(node: Node, ticker: Ticker) -> None:
+    """Serve ``ticker`` from the spin loop of ``node``'s process."""
+    node._maglev_ticker = ticker
+
+
 def quiet_gc() -> None:
     """Move start-up objects out of the collector and make full collections rare: a
     full collection can pause a 1 kHz node for milliseconds."""
@@ -122,6 +137,7 @@ def _shutting_down(ctx, wait: float = 0.5) -> bool:
 def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None:
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     hot = [s for n in nodes for s in n.subscriptions if isinstance(s.callback_group, HotGroup)]
+    tickers = [t for n in nodes if (t := getattr(n, '_maglev_ticker', None)) is not None]
     with contextlib.ExitStack() as stack:
         for s in hot:
             stack.enter_context(s.handle)
@@ -131,11 +147,16 @@ def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None
         timeout_ns = int(service_period * 1e9)
         next_service = 0.0
         while ctx.ok() and not stop():
+            wait_ns = timeout_ns
+            for t in tickers:
+                due = t.deadline()
+                if due is not None:
+                    wait_ns = max(0, min(wait_ns, due - time.perf_counter_ns()))
             if hot:
                 ws.clear_entities()
                 for s in hot:
                     ws.add_subscription(s.handle)
-                ws.wait(timeout_ns)
+                ws.wait(wait_ns)
                 for ptr in ws.get_ready_entities('subscription'):
                     s = by_ptr[ptr]
                     while True:          # drain: every queued message of this topic
@@ -143,6 +164,8 @@ def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None
                         if got is None:
                             break
                         s.callback(got[0])
+            for t in tickers:
+                t.tick()
             now = time.monotonic()
             if now >= next_service or not hot:
                 std.spin_once(timeout_sec=0 if hot else service_period)

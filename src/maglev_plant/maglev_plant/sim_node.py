@@ -2,12 +2,17 @@
 
 lockstep: sample k is published, and the plant advances only when the command answering
 it (and, with ``wait_for_load``, the load for it) has arrived; /clock is published here.
-realtime: a thread ticks on the wall clock and holds the newest command (watchdog).
+realtime: the spin loop itself ticks on the wall clock (one Python thread: no other thread
+of the process can hold up a tick) and holds the newest command or the command horizon
+(watchdog). A simulator that falls behind the wall clock by more than ``overrun_periods``
+pauses instead of catching up, and reports it as a simulator overrun: a real plant does
+not stall, so that stretch is not a result about the loop.
 """
 from __future__ import annotations
 
 import threading
 import time
+import traceback
 
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
@@ -21,8 +26,8 @@ from maglev_msgs_py import contract as c
 from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
                                     command_horizon_from_wire, load_from_wire,
                                     measurement_to_wire, truth_to_wire)
-from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, accept, declare,
-                                    publisher, run, subscribe)
+from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, Ticker, accept,
+                                    declare, publisher, run, set_ticker, subscribe)
 from maglev_msgs_py.types import Measurement, Truth
 
 from .latency import LoopLatency
@@ -70,7 +75,16 @@ class PlantSimNode(Node):
         self.stop_after_trip = declare(self, 'stop_after_trip', 0.0, 'after a watchdog trip, '
                                        'end the node (exit code 4) this many seconds later '
                                        '(0: stay latched in the safe state)', lo=0.0, hi=3600.0)
+        self.overrun_periods = declare(self, 'overrun_periods', 5, 'realtime: the simulator '
+                                       'this many periods behind the wall clock pauses '
+                                       'instead of catching up (a simulator overrun, '
+                                       'reported; not a late command)', lo=1, hi=100000)
         self.sim = Simulator(self.rig, seed, rate or None, [f for f in faults if f])
+        self.overruns = 0                 # simulator overruns (pauses) and their lengths
+        self.overrun_longest_ns = 0
+        self.overrun_log: list[str] = []  # 'tick@ms' of the first ones
+        self._rt_next: int | None = None  # deadline of the next realtime tick [perf ns]
+        set_ticker(self, Ticker(lambda: self._rt_next, self._realtime_tick))
         self.n_ticks = int(round(self.duration / self.sim.period)) if self.duration else 0
         self.hold = CommandHold(self.sim.period_ns, wd)
         self.drops = parse_command_faults([d for d in drops if d], self.sim.period)
@@ -217,7 +231,7 @@ class PlantSimNode(Node):
             if self.mode == 'realtime' and self.sim.k >= self.warmup:
                 self._rt_started = True    # warm-up done: the wall clock drives from here
                 self.hold.on_time = self.hold.late = 0
-                threading.Thread(target=self._realtime_loop, daemon=True).start()
+                self._rt_next = time.perf_counter_ns()
                 return
             if self._publish_sample():
                 return                     # wait for the answer
@@ -247,31 +261,46 @@ class PlantSimNode(Node):
                 self._publish_sample(resend=True)
 
     # ------------------------------------------------------------------ realtime
-    def _realtime_loop(self) -> None:
-        """The wall-clock tick (its own thread). An exception ends the run loudly: ERROR on
-        /diagnostics and exit code 6, instead of a node that stops ticking unseen."""
+    def _realtime_tick(self) -> None:
+        """One wall-clock tick when it is due (called by the spin loop). Behind by a few
+        periods, it catches up tick by tick (the loop drains messages in between); behind
+        by more than ``overrun_periods``, the simulator pauses. An exception ends the run
+        loudly: ERROR on /diagnostics and exit code 6, instead of a node that stops
+        ticking unseen."""
+        due = self._rt_next
+        if due is None or self.finished:
+            return
+        now = time.perf_counter_ns()
+        if now < due:
+            return
+        period = self.sim.period_ns
+        if now - due > self.overrun_periods * period:
+            self._overrun(now - due)
+            due = now
         try:
-            self._tick()
-        except Exception as exc:         # noqa: BLE001: any failure of the tick is fatal
-            import traceback
-            self.tick_error = f'{type(exc).__name__}: {exc}'
-            self.get_logger().error(f'realtime tick failed at tick {self.sim.k}: '
-                                    f'{self.tick_error}\n{traceback.format_exc()}')
-            self.finished = True
-
-    def _tick(self) -> None:
-        T = self.sim.period
-        t_start = time.perf_counter()
-        while not self.finished:
             with self.lock:
                 k = self.sim.k
                 self._publish_sample()
                 self.sim.advance(self._applied(k), self.load_now)
                 if self.n_ticks and self.sim.k >= self.n_ticks:
                     self.finished = True
-            left = t_start + (k + 1) * T - time.perf_counter()
-            if left > 0:       # a plain sleep: a busy wait would steal the graph's CPU
-                time.sleep(left)
+        except Exception as exc:         # noqa: BLE001: any failure of the tick is fatal
+            self.tick_error = f'{type(exc).__name__}: {exc}'
+            self.get_logger().error(f'realtime tick failed at tick {self.sim.k}: '
+                                    f'{self.tick_error}\n{traceback.format_exc()}')
+            self.finished = True
+        self._rt_next = None if self.finished else due + period
+
+    def _overrun(self, lag_ns: int) -> None:
+        """The simulator fell ``lag_ns`` behind the wall clock: it pauses (simulated time
+        does not advance for the stall), so no command is late or old because of it."""
+        self.overruns += 1
+        self.overrun_longest_ns = max(self.overrun_longest_ns, lag_ns)
+        if len(self.overrun_log) < 20:
+            self.overrun_log.append(f'{self.sim.k}@{lag_ns / 1e6:.1f}ms')
+        self.get_logger().warn(f'simulator overrun at tick {self.sim.k}: {lag_ns / 1e6:.1f} ms '
+                               f'behind the wall clock; paused (not a result about the loop)')
+        self._publish_diag()
 
     # ------------------------------------------------------------------ outputs
     def _publish_sample(self, resend: bool = False) -> bool:
@@ -321,7 +350,10 @@ class PlantSimNode(Node):
                           newest_command_sample=h.newest_k if h.newest_k is not None else -1,
                           rejected_messages=self.rejected, touchdowns=self.sim.touchdowns,
                           touching=self.sim.touching, measurements_missing=self.missing_samples,
-                          resends=self._resends, **self.latency.diag_values(), final=final)
+                          resends=self._resends, simulator_overruns=self.overruns,
+                          simulator_overrun_longest_ms=f'{self.overrun_longest_ns / 1e6:.1f}',
+                          simulator_overrun_at=' '.join(self.overrun_log),
+                          **self.latency.diag_values(), final=final)
 
     def _finish(self) -> None:
         with self.lock:
