@@ -28,8 +28,25 @@ def test_measurement_round_trip(seq, t, counts, status):
 def test_command_round_trip(seq, ans, dv, enable):
     f = CommandFrame(seq, ans, dv[0], dv[1], enable)
     data = encode_command(f)
-    assert len(data) == CMD_SIZE == 28
+    assert len(data) == CMD_SIZE == 36
     assert decode_command(data) == f
+
+
+@given(n=st.integers(0, 100), base=st.integers(0, 2**32 - 1),
+       dv=st.floats(-200, 200, width=32))
+def test_command_with_horizon_round_trip(n, base, dv):
+    pts = tuple((j + 1 + j * (j > 10), dv, -dv) for j in range(n))
+    f = CommandFrame(7, base, dv, -dv, True, base, pts)
+    data = encode_command(f)
+    assert len(data) == CMD_SIZE + 12 * n
+    assert decode_command(data) == f
+
+
+@pytest.mark.parametrize('pts', [((0, 1.0, 1.0),), ((2, 1.0, 1.0), (2, 1.0, 1.0)),
+                                 ((1, float('inf'), 0.0),)])
+def test_bad_horizon_points_are_refused(pts):
+    with pytest.raises(ProtocolError, match='value'):
+        decode_command(encode_command(CommandFrame(1, 1, 0.0, 0.0, True, 1, pts)))
 
 
 @settings(max_examples=3000)
@@ -58,7 +75,7 @@ def test_each_bad_frame_is_named(mutate, kind):
 
 def test_nan_voltage_is_refused():
     import zlib
-    body = struct.pack('<HBBIIffB3x', 0x4C4D, 1, 2, 1, 1, float('nan'), 0.0, 1)
+    body = struct.pack('<HBBIIffB3xIHH', 0x4C4D, 2, 2, 1, 1, float('nan'), 0.0, 1, 0, 0, 0)
     data = body + struct.pack('<I', zlib.crc32(body))
     with pytest.raises(ProtocolError, match='value'):
         decode_command(data)
@@ -95,6 +112,26 @@ def test_board_drops_to_safe_state_when_the_computer_dies(rig):
     assert b.sim.k - dead_at <= 21              # within the configured hold periods
     assert b.sample().status & SAFE_STATE
     assert np.allclose(b.hold.applied(b.sim.k), 0.0)
+
+
+def test_board_applies_the_horizon_when_the_computer_goes_silent(rig):
+    """A second frame of the same answer carries the horizon; when frames stop, the board
+    applies its points (not the held command) and drops to the safe state only after
+    both the hold and the horizon are used up."""
+    b = Board(rig, hold_periods=20)
+    for k in range(50):
+        b.sample()
+        _enabled(b, k, (0.0, 0.0))
+        b.advance()
+    last = b.sim.k - 1
+    pts = tuple((o, 0.5 * o, -0.5 * o) for o in range(1, 41))
+    b.receive(encode_command(CommandFrame(10_000, last, 0.0, 0.0, True, last, pts)))
+    assert b.hold.newest_k == last and b.hold.stale == 0      # the second frame: no new answer
+    while not b.safe and b.sim.k < last + 100:               # the computer goes silent
+        b.sample()
+        b.advance()
+    assert b.safe and b.hold.tripped_at == last + 42           # horizon (40) used up, then trip
+    assert b.hold.on_horizon == b.hold.horizon_longest == 40   # answers last+1 .. last+40
 
 
 def test_board_rejects_and_counts_bad_command_frames(rig):

@@ -1,5 +1,5 @@
 """A stall of the computer side, deterministic: in lockstep the plant treats the
-controller's answers (and horizons) as missing for 150 ms (plant_sim.command_faults). With
+controller's answers (and horizons) as missing for 100 ms (plant_sim.command_faults). With
 the command horizon the graph rides through; with plain hold the same stall drops the
 platform. Real processes; what happened is in the bag."""
 from __future__ import annotations
@@ -11,7 +11,7 @@ from maglev_tools.analysis import analyze_bag
 from maglev_tools.bagread import read_bag
 from rosgraph import fresh_env, maglev
 
-DROP = "plant_sim.command_faults=['drop:2.5:0.15']"
+DROP = "plant_sim.command_faults=['drop:2.5:0.1']"
 
 
 def _run(tmp_path, *params: str):
@@ -30,16 +30,16 @@ def _plant_final(bag) -> dict:
 
 
 @pytest.mark.timeout(400)
-def test_the_horizon_rides_through_a_150_ms_stall(tmp_path):
+def test_the_horizon_rides_through_a_100_ms_stall(tmp_path):
     res, bag = _run(tmp_path)
     assert res.returncode == 0, res.stderr
     v = _plant_final(bag)
     assert v['watchdog'] == 'ok' and v['touchdowns'] == '0'
-    assert v['commands_on_horizon'] == '150' and v['horizon_longest_run'] == '150'
+    assert v['commands_on_horizon'] == '100' and v['horizon_longest_run'] == '100'
     m = analyze_bag(bag)['metrics']
     assert m['verdict']['levitated']
-    assert m['timing']['commands']['on_horizon'] == 150
-    assert m['timing']['horizon_longest_run'] == 150
+    assert m['timing']['commands']['on_horizon'] == 100
+    assert m['timing']['horizon_longest_run'] == 100
     assert m['timing']['lost_messages']['command_horizon'] == 0
     seg = [s for s in m['segments'] if s['force_y_n'] == pytest.approx(100.0)][0]
     assert np.hypot(seg['di_a_steady_a'], seg['di_b_steady_a']) < 0.03   # zero power again

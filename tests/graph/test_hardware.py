@@ -40,7 +40,7 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
     zero power after the 100 N step; its steady offset agrees with the simulator's lockstep
     run of the same scenario (tolerance: 3 % of the offset, yaw within 5 urad, currents
     below 1 % of i0). When the computer side stops, the board goes to the safe state on its
-    own within its hold periods. If it stalled past the hold mid-run, the board's fail-safe
+    own within its hold periods or its command horizon, whichever is longer. If it stalled past the hold mid-run, the board's fail-safe
     is what is checked (see the branch below)."""
     import re
     out = tmp_path / 'hw'
@@ -60,7 +60,9 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
                   log)
     assert m, log
     tripped, last, hold = map(int, m.groups())
-    assert tripped - last <= hold + 2                    # safe within the configured periods
+    from maglev_controller.horizon import DEFAULT_SAMPLES
+    # safe once both the hold and the command horizon (protocol v2) are used up
+    assert tripped - last <= max(hold, DEFAULT_SAMPLES) + 2
     if tripped < 6000:
         # the computer side stalled longer than the board's hold mid-run (this 2-core
         # machine stalls up to ~100 ms, 1 run in 8 here): the board went safe by itself,

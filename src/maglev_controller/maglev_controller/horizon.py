@@ -12,7 +12,8 @@ prediction hold under a load, which the observer cannot see:
   the horizon as an input of the model;
 * the observer's steady-state bias under that load (it sees the load as an unexplained
   acceleration: about 2.7 mm/s of velocity error per 100 N on the default rig) is removed
-  from the start state.
+  from the start state, and the law's integrals are shifted by what they absorbed of it,
+  so the corrected state gives the law's own answer (at zero power under a load: no kick).
 
 How long a prediction holds is set by the unstable open-loop pole p (about 30 rad/s on the
 default rig): the error of the start state grows like exp(p·t), ×90 in 150 ms
@@ -79,6 +80,9 @@ class CommandPredictor:
         gw_m = scipy.linalg.expm(blk * T)[:4, 4:]
         ilc = np.eye(4) - gains.L @ gains.C
         self._bias = np.linalg.solve(np.eye(4) - ilc @ gains.Phi, ilc @ gw_m)
+        # the law's integrals absorbed the bias: K·[z; d] = K·[z + e; d] − K_q·shift
+        K = gains.K
+        self._qshift = np.linalg.solve(K[:, 4:6], K[:, [2, 3, 6, 7]] @ self._bias)
         M, K_net, C_pm = mechanics(rig)
         back = np.linalg.inv(load_map(rig))      # generalised force -> [F_y, M_z]
         self._W = np.hstack([back @ (-rig.k_i * np.eye(2)), back @ (M / T + C_pm),
@@ -114,5 +118,5 @@ class CommandPredictor:
             kernel.horizon_predict(self.hs, np.asarray(z_hat, dtype=float),
                                    np.asarray(applied, dtype=float), law.ls,
                                    law.gain_matrix, self._Phi, self._Gam, self._Gw,
-                                   self._bias, law.limit, self.offsets, out)
+                                   self._bias, self._qshift, law.limit, self.offsets, out)
         return out

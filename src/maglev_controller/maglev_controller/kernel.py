@@ -185,14 +185,16 @@ def load_estimate(hs, z, W, T, alpha):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def horizon_predict(hs, z_hat, d, ls, K, Phi, Gam, Gw, Bias, limit, offsets,
+def horizon_predict(hs, z_hat, d, ls, K, Phi, Gam, Gw, Bias, Qshift, limit, offsets,
                     out):  # pragma: no cover - compiled
     """The commands the law would send at the sample offsets ``offsets`` (ascending, ≥ 1)
     if no new measurement came: the closed loop ``ξ ← Φ·ξ + Γ·u + Γ_w·ŵ``, ``u = −K·ξ``
     (clipped) of the design model from ``ξ = [z − bias(ŵ); d]``, with the load estimate
     ``ŵ`` held. ``d`` is the command applied during the sample (the law's input), ``ls``
     the law's state (integral offset, safe state). The observer's known steady-state bias
-    under a load (it is blind to the load) is removed from the start state first.
+    under a load (it is blind to the load) is removed from the start state, and the
+    integrals are shifted by what they absorbed of it (``Qshift``), so that the law on the
+    corrected state answers as the law on the estimate does.
     ``out`` (n, 2) [V]."""
     n = offsets.shape[0]
     if ls[11] != 0.0:                  # safe state: zero from now on
@@ -208,6 +210,8 @@ def horizon_predict(hs, z_hat, d, ls, K, Phi, Gam, Gw, Bias, limit, offsets,
     for i in range(4):                 # bias rows: vy_a, vy_b, y_a, y_b
         e = Bias[i, 0] * hs[0] + Bias[i, 1] * hs[1]
         xi[2 + i if i < 2 else 4 + i] += e
+    for r in range(2):                 # the integral that absorbed that bias, shifted
+        xi[4 + r] -= Qshift[r, 0] * hs[0] + Qshift[r, 1] * hs[1]
     xi[8], xi[9] = d[0], d[1]
     u = np.empty(2)
     step = 0

@@ -2,8 +2,10 @@
 driven by the same nonlinear plant model (not a ROS node).
 
 It samples at the loop rate on the wall clock, sends one measurement frame per sample to
-the computer, applies the newest accepted command from the next sample on, and drops to
-the safe state by itself when no command arrived for ``hold_periods`` samples. The load is
+the computer, applies the newest accepted command from the next sample on, applies the
+command horizon (protocol version 2) while commands are missing, and drops to the safe
+state by itself when no command arrived for ``hold_periods`` samples and the horizon is
+used up. The load is
 the physical one: the emulator plays the scenario file on its own sample clock, the
 clock the driver publishes as /clock, so the injector's /maglev/load records the same profile. The platform is held centred (the rig's
 start-up clamp) until the first enabled command arrives.
@@ -93,8 +95,13 @@ class Board:
         if not self.seqcheck.accept(cmd.seq):
             return
         self.enabled = cmd.enable
-        self.hold.offer(cmd.answers * self.sim.period_ns,
-                        np.array([cmd.dv_a, cmd.dv_b]) if cmd.enable else np.zeros(2))
+        if cmd.answers != self.hold.newest_k:      # a second frame of one answer: the horizon
+            self.hold.offer(cmd.answers * self.sim.period_ns,
+                            np.array([cmd.dv_a, cmd.dv_b]) if cmd.enable else np.zeros(2))
+        if cmd.enable and cmd.horizon:
+            self.hold.offer_horizon(cmd.horizon_base * self.sim.period_ns,
+                                    [p[0] for p in cmd.horizon],
+                                    [(p[1], p[2]) for p in cmd.horizon])
         if cmd.enable and self.clamped:
             self.clamped = False
 

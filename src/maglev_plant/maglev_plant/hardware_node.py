@@ -16,17 +16,19 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import clock_to_wire, command_from_wire, measurement_to_wire
+from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
+                                    command_horizon_from_wire, measurement_to_wire)
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, accept, declare,
                                     publisher, run, subscribe)
 from maglev_msgs_py.types import Measurement
 
 from .latency import LoopLatency
 from .model import PlantModel, Sensors
-from .protocol import (AMP_FAULT, SAFE_STATE, CommandFrame, ProtocolError, SequenceCheck,
-                       decode_measurement, encode_command)
+from .protocol import (AMP_FAULT, MAX_POINTS, SAFE_STATE, CommandFrame, ProtocolError,
+                       SequenceCheck, decode_measurement, encode_command)
 from .rig import load_rig
 
 
@@ -65,6 +67,10 @@ class HardwareDriverNode(Node):
         self.pub_meas = publisher(self, JointState, c.MEASUREMENT)
         self.pub_clock = publisher(self, Clock, c.CLOCK)
         self.sub_cmd = subscribe(self, JointState, c.COMMAND, self._on_command, raw=True)
+        self.sub_horizon = subscribe(self, JointTrajectory, c.COMMAND_HORIZON,
+                                     self._on_horizon, raw=True)
+        self._last_frame: CommandFrame | None = None   # the newest command sent
+        self.horizons_sent = 0
         self.diag = Diagnostics(self, 'maglev_rig/io_board')
         self.seq = SequenceCheck()
         self.rejects: dict[str, int] = {}     # frames refused, by kind
@@ -152,6 +158,25 @@ class HardwareDriverNode(Node):
         frame = CommandFrame(self.cmd_seq, int(round(cmd.stamp_ns / self.period_ns)),
                              float(cmd.dv[0]), float(cmd.dv[1]), enable)
         self.sock.sendto(encode_command(frame), self.board)
+        self._last_frame = frame
+
+    def _on_horizon(self, raw: bytes) -> None:
+        """The horizon of the command just sent: a second frame of the same answer with the
+        horizon's points (protocol version 2); the board applies them while commands are
+        missing. Horizons of other samples are not forwarded."""
+        h = accept(self, command_horizon_from_wire, raw, 'command_horizon')
+        last = self._last_frame
+        if h is None or last is None or not last.enable or not len(h.dv):
+            return
+        k = int(round(h.stamp_ns / self.period_ns))
+        if k != last.answers:
+            return
+        offs = h.offsets(self.period_ns)[:MAX_POINTS]
+        self.cmd_seq += 1
+        pts = tuple((int(o), float(a), float(b)) for o, (a, b) in zip(offs, h.dv))
+        frame = CommandFrame(self.cmd_seq, k, last.dv_a, last.dv_b, True, k, pts)
+        self.sock.sendto(encode_command(frame), self.board)
+        self.horizons_sent += 1
 
     def _publish_diag(self) -> None:
         with self.lock:
@@ -161,7 +186,9 @@ class HardwareDriverNode(Node):
         self.diag.publish(level, 'board in safe state' if st & SAFE_STATE else 'running',
                           samples=n, lost=self.seq.lost, duplicate=self.seq.duplicate,
                           out_of_order=self.seq.out_of_order, status=st,
-                          enabled=self.enable_requested, commands_sent=self.cmd_seq,
+                          enabled=self.enable_requested,
+                          commands_sent=self.cmd_seq - self.horizons_sent,
+                          horizons_sent=self.horizons_sent,
                           rejected_messages=self.rejected, **self.latency.diag_values(),
                           **{f'rejected_{k}': v for k, v in self.rejects.items()})
 

@@ -11,7 +11,7 @@ import zlib
 from dataclasses import dataclass
 
 MAGIC = 0x4C4D           # 'ML'
-VERSION = 1
+VERSION = 2              # 2: the command frame carries the command horizon
 T_MEASUREMENT, T_COMMAND = 1, 2
 N_CHANNELS = 6           # y_a, y_b, i1, i2, i3, i4 (converter counts)
 
@@ -19,9 +19,11 @@ N_CHANNELS = 6           # y_a, y_b, i1, i2, i3, i4 (converter counts)
 AMP_FAULT, STOP_SWITCH, OVERCURRENT, SAFE_STATE, ENABLED = 1, 2, 4, 8, 16
 
 _MEAS = struct.Struct('<HBBIQ6hHH')      # + uint32 crc
-_CMD = struct.Struct('<HBBIIffB3x')      # + uint32 crc
+_CMD = struct.Struct('<HBBIIffB3xIHH')   # + points + uint32 crc
+_POINT = struct.Struct('<HHff')          # offset [samples], reserved, dv_a, dv_b [V]
+MAX_POINTS = 100
 MEAS_SIZE = _MEAS.size + 4
-CMD_SIZE = _CMD.size + 4
+CMD_SIZE = _CMD.size + 4                 # without horizon points; + 12 bytes per point
 
 
 class ProtocolError(ValueError):
@@ -47,6 +49,8 @@ class CommandFrame:
     dv_a: float                    # V
     dv_b: float                    # V
     enable: bool = False
+    horizon_base: int = 0          # the measurement seq the horizon was predicted at
+    horizon: tuple[tuple[int, float, float], ...] = ()   # (offset ≥ 1, dv_a, dv_b) [V]
 
 
 def _crc(body: bytes) -> bytes:
@@ -60,16 +64,24 @@ def encode_measurement(f: MeasurementFrame) -> bytes:
 
 
 def encode_command(f: CommandFrame) -> bytes:
+    if len(f.horizon) > MAX_POINTS:
+        raise ValueError(f'{len(f.horizon)} horizon points; at most {MAX_POINTS}')
     body = _CMD.pack(MAGIC, VERSION, T_COMMAND, f.seq & 0xFFFFFFFF, f.answers & 0xFFFFFFFF,
-                     f.dv_a, f.dv_b, 1 if f.enable else 0)
+                     f.dv_a, f.dv_b, 1 if f.enable else 0, f.horizon_base & 0xFFFFFFFF,
+                     len(f.horizon), 0)
+    body += b''.join(_POINT.pack(int(o), 0, a, b) for o, a, b in f.horizon)
     return body + _crc(body)
 
 
-def _check(data: bytes, size: int, ftype: int) -> None:
+def _check(data: bytes, size: int, ftype: int, step: int = 0) -> None:
+    """Length (``size``, or ``size + n·step`` with n ≤ MAX_POINTS), magic, version, type,
+    CRC."""
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise ProtocolError('length', f'not bytes: {type(data).__name__}')
-    if len(data) != size:
-        raise ProtocolError('length', f'{len(data)} bytes, expected {size}')
+    extra = len(data) - size
+    if extra != 0 and not (step and 0 < extra <= MAX_POINTS * step and extra % step == 0):
+        raise ProtocolError('length', f'{len(data)} bytes, expected {size}'
+                            + (f' + {step}·n' if step else ''))
     magic, version, t = struct.unpack_from('<HBB', data)
     if magic != MAGIC:
         raise ProtocolError('magic', f'0x{magic:04x}')
@@ -88,11 +100,21 @@ def decode_measurement(data: bytes) -> MeasurementFrame:
 
 
 def decode_command(data: bytes) -> CommandFrame:
-    _check(data, CMD_SIZE, T_COMMAND)
+    _check(data, CMD_SIZE, T_COMMAND, _POINT.size)
     v = _CMD.unpack_from(data)
     if not all(abs(x) < 1e6 for x in v[5:7]):    # also refuses NaN/Inf
         raise ProtocolError('value', f'voltages {v[5:7]} out of range')
-    return CommandFrame(v[3], v[4], v[5], v[6], bool(v[7]))
+    n = v[9]
+    if _CMD.size + n * _POINT.size + 4 != len(data):
+        raise ProtocolError('length', f'{n} horizon points in a frame of {len(data)} bytes')
+    pts = tuple((o, a, b) for o, _, a, b in
+                (_POINT.unpack_from(data, _CMD.size + j * _POINT.size) for j in range(n)))
+    offs = [p[0] for p in pts]
+    if not all(abs(x) < 1e6 for p in pts for x in p[1:]) or \
+            any(o < 1 for o in offs) or any(b <= a for a, b in zip(offs, offs[1:])):
+        raise ProtocolError('value', 'horizon points: offsets must increase from 1 and '
+                            'voltages be finite')
+    return CommandFrame(v[3], v[4], v[5], v[6], bool(v[7]), v[8], pts)
 
 
 class SequenceCheck:

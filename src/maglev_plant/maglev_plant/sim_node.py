@@ -52,9 +52,10 @@ class PlantSimNode(Node):
         self.wait_for_load = declare(self, 'wait_for_load', False,
                                      'lockstep: also wait for the load of each sample')
         self.wait_for_horizon = declare(self, 'wait_for_horizon', True,
-                                        'lockstep: also wait for the command horizon of '
-                                        'each sample (the controller sends one with every '
-                                        'command, empty when it is off)')
+                                        'lockstep: before a tick that runs on the command '
+                                        'horizon, wait for the horizon of the newest command '
+                                        '(the controller sends one with every command, empty '
+                                        'when it is off)')
         drops = declare(self, 'command_faults', [''], 'treat the commands (and horizons) '
                         'answering these samples as missing, as in a stall of the computer '
                         'side: drop:START:DURATION [s] (docs/reliability.md)')
@@ -190,6 +191,16 @@ class PlantSimNode(Node):
             if self.paced:
                 self._try_advance()
 
+    def _horizon_pending(self, k: int) -> bool:
+        """Paced: tick k will run on the horizon (the answer to k-1 is missing: dropped, or
+        its measurement never went out), and the horizon of the newest delivered command
+        has not arrived yet. Waiting for it only then keeps lockstep deterministic without
+        a second message on every tick's critical path."""
+        newest = self.hold.newest_k
+        if not self.wait_for_horizon or newest is None or newest >= k - 1:
+            return False
+        return self._horizon_k < newest
+
     def _dropped(self, k: int) -> bool:
         return any(a <= k < b for a, b in self.drops)
 
@@ -216,9 +227,9 @@ class PlantSimNode(Node):
             k = self.sim.k
             if not self.started or self.finished:
                 return
-            answered = self._answered_k >= k and (self._horizon_k >= k
-                                                  or not self.wait_for_horizon)
-            if not (answered or self._missing_k == k):
+            if not (self._answered_k >= k or self._missing_k == k):
+                return
+            if self._horizon_pending(k):
                 return
             if self.wait_for_load and k not in self.loads:
                 return
