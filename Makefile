@@ -33,7 +33,15 @@ demo: build
 test: build
 	source env.sh && python -m pytest tests -q
 
+# the realtime rows run cyclictest beside each run (the machine's own latency limit)
+RT_TESTS := rt-tests=2.4-1
 bench: build
+	@command -v cyclictest >/dev/null || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(RT_TESTS) \
+	      || DEBIAN_FRONTEND=noninteractive apt-get install -y -qq rt-tests; \
+	  else echo "bench: cyclictest (Debian rt-tests) is not installed and this is not root:" \
+	            "the realtime rows run without the latency probe"; fi; }
 	source env.sh && python -m maglev_tools.bench $(ARGS)
 
 clean:

@@ -7,7 +7,7 @@ from maglev_tools import bench
 def _fake_runs(monkeypatch, results):
     it = iter(results)
 
-    def fake(root, env, seconds, rate, tag, extra=()):
+    def fake(root, env, seconds, rate, tag, extra=(), loaded=False):
         r = next(it)
         if isinstance(r, Exception):
             raise r
@@ -73,3 +73,17 @@ def test_a_failed_benchmark_is_a_missed_row():
     got = dict((r[0], r) for r in rows({'realtime': {'error': 'watchdog tripped'},
                                          'lockstep': {'error': 'no plant'}}))
     assert got['realtime 1 kHz'][3] == 'MISSED' and got['lockstep speed'][3] == 'MISSED'
+
+
+def test_the_realtime_row_judges_our_figures_against_the_probe():
+    from maglev_tools.bench_table import _realtime
+    run = {'on_time_fraction': 0.996, 'latency_p99_ms': 0.9, 'plant_latency_p99_ms': 0.95,
+           'plant_latency_max_ms': 12.0, 'probe_max_ms': 11.0,
+           'probe_within_period_fraction': 0.9994, 'recorder_lost': 0, 'levitated': True,
+           'touchdowns': 0}
+    row = {**run, 'runs': [run], 'targets': bench.QUIET}
+    name, measured, target, verdict = _realtime('realtime 1 kHz', row)
+    assert verdict == 'met' and 'probe: 99.94 %' in measured and 'probe max + 2 ms' in target
+    late = {**run, 'plant_latency_max_ms': 20.0, 'touchdowns': 1}
+    verdict = _realtime('x', {**late, 'runs': [late], 'targets': bench.QUIET})[3]
+    assert verdict == 'MISSED: no touchdown, max age <= probe + 2 ms'

@@ -55,7 +55,7 @@ def test_no_false_alarm_on_healthy_runs(rig, default_gains, scenario):
     ('stuck:y_a:2.0:0', 0.040),         # 10 identical readings, then 20 invalid
     ('saturated:y_b:2.0:0', 0.030),
     ('noise:y_a:2.0:0:0.002', 0.040),
-    ('missing:all:2.0:0.2', 0.100),    # missing_limit: 100 in a row
+    ('missing:all:2.0:0.3', 0.200),    # missing_limit: 200 in a row
 ])
 def test_long_faults_are_declared_and_the_controller_goes_safe(rig, default_gains, step100,
                                                               spec, within_s):

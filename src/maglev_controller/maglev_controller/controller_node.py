@@ -36,14 +36,15 @@ class ControllerNode(Node):
         self._horizon_ns = self.predictor.offsets * int(round(gains.period * 1e9))
         self.pub = publisher(self, JointState, c.COMMAND)
         self.pub_horizon = publisher(self, JointTrajectory, c.COMMAND_HORIZON)
-        subscribe(self, JointState, c.STATE, self._on_state, raw=True)
+        subscribe(self, JointState, c.STATE, self._on_state, raw=True,
+                  newest_only=True)          # after a stall: answer the newest sample only
         subscribe(self, JointState, c.SENSOR_STATUS, self._on_status)
         self.fault_reason = ''
         self.diag = Diagnostics(self)
         self.last_stamp = -1
         self.last_msg: bytes | None = None
         self.last_horizon: bytes | None = None
-        self.count = self.rejected = self.duplicates = 0
+        self.count = self.rejected = self.duplicates = self.skipped_stale = 0
         self.get_logger().info(f'controller: gains for rig {gains.rig_name!r} at '
                                f'{gains.rate_hz:g} Hz, limit +-{gains.dv_limit:g} V')
 
@@ -98,7 +99,7 @@ class ControllerNode(Node):
                           horizon_samples=self.predictor.samples,
                           load_estimate=f'{self.predictor.load[0]:.1f} N, '
                                         f'{self.predictor.load[1]:.1f} N*m',
-                          duplicates=self.duplicates)
+                          duplicates=self.duplicates, skipped_stale=self.skipped_stale)
 
 
 def main(args=None) -> int:

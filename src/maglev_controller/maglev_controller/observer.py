@@ -15,6 +15,8 @@ from . import kernel
 from .gains import Gains
 from .sensor_check import SensorLimits, SensorMonitor
 
+REACQUIRE_AFTER = 20   # samples missing in a row (20 ms at 1 kHz: the unstable mode ×1.8)
+
 
 class StateObserver:
     """Observer for velocities and filtered positions; integrators of measured current.
@@ -33,6 +35,9 @@ class StateObserver:
 
     def reset(self) -> None:
         self.s = np.zeros(kernel.N_OBS)
+        self.reacquired = 0      # gaps after which the estimate was re-initialised
+        self._missing_run = 0    # samples missing since the last update
+        self._started = False    # a sample was processed since the reset
         self.monitor = SensorMonitor(self.limits)
         self.valid = np.ones(2, dtype=np.bool_)  # position channels used at the last sample
 
@@ -47,11 +52,23 @@ class StateObserver:
         return self.s[4:6].copy()
 
     def coast(self, n: int) -> None:
-        """Predict through ``n`` missing samples (the last measured Δi held)."""
-        if self.s[8] == 0.0 or n <= 0:
+        """Predict through ``n`` missing samples (the last measured Δi held). After a gap
+        of ``REACQUIRE_AFTER`` samples or more (a stall of the computer side, which the
+        plant side rode through on the command horizon) the prediction of the unstable
+        mechanics is no longer worth correcting: the next measurement re-initialises the
+        positions (velocities from 0), without the outlier gate, as at the first sample.
+        The integrals keep integrating the last measured current through the gap."""
+        if not self._started or n <= 0:
             return
-        kernel.observer_coast(self.s, self._m[0], self._G, self.g.period, int(n))
+        if self.s[8] != 0.0:
+            kernel.observer_coast(self.s, self._m[0], self._G, self.g.period, int(n))
+        else:                    # re-acquiring: the integrals only
+            self.s[4:6] += self.g.period * n * self.s[6:8]
         self.monitor.missing(n)
+        self._missing_run += n
+        if self._missing_run >= REACQUIRE_AFTER:
+            self.s[8] = 0.0
+            self.reacquired += 1
 
     def update(self, meas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Process sample k.
@@ -68,6 +85,8 @@ class StateObserver:
         innovation : (2,) array
             Position prediction error ``y − C·x̄`` [m].
         """
+        self._missing_run = 0
+        self._started = True
         z, innov = np.empty(8), np.empty(2)
         valid = np.ones(2, dtype=np.bool_)
         mon = self.monitor

@@ -38,19 +38,21 @@ class ObserverNode(Node):
                     'platform is at a stop: no outlier gate (default 0.9 x the stops)',
                     lo=0.0, hi=1.0),
             declare(self, 'missing_limit', d.missing_limit, 'measurement samples missing in a '
-                    'row that declare the sensor fault (default: as the plant watchdog, for '
-                    "this machine's stalls)", lo=1, hi=100000))
+                    'row that declare the sensor fault (default: longer than the command '
+                    'horizon, so a stall the loop rides through is no sensor fault)',
+                    lo=1, hi=100000))
         self.core = StateObserver(gains, limits)
         self.period_ns = int(round(gains.period * 1e9))
         self.pub_state = publisher(self, JointState, c.STATE)
         self.pub_innov = publisher(self, JointState, c.INNOVATION)
         self.pub_status = publisher(self, JointState, c.SENSOR_STATUS)
         self._status_set = False
-        subscribe(self, JointState, c.MEASUREMENT, self._on_measurement, raw=True)
+        subscribe(self, JointState, c.MEASUREMENT, self._on_measurement, raw=True,
+                  newest_only=True)          # after a stall: predict through to the newest
         self.diag = Diagnostics(self)
         self.last_stamp = -1
         self.last_msgs: tuple | None = None
-        self.count = self.rejected = self.duplicates = self.gaps = 0
+        self.count = self.rejected = self.duplicates = self.gaps = self.skipped_stale = 0
         self.get_logger().info(f'observer: gains for rig {gains.rig_name!r} at '
                                f'{gains.rate_hz:g} Hz')
 
@@ -98,7 +100,8 @@ class ObserverNode(Node):
         self.diag.publish(level, f'sensor fault: {mon.reason}' if mon.fault else 'running',
                           estimates=self.count, rate_hz=f'{self.diag.rate(self.count):.1f}',
                           rejected_messages=self.rejected, duplicates=self.duplicates,
-                          sample_gaps=self.gaps, invalid_y_a=int(mon.invalid_total[0]),
+                          sample_gaps=self.gaps, skipped_stale=self.skipped_stale,
+                          reacquired=self.core.reacquired, invalid_y_a=int(mon.invalid_total[0]),
                           invalid_y_b=int(mon.invalid_total[1]),
                           missing_samples=mon.missing_total, sensor_fault=mon.fault)
 

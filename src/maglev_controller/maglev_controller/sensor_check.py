@@ -34,7 +34,8 @@ class SensorLimits:
     frozen_samples: int = 10         # samples (0: off)
     coast_limit: int = 20            # samples
     contact_position: float = 3.6e-3  # m
-    missing_limit: int = 100         # samples in a row (as the plant's watchdog: stalls)
+    missing_limit: int = 200         # samples in a row: beyond the command horizon (150),
+    #                                  so a stall the loop rides through is no sensor fault
 
     @classmethod
     def for_rig(cls, rig, **overrides) -> 'SensorLimits':

@@ -43,6 +43,10 @@ class HotGroup(CallbackGroup):
     """Callback group of the per-sample subscriptions: rclpy's executor never runs them;
     :func:`spin` takes their messages in a lean loop instead."""
 
+    def __init__(self) -> None:
+        super().__init__()
+        self.newest_only: set[int] = set()    # subscription handles served newest-only
+
     def can_execute(self, entity) -> bool:
         return False
 
@@ -54,13 +58,19 @@ class HotGroup(CallbackGroup):
 
 
 def subscribe(node: Node, msg_type, topic: contract.Topic, callback, raw: bool = False,
-              name: str | None = None, hot: bool = True):
+              name: str | None = None, hot: bool = True, newest_only: bool = False):
     """A subscription on a contract topic with its QoS (see :func:`publisher`). ``hot``
-    subscriptions (the per-sample data path) are served by the lean loop of :func:`spin`."""
+    subscriptions (the per-sample data path) are served by the lean loop of :func:`spin`.
+    ``newest_only`` (hot only): of several messages queued at one wake-up, only the newest
+    reaches ``callback`` (after a stall, the newest sample counts; the older ones are
+    counted in ``node.skipped_stale``)."""
     group = _hot_group(node) if hot else None
-    return node.create_subscription(
+    sub = node.create_subscription(
         msg_type, name or topic.name, callback, profile(topic), raw=raw, callback_group=group,
         event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+    if newest_only:
+        _hot_group(node).newest_only.add(sub.handle.pointer)
+    return sub
 
 
 def _hot_group(node: Node) -> 'HotGroup':
@@ -78,6 +88,34 @@ class Ticker:
 
     def __init__(self, deadline: Callable[[], int | None], tick: Callable[[], None]) -> None:
         self.deadline, self.tick = deadline, tick
+
+
+def _serve_newest(s) -> None:
+    """Take every queued message of ``s``; only the newest reaches its callback."""
+    last, n = None, 0
+    while True:
+        got = s.handle.take_message(s.msg_type, s.raw)
+        if got is None:
+            break
+        last, n = got, n + 1
+    if last is not None:
+        node = s.callback.__self__ if hasattr(s.callback, '__self__') else None
+        if node is not None and n > 1:
+            node.skipped_stale = getattr(node, 'skipped_stale', 0) + n - 1
+        s.callback(last[0])
+
+
+def serve_now(subscription) -> int:
+    """Take every message queued on a hot ``subscription`` and run its callback, now (from
+    a tick, e.g. to take a command that arrived while the tick was publishing); returns
+    how many. Only from the spin loop's thread."""
+    n = 0
+    while True:
+        got = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+        if got is None:
+            return n
+        subscription.callback(got[0])
+        n += 1
 
 
 def set_ticker(node: Node, ticker: Ticker) -> None:
@@ -138,6 +176,7 @@ def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     hot = [s for n in nodes for s in n.subscriptions if isinstance(s.callback_group, HotGroup)]
     tickers = [t for n in nodes if (t := getattr(n, '_maglev_ticker', None)) is not None]
+    newest = {p for n in nodes for p in _hot_group(n).newest_only}
     with contextlib.ExitStack() as stack:
         for s in hot:
             stack.enter_context(s.handle)
@@ -159,6 +198,9 @@ def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None
                 ws.wait(wait_ns)
                 for ptr in ws.get_ready_entities('subscription'):
                     s = by_ptr[ptr]
+                    if ptr in newest:
+                        _serve_newest(s)
+                        continue
                     while True:          # drain: every queued message of this topic
                         got = s.handle.take_message(s.msg_type, s.raw)
                         if got is None:

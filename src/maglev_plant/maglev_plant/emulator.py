@@ -97,7 +97,8 @@ class Board:
         self.enabled = cmd.enable
         if cmd.answers != self.hold.newest_k:      # a second frame of one answer: the horizon
             self.hold.offer(cmd.answers * self.sim.period_ns,
-                            np.array([cmd.dv_a, cmd.dv_b]) if cmd.enable else np.zeros(2))
+                            np.array([cmd.dv_a, cmd.dv_b]) if cmd.enable else np.zeros(2),
+                            self.sim.k)
         if cmd.enable and cmd.horizon:
             self.hold.offer_horizon(cmd.horizon_base * self.sim.period_ns,
                                     [p[0] for p in cmd.horizon],
@@ -196,7 +197,8 @@ def main(argv: list[str] | None = None) -> int:
         sock.close()
         print(f'board_emulator: {board.sim.k} samples, safe state: {board.safe}, '
               f'tripped at {board.hold.tripped_at}, last command answered '
-              f'{board.hold.newest_k}, hold {board.hold.max_age}, rejected {board.rejected}',
+              f'{board.hold.newest_k}, hold {board.hold.max_age}, rejected {board.rejected}, '
+              f'on horizon {board.hold.on_horizon} (longest run {board.hold.horizon_longest})',
               flush=True)
     return 0
 

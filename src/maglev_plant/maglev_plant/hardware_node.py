@@ -8,6 +8,7 @@ rejection is counted. The amplifiers are driven only after an explicit ``enable`
 """
 from __future__ import annotations
 
+import select
 import socket
 import threading
 import time
@@ -77,6 +78,9 @@ class HardwareDriverNode(Node):
         self.rejected = 0                     # ROS messages off the contract
         self.cmd_seq = 0
         self.answered = 0
+        self.last_answered = -1               # the newest measurement seq answered
+        self.on_time = self.late = 0          # answer to k sent before frame k+1 came in
+        self.skipped_stale = 0                # frames not published: a newer one was queued
         self.status = 0
         self.samples = 0
         self.lock = threading.Lock()
@@ -124,6 +128,14 @@ class HardwareDriverNode(Node):
                 continue
             if not self.seq.accept(f.seq):
                 continue
+            if select.select([self.sock], [], [], 0)[0]:   # a newer frame is queued (after
+                self.skipped_stale += 1                      # a stall): the newest counts,
+                continue                                     # the observer predicts through
+            if self.answered > self.warmup:   # after the warm-up; the board applies from k+1
+                if self.last_answered >= f.seq - 1:
+                    self.on_time += 1
+                else:
+                    self.late += 1
             si = self.sensors.to_si(self.io.to_signals(f.counts))   # wiring, offsets, K_s/R_s
             stamp = f.seq * self.period_ns
             msg = measurement_to_wire(Measurement(stamp, si))
@@ -159,6 +171,7 @@ class HardwareDriverNode(Node):
                              float(cmd.dv[0]), float(cmd.dv[1]), enable)
         self.sock.sendto(encode_command(frame), self.board)
         self._last_frame = frame
+        self.last_answered = max(self.last_answered, frame.answers)
 
     def _on_horizon(self, raw: bytes) -> None:
         """The horizon of the command just sent: a second frame of the same answer with the
@@ -189,6 +202,8 @@ class HardwareDriverNode(Node):
                           enabled=self.enable_requested,
                           commands_sent=self.cmd_seq - self.horizons_sent,
                           horizons_sent=self.horizons_sent,
+                          commands_on_time=self.on_time, commands_late=self.late,
+                          skipped_stale=self.skipped_stale,
                           rejected_messages=self.rejected, **self.latency.diag_values(),
                           **{f'rejected_{k}': v for k, v in self.rejects.items()})
 

@@ -27,7 +27,7 @@ from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
                                     command_horizon_from_wire, load_from_wire,
                                     measurement_to_wire, truth_to_wire)
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, Ticker, accept,
-                                    declare, publisher, run, set_ticker, subscribe)
+                                    declare, publisher, run, serve_now, set_ticker, subscribe)
 from maglev_msgs_py.types import Measurement, Truth
 
 from .latency import LoopLatency
@@ -86,6 +86,16 @@ class PlantSimNode(Node):
         self.overrun_log: list[str] = []  # 'tick@ms' of the first ones
         self._rt_next: int | None = None  # deadline of the next realtime tick [perf ns]
         set_ticker(self, Ticker(lambda: self._rt_next, self._realtime_tick))
+        stall_file = declare(self, 'stall_file', '', 'realtime: write the Python stacks of '
+                             'every thread here when a tick is more than stall_threshold '
+                             'late (empty: off)')
+        self.stall_threshold = declare(self, 'stall_threshold', 3.0, 'realtime: a tick this '
+                                       'late [ms] is a stall (stall_file)', lo=0.1, hi=10000.0)
+        self.stalls = None
+        if stall_file and self.mode == 'realtime':
+            from maglev_msgs_py.stall import StallDetector
+            self.stalls = StallDetector(lambda: self._rt_next, stall_file,
+                                        self.stall_threshold).start()
         self.n_ticks = int(round(self.duration / self.sim.period)) if self.duration else 0
         self.hold = CommandHold(self.sim.period_ns, wd)
         self.drops = parse_command_faults([d for d in drops if d], self.sim.period)
@@ -175,7 +185,7 @@ class PlantSimNode(Node):
             self.latency.answered(k, now)
             self._answered_k = max(self._answered_k, k)
             if not self._dropped(k):
-                self.hold.offer(cmd.stamp_ns, cmd.dv)
+                self.hold.offer(cmd.stamp_ns, cmd.dv, None if self.paced else self.sim.k)
             if self.paced:
                 self._try_advance()
 
@@ -292,6 +302,8 @@ class PlantSimNode(Node):
             with self.lock:
                 k = self.sim.k
                 self._publish_sample()
+            serve_now(self.sub_cmd)    # a command that arrived while publishing is on time
+            with self.lock:
                 self.sim.advance(self._applied(k), self.load_now)
                 if self.n_ticks and self.sim.k >= self.n_ticks:
                     self.finished = True

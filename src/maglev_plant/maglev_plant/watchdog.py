@@ -19,6 +19,7 @@ from collections import deque
 
 import numpy as np
 
+STALE_SAMPLES = 20  # a command answering a sample this much older than the tick is dropped
 KEEP_HORIZONS = 8   # the newest horizons kept: the one a tick needs may not be the newest
 
 
@@ -36,10 +37,13 @@ class CommandHold:
         self.tripped = False
         self.tripped_at: int | None = None
 
-    def offer(self, stamp_ns: int, dv) -> bool:
-        """A command answering the sample at ``stamp_ns`` arrived; False if stale/duplicate."""
+    def offer(self, stamp_ns: int, dv, now_k: int | None = None) -> bool:
+        """A command answering the sample at ``stamp_ns`` arrived; False if stale: not newer
+        than the newest, or (given the current tick ``now_k``) more than ``STALE_SAMPLES``
+        old, as after a stall of the computer side that answered a backlog."""
         k = int(round(stamp_ns / self.period_ns))
-        if self.newest_k is not None and k <= self.newest_k:
+        if (self.newest_k is not None and k <= self.newest_k) or (
+                now_k is not None and k < now_k - STALE_SAMPLES):
             self.stale += 1
             return False
         if self.newest_k is not None:

@@ -76,9 +76,6 @@ def _analyze(args) -> int:
               f'p99 {lat["p99"] * 1e3:.2f} ms, max {lat["max"] * 1e3:.2f} ms')
     if tm.get('commands'):
         print(f'  commands: {tm["commands"]}, lost per topic: {tm["lost_messages"]}')
-    if tm.get('commands', {}).get('on_horizon'):
-        print(f'  ran on the command horizon: {tm["commands"]["on_horizon"]} ticks, the '
-              f'longest run {tm.get("horizon_longest_run", "?")} ticks')
     for w in res['warnings']:
         print(f'warning: {w}')
     if res.get('plot'):

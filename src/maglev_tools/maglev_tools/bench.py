@@ -138,6 +138,12 @@ def _plant_wall(out: Path) -> float:
     return float(m[-1]) if m else float('nan')
 
 
+# issue 14's targets, judged against the probe in the same run (bench_table)
+QUIET = {'on_time_fraction': 0.995, 'plant_latency_p99_ms': 1.0, 'touchdowns': 0,
+         'recorder_lost': 0, 'max_age_over_probe_ms': 2.0}
+LOADED = {'on_time_fraction': 0.99, 'touchdowns': 0, 'recorder_lost': 0,
+          'max_age_over_probe_ms': 2.0}
+
 # the composition levers, measured side by side with the separate processes
 COMPOSED = {'control': 'observer,controller', 'loop': 'plant,observer,controller,injector'}
 
@@ -161,14 +167,24 @@ def lockstep(root: Path, env: dict, seconds: float, repeats: int) -> dict:
 
 
 def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str,
-             extra: tuple[str, ...] = ()) -> dict:
+             extra: tuple[str, ...] = (), loaded: bool = False) -> dict:
+    """One realtime run with the latency probe beside it (and, ``loaded``, the background
+    load): our figures and the machine's in the same seconds."""
+    import contextlib
+    from .probe import BackgroundLoad, LatencyProbe
     out = root / tag
-    with StealMonitor() as steal:
+    with contextlib.ExitStack() as stack:
+        steal = stack.enter_context(StealMonitor())
+        probe = stack.enter_context(LatencyProbe(int(round(1e6 / rate))))
+        if loaded:
+            stack.enter_context(BackgroundLoad(seconds + 60))
         try:
             _, res = _run(['--mode', 'realtime', '--duration', str(seconds), '--rate',
                            str(rate), *extra], out, env)
         except RuntimeError as exc:        # e.g. a watchdog trip: keep what the VM did
-            raise RunFailed(str(exc), steal.figures()) from None
+            stack.close()
+            raise RunFailed(str(exc), {**steal.figures(), **probe.figures()}) from None
+    touchdowns = res['metrics'].get('touchdown_events')
     tm = res['metrics']['timing']
     lat = tm.get('sensor_to_command_latency_s', {})
     at_plant = tm.get('sensor_to_command_latency_at_plant_s', {})
@@ -181,18 +197,23 @@ def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str,
                for q in ('p50', 'p99', 'max')},
             'recorder_lost': sum(v or 0 for v in tm.get('lost_messages', {}).values()),
             'levitated': res['metrics']['verdict']['levitated'], 'watchdog': tm.get('watchdog'),
-            **steal.figures()}
+            'touchdowns': touchdowns, 'loaded': loaded,
+            'on_horizon': (tm.get('commands') or {}).get('on_horizon'),
+            'horizon_longest_run': tm.get('horizon_longest_run'),
+            'simulator_overruns': tm.get('simulator_overruns', 0),
+            **steal.figures(), **probe.figures()}
 
 
 def realtime_repeated(root: Path, env: dict, seconds: float, rate: float, tag: str,
-                      extra: tuple[str, ...] = (), repeats: int = 3) -> dict:
+                      extra: tuple[str, ...] = (), repeats: int = 3, loaded: bool = False,
+                      targets: dict | None = None) -> dict:
     """:func:`realtime` ``repeats`` times: the medians, each run's figures, and the run
     with the median on-time share in full. A run that fails (a watchdog trip) counts as
     0 % on time and not levitated."""
     runs = []
     for i in range(repeats):
         try:
-            runs.append(realtime(root, env, seconds, rate, f'{tag}-{i}', extra))
+            runs.append(realtime(root, env, seconds, rate, f'{tag}-{i}', extra, loaded))
         except Exception as exc:   # a failed run is a finding, not a crash of the bench
             runs.append({'error': str(exc)[-300:], 'on_time_fraction': 0.0,
                          'levitated': False, **getattr(exc, 'steal', {})})
@@ -209,10 +230,15 @@ def realtime_repeated(root: Path, env: dict, seconds: float, rate: float, tag: s
             **{f'median_{k}': median(k) for k in ('latency_p99_ms', 'plant_latency_p99_ms')},
             'runs': [{k: r.get(k) for k in ('on_time_fraction', 'latency_p99_ms',
                                             'plant_latency_p99_ms', 'latency_max_ms',
-                                            'recorder_lost', 'levitated', 'error',
-                                            'steal_total_ms', 'steal_max_200ms_window_ms')}
+                                            'plant_latency_max_ms', 'recorder_lost',
+                                            'levitated', 'touchdowns', 'error',
+                                            'on_horizon', 'horizon_longest_run',
+                                            'simulator_overruns', 'steal_total_ms',
+                                            'steal_max_200ms_window_ms', 'probe_max_ms',
+                                            'probe_within_period_fraction', 'probe_skipped')}
                      for r in runs],
-            'targets': {'on_time_fraction': 0.99, 'latency_p99_ms': 1.0, 'recorder_lost': 0}}
+            'targets': targets or {'on_time_fraction': 0.99, 'latency_p99_ms': 1.0,
+                                   'recorder_lost': 0}}
 
 
 def rate_limit(root: Path, env: dict, seconds: float, extra: tuple[str, ...] = (),
@@ -332,6 +358,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--out', default='runs/bench')
     p.add_argument('--only', default='', help='comma-separated benchmarks to run, e.g. '
                    'lockstep,realtime (default: all)')
+    p.add_argument('--repeats', type=int, default=3, help='runs per realtime row (the '
+                   'loaded row half as many); issue 14 asks 10 quiet, 5 loaded')
     p.add_argument('--hour', action='store_true',
                    help='also analyse a 60 min bag (writes ~3.6 GB once, ~5 min)')
     a = p.parse_args(argv)
@@ -347,7 +375,15 @@ def main(argv: list[str] | None = None) -> int:
         ('offline', lambda: offline(seconds=2.0 if q else 10.0)),
         ('lockstep', lambda: lockstep(root, env, 5.0 if q else 60.0, 1 if q else 3)),
         ('realtime', lambda: realtime_repeated(root, env, 5.0 if q else 60.0, 1000.0, 'rt1000',
-                                               repeats=1 if q else 3)),
+                                               repeats=1 if q else a.repeats,
+                                               targets=QUIET)),
+        ('realtime_loaded', lambda: realtime_repeated(
+            root, env, 5.0 if q else 60.0, 1000.0, 'rt1000-loaded', loaded=True,
+            repeats=1 if q else max(1, a.repeats // 2), targets=LOADED)),
+        ('realtime_hardware', lambda: realtime_repeated(
+            root, env, 5.0 if q else 60.0, 1000.0, 'rt1000-hw',
+            ('--plant', 'hardware', '--emulator'), repeats=1 if q else a.repeats,
+            targets=QUIET)),
         *[(f'realtime_composed_{k}', lambda k=k: realtime_repeated(
             root, env, 5.0 if q else 60.0, 1000.0, f'rt1000-{k}', ('--compose', COMPOSED[k]),
             repeats=1 if q else 3)) for k in COMPOSED],

@@ -12,23 +12,65 @@ def _verdict(ok: bool) -> str:
 
 
 def _realtime(name: str, r: dict) -> Row:
+    """Our figures, the probe's beside them, and the row's targets (``r['targets']``)."""
+    tg = r.get('targets') or {'on_time_fraction': 0.99, 'latency_p99_ms': 1.0,
+                              'recorder_lost': 0}
     if 'on_time_fraction' not in r:
-        return name, f'error: {r.get("error", "?")[:80]}', '99 %, p99 1 ms, 0 lost', 'MISSED'
+        return name, f'error: {r.get("error", "?")[:80]}', _targets(tg), 'MISSED'
     on = r['on_time_fraction']
     p99 = r.get('median_latency_p99_ms', r.get('latency_p99_ms'))
     p99_plant = r.get('median_plant_latency_p99_ms', r.get('plant_latency_p99_ms'))
     lost = r.get('recorder_lost')
     runs = r.get('runs', [r])
     lev = sum(1 for x in runs if x.get('levitated'))
-    checks = {'on time': on >= 0.99,
-              'p99 (recorder)': p99 is not None and p99 <= 1.0,
-              'p99 (plant)': p99_plant is not None and p99_plant <= 1.0,
-              '0 lost': lost == 0}
+    touch = sum(x.get('touchdowns') or 0 for x in runs)
+    age = [(x.get('plant_latency_max_ms'), x.get('probe_max_ms')) for x in runs]
+    checks = {'on time': on >= tg['on_time_fraction'],
+              '0 lost': lost == 0 if 'recorder_lost' in tg else True}
+    if 'latency_p99_ms' in tg:
+        checks['p99 (recorder)'] = p99 is not None and p99 <= tg['latency_p99_ms']
+    if 'plant_latency_p99_ms' in tg:
+        checks['p99 (plant)'] = p99_plant is not None and p99_plant <= tg['plant_latency_p99_ms']
+    if 'touchdowns' in tg:
+        checks['no touchdown'] = lev == len(runs) and touch == 0
+    probe = [x.get('probe_within_period_fraction') for x in runs
+             if x.get('probe_within_period_fraction') is not None]
+    if 'max_age_over_probe_ms' in tg:
+        checks['max age <= probe + 2 ms'] = bool(probe) and all(
+            a is not None and p is not None and a <= p + tg['max_age_over_probe_ms']
+            for a, p in age)
     missed = [k for k, ok in checks.items() if not ok]
-    measured = (f'{100 * on:.1f} % on time, p99 {p99:.2f} ms (recorder) / '
-                f'{p99_plant:.2f} ms (plant), lost {lost}, levitated {lev} of {len(runs)}')
-    return (name, measured, '>= 99 %, p99 <= 1 ms, 0 lost',
+    measured = (f'{100 * on:.2f} % on time, p99 {_ms(p99)} (recorder) / {_ms(p99_plant)} '
+                f'(plant), lost {lost}, levitated {lev} of {len(runs)}, touchdowns {touch}')
+    if probe:
+        worst = max((a or 0) / p for a, p in age if p)
+        measured += (f'; probe: {100 * min(probe):.2f} % of wake-ups within a period, max '
+                     f'{max(p for _, p in age if p is not None):.1f} ms; our max age '
+                     f'{max(a for a, _ in age if a is not None):.1f} ms ({worst:.1f}x the '
+                     f'probe\'s)')
+    elif runs and runs[0].get('probe_skipped'):
+        measured += f'; probe skipped: {runs[0]["probe_skipped"][:60]}'
+    return (name, measured, _targets(tg),
             'met' if not missed else 'MISSED: ' + ', '.join(missed))
+
+
+def _ms(v) -> str:
+    return f'{v:.2f} ms' if v is not None else '?'
+
+
+def _targets(tg: dict) -> str:
+    parts = [f'>= {100 * tg["on_time_fraction"]:g} %']
+    if 'plant_latency_p99_ms' in tg:
+        parts.append(f'p99 (plant) <= {tg["plant_latency_p99_ms"]:g} ms')
+    if 'latency_p99_ms' in tg:
+        parts.append(f'p99 <= {tg["latency_p99_ms"]:g} ms')
+    if 'touchdowns' in tg:
+        parts.append('0 touchdowns')
+    if 'recorder_lost' in tg:
+        parts.append('0 lost')
+    if 'max_age_over_probe_ms' in tg:
+        parts.append(f'max age <= probe max + {tg["max_age_over_probe_ms"]:g} ms')
+    return ', '.join(parts)
 
 
 def rows(res: dict[str, Any]) -> list[Row]:
@@ -56,7 +98,8 @@ def rows(res: dict[str, Any]) -> list[Row]:
             out.append(('lockstep speed', f'error: {ls.get("error", "?")[:80]}', '>= 1.5',
                         'MISSED'))
     for key in [k for k in res if k.startswith('realtime')]:
-        name = 'realtime 1 kHz' + key[len('realtime'):].replace('_composed_', ', composed ')
+        name = 'realtime 1 kHz' + key[len('realtime'):].replace('_composed_', ', composed ') \
+            .replace('_loaded', ', loaded').replace('_hardware', ', hardware driver + emulator')
         out.append(_realtime(name, res[key]))
     for key in [k for k in res if k.startswith('rate_limit')]:
         r = res[key]

@@ -315,6 +315,15 @@ def format_summary(m: dict[str, Any]) -> str:
         lines.append(f'  axis {k}: peak |y| {a["peak_position_m"] * 1e3:.3f} mm, command rms '
                      f'{a["rms_command_v"]:.2f} V peak {a["peak_command_v"]:.1f} V, saturated '
                      f'{a["saturation_time_s"]:.3f} s, energy {a["control_energy_j"]:.3f} J')
+    tm = m.get('timing') or {}
+    if tm.get('simulator_overruns'):
+        lines.append(f'  simulator overruns: {tm["simulator_overruns"]} (longest '
+                     f'{tm["simulator_overrun_longest_ms"]:.1f} ms; tick@lag '
+                     f'{tm["simulator_overrun_at"]}): the simulator paused there, so those '
+                     f'stretches are void as a realtime result')
+    if (tm.get('commands') or {}).get('on_horizon'):
+        lines.append(f'  ran on the command horizon: {tm["commands"]["on_horizon"]} ticks, the '
+                     f'longest run {tm.get("horizon_longest_run", "?")} ticks')
     f = m.get('faults') or {}
     if f.get('sensor_fault_at_s') is not None:
         lines.append(f'  sensor fault declared at {f["sensor_fault_at_s"]:.3f} s '

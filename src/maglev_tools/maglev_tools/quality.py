@@ -131,6 +131,10 @@ class Timing:
                                if f'commands_{k}' in v}
             if 'horizon_longest_run' in v:      # ticks in a row on the command horizon
                 out['horizon_longest_run'] = int(v['horizon_longest_run'])
+            if int(v.get('simulator_overruns', '0') or 0):   # the simulator paused: void
+                out['simulator_overruns'] = int(v['simulator_overruns'])
+                out['simulator_overrun_longest_ms'] = float(v['simulator_overrun_longest_ms'])
+                out['simulator_overrun_at'] = v.get('simulator_overrun_at', '')
             n = sum(out['commands'].get(k, 0) for k in ('on_time', 'late'))
             out['on_time_fraction'] = out['commands'].get('on_time', 0) / n if n else None
             out['watchdog'] = v.get('watchdog')

@@ -1,0 +1,124 @@
+"""Stalls of one loop process in realtime, caused for real: SIGSTOP for a while, then
+SIGCONT. The simulator pauses through its own stall (a simulator overrun, reported); the
+plant side rides through a stopped observer or controller on the command horizon; the
+observer and controller take the newest sample after it; a stop longer than the horizon
+still ends in the safe state. The same for the hardware driver with the board emulator."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+
+from maglev_tools.bagread import read_bag
+from rosgraph import fresh_env, wait_for
+
+
+def _run(out, *extra: str, duration: str = '7') -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, '-m', 'maglev_tools.cli', 'run', '--mode', 'realtime', '--duration',
+         duration, '--out', str(out), '--quiet', *extra], env=fresh_env(),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _stop_for(out, node: str, seconds: float, log: str = 'plant_sim') -> None:
+    """SIGSTOP ``node`` for ``seconds`` once the plant side is 3 s in (settled under the
+    100 N load of step100), then SIGCONT."""
+    path = out / 'logs' / f'{log}.log'
+    wait_for(lambda: (out / 'pids.yaml').exists() and path.exists()
+             and 'progress 3000' in path.read_text(), 180, what='3 s of realtime')
+    pid = yaml.safe_load((out / 'pids.yaml').read_text())[node]
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        time.sleep(seconds)                 # the length of the injected stall, not a wait
+    finally:
+        os.kill(pid, signal.SIGCONT)
+
+
+def _finish(proc: subprocess.Popen) -> tuple[int, str, str]:
+    try:
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    return proc.returncode, stdout, stderr
+
+
+def _final(bag, node: str) -> dict:
+    return [d for d in read_bag(bag, decode='fast').diagnostics
+            if d['name'] == f'maglev/{node}'][-1]['values']
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize('node', ['observer', 'controller'])
+def test_a_100_ms_stop_of_the_observer_or_controller_is_ridden_through(tmp_path, node):
+    out = tmp_path / 'run'
+    proc = _run(out)
+    try:
+        _stop_for(out, node, 0.1)
+    finally:
+        rc, stdout, stderr = _finish(proc)
+    assert rc == 0, stderr
+    v = _final(out / 'bag', 'plant_sim')
+    assert v['watchdog'] == 'ok' and v['touchdowns'] == '0', v
+    assert int(v['horizon_longest_run']) >= 80            # the stop ran on the horizon
+    assert 'levitated ......... yes' in stdout
+    skipped = int(_final(out / 'bag', node)['skipped_stale'])
+    assert skipped >= (80 if node == 'observer' else 0)   # it took the newest sample
+
+
+@pytest.mark.timeout(300)
+def test_a_150_ms_stop_of_the_plant_is_a_simulator_overrun_not_a_trip(tmp_path):
+    out = tmp_path / 'run'
+    proc = _run(out)
+    try:
+        _stop_for(out, 'plant_sim', 0.15)
+    finally:
+        rc, stdout, stderr = _finish(proc)
+    assert rc == 0, stderr
+    v = _final(out / 'bag', 'plant_sim')
+    assert v['watchdog'] == 'ok' and v['touchdowns'] == '0', v
+    assert int(v['simulator_overruns']) >= 1
+    assert float(v['simulator_overrun_longest_ms']) >= 140
+    assert 'simulator overruns:' in stdout and 'levitated ......... yes' in stdout
+
+
+@pytest.mark.timeout(300)
+def test_a_stop_longer_than_the_horizon_ends_in_the_safe_state(tmp_path):
+    out = tmp_path / 'run'
+    proc = _run(out)
+    try:
+        _stop_for(out, 'controller', 0.5)
+    finally:
+        rc, stdout, stderr = _finish(proc)
+    assert rc != 0
+    v = _final(out / 'bag', 'plant_sim')
+    assert v['watchdog'].startswith('tripped at tick')
+    trip = int(v['watchdog'].split()[-1])
+    newest = int(v['newest_command_sample'])
+    assert trip - newest <= 150 + 3                          # once the horizon is used up
+
+
+@pytest.mark.timeout(300)
+def test_a_100_ms_stop_of_the_hardware_driver_is_ridden_through_by_the_board(tmp_path):
+    out = tmp_path / 'hw'
+    proc = _run(out, '--plant', 'hardware', '--emulator', duration='8')
+    try:
+        _stop_for(out, 'hardware_driver', 0.1, log='hardware_driver')
+    finally:
+        rc, stdout, stderr = _finish(proc)
+    assert rc == 0, stderr
+    log = (out / 'logs' / 'board_emulator.log').read_text()
+    assert 'on horizon' in log
+    on_horizon = int(log.split('on horizon ')[1].split()[0])
+    tripped = int(log.split('tripped at ')[1].split(',')[0]) if 'tripped at None' not in log \
+        else None
+    assert on_horizon >= 80, log                          # the board ran on the horizon
+    assert tripped is None or tripped >= 7900, log        # no trip before the end of the run
+    assert int(_final(out / 'bag', 'hardware_driver')['skipped_stale']) >= 50
+    assert 'levitated ......... yes' in stdout
