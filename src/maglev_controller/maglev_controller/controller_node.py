@@ -36,8 +36,7 @@ class ControllerNode(Node):
         self._horizon_ns = self.predictor.offsets * int(round(gains.period * 1e9))
         self.pub = publisher(self, JointState, c.COMMAND)
         self.pub_horizon = publisher(self, JointTrajectory, c.COMMAND_HORIZON)
-        subscribe(self, JointState, c.STATE, self._on_state, raw=True,
-                  newest_only=True)          # after a stall: answer the newest sample only
+        subscribe(self, JointState, c.STATE, self._on_states, raw=True, batch=True)
         subscribe(self, JointState, c.SENSOR_STATUS, self._on_status)
         self.fault_reason = ''
         self.diag = Diagnostics(self)
@@ -48,10 +47,16 @@ class ControllerNode(Node):
         self.get_logger().info(f'controller: gains for rig {gains.rig_name!r} at '
                                f'{gains.rate_hz:g} Hz, limit +-{gains.dv_limit:g} V')
 
-    def _on_state(self, raw: bytes) -> None:
-        s = accept(self, state_from_wire, raw, 'state')
-        if s is None:
-            return
+    def _on_states(self, raws: list[bytes]) -> None:
+        """Every queued state is checked; after a stall only the newest valid one is
+        answered (``skipped_stale``): answers to older samples would be stale."""
+        valid = [s for s in (accept(self, state_from_wire, raw, 'state') for raw in raws)
+                 if s is not None]
+        if valid:
+            self.skipped_stale += len(valid) - 1
+            self._on_state(valid[-1])
+
+    def _on_state(self, s) -> None:
         if s.stamp_ns <= self.last_stamp:
             self.duplicates += 1
             if s.stamp_ns == self.last_stamp and self.last_msg is not None:

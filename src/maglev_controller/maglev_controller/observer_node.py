@@ -47,8 +47,8 @@ class ObserverNode(Node):
         self.pub_innov = publisher(self, JointState, c.INNOVATION)
         self.pub_status = publisher(self, JointState, c.SENSOR_STATUS)
         self._status_set = False
-        subscribe(self, JointState, c.MEASUREMENT, self._on_measurement, raw=True,
-                  newest_only=True)          # after a stall: predict through to the newest
+        subscribe(self, JointState, c.MEASUREMENT, self._on_measurements, raw=True,
+                  batch=True)
         self.diag = Diagnostics(self)
         self.last_stamp = -1
         self.last_msgs: tuple | None = None
@@ -56,10 +56,16 @@ class ObserverNode(Node):
         self.get_logger().info(f'observer: gains for rig {gains.rig_name!r} at '
                                f'{gains.rate_hz:g} Hz')
 
-    def _on_measurement(self, raw: bytes) -> None:
-        m = accept(self, measurement_from_wire, raw, 'measurement')
-        if m is None:        # keep the last valid estimate; counted
-            return
+    def _on_measurements(self, raws: list[bytes]) -> None:
+        """Every queued measurement is checked; after a stall only the newest valid one is
+        used (the observer predicts through the rest: ``skipped_stale``)."""
+        valid = [m for m in (accept(self, measurement_from_wire, raw, 'measurement')
+                             for raw in raws) if m is not None]
+        if valid:            # none valid: keep the last valid estimate; counted
+            self.skipped_stale += len(valid) - 1
+            self._on_measurement(valid[-1])
+
+    def _on_measurement(self, m) -> None:
         if m.stamp_ns <= self.last_stamp:
             self.duplicates += 1
             if m.stamp_ns == self.last_stamp and self.last_msgs:   # a resend: answer again

@@ -45,7 +45,7 @@ class HotGroup(CallbackGroup):
 
     def __init__(self) -> None:
         super().__init__()
-        self.newest_only: set[int] = set()    # subscription handles served newest-only
+        self.batch: set[int] = set()          # subscription handles served in batches
 
     def can_execute(self, entity) -> bool:
         return False
@@ -58,18 +58,17 @@ class HotGroup(CallbackGroup):
 
 
 def subscribe(node: Node, msg_type, topic: contract.Topic, callback, raw: bool = False,
-              name: str | None = None, hot: bool = True, newest_only: bool = False):
+              name: str | None = None, hot: bool = True, batch: bool = False):
     """A subscription on a contract topic with its QoS (see :func:`publisher`). ``hot``
     subscriptions (the per-sample data path) are served by the lean loop of :func:`spin`.
-    ``newest_only`` (hot only): of several messages queued at one wake-up, only the newest
-    reaches ``callback`` (after a stall, the newest sample counts; the older ones are
-    counted in ``node.skipped_stale``)."""
+    ``batch`` (hot only): ``callback`` gets the list of every message queued at one wake-up
+    (after a stall: a backlog, of which a node can check every one and use the newest)."""
     group = _hot_group(node) if hot else None
     sub = node.create_subscription(
         msg_type, name or topic.name, callback, profile(topic), raw=raw, callback_group=group,
         event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
-    if newest_only:
-        _hot_group(node).newest_only.add(sub.handle.pointer)
+    if batch:
+        _hot_group(node).batch.add(sub.handle.pointer)
     return sub
 
 
@@ -90,19 +89,16 @@ class Ticker:
         self.deadline, self.tick = deadline, tick
 
 
-def _serve_newest(s) -> None:
-    """Take every queued message of ``s``; only the newest reaches its callback."""
-    last, n = None, 0
+def _serve_batch(s) -> None:
+    """Take every queued message of ``s`` and give them to its callback as one list."""
+    msgs = []
     while True:
         got = s.handle.take_message(s.msg_type, s.raw)
         if got is None:
             break
-        last, n = got, n + 1
-    if last is not None:
-        node = s.callback.__self__ if hasattr(s.callback, '__self__') else None
-        if node is not None and n > 1:
-            node.skipped_stale = getattr(node, 'skipped_stale', 0) + n - 1
-        s.callback(last[0])
+        msgs.append(got[0])
+    if msgs:
+        s.callback(msgs)
 
 
 def serve_now(subscription) -> int:
@@ -176,7 +172,7 @@ def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     hot = [s for n in nodes for s in n.subscriptions if isinstance(s.callback_group, HotGroup)]
     tickers = [t for n in nodes if (t := getattr(n, '_maglev_ticker', None)) is not None]
-    newest = {p for n in nodes for p in _hot_group(n).newest_only}
+    batch = {p for n in nodes for p in _hot_group(n).batch}
     with contextlib.ExitStack() as stack:
         for s in hot:
             stack.enter_context(s.handle)
@@ -198,8 +194,8 @@ def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None
                 ws.wait(wait_ns)
                 for ptr in ws.get_ready_entities('subscription'):
                     s = by_ptr[ptr]
-                    if ptr in newest:
-                        _serve_newest(s)
+                    if ptr in batch:
+                        _serve_batch(s)
                         continue
                     while True:          # drain: every queued message of this topic
                         got = s.handle.take_message(s.msg_type, s.raw)
