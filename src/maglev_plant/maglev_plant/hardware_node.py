@@ -128,9 +128,9 @@ class HardwareDriverNode(Node):
                 continue
             if not self.seq.accept(f.seq):
                 continue
-            if select.select([self.sock], [], [], 0)[0]:   # a newer frame is queued (after
-                self.skipped_stale += 1                      # a stall): the newest counts,
-                continue                                     # the observer predicts through
+            if self.answered > self.warmup and select.select([self.sock], [], [], 0)[0]:
+                self.skipped_stale += 1      # a newer frame is queued (after a stall): the
+                continue                     # newest counts, the observer predicts through
             if self.answered > self.warmup:   # after the warm-up; the board applies from k+1
                 if self.last_answered >= f.seq - 1:
                     self.on_time += 1

@@ -358,7 +358,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--out', default='runs/bench')
     p.add_argument('--only', default='', help='comma-separated benchmarks to run, e.g. '
                    'lockstep,realtime (default: all)')
-    p.add_argument('--repeats', type=int, default=3, help='runs per realtime row (the '
+    p.add_argument('--repeats', type=int, default=3, help='runs per lockstep and realtime row (the '
                    'loaded row half as many); issue 14 asks 10 quiet, 5 loaded')
     p.add_argument('--hour', action='store_true',
                    help='also analyse a 60 min bag (writes ~3.6 GB once, ~5 min)')
@@ -373,7 +373,7 @@ def main(argv: list[str] | None = None) -> int:
     steps = [
         ('model', lambda: model_step()),
         ('offline', lambda: offline(seconds=2.0 if q else 10.0)),
-        ('lockstep', lambda: lockstep(root, env, 5.0 if q else 60.0, 1 if q else 3)),
+        ('lockstep', lambda: lockstep(root, env, 5.0 if q else 60.0, 1 if q else a.repeats)),
         ('realtime', lambda: realtime_repeated(root, env, 5.0 if q else 60.0, 1000.0, 'rt1000',
                                                repeats=1 if q else a.repeats,
                                                targets=QUIET)),
