@@ -1,7 +1,8 @@
 """Stalls of one loop process in realtime, caused for real: SIGSTOP for a while, then
 SIGCONT. The simulator pauses through its own stall (a simulator overrun, reported); the
 plant side rides through a stopped observer or controller on the command horizon; the
-observer and controller take the newest sample after it; a stop longer than the horizon
+observer uses the backlog and publishes only the newest estimate, so the controller answers
+the newest sample; a stop longer than the horizon
 still ends in the safe state. The same for the hardware driver with the board emulator."""
 from __future__ import annotations
 
@@ -120,5 +121,5 @@ def test_a_100_ms_stop_of_the_hardware_driver_is_ridden_through_by_the_board(tmp
         else None
     assert on_horizon >= 80, log                          # the board ran on the horizon
     assert tripped is None or tripped >= 7900, log        # no trip before the end of the run
-    assert int(_final(out / 'bag', 'hardware_driver')['skipped_stale']) >= 50
+    assert int(_final(out / 'bag', 'observer')['skipped_stale']) >= 50   # the backlog
     assert 'levitated ......... yes' in stdout

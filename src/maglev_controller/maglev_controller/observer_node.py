@@ -57,15 +57,16 @@ class ObserverNode(Node):
                                f'{gains.rate_hz:g} Hz')
 
     def _on_measurements(self, raws: list[bytes]) -> None:
-        """Every queued measurement is checked; after a stall only the newest valid one is
-        used (the observer predicts through the rest: ``skipped_stale``)."""
+        """Every queued measurement is checked and used, in order; after a stall (a
+        backlog) only the estimate of the newest is published (the older ones:
+        ``skipped_stale``), so the controller answers the newest sample only."""
         valid = [m for m in (accept(self, measurement_from_wire, raw, 'measurement')
                              for raw in raws) if m is not None]
-        if valid:            # none valid: keep the last valid estimate; counted
-            self.skipped_stale += len(valid) - 1
-            self._on_measurement(valid[-1])
+        for i, m in enumerate(valid):    # none valid: keep the last valid estimate; counted
+            self._on_measurement(m, publish=i == len(valid) - 1)
+        self.skipped_stale += max(0, len(valid) - 1)
 
-    def _on_measurement(self, m) -> None:
+    def _on_measurement(self, m, publish: bool = True) -> None:
         if m.stamp_ns <= self.last_stamp:
             self.duplicates += 1
             if m.stamp_ns == self.last_stamp and self.last_msgs:   # a resend: answer again
@@ -81,8 +82,9 @@ class ObserverNode(Node):
         self._status(m.stamp_ns, was_fault)
         self.last_msgs = (state_to_wire(StateEstimate(m.stamp_ns, z)),
                           innovation_to_wire(Innovation(m.stamp_ns, innov)))
-        self.pub_state.publish(self.last_msgs[0])
-        self.pub_innov.publish(self.last_msgs[1])
+        if publish:
+            self.pub_state.publish(self.last_msgs[0])
+            self.pub_innov.publish(self.last_msgs[1])
         self.count += 1
         if self.count % 1000 == 0:
             self._diag()

@@ -8,7 +8,6 @@ rejection is counted. The amplifiers are driven only after an explicit ``enable`
 """
 from __future__ import annotations
 
-import select
 import socket
 import threading
 import time
@@ -80,7 +79,6 @@ class HardwareDriverNode(Node):
         self.answered = 0
         self.last_answered = -1               # the newest measurement seq answered
         self.on_time = self.late = 0          # answer to k sent before frame k+1 came in
-        self.skipped_stale = 0                # frames not published: a newer one was queued
         self.status = 0
         self.samples = 0
         self.lock = threading.Lock()
@@ -128,9 +126,6 @@ class HardwareDriverNode(Node):
                 continue
             if not self.seq.accept(f.seq):
                 continue
-            if self.answered > self.warmup and select.select([self.sock], [], [], 0)[0]:
-                self.skipped_stale += 1      # a newer frame is queued (after a stall): the
-                continue                     # newest counts, the observer predicts through
             if self.answered > self.warmup:   # after the warm-up; the board applies from k+1
                 if self.last_answered >= f.seq - 1:
                     self.on_time += 1
@@ -203,7 +198,6 @@ class HardwareDriverNode(Node):
                           commands_sent=self.cmd_seq - self.horizons_sent,
                           horizons_sent=self.horizons_sent,
                           commands_on_time=self.on_time, commands_late=self.late,
-                          skipped_stale=self.skipped_stale,
                           rejected_messages=self.rejected, **self.latency.diag_values(),
                           **{f'rejected_{k}': v for k, v in self.rejects.items()})
 

@@ -358,8 +358,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--out', default='runs/bench')
     p.add_argument('--only', default='', help='comma-separated benchmarks to run, e.g. '
                    'lockstep,realtime (default: all)')
-    p.add_argument('--repeats', type=int, default=3, help='runs per lockstep and realtime row (the '
-                   'loaded row half as many); issue 14 asks 10 quiet, 5 loaded')
+    p.add_argument('--repeats', type=int, default=3, help='runs per lockstep and realtime '
+                   'row (the loaded row half as many); issue 14 asks 10 quiet, 5 loaded')
     p.add_argument('--hour', action='store_true',
                    help='also analyse a 60 min bag (writes ~3.6 GB once, ~5 min)')
     a = p.parse_args(argv)
