@@ -52,7 +52,9 @@ def test_sigkill_of_the_recorder_loses_at_most_the_flush_interval(tmp_path):
     def kill_recorder():
         os.kill(yaml.safe_load((out / 'pids.yaml').read_text())['recorder'], signal.SIGKILL)
         killed['t'] = time.time_ns()
-    proc, stdout, stderr = _fault_mid_run(out, 2000, kill_recorder, '--param',
+    # killed at the plant's sample 2500: the recorder (SCHED_FIFO 10, below the loop) may
+    # lag the lockstep plant by a few hundred samples; at least 1800 must be on disk
+    proc, stdout, stderr = _fault_mid_run(out, 2500, kill_recorder, '--param',
                                           f'recorder.flush_interval={flush}')
     t_kill = killed['t']
     assert proc.returncode == 1
