@@ -120,13 +120,15 @@ def test_launch_file_sets_the_loop_priorities_as_maglev_run(monkeypatch, tmp_pat
     import maglev_tools.bringup as bringup
     monkeypatch.setattr(bringup, 'can_realtime', lambda: True)
     nodes = _launch_nodes(monkeypatch, {'out': str(tmp_path / 'launched'), 'priority': priority})
-    got = {n.kwargs['name']: n.kwargs['prefix'] for n in nodes}
+    got = {n.kwargs['name']: n.kwargs['additional_env'] for n in nodes}
+    assert all(n.kwargs.get('prefix') is None for n in nodes)   # no chrt of the process
     if priority == 'false':
-        assert set(got.values()) == {None}
+        assert all(not env for env in got.values())
         return
-    assert got == {'recorder': 'chrt -f 10', 'observer': 'chrt -f 50',
-                   'controller': 'chrt -f 50', 'injector': 'chrt -f 50',
-                   'plant_sim': 'chrt -f 50'}
+    key = 'MAGLEV_RT_PRIORITY'
+    assert got == {'recorder': {key: '10'}, 'observer': {key: '50'},
+                   'controller': {key: '50'}, 'injector': {key: '50'},
+                   'plant_sim': {key: '50'}}
 
 
 def test_composed_processes_get_the_loop_priority():

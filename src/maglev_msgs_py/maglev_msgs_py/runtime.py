@@ -19,7 +19,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from . import contract
+from . import contract, rtsched
 from .qos import profile
 
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
@@ -127,6 +127,21 @@ def quiet_gc() -> None:
     gc.set_threshold(20000, 50, 1000)
 
 
+_REALTIME_DONE: list[bool] = []
+
+
+def _enter_realtime(node: Node) -> None:
+    """With ``MAGLEV_RT_PRIORITY`` set, the spin thread and the DDS data threads go to
+    SCHED_FIFO now that the nodes are built (:mod:`maglev_msgs_py.rtsched`); logged once."""
+    prio = rtsched.requested()
+    if prio is None or _REALTIME_DONE:
+        return
+    _REALTIME_DONE.append(True)
+    rep = rtsched.enter_realtime(prio)
+    log = node.get_logger()
+    (log.warn if rep.error else log.info)(rep.summary())
+
+
 def spin(node: Node | Sequence[Node], stop: Callable[[], bool] = lambda: False,
          service_period: float = 0.02) -> None:
     """Spin ``node`` (or several nodes composed in one process): hot subscriptions in a
@@ -141,6 +156,7 @@ def spin(node: Node | Sequence[Node], stop: Callable[[], bool] = lambda: False,
     nodes = [node] if isinstance(node, Node) else list(node)
     ctx = nodes[0].context
     quiet_gc()
+    _enter_realtime(nodes[0])
     try:
         std = rclpy.executors.SingleThreadedExecutor(context=ctx)
         for n in nodes:
@@ -208,6 +224,14 @@ def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None
             if now >= next_service or not hot:
                 std.spin_once(timeout_sec=0 if hot else service_period)
                 next_service = now + service_period
+
+
+def drain(publishers, timeout: float = 2.0) -> bool:
+    """Wait until every reliable reader has acknowledged what ``publishers`` sent (at most
+    ``timeout`` [s] each): a node that ends by itself loses nothing still in flight to a
+    lagging reader such as the recorder. True if all were acknowledged."""
+    from rclpy.duration import Duration
+    return all([p.wait_for_all_acked(Duration(seconds=timeout)) for p in publishers])
 
 
 def accept(node: Node, convert: Callable[[Any], Any], msg, what: str) -> Any:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import random
+import select
 import socket
 import sys
 import time
@@ -189,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
                 left = deadline - time.perf_counter()
                 if left <= 0:
                     break
-                time.sleep(min(left, 2e-4))
+                select.select([sock], [], [], left)   # wakes at a command or the deadline
             board.advance()
     except KeyboardInterrupt:
         pass

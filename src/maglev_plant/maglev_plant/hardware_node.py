@@ -19,10 +19,11 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from maglev_msgs_py import contract as c
+from maglev_msgs_py import rtsched
 from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
                                     command_horizon_from_wire, measurement_to_wire)
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, accept, declare,
-                                    publisher, run, subscribe)
+                                    drain, publisher, run, subscribe)
 from maglev_msgs_py.types import Measurement
 
 from .latency import LoopLatency
@@ -109,6 +110,7 @@ class HardwareDriverNode(Node):
         self.rejects[kind] = self.rejects.get(kind, 0) + 1
 
     def _rx_loop(self) -> None:
+        rtsched.name_this_thread(rtsched.BOARD_RX)   # promoted with the spin thread
         while not self._stop.is_set():
             try:
                 data, src = self.sock.recvfrom(4096)
@@ -209,6 +211,7 @@ class HardwareDriverNode(Node):
             self.ready_file = ''
         if self._done:
             self._publish_diag()
+            drain((self.pub_meas, self.pub_clock, self.diag.pub))   # nothing in flight lost
             raise StopNode(0)
 
     def destroy_node(self) -> None:

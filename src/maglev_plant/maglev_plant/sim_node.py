@@ -16,7 +16,6 @@ import traceback
 
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -27,7 +26,8 @@ from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
                                     command_horizon_from_wire, load_from_wire,
                                     measurement_to_wire, truth_to_wire)
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, Ticker, accept,
-                                    declare, publisher, run, serve_now, set_ticker, subscribe)
+                                    declare, drain, publisher, run, serve_now, set_ticker,
+                                    subscribe)
 from maglev_msgs_py.types import Measurement, Truth
 
 from .latency import LoopLatency
@@ -385,8 +385,7 @@ class PlantSimNode(Node):
             wall = time.monotonic() - self._run_started
             self.get_logger().info(f'stepped {self.sim.k} ticks in {wall:.3f} s wall: '
                                    f'{self.sim.k * self.sim.period / wall:.3f} sim s per wall s')
-        for pub in (self.pub_meas, self.pub_truth, self.pub_clock, self.diag.pub):
-            pub.wait_for_all_acked(Duration(seconds=2.0))  # nothing in flight is lost at exit
+        drain((self.pub_meas, self.pub_truth, self.pub_clock, self.diag.pub))
         self.get_logger().info(f'finished after {self.sim.k} ticks; late {self.hold.late}, '
                                f'missing {self.hold.missing}')
         if self.tick_error:

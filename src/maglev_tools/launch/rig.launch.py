@@ -4,15 +4,16 @@ A thin reader of maglev_tools.graph: the same run preparation (run folder, gains
 parameter files) and the same node list as `maglev run`. Arguments mirror its flags:
     ros2 launch maglev_tools rig.launch.py scenario:=step100 mode:=lockstep duration:=6
 compose:=observer,controller runs those nodes in one `maglev_tools container` process.
-priority:=true (default) starts the loop's processes with `chrt -f 50` and the recorder with
-`chrt -f 10` where this user may (as `maglev run` does; docs/benchmarks.md).
+priority:=true (default) gives the loop's processes MAGLEV_RT_PRIORITY=50 and the recorder 10
+where this user may (as `maglev run` does): each puts its spin thread and its DDS data
+threads at SCHED_FIFO once built (maglev_msgs_py.rtsched; docs/benchmarks.md).
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from maglev_tools.bringup import can_realtime, fifo_priority, prepare_run
+from maglev_tools.bringup import can_realtime, prepare_run, realtime_env
 from maglev_tools.graph import RunOptions
 
 ARGUMENTS = {'plant': 'sim', 'mode': 'lockstep', 'rig': '', 'scenario': 'step100', 'rate': '0',
@@ -28,13 +29,10 @@ def _nodes(context, *args, **kwargs):
                                   seed=int(v['seed']), gains=v['gains'], poles=v['poles'],
                                   compose=tuple(n for n in v['compose'].split(',') if n)))
     fifo = v['priority'].lower() in ('true', '1', 'yes') and can_realtime()
-
-    def prefix(names):
-        prio = fifo_priority(names) if fifo else None
-        return f'chrt -f {prio}' if prio else None
     # a composed process keeps its nodes' own names (its parameters file names them)
     return [Node(package=s.package, executable=s.executable, arguments=s.arguments,
-                 name=None if s.members else s.name, prefix=prefix(s.node_names),
+                 name=None if s.members else s.name,
+                 additional_env=realtime_env(s.node_names, fifo),
                  namespace=plan.namespace, parameters=[str(s.params_file)], output='screen')
             for s in plan.nodes]
 

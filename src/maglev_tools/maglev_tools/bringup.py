@@ -19,6 +19,8 @@ from pathlib import Path
 
 import yaml
 
+from maglev_msgs_py import rtsched
+
 from .graph import COMPOSE_DEFAULT, NodeSpec, RunOptions, describe
 
 MIN_FREE_BYTES = 200 * 2 ** 20
@@ -155,12 +157,21 @@ LOOP_NODES = frozenset({'plant_sim', 'hardware_driver', 'observer', 'controller'
 
 def _fifo(priority: int):
     def set_priority() -> None:
-        """In the child before exec: SCHED_FIFO, so DDS threads inherit it (chrt -f)."""
+        """In the board emulator's child before exec (one thread, no DDS): SCHED_FIFO."""
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
         except (PermissionError, OSError):
             pass   # reported by the parent (can_realtime) before the run
     return set_priority
+
+
+def realtime_env(names: tuple[str, ...], priority: bool = True) -> dict[str, str]:
+    """Environment of the ROS process that runs the nodes ``names``: MAGLEV_RT_PRIORITY for
+    the loop's processes and the recorder. The node then puts only its spin thread and its
+    DDS data threads at SCHED_FIFO once it is built (:mod:`maglev_msgs_py.rtsched`), not
+    the whole process: a busy-waiting DDS thread at SCHED_FIFO starved this 2-core machine."""
+    prio = fifo_priority(names) if priority else None
+    return {rtsched.ENV: str(prio)} if prio else {}
 
 
 def fifo_priority(names: tuple[str, ...]) -> int | None:
@@ -204,6 +215,11 @@ class Graph:
         deadline = time.monotonic() + timeout
         while not ready.exists() and not self.failed() and time.monotonic() < deadline:
             time.sleep(0.05)
+        if not ready.exists() and not self.failed():
+            raise RunError(f'the hardware driver did not match the observer and the controller '
+                           f'within {timeout:g} s, so the board emulator was not started; see '
+                           f'{self.plan.run_dir / "logs"} (a node still starting, or another '
+                           f'graph on this ROS_DOMAIN_ID)')
         exe = find_executable('maglev_plant', 'board_emulator')
         log = self.plan.run_dir / 'logs' / 'board_emulator.log'
         self.logs['board_emulator'] = log
@@ -213,7 +229,7 @@ class Graph:
                  str(self.plan.run_dir / 'scenario.yaml'), '--duration',
                  str(self.plan.duration + 5.0)], stdout=fh, stderr=subprocess.STDOUT,
                 env=self.env, start_new_session=True,
-                preexec_fn=self._preexec(('board_emulator',)))
+                preexec_fn=_fifo(RT_PRIORITY) if self.priority else None)
 
     def start(self, ready_timeout: float = 60.0) -> None:
         """Start the nodes; the plant (last) only once the recorder has matched every
@@ -229,15 +245,11 @@ class Graph:
             rename = [] if spec.members else ['-r', f'__node:={spec.name}']  # composed: own names
             cmd = [str(exe), *spec.arguments, '--ros-args', *rename,
                    '-r', f'__ns:={self.plan.namespace}', '--params-file', str(spec.params_file)]
+            env = {**self.env, **realtime_env(spec.node_names, self.priority)}
             with open(log, 'wb') as fh:
                 self.procs[spec.name] = subprocess.Popen(
-                    cmd, stdout=fh, stderr=subprocess.STDOUT, env=self.env,
-                    start_new_session=True,   # Ctrl-C reaches us only; we stop them in order
-                    preexec_fn=self._preexec(spec.node_names))
-
-    def _preexec(self, names: tuple[str, ...]):
-        prio = fifo_priority(names) if self.priority else None
-        return _fifo(prio) if prio else None
+                    cmd, stdout=fh, stderr=subprocess.STDOUT, env=env,
+                    start_new_session=True)   # Ctrl-C reaches us only; we stop them in order
 
     def _wait_recorder(self, timeout: float) -> None:
         ready = Path(self.plan.nodes[0].parameters.get('ready_file', ''))
