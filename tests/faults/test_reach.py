@@ -21,13 +21,22 @@ def _environ(pid: int) -> dict[str, str]:
 
 
 def _scheduling(pid: int) -> tuple[int, int]:
+    """Policy and priority of the process's main thread (its spin thread)."""
     return os.sched_getscheduler(pid), os.sched_getparam(pid).sched_priority
+
+
+def _other_threads(pid: int) -> dict[str, tuple[int, int]]:
+    """Policy and priority of the threads rtsched leaves at normal priority."""
+    from maglev_msgs_py.rtsched import threads
+    return {name: _scheduling(tid) for tid, name in threads(pid).items()
+            if name.startswith(('dds.asyn', 'dds.udp', 'dds.shm.wdog'))}
 
 
 def test_children_run_localhost_only_in_the_run_domain(tmp_path):
     """Even when the user's shell says SUBNET, every node of a run gets LOCALHOST (no
     --network), and the domain id of the shell. Where permitted, the loop's processes run
-    at SCHED_FIFO RT_PRIORITY, the recorder below them (lockstep too)."""
+    their spin threads at SCHED_FIFO RT_PRIORITY, the recorder below them (lockstep too),
+    and leave DDS's discovery threads at normal priority."""
     env = fresh_env()
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'    # the bring-up itself opens no DDS
     out = tmp_path / 'run'
@@ -39,7 +48,15 @@ def test_children_run_localhost_only_in_the_run_domain(tmp_path):
                         and yaml.safe_load((out / 'pids.yaml').read_text()), 120,
                         what='the nodes')
         seen = {name: _environ(pid) for name, pid in pids.items()}
-        sched = {name: _scheduling(pid) for name, pid in pids.items()}
+        want = ({'recorder': (os.SCHED_FIFO, RECORDER_PRIORITY),
+                 **{n: (os.SCHED_FIFO, RT_PRIORITY) for n in
+                    ('observer', 'controller', 'injector', 'plant_sim')}}
+                if can_realtime() else {})
+        # each node enters real time once it is built (rtsched): wait for all of them
+        sched = wait_for(lambda: (s := {n: _scheduling(p) for n, p in pids.items()}) == want
+                         and s, 120, what='the loop at its priority') if want else \
+            {n: _scheduling(p) for n, p in pids.items()}
+        others = {n: _other_threads(p) for n, p in pids.items()}
     finally:
         proc.send_signal(2)
         _, stderr = proc.communicate(timeout=60)
@@ -48,9 +65,9 @@ def test_children_run_localhost_only_in_the_run_domain(tmp_path):
         assert e['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST', name
         assert e['ROS_DOMAIN_ID'] == env['ROS_DOMAIN_ID'], name
     if can_realtime():
-        assert sched == {'recorder': (os.SCHED_FIFO, RECORDER_PRIORITY),
-                         **{n: (os.SCHED_FIFO, RT_PRIORITY) for n in
-                            ('observer', 'controller', 'injector', 'plant_sim')}}
+        assert sched == want
+        for name, threads in others.items():   # discovery, DDS's sender: normal priority
+            assert threads and set(threads.values()) == {(os.SCHED_OTHER, 0)}, (name, threads)
     else:
         assert {s[0] for s in sched.values()} == {os.SCHED_OTHER}
     assert proc.returncode == 0, stderr

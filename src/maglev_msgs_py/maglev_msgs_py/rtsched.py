@@ -3,7 +3,8 @@
 Only two kinds of thread run at SCHED_FIFO: the thread that runs the spin loop (the
 loop's tick and its messages), and the DDS threads that deliver our data to it
 (Fast DDS's shared-memory reception threads ``dds.shm.<port>``, its event thread
-``dds.ev.<n>``, and the hardware driver's UDP receive thread ``maglev.board_rx``). Every
+``dds.ev.<n>``, and our own helpers named ``maglev.*``: the hardware driver's UDP receive
+thread, the stall detector). Every
 other thread (DDS discovery and its sender, the SHM watchdog, numeric libraries' workers)
 stays at normal priority.
 
@@ -31,11 +32,11 @@ from pathlib import Path
 
 ENV = 'MAGLEV_RT_PRIORITY'
 PM_QOS = Path('/dev/cpu_dma_latency')
-BOARD_RX = 'maglev.board_rx'  # the hardware driver's UDP receive thread
-# thread-name prefixes promoted with the loop thread: DDS's shared-memory reception (our data)
-# and its event thread (heartbeats and acknowledgements of the reliable writers: it takes the
-# writers' locks, so at normal priority it could hold up the loop behind normal load)
-DATA_THREADS = ('dds.shm.', 'dds.ev.', BOARD_RX)
+# thread-name prefixes promoted with the loop thread: DDS's shared-memory reception (our data),
+# its event thread (heartbeats and acknowledgements of the reliable writers: it takes the
+# writers' locks, so at normal priority it could hold up the loop behind normal load), and
+# our own helper threads, all named maglev.* (the driver's receive thread, the stall detector)
+DATA_THREADS = ('dds.shm.', 'dds.ev.', 'maglev.')
 SKIP = ('dds.shm.wdog',)       # the SHM watchdog: housekeeping, stays normal
 
 

@@ -6,16 +6,25 @@ A small daemon thread polls the tick's deadline every millisecond. It needs the 
 look, so it sees a stall where the spin thread waits in native code (a blocking call that
 released the GIL) or runs Python; a native call that holds the GIL for the whole stall
 shows as the stack it was called from, once the thread gets the GIL back. Reports go to
-``path`` (one block per stall, at most ``limit``); :func:`read_stalls` reads them back.
+``path``, one JSON object per line and stall (at most ``limit``); :func:`read_stalls` reads
+them back and :func:`summarize` says where the spin thread was.
 """
 from __future__ import annotations
 
+import json
 import sys
 import threading
 import time
 import traceback
 from pathlib import Path
 from typing import Callable
+
+from . import rtsched
+
+THREAD_NAME = 'maglev.stalls'
+
+
+STALLS_FILE = 'stalls.jsonl'   # its name in a run folder (beside the bag)
 
 
 class StallDetector:
@@ -29,7 +38,7 @@ class StallDetector:
         self._seen: int | None = None     # the deadline already reported
         self._stop = threading.Event()
         self._main = threading.main_thread().ident
-        self._thread = threading.Thread(target=self._run, name='stall-detector', daemon=True)
+        self._thread = threading.Thread(target=self._run, name=THREAD_NAME, daemon=True)
 
     def start(self) -> 'StallDetector':
         self._thread.start()
@@ -39,6 +48,9 @@ class StallDetector:
         self._stop.set()
 
     def _run(self) -> None:
+        # named so that rtsched promotes it with the spin thread: at normal priority,
+        # preempted while it holds the GIL, it would hold up the loop it watches
+        rtsched.name_this_thread(THREAD_NAME)
         while not self._stop.wait(0.001):
             due = self.deadline()
             if due is None or due == self._seen:
@@ -53,26 +65,47 @@ class StallDetector:
             return
         self.count += 1
         names = {t.ident: t.name for t in threading.enumerate()}
-        lines = [f'=== stall {self.count}: tick {late_ns / 1e6:.1f} ms late at '
-                 f'{time.time():.3f}']
+        threads = {}
+        where = code = ''
         for ident, frame in sys._current_frames().items():
             if ident == threading.get_ident():
                 continue
-            lines.append(f'--- thread {names.get(ident, ident)}'
-                         f'{" (main)" if ident == self._main else ""}')
-            lines += [ln.rstrip() for ln in traceback.format_stack(frame)[-12:]]
+            stack = traceback.extract_stack(frame)[-12:]
+            name = 'main' if ident == self._main else str(names.get(ident, ident))
+            threads[name] = [f'{f.filename}:{f.lineno} in {f.name}' for f in stack]
+            if ident == self._main and stack:
+                where = f'{stack[-1].name} ({Path(stack[-1].filename).name}:{stack[-1].lineno})'
+                code = (stack[-1].line or '').strip()
+        rec = {'stall': self.count, 'late_ms': round(late_ns / 1e6, 3),
+               'wall_time': round(time.time(), 3), 'spin_thread_in': where,
+               'spin_thread_code': code,
+               'threads': threads}
         with open(self.path, 'a') as fh:
-            fh.write('\n'.join(lines) + '\n')
+            fh.write(json.dumps(rec) + '\n')
 
 
 def read_stalls(path: str | Path) -> list[dict]:
-    """The reports of a stalls file: ``[{'late_ms': float, 'text': str}, ...]``."""
+    """The reports of a stalls file, in order (empty if there is none)."""
     p = Path(path)
     if not p.exists():
         return []
-    out = []
-    for block in p.read_text().split('=== stall ')[1:]:
-        head = block.split('\n', 1)[0]
-        late = float(head.split('tick ')[1].split(' ms')[0])
-        out.append({'late_ms': late, 'text': '=== stall ' + block})
-    return out
+    return [json.loads(line) for line in p.read_text().splitlines() if line.strip()]
+
+
+def summarize(stalls: list[dict]) -> dict:
+    """How many stalls, the worst, and where the spin thread was: ``in_wait`` counts the
+    stalls that found it waiting in the DDS wait set (native code, GIL released: the
+    process was not woken in time, the machine's limit); ``elsewhere`` maps the other
+    places (our own code) to their counts."""
+    in_wait = 0
+    elsewhere: dict[str, int] = {}
+    for s in stalls:
+        where = s.get('spin_thread_in', '')
+        if '.wait(' in s.get('spin_thread_code', ''):   # the spin loop's WaitSet.wait
+            in_wait += 1
+        else:
+            elsewhere[where or '?'] = elsewhere.get(where or '?', 0) + 1
+    return {'count': len(stalls),
+            'worst_ms': max((s['late_ms'] for s in stalls), default=0.0),
+            'in_wait': in_wait, 'elsewhere': dict(sorted(elsewhere.items(),
+                                                         key=lambda kv: -kv[1]))}

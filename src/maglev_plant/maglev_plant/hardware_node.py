@@ -110,7 +110,7 @@ class HardwareDriverNode(Node):
         self.rejects[kind] = self.rejects.get(kind, 0) + 1
 
     def _rx_loop(self) -> None:
-        rtsched.name_this_thread(rtsched.BOARD_RX)   # promoted with the spin thread
+        rtsched.name_this_thread('maglev.board_rx')   # promoted with the spin thread
         while not self._stop.is_set():
             try:
                 data, src = self.sock.recvfrom(4096)

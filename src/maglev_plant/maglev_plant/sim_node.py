@@ -87,8 +87,9 @@ class PlantSimNode(Node):
         self._rt_next: int | None = None  # deadline of the next realtime tick [perf ns]
         set_ticker(self, Ticker(lambda: self._rt_next, self._realtime_tick))
         stall_file = declare(self, 'stall_file', '', 'realtime: write the Python stacks of '
-                             'every thread here when a tick is more than stall_threshold '
-                             'late (empty: off)')
+                             'every thread here (JSON lines) when a tick is more than '
+                             'stall_threshold late (empty: off; `maglev run` realtime: the '
+                             'run folder\'s stalls.jsonl, summarised by the analysis)')
         self.stall_threshold = declare(self, 'stall_threshold', 3.0, 'realtime: a tick this '
                                        'late [ms] is a stall (stall_file)', lo=0.1, hi=10000.0)
         self.stalls = None

@@ -7,6 +7,8 @@ from typing import Any
 import numpy as np
 
 from maglev_msgs_py import contract as c
+from maglev_msgs_py.stall import STALLS_FILE, read_stalls
+from maglev_msgs_py.stall import summarize as stall_summary
 from maglev_plant.rig import RigConfigError, load_rig, rig_from_dict
 
 from .bagread import BagData, BagError, iter_columns, read_bag
@@ -137,6 +139,9 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
     metrics['observer'] = quality.result()
     metrics['timing'] = timing.result(bag.diagnostics)
     metrics['faults'] = faults.result(bag.diagnostics, joiner.t0)
+    stalls = path / '..' / STALLS_FILE
+    if stalls.exists():            # beside the bag in a run folder (`maglev run` realtime)
+        metrics['stalls'] = stall_summary(read_stalls(stalls))
     bag.warnings.extend(joiner.warnings())
     return {'bag': str(bag.path), 'context': {k: v for k, v in bag.context.items()
                                             if k in ('rig_name', 'scenario_name', 'mode',

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from maglev_msgs_py.contract import DEFAULT_NAMESPACE
+from maglev_msgs_py.stall import STALLS_FILE
 
 PLANTS = {'sim': ('maglev_plant', 'plant_sim'), 'hardware': ('maglev_plant', 'hardware_driver')}
 MODES = ('lockstep', 'realtime')
@@ -91,7 +92,8 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
             **common, 'mode': o.mode, 'seed': int(o.seed), 'duration': float(duration),
             'watchdog_periods': o.watchdog_periods, 'stop_after_trip': 0.5,
             'clock_divider': 1 if o.mode == 'lockstep' else 10,   # realtime: 100 Hz at 1 kHz
-            'wait_for_load': o.mode == 'lockstep', 'wait_recorder': True})
+            'wait_for_load': o.mode == 'lockstep', 'wait_recorder': True,
+            **({'stall_file': str(run_dir / STALLS_FILE)} if o.mode == 'realtime' else {})})
         if o.plant == 'sim' else
         NodeSpec(pkg, exe, 'hardware_driver', {
             **common, 'duration': float(duration), 'enable': bool(o.enable or o.emulator),

@@ -324,6 +324,16 @@ def format_summary(m: dict[str, Any]) -> str:
     if (tm.get('commands') or {}).get('on_horizon'):
         lines.append(f'  ran on the command horizon: {tm["commands"]["on_horizon"]} ticks, the '
                      f'longest run {tm.get("horizon_longest_run", "?")} ticks')
+    sk = tm.get('skipped_stale') or {}
+    if any(sk.values()):
+        lines.append('  answered only the newest sample after a backlog (skipped_stale, not '
+                     'lost): ' + ', '.join(f'{n} {k}' for k, n in sk.items()))
+    st = m.get('stalls')
+    if st is not None:
+        where = ', '.join(f'{n} in {w}' for w, n in st['elsewhere'].items()) or 'none'
+        lines.append(f'  stalls of the plant\'s tick (over the threshold): {st["count"]}, worst '
+                     f'{st["worst_ms"]:.1f} ms; {st["in_wait"]} found the spin thread waiting '
+                     f'to be woken (the machine), elsewhere: {where}')
     f = m.get('faults') or {}
     if f.get('sensor_fault_at_s') is not None:
         lines.append(f'  sensor fault declared at {f["sensor_fault_at_s"]:.3f} s '

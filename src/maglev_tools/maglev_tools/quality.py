@@ -123,6 +123,14 @@ class Timing:
         expected = (self.hi - self.lo) // period + 1   # samples the run produced, any topic
         out['lost_messages'] = {k: (int(expected - b.count()) if b is not None else None)
                                 for k, b in self.seen.items()}
+        skipped = {}          # by design, not lost: after a backlog only the newest is answered
+        for node in ('observer', 'controller'):
+            last = [d for d in diagnostics if d['name'].endswith(node)
+                    and 'skipped_stale' in d['values']]
+            if last:
+                skipped[node] = int(last[-1]['values']['skipped_stale'])
+        if skipped:
+            out['skipped_stale'] = skipped
         plant = [d for d in diagnostics if d['name'].endswith(('plant_sim', 'hardware_driver'))]
         if plant:
             v = plant[-1]['values']
