@@ -57,9 +57,12 @@ class HardwareDriverNode(Node):
                                      'sample', lo=1, hi=1000)
         duration = declare(self, 'duration', 0.0, 'stop after this many seconds of samples '
                            '(0: run until stopped)', lo=0.0, hi=1e6)
-        self.ready_file = declare(self, 'ready_file', '', 'file to create once the observer '
-                                  'and a command publisher are matched (bring-up starts the '
-                                  'board emulator then)')
+        self.ready_file = declare(self, 'ready_file', '', 'file to create once the observer, '
+                                  'the injector (/clock) and a command publisher are matched '
+                                  '(bring-up starts the board emulator then)')
+        self.wait_recorder = declare(self, 'wait_recorder', False, 'ready_file only once a '
+                                     'recorder also reads the measurement and /clock (so the '
+                                     'bag has the first sample)')
         self.add_on_set_parameters_callback(self._on_params)
         self.period_ns = int(round(rig.period * 1e9))
         self.n_samples = int(round(duration / rig.period)) if duration else 0
@@ -204,7 +207,9 @@ class HardwareDriverNode(Node):
                           **{f'rejected_{k}': v for k, v in self.rejects.items()})
 
     def _check_done(self) -> None:
-        if self.ready_file and self.pub_meas.get_subscription_count() >= 1 \
+        rec = 1 if self.wait_recorder else 0
+        if self.ready_file and self.pub_meas.get_subscription_count() >= 1 + rec \
+                and self.pub_clock.get_subscription_count() >= 1 + rec \
                 and self.sub_cmd.get_publisher_count() >= 1:
             with open(self.ready_file, 'w') as fh:
                 fh.write('ready\n')

@@ -97,7 +97,7 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
         if o.plant == 'sim' else
         NodeSpec(pkg, exe, 'hardware_driver', {
             **common, 'duration': float(duration), 'enable': bool(o.enable or o.emulator),
-            'ready_file': str(run_dir / 'driver.ready')}),
+            'ready_file': str(run_dir / 'driver.ready'), 'wait_recorder': True}),
     ]
     names = [spec.name for spec in nodes]
     unknown = set(o.overrides) - set(names)
