@@ -234,6 +234,39 @@ def drain(publishers, timeout: float = 2.0) -> bool:
     return all([p.wait_for_all_acked(Duration(seconds=timeout)) for p in publishers])
 
 
+class LoopLog:
+    """The node's logger for the loop's own path (a tick, a frame): the same rcutils output,
+    without rclpy's caller lookup. rclpy finds a log call's caller with
+    ``inspect.getframeinfo``, which reads source lines (``os.stat``, ``realpath``): several
+    ms per call on a busy machine, and the stall detector caught the plant's spin thread
+    there (``exists``, ``checkcache``, ``_joinrealpath``) in 10 of 28 stalls. Here the caller
+    comes from ``sys._getframe``. No throttling: call it where a message is rare or paced
+    (progress once per second, one line per overrun)."""
+
+    def __init__(self, node: Node) -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+        from rclpy.logging import LoggingSeverity
+        self._log_c = rclpy_implementation.rclpy_logging_rcutils_log
+        self.logger = node.get_logger()
+        self.name = self.logger.name
+        self._sev = LoggingSeverity
+
+    def _log(self, severity, message: str) -> None:
+        if self.logger.is_enabled_for(severity):
+            f = sys._getframe(2)
+            self._log_c(severity, self.name, message, f.f_code.co_name, f.f_code.co_filename,
+                        f.f_lineno)
+
+    def info(self, message: str) -> None:
+        self._log(self._sev.INFO, message)
+
+    def warn(self, message: str) -> None:
+        self._log(self._sev.WARN, message)
+
+    def error(self, message: str) -> None:
+        self._log(self._sev.ERROR, message)
+
+
 def accept(node: Node, convert: Callable[[Any], Any], msg, what: str) -> Any:
     """``convert(msg)``, or None for a message off the contract: counted in
     ``node.rejected`` (reported on /diagnostics) and logged, throttled. The node keeps its
@@ -243,8 +276,14 @@ def accept(node: Node, convert: Callable[[Any], Any], msg, what: str) -> Any:
         return convert(msg)
     except InterfaceError as exc:
         node.rejected = getattr(node, 'rejected', 0) + 1
-        node.get_logger().warn(f'rejected {what}: {exc}', throttle_duration_sec=1.0)
+        now = time.monotonic()      # throttled here: rclpy's own throttle looks up the
+        if now - _LAST_REJECT_LOG.get(id(node), -1e9) >= 1.0:   # caller first (LoopLog)
+            _LAST_REJECT_LOG[id(node)] = now
+            LoopLog(node).warn(f'rejected {what}: {exc} ({node.rejected} rejected so far)')
         return None
+
+
+_LAST_REJECT_LOG: dict[int, float] = {}
 
 
 def declare(node: Node, name: str, default: Any, description: str, *,

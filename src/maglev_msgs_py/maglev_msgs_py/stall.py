@@ -70,7 +70,10 @@ class StallDetector:
         for ident, frame in sys._current_frames().items():
             if ident == threading.get_ident():
                 continue
-            stack = traceback.extract_stack(frame)[-12:]
+            # no source lookups while the loop may want the GIL (lookup_lines: os.stat per
+            # file); only the spin thread's innermost line is read, from linecache's cache
+            stack = traceback.StackSummary.extract(traceback.walk_stack(frame), limit=12,
+                                                   lookup_lines=False)[::-1]
             name = 'main' if ident == self._main else str(names.get(ident, ident))
             threads[name] = [f'{f.filename}:{f.lineno} in {f.name}' for f in stack]
             if ident == self._main and stack:

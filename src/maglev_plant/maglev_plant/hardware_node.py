@@ -22,8 +22,8 @@ from maglev_msgs_py import contract as c
 from maglev_msgs_py import rtsched
 from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
                                     command_horizon_from_wire, measurement_to_wire)
-from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, accept, declare,
-                                    drain, publisher, run, subscribe)
+from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, LoopLog, StopNode, accept,
+                                    declare, drain, publisher, run, subscribe)
 from maglev_msgs_py.types import Measurement
 
 from .latency import LoopLatency
@@ -76,6 +76,7 @@ class HardwareDriverNode(Node):
         self._last_frame: CommandFrame | None = None   # the newest command sent
         self.horizons_sent = 0
         self.diag = Diagnostics(self, 'maglev_rig/io_board')
+        self.log = LoopLog(self)          # logging from the frame path: no caller lookup
         self.seq = SequenceCheck()
         self.rejects: dict[str, int] = {}     # frames refused, by kind
         self.rejected = 0                     # ROS messages off the contract
@@ -148,7 +149,7 @@ class HardwareDriverNode(Node):
                 self.pub_clock.publish(clock_to_wire(stamp))
             if f.seq % 1000 == 0:
                 self._publish_diag()
-                self.get_logger().info(f'progress {f.seq}/{self.n_samples or "-"}, lost '
+                self.log.info(f'progress {f.seq}/{self.n_samples or "-"}, lost '
                                        f'{self.seq.lost}, duplicate {self.seq.duplicate}, '
                                        f'out_of_order {self.seq.out_of_order}, rejected '
                                        f'{dict(sorted(self.rejects.items()))}, rejected '

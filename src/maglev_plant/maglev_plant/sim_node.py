@@ -25,8 +25,8 @@ from maglev_msgs_py import contract as c
 from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
                                     command_horizon_from_wire, load_from_wire,
                                     measurement_to_wire, truth_to_wire)
-from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, StopNode, Ticker, accept,
-                                    declare, drain, publisher, run, serve_now, set_ticker,
+from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, LoopLog, StopNode, Ticker,
+                                    accept, declare, drain, publisher, run, serve_now, set_ticker,
                                     subscribe)
 from maglev_msgs_py.types import Measurement, Truth
 
@@ -110,6 +110,7 @@ class PlantSimNode(Node):
         self.sub_horizon = subscribe(self, JointTrajectory, c.COMMAND_HORIZON,
                                      self._on_horizon, raw=True)
         self.diag = Diagnostics(self, 'maglev_rig/sim')
+        self.log = LoopLog(self)          # logging from the tick: no caller lookup
         self.loads: dict[int, np.ndarray] = {}
         self.load_now = np.zeros(2)
         self.rejected = 0
@@ -264,13 +265,13 @@ class PlantSimNode(Node):
         if self.hold.tripped and not self._reported_trip:
             self._reported_trip = True
             self._trip_wall = time.monotonic()
-            self.get_logger().error(f'watchdog tripped at tick {k}: newest command answers '
+            self.log.error(f'watchdog tripped at tick {k}: newest command answers '
                                     f'sample {self.hold.newest_k}; zero voltage (latched)')
             self._publish_diag()
         if self.sim.touching != self._reported_touch:
             self._reported_touch = self.sim.touching
             if self.sim.touching:
-                self.get_logger().warn(f'touchdown on the stops at tick {k}')
+                self.log.warn(f'touchdown on the stops at tick {k}')
             self._publish_diag()
         return dv
 
@@ -322,7 +323,7 @@ class PlantSimNode(Node):
         self.overrun_longest_ns = max(self.overrun_longest_ns, lag_ns)
         if len(self.overrun_log) < 20:
             self.overrun_log.append(f'{self.sim.k}@{lag_ns / 1e6:.1f}ms')
-        self.get_logger().warn(f'simulator overrun at tick {self.sim.k}: {lag_ns / 1e6:.1f} ms '
+        self.log.warn(f'simulator overrun at tick {self.sim.k}: {lag_ns / 1e6:.1f} ms '
                                f'behind the wall clock; paused (not a result about the loop)')
         self._publish_diag()
 
@@ -350,7 +351,7 @@ class PlantSimNode(Node):
         self.pub_truth.publish(truth_to_wire(Truth(stamp, self.sim.x)))
         if k % max(1, int(round(1.0 / self.sim.period))) == 0:
             self._publish_diag()
-            self.get_logger().info(f'progress {k}/{self.n_ticks or "-"}')
+            self.log.info(f'progress {k}/{self.n_ticks or "-"}')
         if (self._trip_wall is not None and self.stop_after_trip
                 and time.monotonic() - self._trip_wall > self.stop_after_trip):
             self.finished = True
