@@ -10,7 +10,11 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-_domains = itertools.count((os.getpid() % 40) * 2 + 110)   # 110..189: clear of the default 42
+# 110..232, clear of the default 42, from a per-session start, wrapping around: Fast DDS
+# cannot compute its ports above domain 232 (a suite with more graphs than that ran into it)
+_FIRST_DOMAIN, _LAST_DOMAIN = 110, 232
+_domains = (_FIRST_DOMAIN + (i % (_LAST_DOMAIN - _FIRST_DOMAIN + 1))
+            for i in itertools.count((os.getpid() % 40) * 2))
 
 
 def fresh_env() -> dict[str, str]:

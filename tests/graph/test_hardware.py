@@ -55,9 +55,10 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
     assert counts['command'] > 0.6 * counts['measurement']
     assert counts['load'] > 0 and counts['truth'] == 0          # hardware: no truth
     drv = [d for d in hw['_bag'].diagnostics if d['name'] == 'maglev/hardware_driver']
-    assert drv and int(drv[-1]['values']['commands_sent']) > 4500   # the driver's own count
+    # the driver's own count: one command frame per answer of the controller
+    assert drv and int(drv[-1]['values']['commands_sent']) > 0.6 * counts['measurement']
     lat = hw['metrics']['timing']['sensor_to_command_latency_at_plant_s']   # the driver's
-    assert lat['n'] > 4500 and 0 < lat['p50'] <= lat['p99'] <= lat['max']
+    assert lat['n'] > 0.6 * counts['measurement'] and 0 < lat['p50'] <= lat['p99'] <= lat['max']
     log = (out / 'logs' / 'board_emulator.log').read_text()
     m = re.search(r'safe state: True, tripped at (\d+), last command answered (\d+), hold (\d+)',
                   log)
