@@ -28,7 +28,11 @@ ready.wait()
 rep = rtsched.enter_realtime(int(os.environ['PRIO']))
 fds = [os.readlink(f'/proc/{os.getpid()}/fd/{f}') for f in os.listdir(f'/proc/{os.getpid()}/fd')
        if os.path.islink(f'/proc/{os.getpid()}/fd/{f}')]
-print(json.dumps({'error': rep.error, 'promoted': rep.promoted,
+after = None
+if os.environ.get('LEAVE'):
+    rtsched.leave_realtime(rep)
+    after = [rtsched.policy_of(threading.get_native_id())] + [rtsched.policy_of(t) for t in tids.values()]
+print(json.dumps({'error': rep.error, 'promoted': rep.promoted, 'after': after,
                   'main': rtsched.policy_of(threading.get_native_id()),
                   **{n: rtsched.policy_of(t) for n, t in tids.items()},
                   'pm_qos': str(rtsched.PM_QOS) in fds, 'summary': rep.summary()}))
@@ -82,3 +86,13 @@ def test_only_the_spin_thread_and_the_dds_data_threads_go_realtime():
 def test_without_the_device_the_wakeup_request_says_why(tmp_path):
     text = rtsched.hold_wakeup_latency(0, tmp_path / 'missing' / 'cpu_dma_latency')
     assert text.startswith('not requested') and 'No such file' in text
+
+
+@pytest.mark.skipif(not _may_realtime(), reason='needs SCHED_FIFO permission (root or '
+                    'CAP_SYS_NICE)')
+def test_leaving_real_time_puts_every_promoted_thread_back():
+    out = subprocess.run([sys.executable, '-c', CHILD], capture_output=True, text=True,
+                         env={**os.environ, 'PRIO': '7', 'LEAVE': '1'}, timeout=60)
+    assert out.returncode == 0, out.stderr
+    got = json.loads(out.stdout)
+    assert got['after'] == [['SCHED_OTHER', 0]] * 4

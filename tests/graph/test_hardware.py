@@ -49,7 +49,10 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
     assert res.returncode == 0, res.stderr
     hw = analyze_bag(out / 'bag')
     counts = {k.rsplit('/', 1)[-1]: v for k, v in hw['counts'].items()}
-    assert counts['measurement'] > 5000          # the driver drains its publishers at the end
+    # the driver drains its publishers at the end; the recorder, below the loop's priority,
+    # can still lose a backlog of over 1 s (KEEP_LAST 1000) on this CPU-bound path: seen
+    # 4586 of 6000 in a busy full run (issue 15, docs/benchmarks.md)
+    assert counts['measurement'] > 4000
     # after a late wake-up the observer and the controller answer only the newest sample
     # (skipped_stale, counted): on this busy 2-core machine up to a third of the samples
     assert counts['command'] > 0.6 * counts['measurement']

@@ -137,6 +137,21 @@ def hold_wakeup_latency(microseconds: int = 0, path: Path = PM_QOS) -> str:
     return f'{microseconds} us requested ({path}, held while the process runs)'
 
 
+def leave_realtime(report: RealtimeReport) -> None:
+    """Back to normal priority, the calling thread and the threads :func:`enter_realtime`
+    promoted: a node's shutdown (DDS teardown, waits for other threads) runs at normal
+    priority, as its start-up does, so a thread of it that waits at SCHED_FIFO cannot keep
+    a normal-priority thread it waits for off both cores."""
+    param = os.sched_param(0)
+    names = set(report.promoted)
+    for tid, name in threads().items():
+        if tid == report.loop_thread or name in names:
+            try:
+                os.sched_setscheduler(tid, os.SCHED_OTHER, param)
+            except OSError:
+                continue
+
+
 def name_this_thread(name: str) -> None:
     """Give the calling thread its OS name (``/proc/.../comm``, 15 bytes), e.g. so that
     :func:`enter_realtime` finds it among the data threads."""

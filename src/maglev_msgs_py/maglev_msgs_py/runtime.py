@@ -127,19 +127,28 @@ def quiet_gc() -> None:
     gc.set_threshold(20000, 50, 1000)
 
 
-_REALTIME_DONE: list[bool] = []
+_REALTIME: list = []          # the RealtimeReport of this process, once entered
 
 
 def _enter_realtime(node: Node) -> None:
     """With ``MAGLEV_RT_PRIORITY`` set, the spin thread and the DDS data threads go to
     SCHED_FIFO now that the nodes are built (:mod:`maglev_msgs_py.rtsched`); logged once."""
     prio = rtsched.requested()
-    if prio is None or _REALTIME_DONE:
+    if prio is None or _REALTIME:
         return
-    _REALTIME_DONE.append(True)
     rep = rtsched.enter_realtime(prio)
+    _REALTIME.append(rep)
     log = node.get_logger()
     (log.warn if rep.error else log.info)(rep.summary())
+
+
+def leave_realtime() -> None:
+    """Before a node is destroyed: its threads back to normal priority (the shutdown, like
+    the start-up, is no real-time work; see :func:`rtsched.leave_realtime`)."""
+    while _REALTIME:
+        rep = _REALTIME.pop()
+        if not rep.error:
+            rtsched.leave_realtime(rep)
 
 
 def spin(node: Node | Sequence[Node], stop: Callable[[], bool] = lambda: False,
@@ -382,6 +391,7 @@ def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
         print(f'[FATAL] {exc}', file=sys.stderr, flush=True)
         code = 2
     finally:
+        leave_realtime()
         for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()

@@ -19,8 +19,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.runtime import (OK, WARN, Diagnostics, declare, localhost_default, spin,
-                                    subscribe)
+from maglev_msgs_py.runtime import (OK, WARN, Diagnostics, declare, leave_realtime,
+                                    localhost_default, spin, subscribe)
 
 from .bagwrite import BagWriter
 
@@ -129,6 +129,7 @@ def main(args=None) -> int:
         print(f'[FATAL] {exc}', flush=True)
         code = 2
     finally:
+        leave_realtime()          # closing the bag and DDS teardown at normal priority
         if node is not None:
             try:
                 node.bag.close()
