@@ -40,16 +40,6 @@ done.set()
 '''
 
 
-def _may_realtime() -> bool:
-    try:
-        old = os.sched_getscheduler(0), os.sched_getparam(0)
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
-        os.sched_setscheduler(0, *old)
-        return True
-    except OSError:
-        return False
-
-
 @pytest.mark.parametrize('text, expected', [('', None), ('0', None), ('50', 50), (' 10 ', 10)])
 def test_priority_from_the_environment(text, expected):
     assert rtsched.requested({rtsched.ENV: text}) == expected
@@ -65,7 +55,7 @@ def test_a_bad_priority_names_the_variable_and_the_fix(text, match):
     assert rtsched.ENV in str(err.value) and isinstance(err.value, ValueError)
 
 
-@pytest.mark.skipif(not _may_realtime(), reason='needs SCHED_FIFO permission (root or '
+@pytest.mark.skipif(not rtsched.permitted(), reason='needs SCHED_FIFO permission (root or '
                     'CAP_SYS_NICE)')
 def test_only_the_spin_thread_and_the_dds_data_threads_go_realtime():
     out = subprocess.run([sys.executable, '-c', CHILD], capture_output=True, text=True,
@@ -88,7 +78,7 @@ def test_without_the_device_the_wakeup_request_says_why(tmp_path):
     assert text.startswith('not requested') and 'No such file' in text
 
 
-@pytest.mark.skipif(not _may_realtime(), reason='needs SCHED_FIFO permission (root or '
+@pytest.mark.skipif(not rtsched.permitted(), reason='needs SCHED_FIFO permission (root or '
                     'CAP_SYS_NICE)')
 def test_leaving_real_time_puts_every_promoted_thread_back():
     out = subprocess.run([sys.executable, '-c', CHILD], capture_output=True, text=True,

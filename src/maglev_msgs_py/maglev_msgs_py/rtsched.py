@@ -55,7 +55,6 @@ class RealtimeReport:
     error: str = ''
     wakeup_latency: str = ''      # the PM QoS request held, or why not
 
-
     def summary(self) -> str:
         if self.error:
             return f'real-time scheduling not applied: {self.error}'
@@ -79,6 +78,18 @@ def requested(env: dict[str, str] | None = None) -> int | None:
         raise RealtimeConfigError(f'{ENV}={prio}: SCHED_FIFO priorities are 1-99 '
                                   '(0: normal scheduling)')
     return prio or None
+
+
+def permitted() -> bool:
+    """True if this process may use SCHED_FIFO (root, CAP_SYS_NICE or an rtprio limit):
+    tried on the calling thread and undone."""
+    try:
+        old = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, old[0], old[1])
+        return True
+    except OSError:
+        return False
 
 
 def threads(pid: int | str = 'self') -> dict[int, str]:

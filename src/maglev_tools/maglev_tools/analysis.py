@@ -139,7 +139,7 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
     metrics['observer'] = quality.result()
     metrics['timing'] = timing.result(bag.diagnostics)
     metrics['faults'] = faults.result(bag.diagnostics, joiner.t0)
-    stalls = path / '..' / STALLS_FILE
+    stalls = path.parent / STALLS_FILE
     if stalls.exists():            # beside the bag in a run folder (`maglev run` realtime)
         metrics['stalls'] = stall_summary(read_stalls(stalls))
     bag.warnings.extend(joiner.warnings())

@@ -182,14 +182,8 @@ def fifo_priority(names: tuple[str, ...]) -> int | None:
 
 
 def can_realtime() -> bool:
-    """True if this process may use SCHED_FIFO (root or CAP_SYS_NICE / rtprio limit)."""
-    try:
-        old = os.sched_getscheduler(0), os.sched_getparam(0)
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
-        os.sched_setscheduler(0, old[0], old[1])
-        return True
-    except (PermissionError, OSError):
-        return False
+    """True if this process may use SCHED_FIFO (see :func:`rtsched.permitted`)."""
+    return rtsched.permitted()
 
 
 class Graph:
