@@ -11,7 +11,7 @@ from maglev_controller.horizon import DEFAULT_SAMPLES, CommandPredictor, horizon
 from maglev_controller.law import ZeroPowerLaw
 from maglev_plant.linear import linear_model
 from maglev_plant.scenario import load_scenario
-from maglev_plant.watchdog import CommandHold, parse_command_faults
+from maglev_plant.watchdog import HORIZON_LAG, CommandHold, parse_command_faults
 from maglev_tools.offline import simulate
 
 NS = 1_000_000      # 1 ms period
@@ -51,10 +51,20 @@ def test_a_fresh_command_ends_the_horizon_run():
     assert h.horizon_run == 0 and h.horizon_longest == 2 and h.on_time == 2
 
 
-def test_a_horizon_older_than_the_newest_command_is_not_used():
+def test_a_command_sent_without_its_horizon_rides_on_the_one_before():
+    # the controller sends the command first: stopped before its horizon went out, the
+    # newest command has none, and the previous horizon (one sample older) carries on
     h = _hold_with_horizon()
-    h.offer(11 * NS, [4.0, 4.0])                        # newer command, no horizon of its own
-    assert_allclose(h.applied(13), [4.0, 4.0])          # hold it, not the older prediction
+    h.offer(11 * NS, [4.0, 4.0])
+    assert_allclose(h.applied(12), [4.0, 4.0])          # on time: the answer to 11
+    assert_allclose(h.applied(13), [3.0, 0.0])          # answer to 12: horizon 10, offset 2
+    assert h.on_horizon == 1
+
+
+def test_a_horizon_much_older_than_the_newest_command_is_not_used():
+    h = _hold_with_horizon()
+    h.offer((10 + HORIZON_LAG + 1) * NS, [4.0, 4.0])    # newer command, no horizon of its own
+    assert_allclose(h.applied(15), [4.0, 4.0])          # hold it, not the older prediction
     assert h.on_horizon == 0
     assert not h.offer_horizon(9 * NS, [1], [[0.0, 0.0]])   # older than the newest: refused
 

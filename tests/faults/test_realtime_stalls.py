@@ -15,6 +15,7 @@ import time
 import pytest
 import yaml
 
+from maglev_tools.analysis import analyze_bag
 from maglev_tools.bagread import read_bag
 from rosgraph import fresh_env, wait_for
 
@@ -71,6 +72,13 @@ def test_a_100_ms_stop_of_the_observer_or_controller_is_ridden_through(tmp_path,
     assert 'levitated ......... yes' in stdout
     skipped = int(_final(out / 'bag', node)['skipped_stale'])
     assert skipped >= (80 if node == 'observer' else 0)   # it took the newest sample
+    # the analysis finds the stop in the bag's send times and puts it on the stopped node
+    stalls = analyze_bag(out / 'bag')['metrics']['loop_stalls']
+    assert stalls['times'] == 'send'
+    by = stalls['by_process']
+    assert by[node]['worst_ms'] >= 80, stalls
+    assert by[node]['worst_ms'] == max(by[p]['worst_ms'] for p in ('plant', 'observer',
+                                                                   'controller')), stalls
 
 
 @pytest.mark.timeout(300)

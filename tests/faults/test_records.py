@@ -158,3 +158,36 @@ def test_unwritable_output_is_refused_before_anything_starts(tmp_path):
     res = maglev('run', '--out', str(target), '--quiet', env=env, timeout=60)
     assert res.returncode == 2 and 'cannot write to' in res.stderr
     assert 'choose another --out' in res.stderr
+
+
+def test_send_times_round_trip_through_the_bag_and_reindex(tmp_path):
+    """The recorder stores when each message was sent (MCAP publish_time) beside when it
+    was received (log_time), across chunk boundaries; readers and reindex keep both."""
+    from mcap.reader import make_reader
+
+    from maglev_tools.bagread import iter_columns
+    bag = tmp_path / 'bag'
+    topics = [('/maglev/command', 'sensor_msgs/msg/JointState', c.CONTROL_QOS)]
+    n = 12_000                                     # ~1.4 MiB: more than one chunk
+    rx = 1_000_000_000 + np.arange(n) * 1_000_000
+    tx = rx - 1000 - np.arange(n) % 7              # sent 1-1.006 us before
+    with BagWriter(bag, topics, {'rig_name': 'test'}, flush_interval=1e9) as w:
+        for k, raw in _messages(n):
+            w.write('/maglev/command', int(rx[k]), raw, int(tx[k]))
+
+    def from_mcap(path):
+        with open(next(path.glob('*.mcap')), 'rb') as fh:
+            got = [(m.log_time, m.publish_time) for _, _, m in make_reader(fh).iter_messages()]
+        return np.array(got)
+    got = from_mcap(bag)
+    assert np.array_equal(got[:, 0], rx) and np.array_equal(got[:, 1], tx)
+    _, chunks = iter_columns(bag)
+    cols = [cc['command'] for cc in chunks if 'command' in cc]
+    assert len(cols) > 1                           # several chunks were read
+    assert np.array_equal(np.concatenate([x.send_ns for x in cols]), tx)
+    assert np.array_equal(np.concatenate([x.receive_ns for x in cols]), rx)
+    assert len(read_bag(bag, decode='generic').columns['command'].stamp_ns) == n
+    (bag / 'metadata.yaml').unlink()               # as if the recorder had died
+    reindex(bag)
+    got = from_mcap(bag)
+    assert np.array_equal(got[:, 0], rx) and np.array_equal(got[:, 1], tx)

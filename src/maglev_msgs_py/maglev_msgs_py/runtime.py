@@ -46,6 +46,7 @@ class HotGroup(CallbackGroup):
     def __init__(self) -> None:
         super().__init__()
         self.batch: set[int] = set()          # subscription handles served in batches
+        self.info: set[int] = set()           # handles whose callback takes (msg, info)
 
     def can_execute(self, entity) -> bool:
         return False
@@ -58,17 +59,22 @@ class HotGroup(CallbackGroup):
 
 
 def subscribe(node: Node, msg_type, topic: contract.Topic, callback, raw: bool = False,
-              name: str | None = None, hot: bool = True, batch: bool = False):
+              name: str | None = None, hot: bool = True, batch: bool = False,
+              info: bool = False):
     """A subscription on a contract topic with its QoS (see :func:`publisher`). ``hot``
     subscriptions (the per-sample data path) are served by the lean loop of :func:`spin`.
     ``batch`` (hot only): ``callback`` gets the list of every message queued at one wake-up
-    (after a stall: a backlog, of which a node can check every one and use the newest)."""
+    (after a stall: a backlog, of which a node can check every one and use the newest).
+    ``info`` (hot only, not with ``batch``): ``callback(msg, info)`` also gets the rmw
+    message info (``source_timestamp``, ``received_timestamp`` [ns, system clock])."""
     group = _hot_group(node) if hot else None
     sub = node.create_subscription(
         msg_type, name or topic.name, callback, profile(topic), raw=raw, callback_group=group,
         event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
     if batch:
         _hot_group(node).batch.add(sub.handle.pointer)
+    if info:
+        _hot_group(node).info.add(sub.handle.pointer)
     return sub
 
 
@@ -198,6 +204,7 @@ def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None
     hot = [s for n in nodes for s in n.subscriptions if isinstance(s.callback_group, HotGroup)]
     tickers = [t for n in nodes if (t := getattr(n, '_maglev_ticker', None)) is not None]
     batch = {p for n in nodes for p in _hot_group(n).batch}
+    info = {p for n in nodes for p in _hot_group(n).info}
     with contextlib.ExitStack() as stack:
         for s in hot:
             stack.enter_context(s.handle)
@@ -226,7 +233,10 @@ def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None
                         got = s.handle.take_message(s.msg_type, s.raw)
                         if got is None:
                             break
-                        s.callback(got[0])
+                        if ptr in info:
+                            s.callback(got[0], got[1])
+                        else:
+                            s.callback(got[0])
             for t in tickers:
                 t.tick()
             now = time.monotonic()

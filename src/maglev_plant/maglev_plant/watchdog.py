@@ -4,9 +4,11 @@ hardware driver and the board emulator.
 During tick k (``[t_k, t_k+1)``) the plant applies the command that answers sample k-1:
 the one-sample computation delay of the design. If it has not arrived (counted late), the
 plant applies the controller's own prediction of it: the newest **command horizon**
-(:mod:`maglev_controller.horizon`) whose base sample is at least as new as the newest
-command and that reaches k-1, linearly interpolated between its points (counted
-``on_horizon``). Without one, the newest older command is held. A command that never
+(:mod:`maglev_controller.horizon`) whose base sample is at most ``HORIZON_LAG`` samples
+older than the newest command and that reaches k-1, linearly interpolated between its
+points (counted ``on_horizon``). The lag is allowed because the controller sends each
+command before its horizon: a controller stopped between the two leaves its newest command
+without a horizon, and the one before it is a far better guess than holding a voltage. Without one, the newest older command is held. A command that never
 arrives is counted missing. The watchdog trips when the newest command is ``max_age``
 periods old or more and no horizon covers the tick (so never before the horizon is used
 up; between a horizon's end and ``max_age`` its last point is held): the safe state is zero
@@ -21,6 +23,7 @@ import numpy as np
 
 STALE_SAMPLES = 20  # a command answering a sample this much older than the tick is dropped
 KEEP_HORIZONS = 8   # the newest horizons kept: the one a tick needs may not be the newest
+HORIZON_LAG = 2     # a horizon this many samples older than the newest command still covers
 
 
 class CommandHold:
@@ -101,11 +104,12 @@ class CommandHold:
         return self._recent[j] if j is not None else np.zeros(2)
 
     def _horizon_for(self, target: int, newest: int | None):
-        """The newest horizon predicted at or before ``target`` and not older than the
-        newest command (``None`` if there is none, or it has no points)."""
+        """The newest horizon predicted at or before ``target`` and at most
+        ``HORIZON_LAG`` samples older than the newest command (``None`` if there is none,
+        or it has no points)."""
         for base, offs, dv in reversed(self._horizons):
             if base <= target:
-                if (newest is not None and base < newest) or not len(offs):
+                if (newest is not None and base < newest - HORIZON_LAG) or not len(offs):
                     return None
                 return base, offs, dv
         return None

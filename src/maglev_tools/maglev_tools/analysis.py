@@ -104,6 +104,7 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
     """Metrics and context of a bag (see docs/analysis.md for the schema), in two streaming
     passes: memory does not grow with the length of the run on the fast path (the
     recorder's MCAP files); ``decode='generic'`` reads the whole bag through rosbags."""
+    from .loopstalls import LoopStalls
     from .metrics import Summary
     from .quality import Faults, ObserverQuality, Timing
     from .stream import Joiner
@@ -123,10 +124,12 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
     rig = rig_of(bag)
     summary, timing, faults = Summary(rig), Timing(int(round(rig.period * 1e9))), Faults()
     joiner = Joiner(rig)
+    seen = LoopStalls(int(round(rig.period * 1e9)))
     for blk in _blocks(source(), joiner, lambda cols: (timing.feed_columns(cols),
                                                       faults.feed_columns(cols))):
         summary.feed(blk.series)
         timing.feed_block(blk)
+        seen.feed_block(blk)
     if summary.n == 0:
         raise BagError(f'{path}: no {c.MEASUREMENT.name} messages; nothing to analyse')
     summary.start_pass2()
@@ -139,6 +142,8 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
     metrics['observer'] = quality.result()
     metrics['timing'] = timing.result(bag.diagnostics)
     metrics['faults'] = faults.result(bag.diagnostics, joiner.t0)
+    if bag.context.get('mode', 'realtime') != 'lockstep':   # wall-clock delays matter
+        metrics['loop_stalls'] = seen.result()
     stalls = path.parent / STALLS_FILE
     if stalls.exists():            # beside the bag in a run folder (`maglev run` realtime)
         metrics['stalls'] = stall_summary(read_stalls(stalls))

@@ -5,6 +5,11 @@ Wraps :class:`rosbags.rosbag2.Writer`. The run context is stored twice: in the b
 open in ``run_context.yaml`` beside the MCAP file, so a bag whose recorder was killed
 still explains itself after ``maglev bag reindex``. Every ``flush_interval`` seconds the
 pending MCAP chunk is closed and flushed to disk: that bounds what a crash can lose.
+
+Each message has two times, as in the MCAP files rosbag2 writes: ``log_time`` (when DDS
+received it at the recorder) and ``publish_time`` (when its publisher sent it, the DDS
+source timestamp). rosbags' writer sets both to one value; :meth:`BagWriter.write` puts
+the send time into the record it just wrote (docs/analysis.md, "Loop stalls").
 """
 from __future__ import annotations
 
@@ -21,6 +26,8 @@ from rosbags.typesys import Stores, get_typestore
 from maglev_msgs_py.contract import QosSpec
 
 CONTEXT_FILE = 'run_context.yaml'
+CHUNK_LIMIT = 2 ** 20      # rosbags closes a chunk past this many bytes (pinned version)
+_PUBLISH_TIME_AT = 1 + 8 + 2 + 4 + 8   # message record: op, length, channel, sequence, log
 # per-sample topics: one message per loop period, so a missing stamp is a lost message
 _PER_SAMPLE = ('measurement', 'state', 'innovation', 'command', 'command_horizon', 'truth')
 
@@ -39,6 +46,28 @@ def header_stamp_ns(data: bytes) -> int:
     """Header stamp of a CDR message whose first field is a std_msgs/Header."""
     sec, nsec = struct.unpack_from('<iI', data, 4)
     return sec * 1_000_000_000 + nsec
+
+
+def write_message(writer: Writer, conn, log_ns: int, data: bytes,
+                  publish_ns: int | None = None) -> None:
+    """One message through rosbags' ``writer`` with its MCAP ``publish_time`` (the send
+    time [ns]; None: the log time, as rosbags writes it). rosbags writes both times as
+    ``log_ns``; the send time is put into the record just written, in the open chunk of
+    the pinned rosbags MCAP writer (closed first if this record would overflow it)."""
+    storage = writer.storage
+    if publish_ns is None or publish_ns == log_ns:
+        writer.write(conn, log_ns, data)
+        return
+    if storage.chunk.bio.tell() + _PUBLISH_TIME_AT + 8 + len(data) > CHUNK_LIMIT:
+        storage.close_chunk()
+    at = storage.chunk.bio.tell()
+    writer.write(conn, log_ns, data)
+    chunk = storage.chunk.bio
+    if chunk.tell() > at:             # still in the open chunk (not a >1 MiB message)
+        end = chunk.tell()
+        chunk.seek(at + _PUBLISH_TIME_AT)
+        chunk.write(struct.pack('<Q', publish_ns))
+        chunk.seek(end)
 
 
 class BagWriter:
@@ -80,9 +109,12 @@ class BagWriter:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def write(self, topic: str, receive_ns: int, data: bytes) -> None:
+    def write(self, topic: str, receive_ns: int, data: bytes,
+              send_ns: int | None = None) -> None:
+        """One raw message: received at ``receive_ns``, sent at ``send_ns`` [ns, system
+        clock] (None: the receive time)."""
         conn, stamped = self._conns[topic]
-        self._writer.write(conn, receive_ns, data)
+        write_message(self._writer, conn, receive_ns, data, send_ns)
         self.counts[topic] += 1
         if stamped and self.period_ns:
             st = header_stamp_ns(data)

@@ -88,8 +88,7 @@ def _finite(cols, out):
     if ok.all():
         return cols
     out.warnings.append(f'{cols.topic}: {int((~ok).sum())} messages with NaN/Inf skipped')
-    return type(cols)(cols.topic, cols.names, cols.receive_ns[ok], cols.stamp_ns[ok],
-                      cols.values[ok])
+    return cols.select(ok)
 
 
 BATCH = 20000   # messages decoded at once on the fast path (bounds the raw bytes held)

@@ -40,16 +40,20 @@ class _Topic:
         same, raws = cm.fixed(len(self.ref))
         st, vals, ok = self._decode(raws)
         idx = np.flatnonzero(same)
-        rx, st, vals = cm.log_ns[idx[ok]], st[ok], vals[ok]
+        rx, tx, st, vals = cm.log_ns[idx[ok]], cm.pub_ns[idx[ok]], st[ok], vals[ok]
         rest = np.sort(np.concatenate([np.flatnonzero(~same), idx[~ok]]))
         if len(rest):
-            gen = assemble(self.key, [self.generic(cm.raw(i), int(cm.log_ns[i]))
-                                      for i in rest], out)
+            rows = [self.generic(cm.raw(i), int(cm.log_ns[i])) for i in rest]
+            gen = assemble(self.key, rows, out)
+            # rows assemble() dropped (other channels, NaN) leave no send time to match:
+            # then the receive time stands in for it
+            gtx = cm.pub_ns[rest] if len(gen.stamp_ns) == len(rest) else gen.receive_ns
             rx, st = np.concatenate([rx, gen.receive_ns]), np.concatenate([st, gen.stamp_ns])
+            tx = np.concatenate([tx, gtx])
             vals = np.concatenate([vals, gen.values.reshape(len(gen.stamp_ns), len(self.names))])
             o = np.argsort(rx, kind='stable')
-            rx, st, vals = rx[o], st[o], vals[o]
-        return _finite(Columns(self.key, tuple(self.names), rx, st, vals), out)
+            rx, tx, st, vals = rx[o], tx[o], st[o], vals[o]
+        return _finite(Columns(self.key, tuple(self.names), rx, st, vals, tx), out)
 
     def _decode(self, rows: np.ndarray):
         if self.key in _JOINT:
@@ -97,10 +101,12 @@ def concat(key: str, parts: list):
     if not parts:
         return Columns(key, tuple(names), np.zeros(0, np.int64), np.zeros(0, np.int64),
                        np.zeros((0, len(names))))
+    send = (None if any(p.send_ns is None for p in parts) else
+            np.concatenate([p.send_ns for p in parts]))
     return Columns(key, tuple(names), np.concatenate([p.receive_ns for p in parts]),
                    np.concatenate([p.stamp_ns for p in parts]),
                    np.concatenate([p.values.reshape(len(p.stamp_ns), len(names))
-                                   for p in parts]))
+                                   for p in parts]), send)
 
 
 def read_direct(per_chunk, keys, out) -> None:

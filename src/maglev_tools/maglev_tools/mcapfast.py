@@ -27,6 +27,7 @@ class ChannelMessages:
     """The messages of one channel in one chunk."""
 
     log_ns: np.ndarray        # (n,) int64 receive times
+    pub_ns: np.ndarray        # (n,) int64 send times (publish_time; = log_ns if not set)
     start: np.ndarray         # (n,) int64 offset of each message's data in ``records``
     size: np.ndarray          # (n,) int64 data length [bytes]
     records: np.ndarray       # the chunk's records, uint8
@@ -121,7 +122,9 @@ def _chunks(fh) -> Iterator:
             recs = pending[0]
             offs = pairs[:, 1]
             lens = recs[(offs + 1)[:, None] + np.arange(8)].copy().view('<u8').ravel()
-            pending[1][cid] = ChannelMessages(pairs[:, 0], offs + _MSG_HEADER,
+            pub = recs[(offs + _MSG_HEADER - 8)[:, None] + np.arange(8)].copy().view('<u8')
+            pending[1][cid] = ChannelMessages(pairs[:, 0], pub.ravel().astype(np.int64),
+                                              offs + _MSG_HEADER,
                                               lens.astype(np.int64) - (_MSG_HEADER - 9), recs)
         elif op == OP_DATA_END:
             break

@@ -316,6 +316,11 @@ def format_summary(m: dict[str, Any]) -> str:
                      f'{a["rms_command_v"]:.2f} V peak {a["peak_command_v"]:.1f} V, saturated '
                      f'{a["saturation_time_s"]:.3f} s, energy {a["control_energy_j"]:.3f} J')
     tm = m.get('timing') or {}
+    cm = tm.get('commands') or {}
+    if tm.get('on_time_fraction') is not None:
+        lines.append(f'  commands on time at the plant: {100 * tm["on_time_fraction"]:.2f} % '
+                     f'({cm.get("on_time", 0)} of {cm.get("on_time", 0) + cm.get("late", 0)}; '
+                     f'late {cm.get("late", 0)}, missing {cm.get("missing", 0)})')
     if tm.get('simulator_overruns'):
         lines.append(f'  simulator overruns: {tm["simulator_overruns"]} (longest '
                      f'{tm["simulator_overrun_longest_ms"]:.1f} ms; tick@lag '
@@ -334,6 +339,9 @@ def format_summary(m: dict[str, Any]) -> str:
         lines.append(f'  stalls of the plant\'s tick (over the threshold): {st["count"]}, worst '
                      f'{st["worst_ms"]:.1f} ms; {st["in_wait"]} found the spin thread waiting '
                      f'to be woken (the machine), elsewhere: {where}')
+    if m.get('loop_stalls') is not None:
+        from .loopstalls import format_line
+        lines.append(format_line(m['loop_stalls']))
     f = m.get('faults') or {}
     if f.get('sensor_fault_at_s') is not None:
         lines.append(f'  sensor fault declared at {f["sensor_fault_at_s"]:.3f} s '

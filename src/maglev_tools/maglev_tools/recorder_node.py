@@ -56,7 +56,7 @@ class RecorderNode(Node):
         self.subs = {}
         for t, (topic, msgtype, _) in zip(c.ALL_TOPICS, topics):
             self.subs[t.name] = subscribe(self, msg_class(msgtype), t, self._cb(topic),
-                                          raw=True, name=topic)
+                                          raw=True, name=topic, info=True)
         self.diag = Diagnostics(self)
         self.last_rx = time.monotonic()
         self.create_timer(1.0, self._report)
@@ -65,12 +65,13 @@ class RecorderNode(Node):
         self.get_logger().info(f'recording {len(topics)} topics to {out}')
 
     def _cb(self, topic: str):
-        def cb(data: bytes) -> None:
+        def cb(data: bytes, info: dict) -> None:
             self.last_rx = time.monotonic()
             if self.failure:
                 return
             try:
-                self.bag.write(topic, time.time_ns(), data)
+                self.bag.write(topic, receive_time_ns(info), data,
+                               int(info.get('source_timestamp') or 0) or None)
             except OSError as exc:
                 self._fail(f'cannot write the bag ({exc.strerror or exc}); recording stopped')
         return cb
@@ -103,6 +104,14 @@ class RecorderNode(Node):
         gaps = sum(self.bag.gaps.values())
         self.diag.publish(WARN if gaps else OK, f'{sum(self.bag.counts.values())} messages',
                           gaps=gaps, **{k.rsplit('/', 1)[-1]: v for k, v in self.bag.counts.items()})
+
+
+def receive_time_ns(info: dict) -> int:
+    """When DDS received the message [ns, system clock]: the bag's log time. It is taken by
+    the middleware's receive thread, so the recorder's own scheduling (its Python thread
+    taking the message later) is not in it; the time now where the middleware gave none."""
+    t = int(info.get('received_timestamp') or 0)
+    return t if t > 0 else time.time_ns()
 
 
 def main(args=None) -> int:

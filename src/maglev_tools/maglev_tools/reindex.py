@@ -18,7 +18,7 @@ import yaml
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from .bagread import STORE, BagError
-from .bagwrite import CONTEXT_FILE
+from .bagwrite import CONTEXT_FILE, write_message
 
 
 @dataclass
@@ -98,7 +98,8 @@ def reindex(bag: str | Path, force: bool = False, progress: bool = False) -> Rei
                             offered_qos_profiles=_qos(rec))
                         topics[rec.id] = rec.topic
                     elif isinstance(rec, Message) and rec.channel_id in conns:
-                        writer.write(conns[rec.channel_id], rec.log_time, rec.data)
+                        write_message(writer, conns[rec.channel_id], rec.log_time, rec.data,
+                                      rec.publish_time)
                         t = topics[rec.channel_id]
                         rep.messages[t] = rep.messages.get(t, 0) + 1
                         rep.first_ns = rec.log_time if rep.first_ns is None else rep.first_ns

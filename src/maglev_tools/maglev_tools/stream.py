@@ -31,6 +31,19 @@ class Block:
     est_stamp: np.ndarray     # (m,) stamps of estimates that have a true state
     est_err: np.ndarray       # (m, 8) estimate - truth, contract.STATE_CHANNELS order
     est_t: np.ndarray         # (m,) s, same origin as series.t
+    state_rx: np.ndarray | None = None   # (n,) receive time of the estimate of each
+    #                                      sample at the recorder [ns], -1: none
+    sent: 'Sent | None' = None           # send times, where the bag has them
+
+
+@dataclass
+class Sent:
+    """When each sample's messages were sent (DDS source timestamps [ns], system clock;
+    -1: none, or the reader had no send times)."""
+
+    measurement: np.ndarray   # (n,) by the plant side
+    state: np.ndarray         # (n,) by the observer
+    command: np.ndarray       # (n,) by the controller
 
 
 class _Buf:
@@ -39,6 +52,7 @@ class _Buf:
     def __init__(self, width: int) -> None:
         self.st = np.zeros(0, np.int64)
         self.rx = np.zeros(0, np.int64)
+        self.tx = np.zeros(0, np.int64)     # send times; -1 where the reader has none
         self.v = np.zeros((0, width))
 
     def add(self, col) -> None:
@@ -46,14 +60,18 @@ class _Buf:
             return
         self.st = np.concatenate([self.st, col.stamp_ns])
         self.rx = np.concatenate([self.rx, col.receive_ns])
+        self.tx = np.concatenate([self.tx, col.send_ns if col.send_ns is not None
+                                  else np.full(len(col.stamp_ns), -1, np.int64)])
         self.v = np.concatenate([self.v, col.values.reshape(len(col.stamp_ns), -1)])
 
-    def take(self, horizon: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Rows stamped below ``horizon``, in stamp order (stable)."""
+    def take(self, horizon: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(stamp, receive, send, values) of the rows stamped below ``horizon``, in stamp
+        order (stable)."""
         sel = self.st < horizon
         o = np.argsort(self.st[sel], kind='stable')
-        out = self.st[sel][o], self.rx[sel][o], self.v[sel][o]
-        self.st, self.rx, self.v = self.st[~sel], self.rx[~sel], self.v[~sel]
+        out = self.st[sel][o], self.rx[sel][o], self.tx[sel][o], self.v[sel][o]
+        self.st, self.rx, self.tx, self.v = (self.st[~sel], self.rx[~sel], self.tx[~sel],
+                                             self.v[~sel])
         return out
 
 
@@ -84,8 +102,7 @@ class Joiner:
             late = col.stamp_ns < self.released
             if late.any():             # arrived after its partners were released
                 self.late[k] += int(late.sum())
-                col = type(col)(col.topic, col.names, col.receive_ns[~late],
-                                col.stamp_ns[~late], col.values[~late])
+                col = col.select(~late)
             b.add(col)
         m = cols.get(c.MEASUREMENT.name)
         if m is not None and len(m.stamp_ns):
@@ -99,11 +116,11 @@ class Joiner:
         horizon = np.inf if final else self.newest - self.margin
         if horizon <= self.released:
             return None
-        st, rx, mv = self.buf[c.MEASUREMENT.name].take(horizon)
-        cst, crx, cv = self.buf[c.COMMAND.name].take(horizon)
-        lst, _, lv = self.buf[c.LOAD.name].take(horizon)
-        tst, _, tv = self.buf[c.TRUTH.name].take(horizon)
-        est, _, ev = self.buf[c.STATE.name].take(horizon)
+        st, rx, mtx, mv = self.buf[c.MEASUREMENT.name].take(horizon)
+        cst, crx, ctx, cv = self.buf[c.COMMAND.name].take(horizon)
+        lst, _, _, lv = self.buf[c.LOAD.name].take(horizon)
+        tst, _, _, tv = self.buf[c.TRUTH.name].take(horizon)
+        est, erx, etx, ev = self.buf[c.STATE.name].take(horizon)
         self.released = horizon
         if len(st) == 0 and len(est) == 0:
             return None
@@ -118,7 +135,15 @@ class Joiner:
             len(cst), bool)
         u[idx[ok]] = cv[ok]                 # the last of equal stamps wins
         cmd_rx[idx[ok]] = crx[ok]
+        cmd_tx = np.full(n, -1, np.int64)
+        cmd_tx[idx[ok]] = ctx[ok]
         self.unmatched[c.COMMAND.name] += int((~ok).sum())
+        state_rx, state_tx = np.full(n, -1, np.int64), np.full(n, -1, np.int64)
+        if n and len(est):
+            si = np.searchsorted(st, est).clip(0, n - 1)
+            hit = st[si] == est
+            state_rx[si[hit]] = erx[hit]
+            state_tx[si[hit]] = etx[hit]
         # load: zero-order hold of the newest load stamped at or before each sample
         lall = np.vstack([self.last_load[None, :], lv])
         li = np.searchsorted(lst, st, side='right')          # 0: the carried value
@@ -139,7 +164,8 @@ class Joiner:
             err = ev[e_ok] - z_true[ei[e_ok]]
         s = Series((st - t0) * 1e-9, mv[:, 0], mv[:, 1], mv[:, 2] - mv[:, 3], mv[:, 4] - mv[:, 5],
                    u, load, touch)
-        return Block(s, st, rx, cmd_rx, est[e_ok], err, (est[e_ok] - t0) * 1e-9)
+        return Block(s, st, rx, cmd_rx, est[e_ok], err, (est[e_ok] - t0) * 1e-9, state_rx,
+                     Sent(mtx, state_tx, cmd_tx))
 
     def _true_state(self, st: np.ndarray, v: np.ndarray) -> np.ndarray:
         """[Δi, ẏ, q, y] at the sensor points from /truth rows (stamp order)."""
