@@ -24,9 +24,9 @@ are left out.
 A sample a process skipped on purpose after a backlog (``skipped_stale``: it answered only
 the newest) is delayed until the process's next answer: a stopped observer that wakes to a
 backlog shows as the run of samples it skipped. An episode is a run of consecutive samples
-over the threshold; its length is the longest delay in it. Which command the plant applied meanwhile (on time, the horizon, the
-hold) is in the plant's own counts (``timing.commands``); the episode says how many samples
-the process skipped.
+over the threshold; its length is the longest delay in it. Which command the plant applied
+meanwhile (on time, the horizon, the hold) is in the plant's own counts
+(``timing.commands``); the episode says how many samples the process skipped.
 """
 from __future__ import annotations
 
