@@ -84,6 +84,36 @@ def _messages(n: int):
         yield k, STORE.serialize_cdr(msg, 'sensor_msgs/msg/JointState')
 
 
+def test_a_recorder_that_stood_still_for_half_a_second_loses_nothing(tmp_path):
+    """The recorder stopped (SIGSTOP) for 0.5 s mid-run, below the loop's priority: the
+    writers re-send what it missed from their 5 s history, so the bag is still complete.
+    With a 1 s history this lost whole blocks of a topic for good (docs/interfaces.md)."""
+    out = tmp_path / 'run'
+    proc = subprocess.Popen([sys.executable, '-m', 'maglev_tools.cli', 'run', '--duration', '8',
+                             '--out', str(out), '--quiet'], env=fresh_env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for(lambda: _progress(out, 3000), 120, what='3000 samples')
+        pid = yaml.safe_load((out / 'pids.yaml').read_text())['recorder']
+        os.kill(pid, signal.SIGSTOP)
+        try:
+            time.sleep(0.5)                 # the length of the injected stall, not a wait
+        finally:
+            os.kill(pid, signal.SIGCONT)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, stderr
+    data = read_bag(out / 'bag', decode='fast')
+    for topic in (c.MEASUREMENT, c.STATE, c.INNOVATION, c.COMMAND, c.COMMAND_HORIZON,
+                  c.LOAD, c.TRUTH):
+        k = np.unique(np.round(data.columns[topic.name].stamp_ns / 1e6).astype(int))
+        assert len(k) == 8000 and k[0] == 0 and k[-1] == 7999, (topic.name, len(k))
+    clock = data.columns[c.CLOCK.name]
+    assert len(np.unique(clock.stamp_ns)) == 8000
+
+
 @pytest.mark.parametrize('cut', [0.35, 0.6, 0.9])
 def test_reindex_recovers_every_flushed_chunk_of_a_torn_file(tmp_path, cut):
     bag = tmp_path / 'bag'

@@ -55,9 +55,9 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
     hw = analyze_bag(out / 'bag')
     counts = {k.rsplit('/', 1)[-1]: v for k, v in hw['counts'].items()}
     # the driver drains its publishers at the end; the recorder, below the loop's priority,
-    # can still lose a backlog of over 1 s (KEEP_LAST 1000) on this CPU-bound path: seen
-    # 4586 of 6000 in a busy full run (issue 15, docs/benchmarks.md)
-    assert counts['measurement'] > 4000
+    # lags on this CPU-bound path, and the writers re-send what it missed from their 5 s
+    # history (contract.SAMPLE_HISTORY; with 1 s it once lost 1414 of 6000)
+    assert counts['measurement'] == 6000
     # after a late wake-up the observer and the controller answer only the newest sample
     # (skipped_stale, counted): on this busy 2-core machine up to a third of the samples
     assert counts['command'] > 0.6 * counts['measurement']

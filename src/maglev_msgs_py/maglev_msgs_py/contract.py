@@ -41,7 +41,12 @@ class Topic:
     description: str
 
 
-CONTROL_QOS = QosSpec(reliable=True, transient_local=False, depth=1000)
+# History depth of the per-sample topics [samples]: 5 s at 1 kHz. A reliable writer can
+# only repair what is still in its history: a reader that lagged (the recorder, below the
+# loop's priority on a busy machine) gets its missing samples re-sent later, sometimes
+# seconds later; with 1000 (1 s) the recorder lost whole blocks of samples for good.
+SAMPLE_HISTORY = 5000
+CONTROL_QOS = QosSpec(reliable=True, transient_local=False, depth=SAMPLE_HISTORY)
 
 MEASUREMENT = Topic('measurement', 'sensor_msgs/msg/JointState', MEASUREMENT_CHANNELS,
                     ('m', 'm', 'A', 'A', 'A', 'A'), CONTROL_QOS,
@@ -72,7 +77,7 @@ TRUTH = Topic('truth', 'sensor_msgs/msg/JointState', TRUTH_CHANNELS,
                'A', 'A', 'A', 'A'), CONTROL_QOS, 'simulator only: the true plant state')
 DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', (), (),
                     QosSpec(depth=50), 'node health, counters, watchdog state')
-CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', (), (), QosSpec(depth=1000),
+CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', (), (), QosSpec(depth=SAMPLE_HISTORY),
               'simulation time published by the plant side (sim or driver)')
 PARAMETER_EVENTS = Topic('/parameter_events', 'rcl_interfaces/msg/ParameterEvent', (), (),
                          QosSpec(depth=1000), 'parameter changes of every node')

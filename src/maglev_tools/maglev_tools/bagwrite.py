@@ -6,8 +6,8 @@ open in ``run_context.yaml`` beside the MCAP file, so a bag whose recorder was k
 still explains itself after ``maglev bag reindex``. Every ``flush_interval`` seconds the
 pending MCAP chunk is closed and flushed to disk: that bounds what a crash can lose.
 
-Each message has two times, as in the MCAP files rosbag2 writes: ``log_time`` (when DDS
-received it at the recorder) and ``publish_time`` (when its publisher sent it, the DDS
+Each message has two times, as in the MCAP files rosbag2 writes: ``log_time`` (when the
+recorder took it) and ``publish_time`` (when its publisher sent it, the DDS
 source timestamp). rosbags' writer sets both to one value; :meth:`BagWriter.write` puts
 the send time into the record it just wrote (docs/analysis.md, "Loop stalls").
 """

@@ -1,7 +1,7 @@
 """Stalls of each loop process, read from the send and receive times in the bag (no ROS).
 
 The recorder stores two times per message (:mod:`.bagwrite`): when its publisher sent it
-(the DDS source timestamp) and when DDS received it at the recorder. With send times every
+(the DDS source timestamp) and when the recorder took it. With send times every
 process's delay is a difference of two send times on the machine's one clock, so neither
 the recorder nor the delivery is in it:
 

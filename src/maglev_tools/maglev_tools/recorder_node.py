@@ -70,7 +70,7 @@ class RecorderNode(Node):
             if self.failure:
                 return
             try:
-                self.bag.write(topic, receive_time_ns(info), data,
+                self.bag.write(topic, time.time_ns(), data,
                                int(info.get('source_timestamp') or 0) or None)
             except OSError as exc:
                 self._fail(f'cannot write the bag ({exc.strerror or exc}); recording stopped')
@@ -104,14 +104,6 @@ class RecorderNode(Node):
         gaps = sum(self.bag.gaps.values())
         self.diag.publish(WARN if gaps else OK, f'{sum(self.bag.counts.values())} messages',
                           gaps=gaps, **{k.rsplit('/', 1)[-1]: v for k, v in self.bag.counts.items()})
-
-
-def receive_time_ns(info: dict) -> int:
-    """When DDS received the message [ns, system clock]: the bag's log time. It is taken by
-    the middleware's receive thread, so the recorder's own scheduling (its Python thread
-    taking the message later) is not in it; the time now where the middleware gave none."""
-    t = int(info.get('received_timestamp') or 0)
-    return t if t > 0 else time.time_ns()
 
 
 def main(args=None) -> int:

@@ -2,7 +2,8 @@
 consecutive samples out, so the analysis never holds a whole run.
 
 The recorder writes in receive order; a command, truth or load sample arrives within
-milliseconds of its measurement (the QoS history bounds it to 1 s at 1 kHz). The joiner
+milliseconds of its measurement, or, re-sent to a recorder that lagged, up to the QoS
+history later (``contract.SAMPLE_HISTORY``: 5 s at 1 kHz). The joiner
 keeps what arrived and releases every sample stamped more than ``margin`` before the
 newest measurement: those can no longer gain a partner. A partner arriving later than that
 is counted and ignored.
@@ -17,7 +18,7 @@ from maglev_msgs_py import contract as c
 
 from .metrics import Series
 
-MARGIN_NS = 2_000_000_000
+MARGIN_NS = 6_000_000_000   # the QoS history (5 s at 1 kHz) and a second to spare
 
 
 @dataclass
