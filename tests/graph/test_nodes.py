@@ -1,5 +1,6 @@
 """Issue 3: executables where `ros2 run` looks, parameters, clean shutdown, realtime."""
 import signal
+import time
 
 import pytest
 import rclpy
@@ -115,7 +116,7 @@ def test_a_failing_realtime_tick_ends_the_plant_with_an_error(monkeypatch):
             raise RuntimeError('model blew up')
         monkeypatch.setattr(node.sim, 'advance', broken)
         node.started = True
-        node._rt_next = 0                          # due now
+        node.pacer.next_due = time.perf_counter_ns()   # due now
         node._realtime_tick()                      # what the spin loop calls
         assert node.finished and node.tick_error == 'RuntimeError: model blew up'
         with pytest.raises(StopNode) as stop_:

@@ -6,7 +6,8 @@ realtime: the spin loop itself ticks on the wall clock (one Python thread: no ot
 of the process can hold up a tick) and holds the newest command or the command horizon
 (watchdog). A simulator that falls behind the wall clock by more than ``overrun_periods``
 pauses instead of catching up, and reports it as a simulator overrun: a real plant does
-not stall, so that stretch is not a result about the loop.
+not stall, so that stretch is not a result about the loop. The rules themselves are in
+:mod:`.pacing` (no ROS); this node wires them to topics.
 """
 from __future__ import annotations
 
@@ -31,6 +32,7 @@ from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, LoopLog, StopN
 from maglev_msgs_py.types import Measurement, Truth
 
 from .latency import LoopLatency
+from .pacing import PlantPacer
 from .rig import load_rig
 from .simulator import Simulator
 from .watchdog import CommandHold, parse_command_faults
@@ -81,11 +83,14 @@ class PlantSimNode(Node):
                                        'instead of catching up (a simulator overrun, '
                                        'reported; not a late command)', lo=1, hi=100000)
         self.sim = Simulator(self.rig, seed, rate or None, [f for f in faults if f])
-        self.overruns = 0                 # simulator overruns (pauses) and their lengths
-        self.overrun_longest_ns = 0
-        self.overrun_log: list[str] = []  # 'tick@ms' of the first ones
-        self._rt_next: int | None = None  # deadline of the next realtime tick [perf ns]
-        set_ticker(self, Ticker(lambda: self._rt_next, self._realtime_tick))
+        self.n_ticks = int(round(self.duration / self.sim.period)) if self.duration else 0
+        self.pacer = PlantPacer(        # the pacing rules (ROS-free, maglev_plant.pacing)
+            self.sim.period_ns, self.mode, CommandHold(self.sim.period_ns, wd), self.n_ticks,
+            self.warmup, self.overrun_periods,
+            parse_command_faults([d for d in drops if d], self.sim.period),
+            self.wait_for_load, self.wait_for_horizon)
+        self.hold = self.pacer.hold
+        set_ticker(self, Ticker(lambda: self.pacer.next_due, self._realtime_tick))
         stall_file = declare(self, 'stall_file', '', 'realtime: write the Python stacks of '
                              'every thread here (JSON lines) when a tick is more than '
                              'stall_threshold late (empty: off; `maglev run` realtime: the '
@@ -95,12 +100,8 @@ class PlantSimNode(Node):
         self.stalls = None
         if stall_file and self.mode == 'realtime':
             from maglev_msgs_py.stall import StallDetector
-            self.stalls = StallDetector(lambda: self._rt_next, stall_file,
+            self.stalls = StallDetector(lambda: self.pacer.next_due, stall_file,
                                         self.stall_threshold).start()
-        self.n_ticks = int(round(self.duration / self.sim.period)) if self.duration else 0
-        self.hold = CommandHold(self.sim.period_ns, wd)
-        self.drops = parse_command_faults([d for d in drops if d], self.sim.period)
-        self._answered_k = self._horizon_k = -1   # newest sample answered (dropped too)
         self.latency = LoopLatency()      # measurement published -> its command received
         self.pub_meas = publisher(self, JointState, c.MEASUREMENT)
         self.pub_truth = publisher(self, JointState, c.TRUTH)
@@ -122,7 +123,6 @@ class PlantSimNode(Node):
         self._t0 = time.monotonic()
         self._last_progress = time.monotonic()
         self._resends = 0
-        self._rt_started = False
         self._missing_k = -1          # sample whose measurement was not delivered (fault)
         self._reported_trip = False
         self._reported_touch = False
@@ -185,9 +185,7 @@ class PlantSimNode(Node):
         k = int(round(cmd.stamp_ns / self.sim.period_ns))
         with self.lock:
             self.latency.answered(k, now)
-            self._answered_k = max(self._answered_k, k)
-            if not self._dropped(k):
-                self.hold.offer(cmd.stamp_ns, cmd.dv, None if self.paced else self.sim.k)
+            self.pacer.command(cmd.stamp_ns, cmd.dv, None if self.paced else self.sim.k)
             if self.paced:
                 self._try_advance()
 
@@ -195,31 +193,15 @@ class PlantSimNode(Node):
         h = accept(self, command_horizon_from_wire, raw, 'command_horizon')
         if h is None:
             return
-        k = int(round(h.stamp_ns / self.sim.period_ns))
         with self.lock:
-            self._horizon_k = max(self._horizon_k, k)
-            if not self._dropped(k):
-                self.hold.offer_horizon(h.stamp_ns, h.offsets(self.sim.period_ns), h.dv)
+            self.pacer.horizon(h.stamp_ns, h.offsets(self.sim.period_ns), h.dv)
             if self.paced:
                 self._try_advance()
-
-    def _horizon_pending(self, k: int) -> bool:
-        """Paced: tick k will run on the horizon (the answer to k-1 is missing: dropped, or
-        its measurement never went out), and the horizon of the newest delivered command
-        has not arrived yet. Waiting for it only then keeps lockstep deterministic without
-        a second message on every tick's critical path."""
-        newest = self.hold.newest_k
-        if not self.wait_for_horizon or newest is None or newest >= k - 1:
-            return False
-        return self._horizon_k < newest
-
-    def _dropped(self, k: int) -> bool:
-        return any(a <= k < b for a, b in self.drops)
 
     @property
     def paced(self) -> bool:
         """True while the plant advances on the graph's answers (not the wall clock)."""
-        return self.mode == 'lockstep' or (self.sim.k < self.warmup and not self._rt_started)
+        return self.pacer.paced(self.sim.k)
 
     def _on_load(self, raw: bytes) -> None:
         w = accept(self, load_from_wire, raw, 'load')
@@ -239,22 +221,16 @@ class PlantSimNode(Node):
             k = self.sim.k
             if not self.started or self.finished:
                 return
-            if not (self._answered_k >= k or self._missing_k == k):
-                return
-            if self._horizon_pending(k):
-                return
-            if self.wait_for_load and k not in self.loads:
+            if not self.pacer.may_advance(k, self._missing_k == k, k in self.loads):
                 return
             load = self.loads.pop(k, self.load_now)
             self.sim.advance(self._applied(k), load)
             self._last_progress = time.monotonic()
-            if self.n_ticks and self.sim.k >= self.n_ticks:
+            step = self.pacer.after_paced_tick(self.sim.k, time.perf_counter_ns())
+            if step == 'finished':
                 self.finished = True
                 return
-            if self.mode == 'realtime' and self.sim.k >= self.warmup:
-                self._rt_started = True    # warm-up done: the wall clock drives from here
-                self.hold.on_time = self.hold.late = 0
-                self._rt_next = time.perf_counter_ns()
+            if step == 'wall_clock':       # warm-up done: the wall clock drives from here
                 return
             if self._publish_sample():
                 return                     # wait for the answer
@@ -290,16 +266,14 @@ class PlantSimNode(Node):
         by more than ``overrun_periods``, the simulator pauses. An exception ends the run
         loudly: ERROR on /diagnostics and exit code 6, instead of a node that stops
         ticking unseen."""
-        due = self._rt_next
-        if due is None or self.finished:
+        if self.finished:
             return
-        now = time.perf_counter_ns()
-        if now < due:
+        got = self.pacer.due(time.perf_counter_ns(), self.sim.k)
+        if got is None:
             return
-        period = self.sim.period_ns
-        if now - due > self.overrun_periods * period:
-            self._overrun(now - due)
-            due = now
+        due, overrun = got
+        if overrun:
+            self._overrun(overrun)
         try:
             with self.lock:
                 k = self.sim.k
@@ -307,22 +281,22 @@ class PlantSimNode(Node):
             serve_now(self.sub_cmd)    # a command that arrived while publishing is on time
             with self.lock:
                 self.sim.advance(self._applied(k), self.load_now)
-                if self.n_ticks and self.sim.k >= self.n_ticks:
+                if self.pacer.done(self.sim.k):
                     self.finished = True
         except Exception as exc:         # noqa: BLE001: any failure of the tick is fatal
             self.tick_error = f'{type(exc).__name__}: {exc}'
             self.get_logger().error(f'realtime tick failed at tick {self.sim.k}: '
                                     f'{self.tick_error}\n{traceback.format_exc()}')
             self.finished = True
-        self._rt_next = None if self.finished else due + period
+        if self.finished:
+            self.pacer.stop()
+        else:
+            self.pacer.ticked(due, self.sim.k)
 
     def _overrun(self, lag_ns: int) -> None:
         """The simulator fell ``lag_ns`` behind the wall clock: it pauses (simulated time
-        does not advance for the stall), so no command is late or old because of it."""
-        self.overruns += 1
-        self.overrun_longest_ns = max(self.overrun_longest_ns, lag_ns)
-        if len(self.overrun_log) < 20:
-            self.overrun_log.append(f'{self.sim.k}@{lag_ns / 1e6:.1f}ms')
+        does not advance for the stall), so no command is late or old because of it (the
+        pacer counted it)."""
         self.log.warn(f'simulator overrun at tick {self.sim.k}: {lag_ns / 1e6:.1f} ms '
                                f'behind the wall clock; paused (not a result about the loop)')
         self._publish_diag()
@@ -358,7 +332,7 @@ class PlantSimNode(Node):
         return si is not None
 
     def _publish_diag(self, final: bool = False) -> None:
-        h = self.hold
+        h, ov = self.hold, self.pacer.overruns
         level = ERROR if h.tripped or self.tick_error else (
             WARN if h.late or h.missing or self.sim.touching else OK)
         msg = (f'realtime tick failed: {self.tick_error}' if self.tick_error else
@@ -375,9 +349,9 @@ class PlantSimNode(Node):
                           newest_command_sample=h.newest_k if h.newest_k is not None else -1,
                           rejected_messages=self.rejected, touchdowns=self.sim.touchdowns,
                           touching=self.sim.touching, measurements_missing=self.missing_samples,
-                          resends=self._resends, simulator_overruns=self.overruns,
-                          simulator_overrun_longest_ms=f'{self.overrun_longest_ns / 1e6:.1f}',
-                          simulator_overrun_at=' '.join(self.overrun_log),
+                          resends=self._resends, simulator_overruns=ov.count,
+                          simulator_overrun_longest_ms=f'{ov.longest_ns / 1e6:.1f}',
+                          simulator_overrun_at=' '.join(ov.first),
                           **self.latency.diag_values(), final=final)
 
     def _finish(self) -> None:

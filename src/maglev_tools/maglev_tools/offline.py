@@ -116,16 +116,22 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
 
 def _simulate_plant_side(plant, sensors, obs, law, player, x, out, T, rig, gains, drops,
                          horizon, watchdog_periods):
-    """The loop with the plant side's command hold, horizon and watchdog (see simulate)."""
+    """The loop with the plant side's pacing rules (:class:`~maglev_plant.pacing.PlantPacer`,
+    as the plant node: command drops, hold, horizon, watchdog), in lockstep order: each
+    sample's answer (unless dropped) reaches the plant before its tick, which applies the
+    answer to the sample before (see simulate)."""
     from maglev_controller.horizon import CommandPredictor
+    from maglev_plant.pacing import PlantPacer
     from maglev_plant.watchdog import CommandHold
     period_ns = int(round(T * 1e9))
-    hold = CommandHold(period_ns, watchdog_periods)
-    pred = CommandPredictor(rig, gains, horizon)
+    n = len(out.t)
     gone = [(int(round(a / T)), int(round((a + d) / T))) for a, d in drops]
-    out.on_horizon = np.zeros(len(out.t), bool)
-    out.touching = np.zeros(len(out.t), bool)
-    for k in range(len(out.t)):
+    pacer = PlantPacer(period_ns, 'lockstep', CommandHold(period_ns, watchdog_periods), n,
+                       drops=gone)
+    pred = CommandPredictor(rig, gains, horizon)
+    out.on_horizon = np.zeros(n, bool)
+    out.touching = np.zeros(n, bool)
+    for k in range(n):
         w = player.load(k)
         m = sensors.to_si(sensors.counts(x))
         z, _ = obs.update(Measurement(0, m).vector())
@@ -134,19 +140,20 @@ def _simulate_plant_side(plant, sensors, obs, law, player, x, out, T, rig, gains
         d = law.d
         u = law.update(z)
         pred.observe(z)
-        before = hold.on_horizon
-        dv = hold.applied(k)        # tick k applies the answer to k-1: before u_k arrives
-        out.on_horizon[k] = hold.on_horizon > before
-        if not any(a <= k < b for a, b in gone):
-            hold.offer(k * period_ns, u)
-            hold.offer_horizon(k * period_ns, pred.offsets, pred.predict(z, d, law))
+        pacer.command(k * period_ns, u)                     # dropped ones are not offered
+        pacer.horizon(k * period_ns, pred.offsets, pred.predict(z, d, law))
+        assert pacer.may_advance(k)                         # every answer came (or dropped)
+        before = pacer.hold.on_horizon
+        dv = pacer.applied(k)       # tick k applies the answer to k-1
+        out.on_horizon[k] = pacer.hold.on_horizon > before
         out.valid[k] = obs.valid
         out.truth[k], out.meas[k], out.z_hat[k], out.u[k], out.load[k] = x, m, z, u, w
         out.saturated[k] = law.saturated
         out.fault[k] = obs.monitor.fault
         x = plant.step(x, T, dv[0], dv[1], w[0], w[1])
         out.touching[k] = plant.touching(x)
-    out.tripped_at = hold.tripped_at
+        pacer.after_paced_tick(k + 1, 0)
+    out.tripped_at = pacer.hold.tripped_at
     return out
 
 
