@@ -195,7 +195,12 @@ def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str,
             'latency_max_ms': lat.get('max', float('nan')) * 1e3,
             **{f'plant_latency_{q}_ms': at_plant.get(q, float('nan')) * 1e3
                for q in ('p50', 'p99', 'max')},
-            'recorder_lost': sum(v or 0 for v in tm.get('lost_messages', {}).values()),
+            # what the bag lacks of the topics every sample has: measurements (the plant
+            # side publishes every one) and truths; states and commands the observer and
+            # the controller skipped on purpose (skipped_stale) are not losses
+            'recorder_lost': sum(tm.get('lost_messages', {}).get(k) or 0
+                                 for k in ('measurement', 'truth')),
+            'skipped_stale': tm.get('skipped_stale'),
             'levitated': res['metrics']['verdict']['levitated'], 'watchdog': tm.get('watchdog'),
             'touchdowns': touchdowns, 'loaded': loaded,
             'on_horizon': (tm.get('commands') or {}).get('on_horizon'),
@@ -231,6 +236,7 @@ def realtime_repeated(root: Path, env: dict, seconds: float, rate: float, tag: s
             'runs': [{k: r.get(k) for k in ('on_time_fraction', 'latency_p99_ms',
                                             'plant_latency_p99_ms', 'latency_max_ms',
                                             'plant_latency_max_ms', 'recorder_lost',
+                                            'skipped_stale',
                                             'levitated', 'touchdowns', 'error',
                                             'on_horizon', 'horizon_longest_run',
                                             'simulator_overruns', 'steal_total_ms',
