@@ -15,6 +15,7 @@ import yaml
 from rosbags.highlevel import AnyReader
 
 from maglev_msgs_py import contract as c
+from maglev_tools.analysis import analyze_bag
 from maglev_tools.bagread import STORE, BagError, read_bag
 from maglev_tools.bagwrite import BagWriter
 from maglev_tools.reindex import reindex
@@ -112,6 +113,24 @@ def test_a_recorder_that_stood_still_for_half_a_second_loses_nothing(tmp_path):
         assert len(k) == 8000 and k[0] == 0 and k[-1] == 7999, (topic.name, len(k))
     clock = data.columns[c.CLOCK.name]
     assert len(np.unique(clock.stamp_ns)) == 8000
+    rec = analyze_bag(out / 'bag')['metrics']['timing']['recorder']   # its own count says so
+    assert rec['lost']['measurement'] == 0 and rec['lost']['clock'] == 0, rec
+    assert all(v == 0 for v in rec['lost'].values()), rec
+    assert 'nothing lost' in stdout
+
+
+@pytest.mark.parametrize('seqs, lost, before', [
+    ([1, 2, 3], 0, 0),
+    ([1, 2, 5, 6], 2, 0),          # 3 and 4 never came (a GAP from the writer)
+    ([4, 5, 6], 0, 3),             # matched late: 1-3 went out before the first
+    ([1, 2, 3, 1, 2], None, 0),    # a second writer: sequence numbers cannot judge it
+])
+def test_sequence_numbers_tell_what_the_recorder_never_got(seqs, lost, before):
+    from maglev_tools.bagwrite import SequenceGaps
+    g = SequenceGaps()
+    for s in seqs:
+        g.add('/maglev/command', s)
+    assert g.lost['/maglev/command'] == lost and g.before_first['/maglev/command'] == before
 
 
 @pytest.mark.parametrize('cut', [0.35, 0.6, 0.9])

@@ -29,6 +29,7 @@ class QosSpec:
     reliable: bool = True
     transient_local: bool = False
     depth: int = 100
+    reader_depth: int | None = None   # a loop node's reader, if shallower than the writer
 
 
 @dataclass(frozen=True)
@@ -41,12 +42,17 @@ class Topic:
     description: str
 
 
-# History depth of the per-sample topics [samples]: 5 s at 1 kHz. A reliable writer can
-# only repair what is still in its history: a reader that lagged (the recorder, below the
-# loop's priority on a busy machine) gets its missing samples re-sent later, sometimes
-# seconds later; with 1000 (1 s) the recorder lost whole blocks of samples for good.
+# History depth of the per-sample topics' writers [samples]: 5 s at 1 kHz. A reliable
+# writer can only repair what is still in its history: a reader that lagged (the recorder,
+# below the loop's priority on a busy machine) gets its missing samples re-sent later,
+# sometimes seconds later; with 1000 (1 s) the recorder lost whole blocks for good.
 SAMPLE_HISTORY = 5000
-CONTROL_QOS = QosSpec(reliable=True, transient_local=False, depth=SAMPLE_HISTORY)
+# The loop nodes' readers keep 1 s: after a stall a node works through at most that much
+# backlog (the observer uses every queued measurement), so it cannot fall further behind
+# on a busy machine; the recorder's reader keeps the writers' whole history.
+LOOP_BACKLOG = 1000
+CONTROL_QOS = QosSpec(reliable=True, transient_local=False, depth=SAMPLE_HISTORY,
+                      reader_depth=LOOP_BACKLOG)
 
 MEASUREMENT = Topic('measurement', 'sensor_msgs/msg/JointState', MEASUREMENT_CHANNELS,
                     ('m', 'm', 'A', 'A', 'A', 'A'), CONTROL_QOS,
@@ -77,7 +83,8 @@ TRUTH = Topic('truth', 'sensor_msgs/msg/JointState', TRUTH_CHANNELS,
                'A', 'A', 'A', 'A'), CONTROL_QOS, 'simulator only: the true plant state')
 DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', (), (),
                     QosSpec(depth=50), 'node health, counters, watchdog state')
-CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', (), (), QosSpec(depth=SAMPLE_HISTORY),
+CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', (), (),
+              QosSpec(depth=SAMPLE_HISTORY, reader_depth=LOOP_BACKLOG),
               'simulation time published by the plant side (sim or driver)')
 PARAMETER_EVENTS = Topic('/parameter_events', 'rcl_interfaces/msg/ParameterEvent', (), (),
                          QosSpec(depth=1000), 'parameter changes of every node')

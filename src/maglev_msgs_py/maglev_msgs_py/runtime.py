@@ -60,16 +60,19 @@ class HotGroup(CallbackGroup):
 
 def subscribe(node: Node, msg_type, topic: contract.Topic, callback, raw: bool = False,
               name: str | None = None, hot: bool = True, batch: bool = False,
-              info: bool = False):
+              info: bool = False, full_history: bool = False):
     """A subscription on a contract topic with its QoS (see :func:`publisher`). ``hot``
     subscriptions (the per-sample data path) are served by the lean loop of :func:`spin`.
     ``batch`` (hot only): ``callback`` gets the list of every message queued at one wake-up
     (after a stall: a backlog, of which a node can check every one and use the newest).
     ``info`` (hot only, not with ``batch``): ``callback(msg, info)`` also gets the rmw
-    message info (``source_timestamp``, ``received_timestamp`` [ns, system clock])."""
+    message info (``source_timestamp``, ``received_timestamp`` [ns, system clock]).
+    The reader keeps the topic's ``reader_depth`` (a loop node: at most 1 s of backlog);
+    ``full_history``: the writers' whole history (the recorder)."""
     group = _hot_group(node) if hot else None
     sub = node.create_subscription(
-        msg_type, name or topic.name, callback, profile(topic), raw=raw, callback_group=group,
+        msg_type, name or topic.name, callback, profile(topic, reader=not full_history),
+        raw=raw, callback_group=group,
         event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
     if batch:
         _hot_group(node).batch.add(sub.handle.pointer)

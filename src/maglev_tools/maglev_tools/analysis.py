@@ -142,6 +142,8 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
     metrics['observer'] = quality.result()
     metrics['timing'] = timing.result(bag.diagnostics)
     metrics['faults'] = faults.result(bag.diagnostics, joiner.t0)
+    if bag.context.get('recorder_lost'):      # the recorder's own count (sequence numbers)
+        metrics['timing']['recorder'] = recorder_losses(bag.context['recorder_lost'])
     if bag.context.get('mode', 'realtime') != 'lockstep':   # wall-clock delays matter
         metrics['loop_stalls'] = seen.result()
     stalls = path.parent / STALLS_FILE
@@ -153,6 +155,18 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
                                                      'rate_hz', 'seed', 'plant', 'version')},
             'counts': bag.counts, 'metrics': metrics, 'warnings': bag.warnings,
             '_bag': bag, '_series': plot.series(), '_plot': plot.extras(), '_rig': rig}
+
+
+def recorder_losses(text: str) -> dict[str, Any]:
+    """The recorder's ``recorder_lost`` record (bag metadata, JSON) by topic short name:
+    ``lost`` (None for a topic with several writers) and ``before_first``."""
+    import json
+    try:
+        data = json.loads(text)
+        short = lambda d: {k.rsplit('/', 1)[-1]: v for k, v in (d or {}).items()}  # noqa: E731
+        return {'lost': short(data.get('lost')), 'before_first': short(data.get('before_first'))}
+    except (ValueError, AttributeError):
+        return {'lost': {}, 'before_first': {}, 'unreadable': str(text)[:200]}
 
 
 def _blocks(chunks, joiner, on_columns):

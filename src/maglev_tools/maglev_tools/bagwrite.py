@@ -70,6 +70,30 @@ def write_message(writer: Writer, conn, log_ns: int, data: bytes,
         chunk.seek(end)
 
 
+class SequenceGaps:
+    """Messages a reader never got, from the publisher's sequence numbers (DDS numbers
+    each writer's samples 1, 2, ...): per topic, the numbers skipped between two received
+    messages (``lost``) and before the first one (``before_first``: the reader matched late,
+    or lost the start). A topic with more than one writer (numbers that go back) cannot be
+    judged this way: its count becomes None."""
+
+    def __init__(self) -> None:
+        self.last: dict[str, int] = {}
+        self.lost: dict[str, int | None] = {}
+        self.before_first: dict[str, int] = {}
+
+    def add(self, topic: str, seq: int) -> None:
+        last = self.last.get(topic)
+        if last is None:
+            self.before_first[topic] = max(0, seq - 1)
+            self.lost.setdefault(topic, 0)
+        elif seq <= last:
+            self.lost[topic] = None              # another writer on the topic
+        elif self.lost.get(topic) is not None:
+            self.lost[topic] += seq - last - 1
+        self.last[topic] = max(seq, last or 0)
+
+
 class BagWriter:
     """Context-managed writer for the rig's topics."""
 
@@ -84,6 +108,7 @@ class BagWriter:
         self.counts: dict[str, int] = {t: 0 for t, _, _ in topics}
         self.gaps: dict[str, int] = {t: 0 for t, _, _ in topics}
         self._last_stamp: dict[str, int] = {}
+        self.sequence = SequenceGaps()      # what the recorder never got (sequence numbers)
         self._writer: Writer | None = None
         self._conns = {}
         self._last_flush = time.monotonic()
@@ -110,11 +135,14 @@ class BagWriter:
         self.close()
 
     def write(self, topic: str, receive_ns: int, data: bytes,
-              send_ns: int | None = None) -> None:
+              send_ns: int | None = None, seq: int | None = None) -> None:
         """One raw message: received at ``receive_ns``, sent at ``send_ns`` [ns, system
-        clock] (None: the receive time)."""
+        clock] (None: the receive time), ``seq``: its publisher's sequence number (None:
+        unknown)."""
         conn, stamped = self._conns[topic]
         write_message(self._writer, conn, receive_ns, data, send_ns)
+        if seq:
+            self.sequence.add(topic, seq)
         self.counts[topic] += 1
         if stamped and self.period_ns:
             st = header_stamp_ns(data)
@@ -138,5 +166,7 @@ class BagWriter:
             return
         self._writer.set_custom_data('recorder_counts', json.dumps(self.counts))
         self._writer.set_custom_data('recorder_gaps', json.dumps(self.gaps))
+        self._writer.set_custom_data('recorder_lost', json.dumps(
+            {'lost': self.sequence.lost, 'before_first': self.sequence.before_first}))
         self._writer.close()
         self._writer = None

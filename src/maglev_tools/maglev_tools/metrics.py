@@ -321,6 +321,14 @@ def format_summary(m: dict[str, Any]) -> str:
         lines.append(f'  commands on time at the plant: {100 * tm["on_time_fraction"]:.2f} % '
                      f'({cm.get("on_time", 0)} of {cm.get("on_time", 0) + cm.get("late", 0)}; '
                      f'late {cm.get("late", 0)}, missing {cm.get("missing", 0)})')
+    rec = tm.get('recorder')
+    if rec is not None:
+        lost = {k: v for k, v in rec['lost'].items() if v}
+        late = {k: v for k, v in rec['before_first'].items() if v}
+        lines.append('  recorder (publisher sequence numbers): ' + (
+            'lost ' + ', '.join(f'{v} {k}' for k, v in lost.items()) if lost else
+            'nothing lost') + ('; missed before its first message: ' + ', '.join(
+                f'{v} {k}' for k, v in late.items()) if late else ''))
     if tm.get('simulator_overruns'):
         lines.append(f'  simulator overruns: {tm["simulator_overruns"]} (longest '
                      f'{tm["simulator_overrun_longest_ms"]:.1f} ms; tick@lag '

@@ -55,8 +55,10 @@ class RecorderNode(Node):
         self.bag = BagWriter(out, topics, context, flush, int(round(1e9 / rate))).open()
         self.subs = {}
         for t, (topic, msgtype, _) in zip(c.ALL_TOPICS, topics):
-            self.subs[t.name] = subscribe(self, msg_class(msgtype), t, self._cb(topic),
-                                          raw=True, name=topic, info=True)
+            self.subs[t.name] = subscribe(self, msg_class(msgtype), t,
+                                          self._cb(topic, t in c.RIG_TOPICS + (c.CLOCK,)),
+                                          raw=True, name=topic, info=True,
+                                          full_history=True)
         self.diag = Diagnostics(self)
         self.last_rx = time.monotonic()
         self.create_timer(1.0, self._report)
@@ -64,14 +66,18 @@ class RecorderNode(Node):
             self._ready_timer = self.create_timer(0.05, self._check_ready)
         self.get_logger().info(f'recording {len(topics)} topics to {out}')
 
-    def _cb(self, topic: str):
+    def _cb(self, topic: str, counted: bool):
+        """``counted``: a topic with one writer in the graph, whose sequence numbers tell
+        what the recorder never got (the rig's topics and /clock)."""
         def cb(data: bytes, info: dict) -> None:
             self.last_rx = time.monotonic()
             if self.failure:
                 return
             try:
                 self.bag.write(topic, time.time_ns(), data,
-                               int(info.get('source_timestamp') or 0) or None)
+                               int(info.get('source_timestamp') or 0) or None,
+                               (int(info.get('publication_sequence_number') or 0) or None)
+                               if counted else None)
             except OSError as exc:
                 self._fail(f'cannot write the bag ({exc.strerror or exc}); recording stopped')
         return cb
@@ -102,8 +108,10 @@ class RecorderNode(Node):
     def _report(self) -> None:
         self._check_disk()
         gaps = sum(self.bag.gaps.values())
-        self.diag.publish(WARN if gaps else OK, f'{sum(self.bag.counts.values())} messages',
-                          gaps=gaps, **{k.rsplit('/', 1)[-1]: v for k, v in self.bag.counts.items()})
+        lost = sum(v or 0 for v in self.bag.sequence.lost.values())
+        self.diag.publish(WARN if gaps or lost else OK, f'{sum(self.bag.counts.values())} messages',
+                          gaps=gaps, lost=lost,
+                          **{k.rsplit('/', 1)[-1]: v for k, v in self.bag.counts.items()})
 
 
 def main(args=None) -> int:
