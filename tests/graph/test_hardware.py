@@ -36,10 +36,12 @@ def test_frames_from_another_sender_are_ignored_and_counted(tmp_path):
     assert 'enable=False' in log.read_text()   # never enabled implicitly
 
 
-@pytest.mark.skipif(os.environ.get('CI') == 'true', reason='not reliable on the 2-core CI '
-                    'machine: the hardware path is CPU-bound there and the recorder, below '
-                    'the loop, loses backlogs of over 1 s (issue 15); it failed 3 of 4 full '
-                    'runs in the sixth session, mostly on what the bag lacks; runs locally')
+@pytest.mark.skipif(os.environ.get('CI') == 'true', reason='not yet trusted on the 2-core CI '
+                    'machine: the hardware path is CPU-bound there (one of ten 60 s bench '
+                    'runs collapsed in the seventh session); it failed 3 of 4 full runs in '
+                    'the sixth session on what the bag lacked (fixed since: the 5 s history, '
+                    'issue 15) and passed in every full local run of the seventh; runs '
+                    'locally')
 def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
     """The full graph with driver + emulator over UDP on 127.0.0.1 levitates and reaches
     zero power after the 100 N step; its steady offset agrees with the simulator's lockstep
