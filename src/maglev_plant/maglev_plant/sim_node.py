@@ -237,7 +237,7 @@ class PlantSimNode(Node):
 
     def _applied(self, k: int):
         """Voltages of tick k from the hold; reports a trip or touchdown as it happens."""
-        dv = self.hold.applied(k)
+        dv = self.pacer.applied(k)
         if self.hold.tripped and not self._reported_trip:
             self._reported_trip = True
             self._trip_wall = time.monotonic()
