@@ -80,3 +80,15 @@ def start_driver(log: Path, env: dict[str, str] | None = None):
                   '-p', f'board_address:=127.0.0.1:{board_port}'], env or fresh_env(), log)
     wait_for(lambda: 'hardware_driver:' in log.read_text(), 60, what='driver start')
     return proc, board_port, local_port
+
+
+def ran_through(rc: int, stdout: str) -> bool:
+    """A realtime `maglev run` in which no node failed: exit 0, or exit 3 (INCOMPLETE) for a
+    record whose only fault is the simulator's own overruns (the machine stalled it; the
+    bag is otherwise complete)."""
+    if rc == 0:
+        return True
+    record = [line for line in stdout.splitlines() if 'record ....' in line]
+    return (rc == 3 and len(record) == 1
+            and record[0].split('INCOMPLETE: ', 1)[-1].startswith('the simulator paused')
+            and ';' not in record[0])

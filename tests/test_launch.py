@@ -1,6 +1,7 @@
 """The launch file is a thin reader of the graph description (launch is not on PyPI, so
 the launch API is replaced by recording stand-ins)."""
 import importlib.util
+import os
 import sys
 import types
 
@@ -103,16 +104,32 @@ def test_bad_compositions_are_refused_with_the_choices(tmp_path, names):
 
 def test_one_run_per_domain_and_namespace(monkeypatch, tmp_path):
     from maglev_tools.bringup import RunError, claim_graph
+    held = claim_graph(77, '/maglev')
+    with pytest.raises(RunError, match='ROS_DOMAIN_ID=77 and namespace /maglev'):
+        claim_graph(77, '/maglev')
+    # the lock does not depend on the caller's TMPDIR
     monkeypatch.setenv('TMPDIR', str(tmp_path))
     import tempfile
     monkeypatch.setattr(tempfile, 'tempdir', None)     # re-read TMPDIR
-    held = claim_graph({'ROS_DOMAIN_ID': '77'}, '/maglev')
     with pytest.raises(RunError, match='ROS_DOMAIN_ID=77 and namespace /maglev'):
-        claim_graph({'ROS_DOMAIN_ID': '77'}, '/maglev')
-    other = claim_graph({'ROS_DOMAIN_ID': '77'}, '/maglev2')      # another namespace: fine
+        claim_graph(77, '/maglev')
+    other = claim_graph(77, '/maglev2')      # another namespace: fine
     other.close()
     held.close()
-    claim_graph({'ROS_DOMAIN_ID': '77'}, '/maglev').close()       # free again
+    claim_graph(77, '/maglev').close()       # free again
+
+
+def test_the_domain_is_the_one_rcl_reads(tmp_path):
+    """ROS_DOMAIN_ID is read by rcl as C's strtoul(base 0): the run's lock is keyed by
+    that number, asked of rcl with the nodes' own environment."""
+    from maglev_tools.bringup import occupancy, start_occupancy_check
+    from rosgraph import fresh_env
+    env = fresh_env()
+    n = int(env['ROS_DOMAIN_ID'])
+    for text, want in ((str(n), n), (hex(n), n), (f' {n}', n), ('012', 10)):
+        domain, found = occupancy(start_occupancy_check({**env, 'ROS_DOMAIN_ID': text},
+                                                        '/nobody_here'))
+        assert (domain, found) == (want, []), text
 
 
 @pytest.mark.parametrize('priority', ['true', 'false'])
@@ -120,8 +137,10 @@ def test_launch_file_sets_the_loop_priorities_as_maglev_run(monkeypatch, tmp_pat
     import maglev_tools.bringup as bringup
     monkeypatch.setattr(bringup, 'can_realtime', lambda: True)
     nodes = _launch_nodes(monkeypatch, {'out': str(tmp_path / 'launched'), 'priority': priority})
-    got = {n.kwargs['name']: n.kwargs['additional_env'] for n in nodes}
+    got = {n.kwargs['name']: dict(n.kwargs['additional_env']) for n in nodes}
     assert all(n.kwargs.get('prefix') is None for n in nodes)   # no chrt of the process
+    for env in got.values():                        # each node dies with the launch
+        assert env.pop('MAGLEV_PARENT_PID') == str(os.getpid())
     if priority == 'false':
         assert all(not env for env in got.values())
         return

@@ -125,7 +125,7 @@ def test_board_applies_the_horizon_when_the_computer_goes_silent(rig):
         b.advance()
     last = b.sim.k - 1
     pts = tuple((o, 0.5 * o, -0.5 * o) for o in range(1, 41))
-    b.receive(encode_command(CommandFrame(10_000, last, 0.0, 0.0, True, last, pts)))
+    b.receive(encode_command(CommandFrame(51, last, 0.0, 0.0, True, last, pts)))   # next frame
     assert b.hold.newest_k == last and b.hold.stale == 0      # the second frame: no new answer
     while not b.safe and b.sim.k < last + 100:               # the computer goes silent
         b.sample()
@@ -174,3 +174,44 @@ def test_io_wiring_and_offsets_from_the_rig_file(rig_dict, rig):
                      ({'offsets': [0.5] * 6}, 'six integers'), ({'gain': 1}, 'unknown')):
         with pytest.raises(RigConfigError, match=msg):
             rig_from_dict(dict(rig_dict, io=bad))
+
+
+def test_sequence_numbers_wrap_around():
+    s = SequenceCheck()
+    top = SequenceCheck.MOD - 2
+    assert [s.accept(n % SequenceCheck.MOD) for n in range(top, top + 5)] == [True] * 5
+    assert s.k == top + 4 and s.last == 2 and s.lost == 0       # unwrapped: keeps increasing
+    assert s.accept(1) is False and s.out_of_order == 1         # older, across the wrap
+
+
+@pytest.mark.parametrize('forged', [2 ** 32 - 1, 2 ** 31, 10 ** 6, 700])
+def test_one_forged_frame_far_ahead_does_not_stop_the_stream(forged):
+    s = SequenceCheck()
+    for n in range(1, 601):
+        assert s.accept(n)
+    assert not s.accept(forged)                          # taken, it would make 601.. "old"
+    assert all(s.accept(n) for n in range(601, 1001))
+    assert (s.k, s.lost, s.jumps, s.resyncs) == (1000, 0, 1, 0)
+
+
+def test_a_run_of_frames_elsewhere_resyncs_forward_and_counts_the_gap():
+    s = SequenceCheck(window=50, resync=3)
+    assert all(s.accept(n) for n in range(1, 101))
+    assert [s.accept(n) for n in (2000, 2001, 2002, 2003)] == [False, False, True, True]
+    assert (s.k, s.lost, s.jumps, s.resyncs) == (2003, 1901, 0, 1)
+
+
+def test_a_restarted_sender_is_followed_without_going_back():
+    s = SequenceCheck(window=50, resync=3)
+    assert all(s.accept(n) for n in range(1, 501))
+    assert [s.accept(n) for n in (1, 2, 3, 4)] == [False, False, True, True]
+    assert s.k == 502 and s.resyncs == 1 and s.out_of_order == 0 and s.jumps == 0
+
+
+def test_a_forged_frame_a_little_ahead_costs_at_most_the_resync():
+    s = SequenceCheck(window=50, resync=3)
+    assert all(s.accept(n) for n in range(1, 101))
+    assert s.accept(140)                                  # inside the window: taken
+    got = [s.accept(n) for n in range(101, 111)]          # the real stream, now "older"
+    assert got[:2] == [False, False] and all(got[2:])    # back on it after 3 in a row
+    assert s.k == 140 + 1 + 7 and s.resyncs == 1          # on by one, then 104..110

@@ -10,6 +10,7 @@ import pytest
 import yaml
 
 from maglev_tools.bagread import read_bag
+from maglev_tools.completeness import EXIT_INCOMPLETE
 from rosgraph import fresh_env, maglev, wait_for
 
 HERE = Path(__file__).resolve().parent
@@ -35,8 +36,12 @@ def test_nan_inf_and_wrong_lengths_are_rejected_and_counted(tmp_path):
     finally:
         if run.poll() is None:
             run.kill()
-    assert run.returncode == 0, stderr                 # every node kept running
-    assert 'levitated ......... yes' in stdout and 'zero power ........ yes' in stdout
+    # every node kept running (a failed node is exit 1); the bag holds a second publisher's
+    # messages on the rig topics, so the recorder cannot vouch for it: INCOMPLETE (exit 3)
+    assert run.returncode == EXIT_INCOMPLETE, stderr
+    assert 'levitated ......... INCOMPLETE (yes in what was recorded)' in stdout
+    assert 'zero power ........ INCOMPLETE (yes in what was recorded)' in stdout
+    assert 'measurement: more than one publisher' in stdout
     bag = read_bag(out / 'bag', decode='fast')          # the bag holds the bad messages too
     last = {}
     for d in bag.diagnostics:
@@ -65,6 +70,15 @@ def _bad_rig(tmp_path, change) -> Path:
     (lambda t: ['--scenario', str(_over_limit(t))], 'max_force'),
     (lambda t: ['--gains', str(_other_rig_gains(t))], 'rig'),
     (lambda t: ['--param', 'nosuchnode.x=1'], 'no such node'),
+    (lambda t: ['--rate', '0'], 'rate = 0.0 must be a positive number'),
+    (lambda t: ['--rate', 'nan'], 'rate = nan must be a positive number'),
+    (lambda t: ['--duration', '0'], 'duration = 0.0 must be a positive number'),
+    (lambda t: ['--duration', '-2'], 'duration = -2.0 must be a positive number'),
+    (lambda t: ['--namespace', 'bad//ns'], "namespace 'bad//ns' must be absolute"),
+    (lambda t: ['--namespace', '/bad//ns'], 'an empty part'),
+    (lambda t: ['--namespace', '/rig/2nd'], "the part '2nd'"),
+    (lambda t: ['--namespace', '/maglev/'], 'an empty part'),
+    (lambda t: ['--scenario', str(_after_the_end(t))], 'never be applied'),
 ])
 def test_bad_configuration_starts_nothing(tmp_path, args, message):
     """Checked while the run is prepared: no process is started."""
@@ -94,6 +108,45 @@ def test_out_of_range_node_parameters_stop_the_run_before_the_first_sample(tmp_p
     assert f'node {node} failed (exit code 2: start-up error)' in res.stderr
     counts = read_bag(out / 'bag').counts
     assert counts.get('/maglev/measurement', 0) == 0 and counts.get('/maglev/command', 0) == 0
+
+
+def _after_the_end(tmp_path) -> Path:
+    p = tmp_path / 'late.yaml'
+    p.write_text(yaml.safe_dump({'name': 'late', 'duration': 2.0, 'segments': [
+        {'shape': 'step', 'start': 0.5, 'force_y': 50.0},
+        {'shape': 'step', 'start': 2.5, 'force_y': 50.0}]}))
+    return p
+
+
+def test_a_run_shorter_than_a_segment_start_says_so(tmp_path):
+    from maglev_tools.bringup import prepare_run
+    from maglev_tools.graph import RunOptions
+    import contextlib
+    import io
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        prepare_run(RunOptions(duration=0.3, out=str(tmp_path / 'run')))
+    assert 'segments[0] (starts at 0.5 s)' in err.getvalue() and 'never applied' in err.getvalue()
+
+
+@pytest.mark.parametrize('args, message', [
+    (lambda t: ['--plot', '/nonexistent/dir/figure.png'], 'cannot write into /nonexistent/dir'),
+    (lambda t: ['--plot', str(t)], 'is a folder'),
+    (lambda t: ['--csv', str(_a_file(t))], 'is an existing file'),
+    (lambda t: [], 'no such bag'),
+])
+def test_analyze_outputs_and_paths_give_clear_errors(tmp_path, args, message):
+    """Checked before any analysis; no traceback."""
+    bag = tmp_path / 'missing' if message == 'no such bag' else HERE.parent / 'data' / 'no-bag'
+    res = maglev('analyze', str(bag), *args(tmp_path), env=fresh_env(), timeout=120)
+    assert res.returncode == 2, res.stderr
+    assert message in res.stderr and 'Traceback' not in res.stderr, res.stderr
+
+
+def _a_file(tmp_path) -> Path:
+    p = tmp_path / 'out.csv'
+    p.write_text('already here\n')
+    return p
 
 
 def _over_limit(tmp_path) -> Path:

@@ -39,6 +39,8 @@ def _fuzz(rng: random.Random, n: int):
             out.append((body + struct.pack('<I', __import__('zlib').crc32(body)), 'version'))
         elif r < 0.7:                                      # a replay of an older frame
             out.append((_frame(rng.randrange(1, seq + 1)), 'replay'))
+        if seq == 300:                                     # one forged, extreme number
+            out.append((_frame(2 ** 32 - 5), 'forged'))
     return out
 
 
@@ -77,22 +79,28 @@ def test_driver_survives_a_fuzzed_stream_and_counts_every_rejection(tmp_path):
                 expect[exc.kind] += 1
             else:
                 raise AssertionError('a fuzzed datagram decoded as a valid frame')
-        replays += kind == 'replay'
+        replays += kind in ('replay', 'forged')
         board.sendto(data, dest)
         if i % 7 == 0:
             other.sendto(_frame(10**6 + i), dest)       # a second sender, valid frames
             expect['foreign_sender'] += 1
         if i % 20 == 19:          # let the driver empty its receive buffer: a full one drops
             wait_for(lambda: _drained(local_port), 10, interval=0.001, what='driver reads')
-    board.sendto(_frame(2000), dest)                   # marker: the driver logs it
+    for seq in (1998, 1999, 2000):   # marker: 3 in a row move the sequence; the driver logs it
+        board.sendto(_frame(seq), dest)
     wait_for(lambda: 'progress 2000' in log.read_text(), 30, what='the marker frame')
     line = [x for x in log.read_text().splitlines() if 'progress 2000' in x][0]
-    m = re.search(r'lost (\d+), duplicate (\d+), out_of_order (\d+), rejected (\{.*\})', line)
-    lost, dup, ooo, rejected = int(m[1]), int(m[2]), int(m[3]), ast.literal_eval(m[4])
+    m = re.search(r'lost (\d+), duplicate (\d+), out_of_order (\d+), jumps (\d+), resyncs '
+                  r'(\d+), rejected (\{.*?\})', line)
+    lost, dup, ooo, jumps, resyncs = (int(m[i]) for i in range(1, 6))
+    rejected = ast.literal_eval(m[6])
     state = _socket_state(local_port)
     assert state is None or state[1] == 0              # the kernel dropped nothing
     assert rejected == dict(expect)                    # every rejection, by kind
-    assert dup + ooo == replays                        # replays refused by the sequence check
+    # replays and the forged frame refused by the sequence check; after the forged one
+    # (2**32 - 5) every real frame was taken again
+    assert dup + ooo + jumps == replays and jumps >= 1
+    assert resyncs == 1                                # the marker
     assert lost == 2000 - 600 - 1                      # the jump to the marker
     assert proc.poll() is None                         # alive
     assert stop(proc) == 0

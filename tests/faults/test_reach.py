@@ -12,6 +12,7 @@ import yaml
 from maglev_tools.bringup import (RECORDER_PRIORITY, RT_PRIORITY, can_realtime, child_env,
                                    find_executable)
 from maglev_plant.scenario import LoadLimiter
+from maglev_tools.completeness import EXIT_INCOMPLETE
 from rosgraph import fresh_env, start, wait_for
 
 
@@ -70,7 +71,9 @@ def test_children_run_localhost_only_in_the_run_domain(tmp_path):
             assert threads and set(threads.values()) == {(os.SCHED_OTHER, 0)}, (name, threads)
     else:
         assert {s[0] for s in sched.values()} == {os.SCHED_OTHER}
-    assert proc.returncode == 0, stderr
+    # stopped by us before the scenario's end: the record ends early, so the run says
+    # INCOMPLETE (exit 3), not a failed node (exit 1)
+    assert proc.returncode == EXIT_INCOMPLETE, stderr
 
 
 def test_network_is_an_explicit_opt_in(monkeypatch):

@@ -17,7 +17,8 @@ import yaml
 
 from maglev_tools.analysis import analyze_bag
 from maglev_tools.bagread import read_bag
-from rosgraph import fresh_env, wait_for
+from maglev_tools.completeness import EXIT_INCOMPLETE
+from rosgraph import fresh_env, ran_through, wait_for
 
 
 def _run(out, *extra: str, duration: str = '7') -> subprocess.Popen:
@@ -65,11 +66,11 @@ def test_a_100_ms_stop_of_the_observer_or_controller_is_ridden_through(tmp_path,
         _stop_for(out, node, 0.1)
     finally:
         rc, stdout, stderr = _finish(proc)
-    assert rc == 0, stderr
+    assert ran_through(rc, stdout), stdout + stderr
     v = _final(out / 'bag', 'plant_sim')
     assert v['watchdog'] == 'ok' and v['touchdowns'] == '0', v
     assert int(v['horizon_longest_run']) >= 80            # the stop ran on the horizon
-    assert 'levitated ......... yes' in stdout
+    assert 'levitated ......... yes' in stdout or 'levitated ......... INCOMPLETE (yes' in stdout
     skipped = int(_final(out / 'bag', node)['skipped_stale'])
     assert skipped >= (80 if node == 'observer' else 0)   # it took the newest sample
     # the analysis finds the stop in the bag's send times and puts it on the stopped node
@@ -89,12 +90,13 @@ def test_a_150_ms_stop_of_the_plant_is_a_simulator_overrun_not_a_trip(tmp_path):
         _stop_for(out, 'plant_sim', 0.15)
     finally:
         rc, stdout, stderr = _finish(proc)
-    assert rc == 0, stderr
+    assert rc == EXIT_INCOMPLETE, stderr                 # no node failed; the result is void
     v = _final(out / 'bag', 'plant_sim')
     assert v['watchdog'] == 'ok' and v['touchdowns'] == '0', v
     assert int(v['simulator_overruns']) >= 1
     assert float(v['simulator_overrun_longest_ms']) >= 140
-    assert 'simulator overruns:' in stdout and 'levitated ......... yes' in stdout
+    assert 'record ............ INCOMPLETE: the simulator paused' in stdout
+    assert 'levitated ......... INCOMPLETE (yes in what was recorded)' in stdout
 
 
 @pytest.mark.timeout(300)

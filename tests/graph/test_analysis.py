@@ -96,9 +96,11 @@ def test_json_output_follows_the_documented_schema(lockstep_run):
     assert set(data) >= {'bag', 'context', 'counts', 'metrics', 'warnings'}
     m = data['metrics']
     assert set(m) >= {'duration_s', 'samples', 'axes', 'touchdown_events', 'segments', 'verdict',
-                      'observer', 'timing', 'faults'}
+                      'observer', 'timing', 'faults', 'record'}
+    assert m['record'] == {'complete': True, 'problems': []}
     assert m['faults'] == {'sensor_fault_at_s': None, 'coasted_samples': 0, 'events': m['faults']['events']}
-    assert set(m['verdict']) == {'levitated', 'zero_power', 'zero_power_after_s', 'offset_ok'}
+    assert set(m['verdict']) == {'levitated', 'zero_power', 'zero_power_after_s', 'offset_ok',
+                                 'complete'}
     seg = m['segments'][-1]
     for key in ('start_s', 'end_s', 'force_y_n', 'torque_z_nm', 'predicted_y_m', 'y_steady',
                 'y_settling_s', 'di_a_steady_a', 'zero_power', 'offset_error', 'offset_ok'):

@@ -9,7 +9,7 @@ from rcl_interfaces.srv import SetParameters
 
 from maglev_tools.analysis import analyze_bag
 from maglev_tools.bringup import find_executable
-from rosgraph import fresh_env, maglev, start, stop, wait_for
+from rosgraph import fresh_env, maglev, ran_through, start, stop, wait_for
 
 NODES = [('maglev_plant', 'plant_sim'), ('maglev_controller', 'observer'),
          ('maglev_controller', 'controller'), ('maglev_tools', 'injector'),
@@ -87,7 +87,7 @@ def test_realtime_short_run_levitates_and_reports_late_commands(tmp_path):
     out = tmp_path / 'rt'
     res = maglev('run', '--mode', 'realtime', '--duration', '3', '--out', str(out), '--quiet',
                  env=fresh_env())
-    assert res.returncode == 0, res.stderr
+    assert ran_through(res.returncode, res.stdout), res.stdout + res.stderr
     r = analyze_bag(out / 'bag')
     assert r['metrics']['verdict']['levitated']
     final = [d for d in r['_bag'].diagnostics if d['name'] == 'maglev/plant_sim'

@@ -35,7 +35,8 @@ def test_recorded_counts_equal_published(lockstep_run):
     assert published == 5000
     for topic in RIG_TOPICS:   # one message per sample on every topic, none lost
         assert counts[topic] == published, topic
-    assert json.loads(_meta(bag)['custom_data']['recorder_gaps'])['/maglev/measurement'] == 0
+    rec = json.loads(_meta(bag)['custom_data']['recorder_lost'])    # sequence numbers
+    assert rec['lost']['/maglev/measurement'] == 0 and rec['before_first']['/maglev/measurement'] == 0
 
 
 def test_bag_opens_with_rosbags_and_mcap(lockstep_run):
@@ -77,7 +78,9 @@ def test_sigint_mid_run_leaves_a_complete_bag(tmp_path):
              what='one simulated second')
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 0, stderr
+    # the bag is intact, but the run stopped before its 60 s: INCOMPLETE, exit 3
+    assert proc.returncode == 3, stderr
+    assert 'record ............ INCOMPLETE: the record ends' in stdout, stdout
     meta = _meta(out / 'bag')
     counts = {t['topic_metadata']['name']: t['message_count']
               for t in meta['topics_with_message_count']}

@@ -7,6 +7,7 @@ Topic names are relative (resolved in the node namespace, default ``/maglev``), 
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 DEFAULT_NAMESPACE = '/maglev'
@@ -92,6 +93,31 @@ PARAMETER_EVENTS = Topic('/parameter_events', 'rcl_interfaces/msg/ParameterEvent
 RIG_TOPICS = (MEASUREMENT, STATE, INNOVATION, COMMAND, COMMAND_HORIZON, LOAD, TRUTH,
               SENSOR_STATUS)
 ALL_TOPICS = RIG_TOPICS + (DIAGNOSTICS, CLOCK, PARAMETER_EVENTS)
+
+
+_NS_TOKEN = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
+
+
+class NamespaceError(ValueError):
+    """A namespace that ROS would refuse (rcl's rules), named with the fix."""
+
+
+def check_namespace(namespace: str) -> str:
+    """``namespace`` if ROS accepts it as a node namespace: absolute, tokens of letters,
+    digits and underscores that do not start with a digit, no empty token (``//``) and no
+    trailing slash; NamespaceError otherwise."""
+    if not isinstance(namespace, str) or not namespace.startswith('/'):
+        raise NamespaceError(f'namespace {namespace!r} must be absolute (start with "/"), '
+                             f'e.g. {DEFAULT_NAMESPACE}')
+    if namespace == '/':
+        return namespace
+    for token in namespace[1:].split('/'):
+        if not _NS_TOKEN.fullmatch(token):
+            what = ('an empty part ("//" or a trailing "/")' if not token else
+                    f'the part {token!r} (letters, digits and "_", not starting with a digit)')
+            raise NamespaceError(f'namespace {namespace!r} has {what}; e.g. {DEFAULT_NAMESPACE} '
+                                 f'or /lab/rig_2')
+    return namespace
 
 
 def resolve(topic: Topic, namespace: str = DEFAULT_NAMESPACE) -> str:

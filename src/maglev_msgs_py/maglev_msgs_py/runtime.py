@@ -20,6 +20,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from . import contract, rtsched
+from .parent import die_with_parent
 from .qos import profile
 
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
@@ -387,6 +388,7 @@ def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
     is logged and gives exit code 2.
     """
     localhost_default()
+    die_with_parent()
     rclpy.init(args=args)
     factories = [factory] if callable(factory) else list(factory)
     nodes: list[Node] = []

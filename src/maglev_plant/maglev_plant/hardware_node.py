@@ -22,6 +22,7 @@ from maglev_msgs_py import contract as c
 from maglev_msgs_py import rtsched
 from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
                                     command_horizon_from_wire, measurement_to_wire)
+from maglev_msgs_py.progress import write_progress
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, LoopLog, StopNode, accept,
                                     declare, drain, publisher, run, subscribe)
 from maglev_msgs_py.types import Measurement
@@ -63,6 +64,8 @@ class HardwareDriverNode(Node):
         self.wait_recorder = declare(self, 'wait_recorder', False, 'ready_file only once a '
                                      'recorder also reads the measurement and /clock (so the '
                                      'bag has the first sample)')
+        self.progress_file = declare(self, 'progress_file', '', 'write the newest sample here '
+                                     'once a second of samples (`maglev run` watches it)')
         self.add_on_set_parameters_callback(self._on_params)
         self.period_ns = int(round(rig.period * 1e9))
         self.n_samples = int(round(duration / rig.period)) if duration else 0
@@ -74,6 +77,7 @@ class HardwareDriverNode(Node):
         self.sub_horizon = subscribe(self, JointTrajectory, c.COMMAND_HORIZON,
                                      self._on_horizon, raw=True)
         self._last_frame: CommandFrame | None = None   # the newest command sent
+        self._last_k = -1                               # the sample it answers (unwrapped)
         self.horizons_sent = 0
         self.diag = Diagnostics(self, 'maglev_rig/io_board')
         self.log = LoopLog(self)          # logging from the frame path: no caller lookup
@@ -130,28 +134,32 @@ class HardwareDriverNode(Node):
             except ProtocolError as exc:
                 self._reject(exc.kind)
                 continue
-            if not self.seq.accept(f.seq):
+            if not self.seq.accept(f.seq):        # wrap-around, forged jumps: protocol.py
                 continue
+            k = self.seq.k                          # the sample, unwrapped
             if self.answered > self.warmup:   # after the warm-up; the board applies from k+1
-                if self.last_answered >= f.seq - 1:
+                if self.last_answered >= k - 1:
                     self.on_time += 1
                 else:
                     self.late += 1
             si = self.sensors.to_si(self.io.to_signals(f.counts))   # wiring, offsets, K_s/R_s
-            stamp = f.seq * self.period_ns
+            stamp = k * self.period_ns
             msg = measurement_to_wire(Measurement(stamp, si))
             with self.lock:
                 self.status = f.status
                 self.samples += 1
-                self.latency.sent(f.seq, time.perf_counter_ns())
+                self.latency.sent(k, time.perf_counter_ns())
             self.pub_meas.publish(msg)                    # the measurement first
-            if f.seq % self.clock_divider == 0:
+            if k % self.clock_divider == 0:
                 self.pub_clock.publish(clock_to_wire(stamp))
-            if f.seq % 1000 == 0:
+            if k % 1000 == 0:
                 self._publish_diag()
-                self.log.info(f'progress {f.seq}/{self.n_samples or "-"}, lost '
+                if self.progress_file:
+                    write_progress(self.progress_file, k)
+                self.log.info(f'progress {k}/{self.n_samples or "-"}, lost '
                                        f'{self.seq.lost}, duplicate {self.seq.duplicate}, '
-                                       f'out_of_order {self.seq.out_of_order}, rejected '
+                                       f'out_of_order {self.seq.out_of_order}, jumps '
+                                       f'{self.seq.jumps}, resyncs {self.seq.resyncs}, rejected '
                                        f'{dict(sorted(self.rejects.items()))}, rejected '
                                        f'messages {self.rejected}')
             if self.n_samples and self.samples >= self.n_samples:
@@ -168,11 +176,12 @@ class HardwareDriverNode(Node):
         self.answered += 1
         enable = self.enable_requested and self.answered > self.warmup
         self.cmd_seq += 1
-        frame = CommandFrame(self.cmd_seq, int(round(cmd.stamp_ns / self.period_ns)),
-                             float(cmd.dv[0]), float(cmd.dv[1]), enable)
+        k = int(round(cmd.stamp_ns / self.period_ns))
+        frame = CommandFrame(self.cmd_seq, self.seq.wire(k), float(cmd.dv[0]), float(cmd.dv[1]),
+                             enable)
         self.sock.sendto(encode_command(frame), self.board)
-        self._last_frame = frame
-        self.last_answered = max(self.last_answered, frame.answers)
+        self._last_frame, self._last_k = frame, k
+        self.last_answered = max(self.last_answered, k)
 
     def _on_horizon(self, raw: bytes) -> None:
         """The horizon of the command just sent: a second frame of the same answer with the
@@ -183,23 +192,25 @@ class HardwareDriverNode(Node):
         if h is None or last is None or not last.enable or not len(h.dv):
             return
         k = int(round(h.stamp_ns / self.period_ns))
-        if k != last.answers:
+        if k != self._last_k:
             return
         offs = h.offsets(self.period_ns)[:MAX_POINTS]
         self.cmd_seq += 1
         pts = tuple((int(o), float(a), float(b)) for o, (a, b) in zip(offs, h.dv))
-        frame = CommandFrame(self.cmd_seq, k, last.dv_a, last.dv_b, True, k, pts)
+        frame = CommandFrame(self.cmd_seq, last.answers, last.dv_a, last.dv_b, True, last.answers,
+                             pts)
         self.sock.sendto(encode_command(frame), self.board)
         self.horizons_sent += 1
 
     def _publish_diag(self) -> None:
         with self.lock:
             st, n = self.status, self.samples
-        level = ERROR if st & (SAFE_STATE | AMP_FAULT) else (WARN if self.rejects or
-                                                            self.seq.lost else OK)
+        level = ERROR if st & (SAFE_STATE | AMP_FAULT) else (
+            WARN if self.rejects or self.seq.lost or self.seq.jumps else OK)
         self.diag.publish(level, 'board in safe state' if st & SAFE_STATE else 'running',
                           samples=n, lost=self.seq.lost, duplicate=self.seq.duplicate,
-                          out_of_order=self.seq.out_of_order, status=st,
+                          out_of_order=self.seq.out_of_order, jumps=self.seq.jumps,
+                          resyncs=self.seq.resyncs, status=st,
                           enabled=self.enable_requested,
                           commands_sent=self.cmd_seq - self.horizons_sent,
                           horizons_sent=self.horizons_sent,

@@ -118,20 +118,71 @@ def decode_command(data: bytes) -> CommandFrame:
 
 
 class SequenceCheck:
-    """Accepts strictly increasing sequence numbers; counts lost, duplicate, out-of-order."""
+    """Sequence numbers of one sender's frames (32 bits on the wire, wrapping around).
 
-    def __init__(self) -> None:
-        self.last: int | None = None
-        self.lost = self.duplicate = self.out_of_order = 0
+    A frame is taken if its number is 1 to ``window`` ahead of the last one taken (the
+    numbers skipped are counted ``lost``); the same number again is a ``duplicate``, an
+    older one ``out_of_order``. A number further ahead, or far behind, is a ``jump``: one
+    forged or corrupt frame with an extreme number must not make every later frame look
+    old. Only ``resync`` frames in a row, each one after the other, move the sequence to
+    a new place (a board restarted, or a link down for longer than ``window``); the
+    frames of that run before the last are lost. ``k`` is the unwrapped number of the last
+    frame taken (it never goes back; after a resync backwards it goes on by one), so a
+    run longer than 2**32 frames keeps increasing stamps.
+    """
+
+    MOD = 2 ** 32
+
+    def __init__(self, window: int = 50, resync: int = 3) -> None:
+        if window < 1 or resync < 2:
+            raise ValueError(f'SequenceCheck: window = {window} must be >= 1 and resync = '
+                             f'{resync} >= 2')
+        self.window, self.resync_after = window, resync
+        self.last: int | None = None          # wire number of the last frame taken
+        self.k: int | None = None             # its unwrapped number
+        self.lost = self.duplicate = self.out_of_order = self.jumps = self.resyncs = 0
+        self.offset = 0                       # wire number - unwrapped number (mod 2**32)
+        self._run: list[tuple[int, bool]] = []   # consecutive numbers outside the window
+
+    def wire(self, k: int) -> int:
+        """The wire number of the frame whose unwrapped number is ``k``."""
+        return (k + self.offset) % self.MOD
 
     def accept(self, seq: int) -> bool:
-        if self.last is not None:
-            if seq == self.last:
-                self.duplicate += 1
-                return False
-            if seq < self.last:
+        """True if the frame numbered ``seq`` is taken (``k`` then says which it is)."""
+        seq %= self.MOD
+        if self.last is None:
+            self.last, self.k, self.offset = seq, seq, 0
+            return True
+        ahead = (seq - self.last) % self.MOD
+        if ahead == 0:
+            self.duplicate += 1
+            return False
+        if ahead <= self.window:
+            self._run.clear()
+            self.lost += ahead - 1
+            self.last, self.k = seq, self.k + ahead
+            return True
+        if self._run and seq != (self._run[-1][0] + 1) % self.MOD:
+            self._run.clear()
+        older = ahead >= self.MOD - self.window        # a little older: reordered, replayed
+        self._run.append((seq, older))
+        if len(self._run) < self.resync_after:
+            if older:
                 self.out_of_order += 1
-                return False
-            self.lost += seq - self.last - 1
-        self.last = seq
+            else:
+                self.jumps += 1
+            return False
+        run, self._run = self._run[:-1], []
+        for _, was_older in run:              # those frames were real after all: lost
+            if was_older:
+                self.out_of_order -= 1
+            else:
+                self.jumps -= 1
+        self.resyncs += 1
+        forward = ahead < self.MOD // 2
+        step = ahead if forward else 1        # a restart (backwards): go on by one
+        self.lost += (ahead - 1) if forward else len(run)
+        self.last, self.k = seq, self.k + step
+        self.offset = (seq - self.k) % self.MOD
         return True

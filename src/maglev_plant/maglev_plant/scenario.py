@@ -124,6 +124,10 @@ def scenario_from_dict(data: Any, source: str = '<dict>', text: str = '') -> Sce
         end = _num(where, seg, 'end') if seg.get('end') is not None else None
         if start < 0 or (end is not None and end <= start):
             raise ScenarioError(f'{where}: need 0 <= start < end, got start={start}, end={end}')
+        if start >= duration:
+            raise ScenarioError(f'{where}: start = {start:g} s is not before the scenario\'s '
+                                f'end (duration = {duration:g} s), so it would never be '
+                                f'applied; move it or lengthen the duration')
         params: dict[str, Any] = {}
         if shape == 'ramp':
             params['rise'] = _num(where, seg, 'rise', positive=True)

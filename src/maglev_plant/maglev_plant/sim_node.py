@@ -26,6 +26,7 @@ from maglev_msgs_py import contract as c
 from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
                                     command_horizon_from_wire, load_from_wire,
                                     measurement_to_wire, truth_to_wire)
+from maglev_msgs_py.progress import write_progress
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, LoopLog, StopNode, Ticker,
                                     accept, declare, drain, publisher, run, serve_now, set_ticker,
                                     subscribe)
@@ -97,6 +98,8 @@ class PlantSimNode(Node):
                              'run folder\'s stalls.jsonl, summarised by the analysis)')
         self.stall_threshold = declare(self, 'stall_threshold', 3.0, 'realtime: a tick this '
                                        'late [ms] is a stall (stall_file)', lo=0.1, hi=10000.0)
+        self.progress_file = declare(self, 'progress_file', '', 'write the newest sample here '
+                                     'once a second of samples (`maglev run` watches it)')
         self.stalls = None
         if stall_file and self.mode == 'realtime':
             from maglev_msgs_py.stall import StallDetector
@@ -326,6 +329,8 @@ class PlantSimNode(Node):
         if k % max(1, int(round(1.0 / self.sim.period))) == 0:
             self._publish_diag()
             self.log.info(f'progress {k}/{self.n_ticks or "-"}')
+            if self.progress_file:
+                write_progress(self.progress_file, k)
         if (self._trip_wall is not None and self.stop_after_trip
                 and time.monotonic() - self._trip_wall > self.stop_after_trip):
             self.finished = True

@@ -11,7 +11,7 @@ from maglev_msgs_py.stall import STALLS_FILE, read_stalls
 from maglev_msgs_py.stall import summarize as stall_summary
 from maglev_plant.rig import RigConfigError, load_rig, rig_from_dict
 
-from .bagread import BagData, BagError, iter_columns, read_bag
+from .bagread import BagData, BagError, bag_folder, iter_columns, read_bag
 from .metrics import Series
 
 
@@ -104,11 +104,12 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
     """Metrics and context of a bag (see docs/analysis.md for the schema), in two streaming
     passes: memory does not grow with the length of the run on the fast path (the
     recorder's MCAP files); ``decode='generic'`` reads the whole bag through rosbags."""
+    from .completeness import check_record
     from .loopstalls import LoopStalls
     from .metrics import Summary
     from .quality import Faults, ObserverQuality, Timing
     from .stream import Joiner
-    path = Path(path)
+    path = bag_folder(path)
     if decode == 'generic':
         whole = read_bag(path, decode='generic', progress=progress)
         bag, source = whole, lambda: iter([whole.columns])
@@ -144,6 +145,9 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
     metrics['faults'] = faults.result(bag.diagnostics, joiner.t0)
     if bag.context.get('recorder_lost'):      # the recorder's own count (sequence numbers)
         metrics['timing']['recorder'] = recorder_losses(bag.context['recorder_lost'])
+    metrics['record'] = check_record(bag.context, bag.counts, metrics['timing'].get('recorder'),
+                                     metrics['timing'], metrics['duration_s'])
+    metrics['verdict']['complete'] = metrics['record']['complete']
     if bag.context.get('mode', 'realtime') != 'lockstep':   # wall-clock delays matter
         metrics['loop_stalls'] = seen.result()
     stalls = path.parent / STALLS_FILE

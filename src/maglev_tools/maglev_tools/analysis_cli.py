@@ -3,7 +3,10 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 from pathlib import Path
+
+from .completeness import EXIT_INCOMPLETE
 
 KEYS = [  # (label, path in the analysis result, scale, unit)
     ('levitated', ('metrics', 'verdict', 'levitated'), None, ''),
@@ -44,18 +47,45 @@ def public(res: dict) -> dict:
     return {k: v for k, v in res.items() if not k.startswith('_')}
 
 
+def check_outputs(plot: str | None, csv_dir: str | None) -> None:
+    """Refuse, before any work, a plot path or CSV folder that cannot be written."""
+    from .plots import OutputError
+    if plot:
+        parent = Path(plot).resolve().parent
+        if Path(plot).is_dir():
+            raise OutputError(f'--plot {plot} is a folder; give a file name, e.g. '
+                              f'{Path(plot) / "figure4.png"}')
+        if not parent.is_dir() or not os.access(parent, os.W_OK):
+            raise OutputError(f'--plot {plot}: cannot write into {parent} (missing or not '
+                              f'writable); choose another path')
+    if csv_dir:
+        folder = Path(csv_dir)
+        if folder.exists() and not folder.is_dir():
+            raise OutputError(f'--csv {csv_dir} is an existing file; --csv takes a folder '
+                              f'(one CSV per topic), e.g. {folder.with_suffix("")}_csv')
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f'--csv {csv_dir}: cannot create the folder ({exc.strerror}); '
+                              f'choose another') from None
+        if not os.access(folder, os.W_OK):
+            raise OutputError(f'--csv {csv_dir}: the folder is not writable; choose another')
+
+
 def _analyze(args) -> int:
     from .analysis import analyze_bag
     from .metrics import format_summary
+    check_outputs(args.plot, args.csv)
     res = analyze_bag(args.bag, decode='fast', progress=not args.json)
     if args.plot:
         from .plots import figure4
         res['plot'] = str(figure4(res, args.plot))
     if args.csv:
         res['csv'] = export_csv(args.bag, Path(args.csv))
+    status = 0 if res['metrics']['record']['complete'] else EXIT_INCOMPLETE
     if args.json:
         print(json.dumps(public(res), indent=2))
-        return 0
+        return status
     ctx = res['context']
     print(f'bag {res["bag"]}: rig {ctx.get("rig_name", "?")}, scenario '
           f'{ctx.get("scenario_name", "?")}, {ctx.get("mode", "?")} at '
@@ -82,7 +112,7 @@ def _analyze(args) -> int:
         print(f'plot: {res["plot"]}')
     if res.get('csv'):
         print(f'csv: {", ".join(res["csv"])}')
-    return 0
+    return status
 
 
 def export_csv(bag_path: str | Path, folder: Path) -> list[str]:

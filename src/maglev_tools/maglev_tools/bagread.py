@@ -77,8 +77,20 @@ def _topic_key(name: str) -> str | None:
     return None
 
 
+def bag_folder(path: str | Path) -> Path:
+    """The bag folder meant by ``path``: the folder itself, the ``bag`` folder inside a run
+    folder (what `maglev run` prints), or the folder of a bag's ``.mcap`` file."""
+    path = Path(path)
+    if path.is_file() and path.suffix == '.mcap' and (path.parent / 'metadata.yaml').exists():
+        return path.parent
+    if path.is_dir() and not (path / 'metadata.yaml').exists() and (path / 'bag').is_dir():
+        return path / 'bag'
+    return path
+
+
 def _open(path: Path):
     """(rosbags reader, BagData with context and counts, rig connections)."""
+    path = bag_folder(path)
     if not path.exists():
         raise BagError(f'{path}: no such bag')
     if not (path / 'metadata.yaml').exists():
@@ -106,7 +118,7 @@ def iter_columns(path: str | Path, progress: bool = False, out: BagData | None =
     """(BagData, iterator of {contract key: Columns}): one dict per MCAP chunk on the
     direct path (memory stays flat), else one dict for the whole bag. Diagnostics and
     warnings go to the BagData as they are read."""
-    path = Path(path)
+    path = bag_folder(path)
     reader, bag, conns = _open(path)
     reader.close()
     if out is not None:
@@ -157,7 +169,7 @@ def _direct(path: Path):
 
 def read_bag(path: str | Path, decode: str = 'generic', progress: bool = False) -> BagData:
     """Read the rig topics of a bag into columns (one streaming pass)."""
-    path = Path(path)
+    path = bag_folder(path)
     reader, out, conns = _open(path)
     try:
         by_topic: dict[str, list] = {_topic_key(x.topic): [] for x in conns}

@@ -28,8 +28,6 @@ from maglev_msgs_py.contract import QosSpec
 CONTEXT_FILE = 'run_context.yaml'
 CHUNK_LIMIT = 2 ** 20      # rosbags closes a chunk past this many bytes (pinned version)
 _PUBLISH_TIME_AT = 1 + 8 + 2 + 4 + 8   # message record: op, length, channel, sequence, log
-# per-sample topics: one message per loop period, so a missing stamp is a lost message
-_PER_SAMPLE = ('measurement', 'state', 'innovation', 'command', 'command_horizon', 'truth')
 
 
 def rosbags_qos(spec: QosSpec) -> Qos:
@@ -98,16 +96,12 @@ class BagWriter:
     """Context-managed writer for the rig's topics."""
 
     def __init__(self, path: str | Path, topics: list[tuple[str, str, QosSpec]],
-                 context: dict[str, str], flush_interval: float = 0.5,
-                 period_ns: int | None = None) -> None:
+                 context: dict[str, str], flush_interval: float = 0.5) -> None:
         self.path = Path(path)
         self.topics = topics
         self.context = context
         self.flush_interval = flush_interval
-        self.period_ns = period_ns
         self.counts: dict[str, int] = {t: 0 for t, _, _ in topics}
-        self.gaps: dict[str, int] = {t: 0 for t, _, _ in topics}
-        self._last_stamp: dict[str, int] = {}
         self.sequence = SequenceGaps()      # what the recorder never got (sequence numbers)
         self._writer: Writer | None = None
         self._conns = {}
@@ -120,9 +114,8 @@ class BagWriter:
             w.set_custom_data(k, v)
         w.open()
         for topic, msgtype, qos in self.topics:
-            self._conns[topic] = (w.add_connection(topic, msgtype, typestore=store,
-                                                   offered_qos_profiles=[rosbags_qos(qos)]),
-                                  topic.rsplit('/', 1)[-1] in _PER_SAMPLE)
+            self._conns[topic] = w.add_connection(topic, msgtype, typestore=store,
+                                                  offered_qos_profiles=[rosbags_qos(qos)])
         (self.path / CONTEXT_FILE).write_text(yaml.safe_dump(self.context, sort_keys=False))
         self._writer = w
         self.flush()
@@ -139,17 +132,10 @@ class BagWriter:
         """One raw message: received at ``receive_ns``, sent at ``send_ns`` [ns, system
         clock] (None: the receive time), ``seq``: its publisher's sequence number (None:
         unknown)."""
-        conn, stamped = self._conns[topic]
-        write_message(self._writer, conn, receive_ns, data, send_ns)
+        write_message(self._writer, self._conns[topic], receive_ns, data, send_ns)
         if seq:
             self.sequence.add(topic, seq)
         self.counts[topic] += 1
-        if stamped and self.period_ns:
-            st = header_stamp_ns(data)
-            last = self._last_stamp.get(topic)
-            if last is not None and st - last > 1.5 * self.period_ns:
-                self.gaps[topic] += int(round((st - last) / self.period_ns)) - 1
-            self._last_stamp[topic] = st
         if time.monotonic() - self._last_flush > self.flush_interval:
             self.flush()
 
@@ -165,7 +151,6 @@ class BagWriter:
         if self._writer is None:
             return
         self._writer.set_custom_data('recorder_counts', json.dumps(self.counts))
-        self._writer.set_custom_data('recorder_gaps', json.dumps(self.gaps))
         self._writer.set_custom_data('recorder_lost', json.dumps(
             {'lost': self.sequence.lost, 'before_first': self.sequence.before_first}))
         self._writer.close()

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .completeness import EXIT_INCOMPLETE
+
 
 def _median_time(fn, repeats: int) -> float:
     out = []
@@ -74,7 +76,7 @@ def _run(args: list[str], out: Path, env: dict) -> tuple[float, dict]:
     res = subprocess.run([sys.executable, '-m', 'maglev_tools.cli', 'run', *args, '--out',
                           str(out), '--quiet'], env=env, capture_output=True, text=True)
     wall = time.perf_counter() - t
-    if res.returncode != 0:
+    if res.returncode not in (0, EXIT_INCOMPLETE):    # an incomplete record is reported below
         raise RuntimeError(f'maglev run failed: {res.stderr[-2000:]}')
     from .analysis import analyze_bag
     return wall, analyze_bag(out / 'bag', decode='fast')
@@ -195,11 +197,11 @@ def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str,
             'latency_max_ms': lat.get('max', float('nan')) * 1e3,
             **{f'plant_latency_{q}_ms': at_plant.get(q, float('nan')) * 1e3
                for q in ('p50', 'p99', 'max')},
-            # what the bag lacks of the topics every sample has: measurements (the plant
-            # side publishes every one) and truths; states and commands the observer and
-            # the controller skipped on purpose (skipped_stale) are not losses
-            'recorder_lost': sum(tm.get('lost_messages', {}).get(k) or 0
-                                 for k in ('measurement', 'truth')),
+            # what the recorder never got, from its publishers' sequence numbers (states
+            # and commands skipped on purpose, skipped_stale, were never published)
+            'recorder_lost': sum(p['count'] for p in res['metrics']['record']['problems']
+                                 if p['kind'] in ('lost', 'before_first')),
+            'record_complete': res['metrics']['record']['complete'],
             'skipped_stale': tm.get('skipped_stale'),
             'levitated': res['metrics']['verdict']['levitated'], 'watchdog': tm.get('watchdog'),
             'touchdowns': touchdowns, 'loaded': loaded,
@@ -265,19 +267,28 @@ def rate_limit(root: Path, env: dict, seconds: float, extra: tuple[str, ...] = (
 def synthetic_bag(path: Path, minutes: float) -> int:
     """A rig bag of ``minutes`` at 1 kHz: 10 s of offline simulation tiled in time, written
     with the recorder's own writer (raw CDR from rclpy serialisation)."""
-    from maglev_msgs_py import contract as c
     from maglev_controller.design import design, load_poles
     from maglev_controller.gains import gains_of
     from maglev_plant.rig import load_rig
-    from .bagread import STORE
-    from .bagwrite import BagWriter
-    from .offline import simulate
     from maglev_plant.scenario import load_scenario
-    import yaml
+    from .offline import simulate
     rig = load_rig()
     sc = load_scenario('step100', rig)
     res = simulate(rig, gains_of(design(rig, load_poles())), sc, duration=10.0)
-    ctx = {'rig': yaml.safe_dump(rig.to_dict()), 'scenario_name': 'synthetic', 'mode': 'bench'}
+    return offline_bag(path, rig, res, int(minutes * 60_000),
+                       {'scenario_name': 'synthetic', 'mode': 'bench'})
+
+
+def offline_bag(path: Path, rig, res, n: int, context: dict[str, str],
+                drop=None) -> int:
+    """Write ``n`` samples of the offline result ``res`` (tiled) as a rig bag, each topic's
+    messages numbered 1, 2, ... as its publisher would; ``drop(topic, k)`` True: sample k
+    of that topic was published but never reached the recorder (its number is skipped)."""
+    import yaml
+    from maglev_msgs_py import contract as c
+    from .bagread import STORE
+    from .bagwrite import BagWriter
+    ctx = {'rig': yaml.safe_dump(rig.to_dict()), **context}
     T = STORE.types
     ser = STORE.serialize_cdr
 
@@ -298,8 +309,7 @@ def synthetic_bag(path: Path, minutes: float) -> int:
             'geometry_msgs/msg/WrenchStamped')
     topics = [(c.resolve(t), t.msgtype, t.qos) for t in (c.MEASUREMENT, c.STATE, c.COMMAND,
                                                           c.LOAD, c.TRUTH)]
-    n = int(minutes * 60_000)
-    with BagWriter(path, topics, ctx, 5.0, 1_000_000) as w:
+    with BagWriter(path, topics, ctx, 5.0) as w:
         for k in range(n):
             j = k % len(res.t)
             st = k * 1_000_000
@@ -309,7 +319,8 @@ def synthetic_bag(path: Path, minutes: float) -> int:
                     joint(st, c.COMMAND.channels, res.u[j]),
                     wrench(st, res.load[j]),
                     joint(st, c.TRUTH.channels, res.truth[j]))):
-                w.write(topic, st, bytes(raw))
+                if drop is None or not drop(topic, k):
+                    w.write(topic, st, bytes(raw), seq=k + 1)
     return n
 
 

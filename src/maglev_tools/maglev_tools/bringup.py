@@ -19,9 +19,11 @@ from pathlib import Path
 
 import yaml
 
-from maglev_msgs_py import rtsched
+from maglev_msgs_py import parent, rtsched
+from maglev_msgs_py.progress import read_progress
 
-from .graph import COMPOSE_DEFAULT, NodeSpec, RunOptions, describe
+from .completeness import EXIT_INCOMPLETE
+from .graph import COMPOSE_DEFAULT, PROGRESS_FILE, NodeSpec, RunOptions, describe
 
 MIN_FREE_BYTES = 200 * 2 ** 20
 FAIL_GRACE = 2.0   # s the rest keeps running after a node died: the plant's watchdog trips
@@ -95,7 +97,7 @@ def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
     d = rig.to_file_dict()
     if rig.pm_map is not None:
         (run_dir / 'pm_map.yaml').write_text(yaml.safe_dump(rig.pm_map.to_dict()))
-    if o.rate:
+    if o.rate is not None:
         d['loop']['rate'] = float(o.rate)
     rig_file.write_text(yaml.safe_dump(d, sort_keys=False))
     rig = load_rig(rig_file)
@@ -108,7 +110,13 @@ def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
         shutil.copyfile(o.gains, gains_file)
     else:
         write_gains(design(rig, load_poles(o.poles or None)), gains_file)
-    duration = o.duration or sc.duration
+    duration = o.duration if o.duration is not None else sc.duration
+    late = [f'segments[{i}] (starts at {g.start:g} s)' for i, g in enumerate(sc.segments)
+            if g.start >= duration]
+    if late:      # a short run on purpose is allowed, but not silently
+        print(f'warning: --duration {duration:g} s ends before {", ".join(late)} of scenario '
+              f'{sc.name!r}: never applied in this run (the scenario lasts {sc.duration:g} s)',
+              file=sys.stderr)
     context = {'rig': rig_file.read_text(), 'rig_name': rig.name, 'rig_digest': rig.digest(),
                'scenario': scenario_file.read_text(), 'scenario_name': sc.name,
                'gains': gains_file.read_text(), 'plant': o.plant, 'mode': o.mode,
@@ -143,6 +151,7 @@ def child_env(network: bool = False) -> dict[str, str]:
     env.setdefault('ROS_DOMAIN_ID', '42')
     env['PYTHONUNBUFFERED'] = '1'
     env.setdefault('PYTHONFAULTHANDLER', '1')   # a crash leaves its Python stack in the log
+    env[parent.ENV] = str(os.getpid())   # each node dies with us (maglev_msgs_py.parent)
     return env
 
 
@@ -311,20 +320,22 @@ class Graph:
             return ''
 
     def progress(self) -> int:
-        """Latest sample count the plant reported in its log."""
-        plant = self.plan.nodes[-1].name
-        m = re.findall(r'progress (\d+)', self.tail(plant, 5))
-        return int(m[-1]) if m else 0
+        """The newest sample the plant side reported (its progress file)."""
+        return read_progress(self.plan.run_dir / PROGRESS_FILE)
 
 
-def claim_graph(env: dict[str, str], namespace: str):
+LOCK_DIR = Path('/dev/shm') if Path('/dev/shm').is_dir() else Path('/tmp')
+
+
+def claim_graph(domain: int, namespace: str):
     """One `maglev run` per DDS domain and namespace on this machine: two graphs with the
     same topic names would exchange samples (a plant taking another run's commands).
-    Returns the open lock file (held until the process exits); RunError if taken."""
+    The lock lives in a fixed place (/dev/shm, where Fast DDS's shared memory is; not
+    TMPDIR) and is keyed by the domain id as rcl reads it (:mod:`.occupied`), so no change
+    of the caller's environment gets round it. Returns the open lock file (held until the
+    process exits); RunError if taken."""
     import fcntl
-    import tempfile
-    key = f'{env.get("ROS_DOMAIN_ID", "0")}{namespace.replace("/", "_")}'
-    path = Path(tempfile.gettempdir()) / f'maglev-run-domain{key}.lock'
+    path = LOCK_DIR / f'maglev-run-domain{int(domain)}{namespace.replace("/", "_")}.lock'
     fh = open(path, 'a+')
     try:
         fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -332,10 +343,9 @@ def claim_graph(env: dict[str, str], namespace: str):
         fh.seek(0)
         other = fh.read().strip() or '?'
         fh.close()
-        raise RunError(f'another maglev run (pid {other}) uses ROS_DOMAIN_ID='
-                       f'{env.get("ROS_DOMAIN_ID", "0")} and namespace {namespace}: its '
-                       f'nodes would answer ours. Wait for it, or give this run another '
-                       f'--namespace or ROS_DOMAIN_ID') from None
+        raise RunError(f'another maglev run (pid {other}) uses ROS_DOMAIN_ID={domain} and '
+                       f'namespace {namespace}: its nodes would answer ours. Wait for it, '
+                       f'or give this run another --namespace or ROS_DOMAIN_ID') from None
     fh.seek(0)
     fh.truncate()
     fh.write(str(os.getpid()))
@@ -343,10 +353,54 @@ def claim_graph(env: dict[str, str], namespace: str):
     return fh
 
 
+def start_occupancy_check(env: dict[str, str], namespace: str) -> subprocess.Popen:
+    """Ask the DDS graph the nodes will join who is on our topics already
+    (:mod:`maglev_tools.occupied`), in the background while the run is prepared."""
+    return subprocess.Popen([sys.executable, '-m', 'maglev_tools.occupied', namespace],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def occupancy(check: subprocess.Popen) -> tuple[int, list[str]]:
+    """(domain id, what is on our topics) from :func:`start_occupancy_check`."""
+    import json
+    try:
+        out, err = check.communicate(timeout=60)
+        answer = json.loads(out)
+        return int(answer['domain']), list(answer['found'])
+    except subprocess.TimeoutExpired:
+        check.kill()
+        check.wait()
+        raise RunError('the check of the ROS graph for other nodes on our topics '
+                       '(maglev_tools.occupied) did not answer within 60 s') from None
+    except (ValueError, KeyError, TypeError):
+        raise RunError(f'the check of the ROS graph for other nodes on our topics '
+                       f'(maglev_tools.occupied) failed: {err.strip()[-500:]}') from None
+
+
+def refuse_occupied(domain: int, found: list[str], namespace: str) -> None:
+    """RunError naming what is on our topics already, if anything."""
+    if found:
+        raise RunError(f'ROS_DOMAIN_ID={domain} already has nodes on this run\'s topics '
+                       f'({namespace}): ' + '; '.join(found[:8])
+                       + ('; ...' if len(found) > 8 else '') + '. They would exchange '
+                       'samples with this run (a run killed without its nodes, a launch, a '
+                       'node started by hand): stop them, or use another --namespace or '
+                       'ROS_DOMAIN_ID')
+
+
 def run(o: RunOptions, network: bool = False, quiet: bool = False,
         priority: bool = True) -> int:
-    lock = claim_graph(child_env(network), o.namespace)   # noqa: F841 (held until exit)
-    plan = prepare_run(o, root=Path.cwd())
+    env = child_env(network)
+    check = start_occupancy_check(env, o.namespace)
+    try:
+        plan = prepare_run(o, root=Path.cwd())
+    except BaseException:
+        check.kill()
+        check.wait()
+        raise
+    domain, found = occupancy(check)
+    lock = claim_graph(domain, o.namespace)   # noqa: F841 (held until exit)
+    refuse_occupied(domain, found, o.namespace)
     graph = Graph(plan, network, priority)
     interrupted = {'flag': False}
     old = signal.signal(signal.SIGINT, lambda *a: interrupted.__setitem__('flag', True))
@@ -360,14 +414,21 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False,
                    mininterval=0.5, disable=None,   # no bar when output is not a terminal
                    bar_format='{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]')
     hung: list[str] = []
+    silent = ''
     try:
         graph.start()
         if o.emulator:
             graph.start_emulator()
         graph.write_pids()
+        watch = ProgressWatch()
         while True:
             if interrupted['flag']:
                 print('\ninterrupted: stopping the graph', file=sys.stderr)
+                break
+            silent = watch.silent(graph.progress(), time.monotonic())
+            if silent:
+                print(f'\nnode {plant} {silent} while its process lives: ending the run',
+                      file=sys.stderr)
                 break
             bad = graph.failed()
             if bad:
@@ -388,9 +449,9 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False,
             bar.close()
         signal.signal(signal.SIGINT, old)
         signal.signal(signal.SIGTERM, old_term)
-    failed = [n for n, c in codes.items() if c not in (0, None)]
-    for n in failed:
-        print(f'\nnode {n} failed ({describe_exit(codes[n])}); last lines of '
+    failed = [n for n, c in codes.items() if c not in (0, None)] + ([plant] if silent else [])
+    for n in dict.fromkeys(failed):
+        print(f'\nnode {n} failed ({describe_exit(codes[n]) if codes[n] else silent}); last lines of '
               f'{graph.logs[n]}:\n{graph.tail(n)}', file=sys.stderr)
     for n in hung:
         print(f'\nnode {n} was not running (stopped, state T) when the run failed: it '
@@ -398,17 +459,46 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False,
     bag = plan.run_dir / 'bag'
     print(f'\nbag: {bag}')
     _recover(bag)
+    complete = False
     if (bag / 'metadata.yaml').exists():
         from .analysis import analyze_bag
         from .metrics import format_summary
         from .plots import figure4
         try:
             res = analyze_bag(bag, decode='fast')
+            complete = res['metrics']['record']['complete']
             print(format_summary(res['metrics']))
             print(f'plot: {figure4(res, plan.run_dir / "figure4.png")}')
         except ValueError as exc:
             print(f'analysis: {exc}', file=sys.stderr)
-    return 1 if failed else 0
+    if failed:
+        return 1
+    if not complete:
+        print('the bag is not a complete record of the run (see "record" above): exit code '
+              f'{EXIT_INCOMPLETE}', file=sys.stderr)
+        return EXIT_INCOMPLETE
+    return 0
+
+
+class ProgressWatch:
+    """Notices a plant side that stopped producing samples while its process lives (a
+    driver whose board went silent, a simulator stuck): no new sample for ``quiet_s``
+    once it has started, or for ``start_s`` before its first second of samples."""
+
+    def __init__(self, quiet_s: float = 15.0, start_s: float = 120.0) -> None:
+        self.quiet_s, self.start_s = quiet_s, start_s
+        self.sample, self.since = 0, None
+
+    def silent(self, sample: int, now: float) -> str:
+        """'' while it produces, else why it is considered stopped."""
+        if self.since is None or sample != self.sample:
+            self.sample, self.since = sample, now
+            return ''
+        limit = self.quiet_s if sample else self.start_s
+        if now - self.since <= limit:
+            return ''
+        return (f'published no sample for {now - self.since:.0f} s (the newest: {sample})'
+                if sample else f'published no second of samples within {limit:.0f} s')
 
 
 def describe_exit(code: int) -> str:
@@ -456,8 +546,8 @@ def add_parser(sub) -> None:
     p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
     p.add_argument('--rig', default='', help='rig parameter file')
     p.add_argument('--scenario', default='step100', help='scenario name or YAML file')
-    p.add_argument('--rate', type=float, default=0.0, help='loop rate [Hz]')
-    p.add_argument('--duration', type=float, default=0.0, help='[s] (default: scenario)')
+    p.add_argument('--rate', type=float, default=None, help='loop rate [Hz] (default: the rig)')
+    p.add_argument('--duration', type=float, default=None, help='[s] (default: scenario)')
     p.add_argument('--out', default='', help='run folder (default runs/<time>-<scenario>)')
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--gains', default='', help='gains file (default: design now)')

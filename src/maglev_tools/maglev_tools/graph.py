@@ -5,15 +5,17 @@ description into processes; neither holds a node list of its own.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from maglev_msgs_py.contract import DEFAULT_NAMESPACE
+from maglev_msgs_py.contract import DEFAULT_NAMESPACE, check_namespace
 from maglev_msgs_py.stall import STALLS_FILE
 
 PLANTS = {'sim': ('maglev_plant', 'plant_sim'), 'hardware': ('maglev_plant', 'hardware_driver')}
 MODES = ('lockstep', 'realtime')
+PROGRESS_FILE = 'progress'      # the plant side's newest sample (maglev_msgs_py.progress)
 
 
 @dataclass
@@ -24,8 +26,8 @@ class RunOptions:
     mode: str = 'lockstep'
     rig: str = ''
     scenario: str = 'step100'
-    rate: float = 0.0          # Hz; 0: the rig's loop rate
-    duration: float = 0.0      # s; 0: the scenario's duration
+    rate: float | None = None       # Hz; None: the rig's loop rate
+    duration: float | None = None   # s; None: the scenario's duration
     out: str = ''              # run folder; '': runs/<timestamp>-<scenario>
     seed: int = 0
     gains: str = ''            # gains file; '': design at preparation
@@ -43,6 +45,12 @@ class RunOptions:
             raise ValueError(f'plant = {self.plant!r}; allowed: {", ".join(PLANTS)}')
         if self.mode not in MODES:
             raise ValueError(f'mode = {self.mode!r}; allowed: {", ".join(MODES)}')
+        for name, value in (('rate', self.rate), ('duration', self.duration)):
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ValueError(f'{name} = {value!r} must be a positive number '
+                                 f'({"Hz" if name == "rate" else "s"}); leave it out for the '
+                                 f'{"rig loop rate" if name == "rate" else "scenario duration"}')
+        check_namespace(self.namespace)
         if self.plant == 'hardware' and self.mode != 'realtime':
             raise ValueError('the hardware samples on its own clock: use --mode realtime '
                              'with --plant hardware')
@@ -78,7 +86,7 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
     nodes = [
         NodeSpec('maglev_tools', 'recorder', 'recorder', {
             'output': str(run_dir / 'bag'), 'context_file': str(run_dir / 'context.yaml'),
-            'flush_interval': o.flush_interval, 'rate': 1.0 / _period(rig_file),
+            'flush_interval': o.flush_interval,
             'ready_file': str(run_dir / 'recorder.ready'),
             'expect_publishers': ['state', 'innovation', 'command', 'command_horizon', 'load',
                                   '/diagnostics']}),
@@ -93,11 +101,13 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
             'watchdog_periods': o.watchdog_periods, 'stop_after_trip': 0.5,
             'clock_divider': 1 if o.mode == 'lockstep' else 10,   # realtime: 100 Hz at 1 kHz
             'wait_for_load': o.mode == 'lockstep', 'wait_recorder': True,
+            'progress_file': str(run_dir / PROGRESS_FILE),
             **({'stall_file': str(run_dir / STALLS_FILE)} if o.mode == 'realtime' else {})})
         if o.plant == 'sim' else
         NodeSpec(pkg, exe, 'hardware_driver', {
             **common, 'duration': float(duration), 'enable': bool(o.enable or o.emulator),
-            'ready_file': str(run_dir / 'driver.ready'), 'wait_recorder': True}),
+            'ready_file': str(run_dir / 'driver.ready'), 'wait_recorder': True,
+            'progress_file': str(run_dir / PROGRESS_FILE)}),
     ]
     names = [spec.name for spec in nodes]
     unknown = set(o.overrides) - set(names)
@@ -145,8 +155,3 @@ def compose(nodes: list[NodeSpec], names: tuple[str, ...]) -> list[NodeSpec]:
         elif spec.name not in members:
             out.append(spec)
     return out
-
-
-def _period(rig_file: Path) -> float:
-    from maglev_plant.rig import load_rig
-    return load_rig(rig_file).period

@@ -292,7 +292,9 @@ def summarize(s: Series, rig: Rig, settle_window: float = 0.5) -> dict[str, Any]
 def format_summary(m: dict[str, Any]) -> str:
     """Short human-readable table of a :func:`summarize` result."""
     v = m['verdict']
-    yes = {True: 'yes', False: 'NO'}
+    # a "yes" holds for the run only if the bag holds all of it (completeness.py)
+    yes = {True: 'yes' if v.get('complete', True) else 'INCOMPLETE (yes in what was recorded)',
+           False: 'NO'}
     lines = [f'{m["samples"]} samples, {m["duration_s"]:.3f} s',
              f'  levitated ......... {yes[v["levitated"]]}'
              f'  (touchdown events: {m["touchdown_events"]})',
@@ -300,6 +302,9 @@ def format_summary(m: dict[str, Any]) -> str:
              + (f'  (|Δi| < 1 % of i0 after {v["zero_power_after_s"]:.3f} s)'
                 if v['zero_power_after_s'] is not None else ''),
              f'  offset as predicted {yes[v["offset_ok"]]}  (tolerance 2 %)']
+    if m.get('record') is not None:
+        from .completeness import format_record
+        lines.append(format_record(m['record']))
     for g in m['segments']:
         lines.append(f'  segment {g["start_s"]:.3f}-{g["end_s"]:.3f} s: F_y = {g["force_y_n"]:.1f} N,'
                      f' M_z = {g["torque_z_nm"]:.1f} N*m')
@@ -329,11 +334,6 @@ def format_summary(m: dict[str, Any]) -> str:
             'lost ' + ', '.join(f'{v} {k}' for k, v in lost.items()) if lost else
             'nothing lost') + ('; missed before its first message: ' + ', '.join(
                 f'{v} {k}' for k, v in late.items()) if late else ''))
-    if tm.get('simulator_overruns'):
-        lines.append(f'  simulator overruns: {tm["simulator_overruns"]} (longest '
-                     f'{tm["simulator_overrun_longest_ms"]:.1f} ms; tick@lag '
-                     f'{tm["simulator_overrun_at"]}): the simulator paused there, so those '
-                     f'stretches are void as a realtime result')
     if (tm.get('commands') or {}).get('on_horizon'):
         lines.append(f'  ran on the command horizon: {tm["commands"]["on_horizon"]} ticks, the '
                      f'longest run {tm.get("horizon_longest_run", "?")} ticks')

@@ -7,6 +7,10 @@ from typing import Any
 import numpy as np
 
 
+class OutputError(ValueError):
+    """An output file or folder (plot, CSV) that cannot be written."""
+
+
 def figure4(res: dict[str, Any], path: str | Path) -> Path:
     """Command, position and current of each axis under the load, with the load and the
     predicted zero-power offset drawn; estimate-vs-truth and timing panels if available."""
@@ -60,6 +64,11 @@ def figure4(res: dict[str, Any], path: str | Path) -> Path:
                  f'the current returns to zero')
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        fig.savefig(path, dpi=110)
+    except OSError as exc:
+        raise OutputError(f'cannot write the plot to {path}: {exc.strerror or exc}; choose '
+                          f'another --plot path') from None
+    finally:
+        plt.close(fig)
     return path

@@ -19,6 +19,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from maglev_msgs_py import contract as c
+from maglev_msgs_py.parent import die_with_parent
 from maglev_msgs_py.runtime import (OK, WARN, Diagnostics, declare, leave_realtime,
                                     localhost_default, spin, subscribe)
 
@@ -39,7 +40,6 @@ class RecorderNode(Node):
         ctx_file = declare(self, 'context_file', '', 'YAML of run context for the metadata')
         flush = declare(self, 'flush_interval', 0.5, 'seconds between flushes to disk '
                         '(the most a crash can lose)', lo=0.01, hi=60.0)
-        rate = declare(self, 'rate', 1000.0, 'loop rate [Hz], for gap detection', lo=1.0, hi=1e5)
         self.ready_file = declare(self, 'ready_file', '', 'file to create once every topic '
                                   'that has publishers is matched (bring-up waits for it)')
         self.expect = declare(self, 'expect_publishers', [''], 'topics (relative names) whose '
@@ -52,7 +52,7 @@ class RecorderNode(Node):
         context = {str(k): str(v) for k, v in (context or {}).items()}
         ns = self.get_namespace()
         topics = [(c.resolve(t, ns), t.msgtype, t.qos) for t in c.ALL_TOPICS]
-        self.bag = BagWriter(out, topics, context, flush, int(round(1e9 / rate))).open()
+        self.bag = BagWriter(out, topics, context, flush).open()
         self.subs = {}
         for t, (topic, msgtype, _) in zip(c.ALL_TOPICS, topics):
             self.subs[t.name] = subscribe(self, msg_class(msgtype), t,
@@ -107,15 +107,15 @@ class RecorderNode(Node):
 
     def _report(self) -> None:
         self._check_disk()
-        gaps = sum(self.bag.gaps.values())
         lost = sum(v or 0 for v in self.bag.sequence.lost.values())
-        self.diag.publish(WARN if gaps or lost else OK, f'{sum(self.bag.counts.values())} messages',
-                          gaps=gaps, lost=lost,
+        self.diag.publish(WARN if lost else OK, f'{sum(self.bag.counts.values())} messages',
+                          lost=lost,
                           **{k.rsplit('/', 1)[-1]: v for k, v in self.bag.counts.items()})
 
 
 def main(args=None) -> int:
     localhost_default()
+    die_with_parent()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = {'asked': False}
 
