@@ -71,13 +71,15 @@ def free_udp_port() -> int:
     return port
 
 
-def start_driver(log: Path, env: dict[str, str] | None = None):
-    """A running hardware_driver on free ports: (process, board port, driver port)."""
+def start_driver(log: Path, env: dict[str, str] | None = None, *params: str):
+    """A running hardware_driver on free ports: (process, board port, driver port);
+    ``params``: more ``NAME:=VALUE`` parameters."""
     from maglev_tools.bringup import find_executable
     board_port, local_port = free_udp_port(), free_udp_port()
     proc = start([str(find_executable('maglev_plant', 'hardware_driver')), '--ros-args',
                   '-p', f'local_address:=127.0.0.1:{local_port}',
-                  '-p', f'board_address:=127.0.0.1:{board_port}'], env or fresh_env(), log)
+                  '-p', f'board_address:=127.0.0.1:{board_port}',
+                  *[a for p in params for a in ('-p', p)]], env or fresh_env(), log)
     wait_for(lambda: 'hardware_driver:' in log.read_text(), 60, what='driver start')
     return proc, board_port, local_port
 

@@ -81,3 +81,37 @@ def test_docs_list_every_topic_of_the_contract():
         assert f'`{t.msgtype}`' in doc, t.msgtype
         for ch in t.channels:
             assert f'`{ch}`' in doc or ch.startswith('i') or ch in ('force_y', 'torque_z'), ch
+
+
+def test_every_topic_owner_is_a_node_of_the_graph(tmp_path):
+    """Endpoint pinning takes each topic from contract.OWNERS: those must be the names the
+    graph description gives its nodes (sim and hardware)."""
+    from maglev_msgs_py import contract as c
+    from maglev_tools.bringup import prepare_run
+    from maglev_tools.graph import RunOptions
+    names = set()
+    for plant, mode in (('sim', 'lockstep'), ('hardware', 'realtime')):
+        plan = prepare_run(RunOptions(plant=plant, mode=mode, out=str(tmp_path / plant)))
+        names |= {n for spec in plan.nodes for n in spec.node_names}
+    owners = {n for names_ in c.OWNERS.values() for n in names_}
+    assert owners <= names, owners - names
+    assert set(c.OWNERS) == {t.name for t in c.RIG_TOPICS} | {c.CLOCK.name}
+
+
+@pytest.mark.parametrize('stamps, taken', [
+    ([0, 1, 2, 3], [True] * 4),
+    ([0, 1, 10**12, 2, 3], [True, True, False, True, True]),       # one far ahead: refused
+    ([0, 1, -5, 2], [True, True, False, True]),                    # negative
+    ([0, 1, 5000, 5001, 5002, 5003], [True, True, False, False, True, True]),   # moved on
+])
+def test_a_stamp_far_ahead_is_refused_unless_the_stream_moved_on(stamps, taken):
+    from maglev_msgs_py.stamps import AheadLimit
+    lim = AheadLimit(period_ns=1, limit_ns=2000, resync=3)
+    last, got = None, []
+    for st in stamps:
+        ok = lim.ok(last, st)
+        got.append(ok)
+        if ok:
+            last = st if last is None else max(last, st)
+    assert got == taken
+    assert lim.refused == taken.count(False)

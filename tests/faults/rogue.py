@@ -55,9 +55,36 @@ def bad_load(i: int) -> WrenchStamped:
     return m
 
 
+def valid_joint(topic, i: int) -> JointState:
+    """A message that keeps the contract but would hurt if taken: an absurd stamp, the
+    sensor-fault flag, a full-scale command."""
+    m = JointState()
+    m.header.stamp.sec = (2 ** 31 - 1, 1, -7, 1, 1)[i % 5]
+    m.header.frame_id = c.FRAME_ID
+    m.name = list(topic.channels)
+    vals = [0.0] * len(topic.channels)
+    if topic is c.SENSOR_STATUS:
+        vals[topic.channels.index('fault')] = 1.0
+    elif topic is c.COMMAND:
+        vals = [100.0, -100.0]
+    m.position = vals
+    return m
+
+
+def valid_load(i: int) -> WrenchStamped:
+    m = WrenchStamped()
+    m.header.stamp.sec = 1                                    # a sample long past
+    m.header.frame_id = c.LOAD_FRAME_ID
+    m.wrench.force.y = (1e6, 1e5, -1e6, 5e3, 1e9)[i % 5]     # far beyond the rig's maximum
+    return m
+
+
 def main(argv: list[str]) -> int:
-    """rogue.py [TOPIC,TOPIC... [MIN_SUBSCRIBERS]]: default every topic, 2 subscribers
-    each (the node and the recorder)."""
+    """rogue.py [--valid] [TOPIC,TOPIC... [MIN_SUBSCRIBERS]]: default every topic, 2
+    subscribers each (the node and the recorder). ``--valid``: messages that keep the
+    contract (absurd stamps, the fault flag, huge loads) instead of broken ones."""
+    valid = '--valid' in argv
+    argv = [a for a in argv if a != '--valid']
     rclpy.init()
     node = rclpy.create_node('rogue', namespace=c.DEFAULT_NAMESPACE)
     targets = [(c.COMMAND, JointState), (c.LOAD, WrenchStamped), (c.MEASUREMENT, JointState),
@@ -74,7 +101,10 @@ def main(argv: list[str]) -> int:
             return 1
     for t, pub in pubs:
         for i in range(N_PER_TOPIC):
-            pub.publish(bad_load(i) if t is c.LOAD else bad_joint(t.channels, i))
+            if valid:
+                pub.publish(valid_load(i) if t is c.LOAD else valid_joint(t, i))
+            else:
+                pub.publish(bad_load(i) if t is c.LOAD else bad_joint(t.channels, i))
     for _, pub in pubs:
         pub.wait_for_all_acked(Duration(seconds=5))
     print('rogue: sent', flush=True)

@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -16,41 +17,99 @@ from rosgraph import fresh_env, maglev, wait_for
 HERE = Path(__file__).resolve().parent
 
 
-def test_nan_inf_and_wrong_lengths_are_rejected_and_counted(tmp_path):
-    from faults.rogue import N_PER_TOPIC
+UNPINNED = [f'{n}.pin_publishers=false' for n in ('recorder', 'plant_sim', 'observer',
+                                                   'controller', 'injector')]
+
+
+def _run_with_rogue(tmp_path, rogue_args=(), params=()):
+    """A 30 s lockstep run with the rogue publishing once the run is 1 s in: (exit code,
+    stdout, stderr, the bag's BagData, each node's newest diagnostics values)."""
     out, env = tmp_path / 'run', fresh_env()
     # 30 s: the nodes report rejections with their diagnostics every 1000 samples, so the
     # run must go on after the rogue has sent. Lockstep runs ~1.5x real time, and a cold
     # rogue (fresh clone) took ~6 s from start to sent: 10 s runs had ended by then
     run = subprocess.Popen([sys.executable, '-m', 'maglev_tools.cli', 'run', '--duration', '30',
-                            '--out', str(out), '--quiet'], env=env, stdout=subprocess.PIPE,
-                           stderr=subprocess.PIPE, text=True)
+                            '--out', str(out), '--quiet',
+                            *[a for p in params for a in ('--param', p)]],
+                           env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         log = out / 'logs' / 'plant_sim.log'
         wait_for(lambda: log.exists() and 'progress 1000' in log.read_text(), 120,
                  what='one simulated second')
-        rogue = subprocess.run([sys.executable, str(HERE / 'rogue.py')], env=env,
+        rogue = subprocess.run([sys.executable, str(HERE / 'rogue.py'), *rogue_args], env=env,
                                capture_output=True, text=True, timeout=60)
         assert rogue.returncode == 0, rogue.stdout + rogue.stderr
         stdout, stderr = run.communicate(timeout=180)
     finally:
         if run.poll() is None:
             run.kill()
-    # every node kept running (a failed node is exit 1); the bag holds a second publisher's
-    # messages on the rig topics, so the recorder cannot vouch for it: INCOMPLETE (exit 3)
-    assert run.returncode == EXIT_INCOMPLETE, stderr
-    assert 'levitated ......... INCOMPLETE (yes in what was recorded)' in stdout
-    assert 'zero power ........ INCOMPLETE (yes in what was recorded)' in stdout
-    assert 'measurement: more than one publisher' in stdout
-    bag = read_bag(out / 'bag', decode='fast')          # the bag holds the bad messages too
+    bag = read_bag(out / 'bag', decode='fast')
     last = {}
     for d in bag.diagnostics:
         last[d['name']] = d['values']
+    return run.returncode, stdout, stderr, bag, last
+
+
+def test_nan_inf_and_wrong_lengths_are_rejected_and_counted(tmp_path):
+    """The field checks of every node, with endpoint pinning off (as for nodes run by hand
+    under other names): a second publisher's broken messages reach them."""
+    from faults.rogue import N_PER_TOPIC
+    rc, stdout, stderr, bag, last = _run_with_rogue(tmp_path, params=UNPINNED)
+    # every node kept running (a failed node is exit 1); the bag holds a second publisher's
+    # messages on the rig topics, so the recorder cannot vouch for it: INCOMPLETE (exit 3)
+    assert rc == EXIT_INCOMPLETE, stderr
+    assert 'levitated ......... INCOMPLETE (yes in what was recorded)' in stdout
+    assert 'zero power ........ INCOMPLETE (yes in what was recorded)' in stdout
+    assert 'measurement: more than one publisher' in stdout
     assert last['maglev/plant_sim']['rejected_messages'] == str(2 * N_PER_TOPIC)  # command, load
     assert last['maglev/observer']['rejected_messages'] == str(N_PER_TOPIC)       # measurement
     assert last['maglev/controller']['rejected_messages'] == str(2 * N_PER_TOPIC)  # state, status
     assert any('NaN/Inf skipped' in w for w in bag.warnings)   # analysis skips them too
     assert any('other channels' in w for w in bag.warnings)
+
+
+def test_with_pinning_off_every_field_is_still_checked(tmp_path):
+    """Valid-looking messages that would hurt, with endpoint pinning off: a command for a
+    sample not measured yet (2**31 s) or before the run (-7 s), a measurement and a state
+    stamped 2**31 s ahead, loads of 1e6 N. Each node refuses the stamps outside its window
+    and the plant clamps the loads to the rig's maximum: no trip, no NaN, no touchdown."""
+    rc, stdout, stderr, bag, last = _run_with_rogue(
+        tmp_path, ('--valid', 'command,load,measurement,state'), UNPINNED)
+    assert rc == EXIT_INCOMPLETE, stderr        # a second publisher in the bag: unverifiable
+    plant = last['maglev/plant_sim']
+    assert plant['watchdog'] == 'ok' and plant['touchdowns'] == '0', plant
+    assert plant['rejected_messages'] == '2'            # 2**31 s and -7 s: not measured
+    assert plant['loads_clamped'] == '5'                # every rogue load beyond max_force
+    assert last['maglev/observer']['rejected_messages'] == '2'     # 2**31 s ahead, -7 s
+    assert last['maglev/controller']['rejected_messages'] == '2'
+    assert 'levitated ......... INCOMPLETE (yes in what was recorded)' in stdout
+    m = bag.columns['truth']
+    assert np.isfinite(m.values).all()
+
+
+@pytest.mark.parametrize('rogue_args', [(), ('--valid',)], ids=['broken', 'valid'])
+def test_a_foreign_publisher_is_refused_by_every_node_and_named(tmp_path, rogue_args):
+    """Endpoint pinning (on by default): messages on the rig topics from a node that does
+    not own them, broken or valid-looking (an absurd stamp, the sensor-fault flag, a 1e6 N
+    load, a full-scale command), are refused before they are read, counted by topic and
+    node, and kept apart in the bag; the run is untouched and its record complete."""
+    from faults.rogue import N_PER_TOPIC
+    rc, stdout, stderr, bag, last = _run_with_rogue(tmp_path, rogue_args)
+    assert rc == 0, stdout + stderr
+    assert 'levitated ......... yes' in stdout and 'zero power ........ yes' in stdout
+    assert 'record ............ complete' in stdout
+    assert 'FOREIGN publishers' in stdout and 'command from /maglev/rogue' in stdout
+    want = {'maglev/plant_sim': ('command', 'load'), 'maglev/observer': ('measurement',),
+            'maglev/controller': ('state', 'sensor_status')}
+    for node, topics in want.items():
+        v = last[node]
+        assert v['foreign_messages'] == str(N_PER_TOPIC * len(topics)), (node, v)
+        assert v['foreign_from'] == str({f'{t} from /maglev/rogue': N_PER_TOPIC
+                                         for t in sorted(topics)}), (node, v)
+        assert v.get('rejected_messages', '0') == '0'        # never read: no field error
+    assert bag.counts['/maglev/command/foreign'] == N_PER_TOPIC
+    assert last['maglev/plant_sim']['touchdowns'] == '0'
+    assert last['maglev/plant_sim']['watchdog'] == 'ok'
 
 
 def _bad_rig(tmp_path, change) -> Path:

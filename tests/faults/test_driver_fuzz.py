@@ -10,6 +10,8 @@ import socket
 import struct
 from collections import Counter
 
+import pytest
+
 from maglev_plant.protocol import (MeasurementFrame, ProtocolError, decode_measurement,
                                    encode_measurement)
 from rosgraph import fresh_env, start_driver, stop, wait_for
@@ -108,14 +110,17 @@ def test_driver_survives_a_fuzzed_stream_and_counts_every_rejection(tmp_path):
     other.close()
 
 
-def test_driver_rejects_bad_commands_and_sends_the_board_nothing_for_them(tmp_path):
-    """NaN/Inf/wrong-length commands on /maglev/command: counted, no frame to the board."""
+@pytest.mark.parametrize('pinned', [False, True])
+def test_driver_rejects_bad_commands_and_sends_the_board_nothing_for_them(tmp_path, pinned):
+    """NaN/Inf/wrong-length commands on /maglev/command from a node that is not the
+    controller: refused as foreign (pinning on, the default) or by the field checks (off);
+    either way counted, and no frame to the board."""
     import subprocess
     import sys
     from pathlib import Path
     from faults.rogue import N_PER_TOPIC
     log, env = tmp_path / 'driver.log', fresh_env()
-    proc, board_port, local_port = start_driver(log, env)
+    proc, board_port, local_port = start_driver(log, env, f'pin_publishers:={str(pinned).lower()}')
     board = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     board.bind(('127.0.0.1', board_port))
     board.settimeout(0.5)
@@ -125,7 +130,9 @@ def test_driver_rejects_bad_commands_and_sends_the_board_nothing_for_them(tmp_pa
     board.sendto(_frame(1000), ('127.0.0.1', local_port))
     wait_for(lambda: 'progress 1000' in log.read_text(), 30, what='the marker frame')
     line = [x for x in log.read_text().splitlines() if 'progress 1000' in x][0]
-    assert f'rejected messages {N_PER_TOPIC}' in line, line
+    assert f'rejected messages {0 if pinned else N_PER_TOPIC}' in line, line
+    if pinned:         # the name once discovery knows it (else: "not yet named")
+        assert 'rejected messages from publishers that do not own the topic' in log.read_text()
     try:
         data = board.recv(4096)
     except socket.timeout:

@@ -5,9 +5,11 @@ power in the data), with messages left out as a recorder would miss them; the an
 and `maglev analyze` must then say INCOMPLETE with the counts, and exit 3."""
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from maglev_tools.analysis import analyze_bag
@@ -114,3 +116,49 @@ def test_simulator_overruns_void_the_realtime_result():
     assert [p['kind'] for p in rec['problems']] == ['simulator_overruns']
     assert '3000@151.0ms' in rec['problems'][0]['text']
     assert check_record(CONTEXT, counts, recorder, {})['complete']
+
+
+def _hostile(k):
+    """What another publisher sent on the rig topics once, at sample 1500: absurd stamps,
+    a 1e6 N load, broken and valid-looking messages."""
+    if k != 1500:
+        return ()
+    from maglev_msgs_py import contract as c
+    from maglev_tools.bagread import STORE
+    T = STORE.types
+
+    def joint(sec, names, values):
+        return STORE.serialize_cdr(T['sensor_msgs/msg/JointState'](
+            header=T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](
+                sec=sec, nanosec=0), frame_id=c.FRAME_ID), name=list(names),
+            position=np.asarray(values, float), velocity=np.zeros(0), effort=np.zeros(0)),
+            'sensor_msgs/msg/JointState')
+    V = T['geometry_msgs/msg/Vector3']
+    load = STORE.serialize_cdr(T['geometry_msgs/msg/WrenchStamped'](
+        header=T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](
+            sec=1, nanosec=0), frame_id=c.LOAD_FRAME_ID), wrench=T['geometry_msgs/msg/Wrench'](
+            force=V(x=0.0, y=1e6, z=0.0), torque=V(x=0.0, y=0.0, z=0.0))),
+        'geometry_msgs/msg/WrenchStamped')
+    return [('/maglev/command', joint(2 ** 31 - 1, c.COMMAND_CHANNELS, [1.0, 1.0])),
+            ('/maglev/measurement', joint(-100, c.MEASUREMENT_CHANNELS, [0.0] * 6)),
+            ('/maglev/state', joint(1, c.STATE_CHANNELS, [math.nan] * 8)),
+            ('/maglev/load', load),
+            ('/maglev/command', b'\x00\x01\x00\x00garbage')]
+
+
+def test_the_analysis_survives_any_recorded_message(tmp_path, offline):
+    """Messages a second publisher left on the rig topics: the analysis reports and skips
+    them (a 2**31 s stamp once made it allocate 250 GiB) and says the record cannot be
+    vouched for."""
+    rig, res = offline
+    offline_bag(tmp_path / 'bag', rig, res, int(SECONDS * 1000), CONTEXT, extra=_hostile)
+    out = _analyze(tmp_path / 'bag')
+    assert out.returncode == EXIT_INCOMPLETE, out.stderr
+    assert 'Traceback' not in out.stderr
+    assert 'stamped outside the run left out' in out.stdout
+    m = analyze_bag(tmp_path / 'bag')['metrics']
+    assert m['samples'] == int(SECONDS * 1000)
+    assert abs(m['segments'][-1]['y_steady'] - m['segments'][-1]['predicted_y_m']) < 2e-5
+    assert {p['kind'] for p in m['record']['problems']} == {'several_writers'}, m['record']
+    assert {p['topic'] for p in m['record']['problems']} == {'command', 'measurement', 'state',
+                                                             'load'}

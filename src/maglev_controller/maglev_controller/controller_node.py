@@ -9,7 +9,8 @@ from maglev_msgs_py import contract as c
 from maglev_msgs_py.convert import (command_horizon_to_wire, command_to_wire,
                                     sensor_status_from_msg, state_from_wire)
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, accept, declare, publisher,
-                                    run, subscribe)
+                                    refuse, run, subscribe)
+from maglev_msgs_py.stamps import AheadLimit
 from maglev_msgs_py.types import Command, CommandHorizon
 from maglev_plant.rig import load_rig
 
@@ -41,6 +42,7 @@ class ControllerNode(Node):
         self.fault_reason = ''
         self.diag = Diagnostics(self)
         self.last_stamp = -1
+        self.ahead = AheadLimit(int(round(gains.period * 1e9)), int(c.MAX_AHEAD_S * 1e9))
         self.last_msg: bytes | None = None
         self.last_horizon: bytes | None = None
         self.count = self.rejected = self.duplicates = self.skipped_stale = 0
@@ -51,10 +53,18 @@ class ControllerNode(Node):
         """Every queued state is checked; after a stall only the newest valid one is
         answered (``skipped_stale``): answers to older samples would be stale."""
         valid = [s for s in (accept(self, state_from_wire, raw, 'state') for raw in raws)
-                 if s is not None]
+                 if s is not None and self._in_window(s)]
         if valid:
             self.skipped_stale += len(valid) - 1
             self._on_state(valid[-1])
+
+    def _in_window(self, s) -> bool:
+        """False (refused, counted) for a stamp far ahead of the newest, or negative."""
+        if self.ahead.ok(self.last_stamp, s.stamp_ns):
+            return True
+        refuse(self, 'state', f'stamp {s.stamp_ns} ns is more than {c.MAX_AHEAD_S:g} s ahead '
+               f'of the last ({self.last_stamp} ns), or negative')
+        return False
 
     def _on_state(self, s) -> None:
         if s.stamp_ns <= self.last_stamp:

@@ -8,7 +8,8 @@ from maglev_msgs_py import contract as c
 from maglev_msgs_py.convert import (innovation_to_wire, measurement_from_wire,
                                     sensor_status_to_msg, state_to_wire)
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, accept, declare, publisher,
-                                    run, subscribe)
+                                    refuse, run, subscribe)
+from maglev_msgs_py.stamps import AheadLimit
 from maglev_msgs_py.types import Innovation, SensorStatus, StateEstimate
 from maglev_plant.rig import load_rig
 
@@ -51,6 +52,7 @@ class ObserverNode(Node):
                   batch=True)
         self.diag = Diagnostics(self)
         self.last_stamp = -1
+        self.ahead = AheadLimit(self.period_ns, int(c.MAX_AHEAD_S * 1e9))
         self.last_msgs: tuple | None = None
         self.count = self.rejected = self.duplicates = self.gaps = self.skipped_stale = 0
         self.get_logger().info(f'observer: gains for rig {gains.rig_name!r} at '
@@ -67,6 +69,10 @@ class ObserverNode(Node):
         self.skipped_stale += max(0, len(valid) - 1)
 
     def _on_measurement(self, m, publish: bool = True) -> None:
+        if not self.ahead.ok(self.last_stamp, m.stamp_ns):
+            refuse(self, 'measurement', f'stamp {m.stamp_ns} ns is more than {c.MAX_AHEAD_S:g} s '
+                   f'ahead of the last ({self.last_stamp} ns), or negative')
+            return
         if m.stamp_ns <= self.last_stamp:
             self.duplicates += 1
             if m.stamp_ns == self.last_stamp and self.last_msgs:   # a resend: answer again

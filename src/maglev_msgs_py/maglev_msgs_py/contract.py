@@ -92,6 +92,19 @@ PARAMETER_EVENTS = Topic('/parameter_events', 'rcl_interfaces/msg/ParameterEvent
 
 RIG_TOPICS = (MEASUREMENT, STATE, INNOVATION, COMMAND, COMMAND_HORIZON, LOAD, TRUTH,
               SENSOR_STATUS)
+
+# A per-sample stream's stamps never jump further ahead than this [s]: a message stamped
+# beyond is refused (an observer would otherwise predict through years of samples)
+MAX_AHEAD_S = 2.0
+
+# Who may publish each topic: the node names of the graph (maglev_tools.graph names its
+# nodes so; tests/test_contract.py checks both agree). A node takes a topic only from the
+# publishers of these nodes in its own namespace (endpoint pinning, maglev_msgs_py.pinning).
+PLANT_NODES = ('plant_sim', 'hardware_driver')
+OWNERS = {MEASUREMENT.name: PLANT_NODES, CLOCK.name: PLANT_NODES, TRUTH.name: ('plant_sim',),
+          STATE.name: ('observer',), INNOVATION.name: ('observer',),
+          SENSOR_STATUS.name: ('observer',), COMMAND.name: ('controller',),
+          COMMAND_HORIZON.name: ('controller',), LOAD.name: ('injector',)}
 ALL_TOPICS = RIG_TOPICS + (DIAGNOSTICS, CLOCK, PARAMETER_EVENTS)
 
 

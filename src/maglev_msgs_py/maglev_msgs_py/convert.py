@@ -47,6 +47,7 @@ def _joint(stamp_ns: int, names: tuple[str, ...], values) -> JointState:
 
 
 def _values(msg: JointState, names: tuple[str, ...], what: str) -> np.ndarray:
+    _frame(msg, c.FRAME_ID, what)
     if len(msg.position) != len(names):
         raise InterfaceError(f'{what}: expected {len(names)} values {names}, got '
                              f'{len(msg.position)}')
@@ -60,6 +61,13 @@ def _finite(v: np.ndarray, names: tuple[str, ...], what: str) -> np.ndarray:
         bad = [n for n, x in zip(names, v) if not math.isfinite(x)]
         raise InterfaceError(f'{what}: non-finite value in {bad}')
     return v
+
+
+def _frame(msg, frame_id: str, what: str) -> None:
+    """The contract's frame id, or InterfaceError."""
+    if msg.header.frame_id != frame_id:
+        raise InterfaceError(f'{what}: frame_id {msg.header.frame_id!r}; the contract says '
+                             f'{frame_id!r}')
 
 
 def _deserialize(raw: bytes, msg_type, what: str):
@@ -173,6 +181,7 @@ def command_horizon_to_msg(h: CommandHorizon):
 
 def command_horizon_from_msg(msg) -> CommandHorizon:
     what = 'command_horizon'
+    _frame(msg, c.FRAME_ID, what)
     names = tuple(msg.joint_names)
     if names != c.COMMAND_CHANNELS:
         raise InterfaceError(f'{what}: joint_names {names} != {c.COMMAND_CHANNELS}')
@@ -287,6 +296,7 @@ def load_to_msg(w: Load) -> WrenchStamped:
 
 
 def load_from_msg(msg: WrenchStamped) -> Load:
+    _frame(msg, c.LOAD_FRAME_ID, 'load')
     f, t = msg.wrench.force, msg.wrench.torque
     return _load(stamp_to_ns(msg.header.stamp), (f.x, f.y, f.z, t.x, t.y, t.z))
 

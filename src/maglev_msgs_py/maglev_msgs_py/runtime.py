@@ -21,6 +21,7 @@ from rclpy.parameter import Parameter
 
 from . import contract, rtsched
 from .parent import die_with_parent
+from .pinning import Pins, SerializedTaker
 from .qos import profile
 
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
@@ -48,6 +49,7 @@ class HotGroup(CallbackGroup):
         super().__init__()
         self.batch: set[int] = set()          # subscription handles served in batches
         self.info: set[int] = set()           # handles whose callback takes (msg, info)
+        self.pins: Pins | None = None         # (endpoint pinning, maglev_msgs_py.pinning)
 
     def can_execute(self, entity) -> bool:
         return False
@@ -67,9 +69,13 @@ def subscribe(node: Node, msg_type, topic: contract.Topic, callback, raw: bool =
     ``batch`` (hot only): ``callback`` gets the list of every message queued at one wake-up
     (after a stall: a backlog, of which a node can check every one and use the newest).
     ``info`` (hot only, not with ``batch``): ``callback(msg, info)`` also gets the rmw
-    message info (``source_timestamp``, ``received_timestamp`` [ns, system clock]).
+    message info: ``source_timestamp`` [ns, system clock], ``publication_sequence_number``
+    and ``publisher_gid`` (16 bytes; rclpy's own take has no GID, so rcl is asked).
     The reader keeps the topic's ``reader_depth`` (a loop node: at most 1 s of backlog);
-    ``full_history``: the writers' whole history (the recorder)."""
+    ``full_history``: the writers' whole history (the recorder).
+    A hot subscription to a topic with an owner in ``contract.OWNERS`` (not with ``info``)
+    takes it only from that node's publishers in this node's namespace, unless the node's
+    parameter ``pin_publishers`` is false (:mod:`maglev_msgs_py.pinning`)."""
     group = _hot_group(node) if hot else None
     sub = node.create_subscription(
         msg_type, name or topic.name, callback, profile(topic, reader=not full_history),
@@ -79,7 +85,25 @@ def subscribe(node: Node, msg_type, topic: contract.Topic, callback, raw: bool =
         _hot_group(node).batch.add(sub.handle.pointer)
     if info:
         _hot_group(node).info.add(sub.handle.pointer)
+        _TAKES[sub.handle.pointer] = _info_take
+    elif hot and topic.name in contract.OWNERS and _pinning(node):
+        g = _hot_group(node)
+        if g.pins is None:
+            g.pins = Pins(lambda t: [(e.node_namespace, e.node_name, bytes(e.endpoint_gid))
+                                     for e in node.get_publishers_info_by_topic(t)])
+        resolved = sub.topic_name
+        g.pins.pin(resolved, node.get_namespace(), contract.OWNERS[topic.name])
+        _TAKES[sub.handle.pointer] = _pinned_take(g.pins, resolved, node)
     return sub
+
+
+def _pinning(node: Node) -> bool:
+    """The node's ``pin_publishers`` parameter (declared here on first use)."""
+    if not node.has_parameter('pin_publishers'):
+        node.declare_parameter('pin_publishers', True, ParameterDescriptor(
+            description='take each rig topic only from the publishers of the node that owns '
+                        'it (contract.OWNERS); false: from any publisher', read_only=True))
+    return bool(node.get_parameter('pin_publishers').value)
 
 
 def _hot_group(node: Node) -> 'HotGroup':
@@ -99,11 +123,11 @@ class Ticker:
         self.deadline, self.tick = deadline, tick
 
 
-def _serve_batch(s) -> None:
+def _serve_batch(s, take) -> None:
     """Take every queued message of ``s`` and give them to its callback as one list."""
     msgs = []
     while True:
-        got = s.handle.take_message(s.msg_type, s.raw)
+        got = take(s)
         if got is None:
             break
         msgs.append(got[0])
@@ -111,13 +135,71 @@ def _serve_batch(s) -> None:
         s.callback(msgs)
 
 
+_TAKER: list = []     # the process's SerializedTaker, once a pinned subscription exists
+_TAKES: dict[int, Callable] = {}   # subscription handle -> its pinned take
+
+
+def _pinned_take(pins: Pins, topic: str, node: Node):
+    """A take function for a pinned subscription: the next message from an owner, as
+    rclpy's take would give it ((msg,) ; raw bytes if the subscription is raw); messages
+    of other publishers are counted in ``pins`` and skipped."""
+    if not _TAKER:
+        _TAKER.append(SerializedTaker())
+    taker = _TAKER[0]
+    from rclpy.serialization import deserialize_message
+
+    def take(s):
+        while True:
+            got = taker.take(s.handle.pointer)
+            if got is None:
+                return None
+            data, gid = got[0], got[1]
+            if pins.accept(topic, gid):
+                return (data if s.raw else deserialize_message(data, s.msg_type),)
+            _log_foreign(node, pins)
+    return take
+
+
+def _info_take(s):
+    """(message, info with the publisher's GID) of the next message of ``s``; None."""
+    if not _TAKER:
+        _TAKER.append(SerializedTaker())
+    got = _TAKER[0].take(s.handle.pointer)
+    if got is None:
+        return None
+    from rclpy.serialization import deserialize_message
+    data, gid, source, seq = got
+    return (data if s.raw else deserialize_message(data, s.msg_type),
+            {'source_timestamp': source, 'publication_sequence_number': seq,
+             'publisher_gid': gid})
+
+
+def _log_foreign(node: Node, pins: Pins) -> None:
+    now = time.monotonic()
+    if now - _LAST_FOREIGN_LOG.get(id(node), -1e9) >= 1.0:
+        _LAST_FOREIGN_LOG[id(node)] = now
+        named = [f'{n} {k}' for k, n in pins.report().items()]
+        unknown = [f'{pins.unverified} from publishers not yet named by discovery'
+                   ] if pins.unverified else []
+        LoopLog(node).warn('rejected messages from publishers that do not own the topic: '
+                           + ', '.join(named + unknown))
+
+
+_LAST_FOREIGN_LOG: dict[int, float] = {}
+
+
+def _rclpy_take(s):
+    return s.handle.take_message(s.msg_type, s.raw)
+
+
 def serve_now(subscription) -> int:
     """Take every message queued on a hot ``subscription`` and run its callback, now (from
     a tick, e.g. to take a command that arrived while the tick was publishing); returns
     how many. Only from the spin loop's thread."""
     n = 0
+    take = _TAKES.get(subscription.handle.pointer, _rclpy_take)
     while True:
-        got = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+        got = take(subscription)
         if got is None:
             return n
         subscription.callback(got[0])
@@ -215,6 +297,7 @@ def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None
         stack.enter_context(ctx.handle)
         ws = _rclpy.WaitSet(len(hot), 0, 0, 0, 0, 0, ctx.handle)
         by_ptr = {s.handle.pointer: s for s in hot}
+        takes = {p: _TAKES[p] for p in by_ptr if p in _TAKES}   # pinned: their own take
         timeout_ns = int(service_period * 1e9)
         next_service = 0.0
         while ctx.ok() and not stop():
@@ -230,11 +313,12 @@ def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None
                 ws.wait(wait_ns)
                 for ptr in ws.get_ready_entities('subscription'):
                     s = by_ptr[ptr]
+                    take = takes.get(ptr, _rclpy_take)
                     if ptr in batch:
-                        _serve_batch(s)
+                        _serve_batch(s, take)
                         continue
                     while True:          # drain: every queued message of this topic
-                        got = s.handle.take_message(s.msg_type, s.raw)
+                        got = take(s)
                         if got is None:
                             break
                         if ptr in info:
@@ -298,12 +382,18 @@ def accept(node: Node, convert: Callable[[Any], Any], msg, what: str) -> Any:
     try:
         return convert(msg)
     except InterfaceError as exc:
-        node.rejected = getattr(node, 'rejected', 0) + 1
-        now = time.monotonic()      # throttled here: rclpy's own throttle looks up the
-        if now - _LAST_REJECT_LOG.get(id(node), -1e9) >= 1.0:   # caller first (LoopLog)
-            _LAST_REJECT_LOG[id(node)] = now
-            LoopLog(node).warn(f'rejected {what}: {exc} ({node.rejected} rejected so far)')
+        refuse(node, what, str(exc))
         return None
+
+
+def refuse(node: Node, what: str, reason: str) -> None:
+    """Count a message the node does not use (``node.rejected``, on /diagnostics) and log
+    why, throttled to one line a second."""
+    node.rejected = getattr(node, 'rejected', 0) + 1
+    now = time.monotonic()      # throttled here: rclpy's own throttle looks up the
+    if now - _LAST_REJECT_LOG.get(id(node), -1e9) >= 1.0:   # caller first (LoopLog)
+        _LAST_REJECT_LOG[id(node)] = now
+        LoopLog(node).warn(f'rejected {what}: {reason} ({node.rejected} rejected so far)')
 
 
 _LAST_REJECT_LOG: dict[int, float] = {}
@@ -370,6 +460,16 @@ class Diagnostics:
         return r
 
     def publish(self, level: bytes, message: str, **values: Any) -> None:
+        pins = getattr(self.node, '_maglev_hot_group', None)
+        pins = pins.pins if pins is not None else None
+        if pins is not None and pins.unverified:
+            pins.settle()
+        if pins is not None and (pins.rejected or pins.unverified):   # endpoint pinning
+            values['foreign_messages'] = sum(pins.rejected.values())
+            values['foreign_from'] = pins.report()
+            values['unverified_messages'] = pins.unverified
+            if pins.rejected and level == OK:
+                level = WARN
         st = DiagnosticStatus(level=level, name=self.name, message=message,
                               hardware_id=self.hardware_id,
                               values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])

@@ -24,7 +24,7 @@ from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
                                     command_horizon_from_wire, measurement_to_wire)
 from maglev_msgs_py.progress import write_progress
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, LoopLog, StopNode, accept,
-                                    declare, drain, publisher, run, subscribe)
+                                    declare, drain, publisher, refuse, run, subscribe)
 from maglev_msgs_py.types import Measurement
 
 from .latency import LoopLatency
@@ -171,6 +171,11 @@ class HardwareDriverNode(Node):
         cmd = accept(self, command_from_wire, raw, 'command')
         if cmd is None:
             return
+        newest = self.seq.k if self.seq.k is not None else -1
+        if not 0 <= int(round(cmd.stamp_ns / self.period_ns)) <= newest:
+            refuse(self, 'command', f'it answers a sample not measured yet (stamp '
+                   f'{cmd.stamp_ns} ns; the newest sample is {newest})')
+            return
         with self.lock:
             self.latency.answered(int(round(cmd.stamp_ns / self.period_ns)), now)
         self.answered += 1
@@ -192,7 +197,7 @@ class HardwareDriverNode(Node):
         if h is None or last is None or not last.enable or not len(h.dv):
             return
         k = int(round(h.stamp_ns / self.period_ns))
-        if k != self._last_k:
+        if k != self._last_k:        # also any stamp not measured yet: _last_k was checked
             return
         offs = h.offsets(self.period_ns)[:MAX_POINTS]
         self.cmd_seq += 1

@@ -28,8 +28,8 @@ from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
                                     measurement_to_wire, truth_to_wire)
 from maglev_msgs_py.progress import write_progress
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, LoopLog, StopNode, Ticker,
-                                    accept, declare, drain, publisher, run, serve_now, set_ticker,
-                                    subscribe)
+                                    accept, declare, drain, publisher, refuse, run, serve_now,
+                                    set_ticker, subscribe)
 from maglev_msgs_py.types import Measurement, Truth
 
 from .latency import LoopLatency
@@ -119,6 +119,8 @@ class PlantSimNode(Node):
         self.load_now = np.zeros(2)
         self.rejected = 0
         self.published = 0
+        self.loads_clamped = 0                # loads beyond the rig maximum, clamped
+        self.load_limit = np.array([self.rig.limits.max_force, self.rig.limits.max_torque])
         self.missing_samples = 0
         self.started = False
         self.finished = False
@@ -186,6 +188,9 @@ class PlantSimNode(Node):
         if cmd is None:
             return
         k = int(round(cmd.stamp_ns / self.sim.period_ns))
+        if not 0 <= k <= self.sim.k:      # no answer to a sample not measured yet
+            refuse(self, 'command', f'it answers sample {k}, the newest is {self.sim.k}')
+            return
         with self.lock:
             self.latency.answered(k, now)
             self.pacer.command(cmd.stamp_ns, cmd.dv, None if self.paced else self.sim.k)
@@ -195,6 +200,10 @@ class PlantSimNode(Node):
     def _on_horizon(self, raw: bytes) -> None:
         h = accept(self, command_horizon_from_wire, raw, 'command_horizon')
         if h is None:
+            return
+        k = int(round(h.stamp_ns / self.sim.period_ns))
+        if not 0 <= k <= self.sim.k:
+            refuse(self, 'command_horizon', f'predicted at sample {k}, the newest is {self.sim.k}')
             return
         with self.lock:
             self.pacer.horizon(h.stamp_ns, h.offsets(self.sim.period_ns), h.dv)
@@ -211,8 +220,18 @@ class PlantSimNode(Node):
         if w is None:
             return
         k = int(round(w.stamp_ns / self.sim.period_ns))
+        if k < 0 or k * self.sim.period > self.sim.k * self.sim.period + 1.0:   # at most 1 s ahead (the injector's
+            refuse(self, 'load', f'it applies from sample {k}, the newest is {self.sim.k}')
+            return                                       # /clock lags by clock_divider)
+        load = np.clip([w.force_y, w.torque_z], -self.load_limit, self.load_limit)
+        if np.any(load != (w.force_y, w.torque_z)):      # the rig cannot apply more
+            self.loads_clamped += 1
+            if self.loads_clamped == 1 or self.loads_clamped % 1000 == 0:
+                LoopLog(self).warn(f'load ({w.force_y:g} N, {w.torque_z:g} N*m) beyond the '
+                                   f'rig maximum (limits.max_force/max_torque): applied '
+                                   f'({load[0]:g}, {load[1]:g}); {self.loads_clamped} clamped')
         with self.lock:
-            self.load_now = np.array([w.force_y, w.torque_z])
+            self.load_now = load
             if self.mode == 'lockstep':
                 self.loads[k] = self.load_now
             if self.paced:
@@ -352,7 +371,7 @@ class PlantSimNode(Node):
                           horizon_longest_run=h.horizon_longest,
                           watchdog=('tripped at tick %d' % h.tripped_at) if h.tripped else 'ok',
                           newest_command_sample=h.newest_k if h.newest_k is not None else -1,
-                          rejected_messages=self.rejected, touchdowns=self.sim.touchdowns,
+                          rejected_messages=self.rejected, loads_clamped=self.loads_clamped, touchdowns=self.sim.touchdowns,
                           touching=self.sim.touching, measurements_missing=self.missing_samples,
                           resends=self._resends, simulator_overruns=ov.count,
                           simulator_overrun_longest_ms=f'{ov.longest_ns / 1e6:.1f}',

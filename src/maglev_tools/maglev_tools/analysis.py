@@ -126,8 +126,9 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
     summary, timing, faults = Summary(rig), Timing(int(round(rig.period * 1e9))), Faults()
     joiner = Joiner(rig)
     seen = LoopStalls(int(round(rig.period * 1e9)))
+    guard = StampGuard()
     for blk in _blocks(source(), joiner, lambda cols: (timing.feed_columns(cols),
-                                                      faults.feed_columns(cols))):
+                                                      faults.feed_columns(cols)), guard):
         summary.feed(blk.series)
         timing.feed_block(blk)
         seen.feed_block(blk)
@@ -154,6 +155,8 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
     if stalls.exists():            # beside the bag in a run folder (`maglev run` realtime)
         metrics['stalls'] = stall_summary(read_stalls(stalls))
     bag.warnings.extend(joiner.warnings())
+    if guard.warning():
+        bag.warnings.append(guard.warning())
     return {'bag': str(bag.path), 'context': {k: v for k, v in bag.context.items()
                                             if k in ('rig_name', 'scenario_name', 'mode',
                                                      'rate_hz', 'seed', 'plant', 'version')},
@@ -163,19 +166,59 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
 
 def recorder_losses(text: str) -> dict[str, Any]:
     """The recorder's ``recorder_lost`` record (bag metadata, JSON) by topic short name:
-    ``lost`` (None for a topic with several writers) and ``before_first``."""
+    ``lost`` (None for a topic with several writers), ``before_first``, and ``foreign``
+    (messages of publishers that do not own the topic, by node: kept on TOPIC/foreign)."""
     import json
     try:
         data = json.loads(text)
         short = lambda d: {k.rsplit('/', 1)[-1]: v for k, v in (d or {}).items()}  # noqa: E731
-        return {'lost': short(data.get('lost')), 'before_first': short(data.get('before_first'))}
+        return {'lost': short(data.get('lost')), 'before_first': short(data.get('before_first')),
+                'foreign': short(data.get('foreign'))}
     except (ValueError, AttributeError):
-        return {'lost': {}, 'before_first': {}, 'unreadable': str(text)[:200]}
+        return {'lost': {}, 'before_first': {}, 'foreign': {}, 'unreadable': str(text)[:200]}
 
 
-def _blocks(chunks, joiner, on_columns):
+class StampGuard:
+    """Leaves out messages stamped outside the run: earlier than an hour before, or later
+    than 30 days after, the median measurement stamp of the first chunk (an absurd stamp
+    would otherwise make the per-sample bookkeeping allocate for years of samples). Counts
+    what it left out, per topic, for a warning."""
+
+    BEFORE_NS, AFTER_NS = 3600 * 10**9, 30 * 86400 * 10**9
+
+    def __init__(self) -> None:
+        self.ref: int | None = None
+        self.dropped: dict[str, int] = {}
+
+    def filter(self, cols: dict) -> dict:
+        m = cols.get(c.MEASUREMENT.name)
+        if self.ref is None and m is not None and len(m.stamp_ns):
+            self.ref = int(np.median(m.stamp_ns))
+        if self.ref is None:
+            return cols
+        out = {}
+        for key, col in cols.items():
+            if col is not None and len(col.stamp_ns):
+                ok = ((col.stamp_ns >= self.ref - self.BEFORE_NS)
+                      & (col.stamp_ns <= self.ref + self.AFTER_NS))
+                if not ok.all():
+                    self.dropped[key] = self.dropped.get(key, 0) + int((~ok).sum())
+                    col = col.select(ok)
+            out[key] = col
+        return out
+
+    def warning(self) -> str | None:
+        if not self.dropped:
+            return None
+        return ('messages stamped outside the run left out (not a sample of it): '
+                + ', '.join(f'{n} {k}' for k, n in self.dropped.items()))
+
+
+def _blocks(chunks, joiner, on_columns, guard: StampGuard | None = None):
     """Blocks of aligned samples from per-chunk columns."""
+    guard = guard or StampGuard()
     for cols in chunks:
+        cols = guard.filter(cols)
         on_columns(cols)
         joiner.add(cols)
         blk = joiner.take()

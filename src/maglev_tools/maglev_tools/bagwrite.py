@@ -26,6 +26,7 @@ from rosbags.typesys import Stores, get_typestore
 from maglev_msgs_py.contract import QosSpec
 
 CONTEXT_FILE = 'run_context.yaml'
+FOREIGN_SUFFIX = '/foreign'   # TOPIC/foreign: messages of publishers that do not own TOPIC
 CHUNK_LIMIT = 2 ** 20      # rosbags closes a chunk past this many bytes (pinned version)
 _PUBLISH_TIME_AT = 1 + 8 + 2 + 4 + 8   # message record: op, length, channel, sequence, log
 
@@ -103,6 +104,7 @@ class BagWriter:
         self.flush_interval = flush_interval
         self.counts: dict[str, int] = {t: 0 for t, _, _ in topics}
         self.sequence = SequenceGaps()      # what the recorder never got (sequence numbers)
+        self.foreign: dict[str, dict[str, int]] = {}   # topic -> foreign node -> messages
         self._writer: Writer | None = None
         self._conns = {}
         self._last_flush = time.monotonic()
@@ -139,6 +141,23 @@ class BagWriter:
         if time.monotonic() - self._last_flush > self.flush_interval:
             self.flush()
 
+    def write_foreign(self, topic: str, node: str, receive_ns: int, data: bytes,
+                      send_ns: int | None = None) -> None:
+        """A message of ``topic`` from ``node``, which does not own it (endpoint pinning):
+        kept apart, on ``TOPIC/foreign`` (not a contract topic: the analysis leaves it out),
+        and counted by node."""
+        key = f'{topic}{FOREIGN_SUFFIX}'
+        if key not in self._conns:
+            base = self._conns[topic]
+            self._conns[key] = self._writer.add_connection(
+                key, base.msgtype, typestore=get_typestore(Stores.ROS2_JAZZY))
+        write_message(self._writer, self._conns[key], receive_ns, data, send_ns)
+        by_node = self.foreign.setdefault(topic, {})
+        by_node[node] = by_node.get(node, 0) + 1
+        self.counts[key] = self.counts.get(key, 0) + 1
+        if time.monotonic() - self._last_flush > self.flush_interval:
+            self.flush()
+
     def flush(self) -> None:
         """Put everything received so far on disk (closes the pending MCAP chunk)."""
         storage = self._writer.storage   # rosbags' McapWriter (pinned version, tested)
@@ -152,6 +171,7 @@ class BagWriter:
             return
         self._writer.set_custom_data('recorder_counts', json.dumps(self.counts))
         self._writer.set_custom_data('recorder_lost', json.dumps(
-            {'lost': self.sequence.lost, 'before_first': self.sequence.before_first}))
+            {'lost': self.sequence.lost, 'before_first': self.sequence.before_first,
+             'foreign': self.foreign}))
         self._writer.close()
         self._writer = None

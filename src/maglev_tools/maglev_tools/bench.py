@@ -280,10 +280,11 @@ def synthetic_bag(path: Path, minutes: float) -> int:
 
 
 def offline_bag(path: Path, rig, res, n: int, context: dict[str, str],
-                drop=None) -> int:
+                drop=None, extra=None) -> int:
     """Write ``n`` samples of the offline result ``res`` (tiled) as a rig bag, each topic's
     messages numbered 1, 2, ... as its publisher would; ``drop(topic, k)`` True: sample k
-    of that topic was published but never reached the recorder (its number is skipped)."""
+    of that topic was published but never reached the recorder (its number is skipped);
+    ``extra(k)``: more (topic, raw CDR) to write after sample k, as another publisher's."""
     import yaml
     from maglev_msgs_py import contract as c
     from .bagread import STORE
@@ -309,6 +310,7 @@ def offline_bag(path: Path, rig, res, n: int, context: dict[str, str],
             'geometry_msgs/msg/WrenchStamped')
     topics = [(c.resolve(t), t.msgtype, t.qos) for t in (c.MEASUREMENT, c.STATE, c.COMMAND,
                                                           c.LOAD, c.TRUTH)]
+    others: dict[str, int] = {}
     with BagWriter(path, topics, ctx, 5.0) as w:
         for k in range(n):
             j = k % len(res.t)
@@ -321,6 +323,9 @@ def offline_bag(path: Path, rig, res, n: int, context: dict[str, str],
                     joint(st, c.TRUTH.channels, res.truth[j]))):
                 if drop is None or not drop(topic, k):
                     w.write(topic, st, bytes(raw), seq=k + 1)
+            for topic, raw in (extra(k) if extra is not None else ()):
+                others[topic] = others.get(topic, 0) + 1       # its own numbers: 1, 2, ...
+                w.write(topic, st, bytes(raw), seq=others[topic])
     return n
 
 

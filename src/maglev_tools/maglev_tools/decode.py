@@ -17,7 +17,28 @@ def _ns(t) -> int:
 
 
 def decoder_for(conn, key: str, mode: str = 'generic') -> Callable[[bytes, int], Any]:
-    """Function ``(raw, receive_ns) -> row`` for one connection."""
+    """Function ``(raw, receive_ns) -> row`` for one connection; the row is None for bytes
+    that do not decode as the connection's type (anything can be in a bag)."""
+    fn = _decoder_for(conn, key, mode)
+
+    def safe(raw, t):
+        try:
+            return fn(raw, t)
+        except Exception:      # rosbags raises several types for bytes it cannot read
+            return None
+    return fn if (key in _JOINT and mode == 'fast') else safe
+
+
+def _undecodable(key: str, rows: list, out) -> list:
+    """``rows`` without the None of messages that did not decode (counted in a warning)."""
+    good = [r for r in rows if r is not None]
+    if len(good) < len(rows):
+        out.warnings.append(f'{key}: {len(rows) - len(good)} messages that do not decode '
+                            f'skipped')
+    return good
+
+
+def _decoder_for(conn, key: str, mode: str) -> Callable[[bytes, int], Any]:
     from .bagread import STORE
     des = STORE.deserialize_cdr
     msgtype = conn.msgtype
@@ -56,6 +77,8 @@ def decoder_for(conn, key: str, mode: str = 'generic') -> Callable[[bytes, int],
 def assemble(key: str, rows: list, out) -> Any:
     """Rows of one topic into :class:`~maglev_tools.bagread.Columns` (or diagnostics)."""
     from .bagread import Columns
+    if not isinstance(rows, FastRows):
+        rows = _undecodable(key, rows, out)
     if key == c.DIAGNOSTICS.name:
         for t, st, statuses in rows:
             for s in statuses:
@@ -150,7 +173,7 @@ def _assemble_fast(key: str, rows, out):
         return _finite(Columns(key, names, rx, st, pos), out)
     generic = decoder_for(_Conn('sensor_msgs/msg/JointState'), key)
     fast = [(t, s_, names, p) for rx, st, pos in rows.parts for t, s_, p in zip(rx, st, pos)]
-    slow = [generic(raw, t) for t, raw in rows.misfits]
+    slow = _undecodable(key, [generic(raw, t) for t, raw in rows.misfits], out)
     return assemble(key, sorted(fast + slow, key=lambda r: r[0]), out)
 
 

@@ -334,6 +334,11 @@ def format_summary(m: dict[str, Any]) -> str:
             'lost ' + ', '.join(f'{v} {k}' for k, v in lost.items()) if lost else
             'nothing lost') + ('; missed before its first message: ' + ', '.join(
                 f'{v} {k}' for k, v in late.items()) if late else ''))
+        foreign = [f'{n} {topic} from {node}' for topic, by in (rec.get('foreign') or {}).items()
+                   for node, n in by.items()]
+        if foreign:
+            lines.append('  FOREIGN publishers (not the topic\'s owner; refused by the nodes, '
+                         'kept apart in the bag as TOPIC/foreign): ' + ', '.join(foreign))
     if (tm.get('commands') or {}).get('on_horizon'):
         lines.append(f'  ran on the command horizon: {tm["commands"]["on_horizon"]} ticks, the '
                      f'longest run {tm.get("horizon_longest_run", "?")} ticks')

@@ -20,10 +20,11 @@ from rclpy.signals import SignalHandlerOptions
 
 from maglev_msgs_py import contract as c
 from maglev_msgs_py.parent import die_with_parent
+from maglev_msgs_py.pinning import Pins
 from maglev_msgs_py.runtime import (OK, WARN, Diagnostics, declare, leave_realtime,
                                     localhost_default, spin, subscribe)
 
-from .bagwrite import BagWriter
+from .bagwrite import FOREIGN_SUFFIX, BagWriter
 
 
 def msg_class(msgtype: str):
@@ -53,6 +54,15 @@ class RecorderNode(Node):
         ns = self.get_namespace()
         topics = [(c.resolve(t, ns), t.msgtype, t.qos) for t in c.ALL_TOPICS]
         self.bag = BagWriter(out, topics, context, flush).open()
+        # who owns each rig topic: their messages are the record, the rest is kept apart
+        self.pins = Pins(lambda t: [(e.node_namespace, e.node_name, bytes(e.endpoint_gid))
+                                    for e in self.get_publishers_info_by_topic(t)])
+        if declare(self, 'pin_publishers', True, 'keep messages of publishers that do not '
+                   'own a rig topic (contract.OWNERS) apart, on TOPIC/foreign; false: record '
+                   'every publisher\'s messages on the topic itself'):
+            for t, (topic, _, _) in zip(c.ALL_TOPICS, topics):
+                if t.name in c.OWNERS:
+                    self.pins.pin(topic, ns, c.OWNERS[t.name])
         self.subs = {}
         for t, (topic, msgtype, _) in zip(c.ALL_TOPICS, topics):
             self.subs[t.name] = subscribe(self, msg_class(msgtype), t,
@@ -69,13 +79,19 @@ class RecorderNode(Node):
     def _cb(self, topic: str, counted: bool):
         """``counted``: a topic with one writer in the graph, whose sequence numbers tell
         what the recorder never got (the rig's topics and /clock)."""
+        pinned = topic in self.pins.owners
+
         def cb(data: bytes, info: dict) -> None:
             self.last_rx = time.monotonic()
             if self.failure:
                 return
+            send = int(info.get('source_timestamp') or 0) or None
             try:
-                self.bag.write(topic, time.time_ns(), data,
-                               int(info.get('source_timestamp') or 0) or None,
+                if pinned and not self.pins.accept(topic, info['publisher_gid']):
+                    node = self.pins.foreign[topic].get(info['publisher_gid'], 'unverified')
+                    self.bag.write_foreign(topic, node, time.time_ns(), data, send)
+                    return
+                self.bag.write(topic, time.time_ns(), data, send,
                                (int(info.get('publication_sequence_number') or 0) or None)
                                if counted else None)
             except OSError as exc:
@@ -108,9 +124,17 @@ class RecorderNode(Node):
     def _report(self) -> None:
         self._check_disk()
         lost = sum(v or 0 for v in self.bag.sequence.lost.values())
-        self.diag.publish(WARN if lost else OK, f'{sum(self.bag.counts.values())} messages',
-                          lost=lost,
-                          **{k.rsplit('/', 1)[-1]: v for k, v in self.bag.counts.items()})
+        foreign = sum(n for by in self.bag.foreign.values() for n in by.values())
+        self.diag.publish(WARN if lost or foreign else OK,
+                          f'{sum(self.bag.counts.values())} messages',
+                          lost=lost, foreign_messages=foreign,
+                          **{_short(k): v for k, v in self.bag.counts.items()})
+
+
+def _short(topic: str) -> str:
+    """'/maglev/state' -> 'state', '/maglev/state/foreign' -> 'state/foreign'."""
+    parts = topic.rsplit('/', 2)
+    return '/'.join(parts[-2:]) if topic.endswith(FOREIGN_SUFFIX) else parts[-1]
 
 
 def main(args=None) -> int:
