@@ -21,9 +21,10 @@ UNPINNED = [f'{n}.pin_publishers=false' for n in ('recorder', 'plant_sim', 'obse
                                                    'controller', 'injector')]
 
 
-def _run_with_rogue(tmp_path, rogue_args=(), params=()):
-    """A 30 s lockstep run with the rogue publishing once the run is 1 s in: (exit code,
-    stdout, stderr, the bag's BagData, each node's newest diagnostics values)."""
+def _run_with_rogue(tmp_path, rogue_args=(), params=(), rogues=None):
+    """A 30 s lockstep run with the rogue publishing once the run is 1 s in (``rogues``:
+    several rogue runs one after the other, each with its arguments): (exit code, stdout,
+    stderr, the bag's BagData, each node's newest diagnostics values)."""
     out, env = tmp_path / 'run', fresh_env()
     # 30 s: the nodes report rejections with their diagnostics every 1000 samples, so the
     # run must go on after the rogue has sent. Lockstep runs ~1.5x real time, and a cold
@@ -36,9 +37,10 @@ def _run_with_rogue(tmp_path, rogue_args=(), params=()):
         log = out / 'logs' / 'plant_sim.log'
         wait_for(lambda: log.exists() and 'progress 1000' in log.read_text(), 120,
                  what='one simulated second')
-        rogue = subprocess.run([sys.executable, str(HERE / 'rogue.py'), *rogue_args], env=env,
-                               capture_output=True, text=True, timeout=60)
-        assert rogue.returncode == 0, rogue.stdout + rogue.stderr
+        for args in (rogues or [rogue_args]):
+            rogue = subprocess.run([sys.executable, str(HERE / 'rogue.py'), *args], env=env,
+                                   capture_output=True, text=True, timeout=60)
+            assert rogue.returncode == 0, rogue.stdout + rogue.stderr
         stdout, stderr = run.communicate(timeout=180)
     finally:
         if run.poll() is None:
@@ -87,14 +89,14 @@ def test_with_pinning_off_every_field_is_still_checked(tmp_path):
     assert np.isfinite(m.values).all()
 
 
-@pytest.mark.parametrize('rogue_args', [(), ('--valid',)], ids=['broken', 'valid'])
-def test_a_foreign_publisher_is_refused_by_every_node_and_named(tmp_path, rogue_args):
+def test_a_foreign_publisher_is_refused_by_every_node_and_named(tmp_path):
     """Endpoint pinning (on by default): messages on the rig topics from a node that does
     not own them, broken or valid-looking (an absurd stamp, the sensor-fault flag, a 1e6 N
     load, a full-scale command), are refused before they are read, counted by topic and
     node, and kept apart in the bag; the run is untouched and its record complete."""
     from faults.rogue import N_PER_TOPIC
-    rc, stdout, stderr, bag, last = _run_with_rogue(tmp_path, rogue_args)
+    rc, stdout, stderr, bag, last = _run_with_rogue(tmp_path, rogues=[(), ('--valid',)])
+    N = 2 * N_PER_TOPIC                       # broken ones, then valid-looking ones
     assert rc == 0, stdout + stderr
     assert 'levitated ......... yes' in stdout and 'zero power ........ yes' in stdout
     assert 'record ............ complete' in stdout
@@ -103,11 +105,11 @@ def test_a_foreign_publisher_is_refused_by_every_node_and_named(tmp_path, rogue_
             'maglev/controller': ('state', 'sensor_status')}
     for node, topics in want.items():
         v = last[node]
-        assert v['foreign_messages'] == str(N_PER_TOPIC * len(topics)), (node, v)
-        assert v['foreign_from'] == str({f'{t} from /maglev/rogue': N_PER_TOPIC
+        assert v['foreign_messages'] == str(N * len(topics)), (node, v)
+        assert v['foreign_from'] == str({f'{t} from /maglev/rogue': N
                                          for t in sorted(topics)}), (node, v)
         assert v.get('rejected_messages', '0') == '0'        # never read: no field error
-    assert bag.counts['/maglev/command/foreign'] == N_PER_TOPIC
+    assert bag.counts['/maglev/command/foreign'] == N
     assert last['maglev/plant_sim']['touchdowns'] == '0'
     assert last['maglev/plant_sim']['watchdog'] == 'ok'
 
