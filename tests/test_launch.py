@@ -103,7 +103,7 @@ def test_bad_compositions_are_refused_with_the_choices(tmp_path, names):
 
 
 def test_one_run_per_domain_and_namespace(monkeypatch, tmp_path):
-    from maglev_tools.bringup import RunError, claim_graph
+    from maglev_tools.occupied import OccupiedError as RunError, claim_graph
     held = claim_graph(77, '/maglev')
     with pytest.raises(RunError, match='ROS_DOMAIN_ID=77 and namespace /maglev'):
         claim_graph(77, '/maglev')
@@ -122,7 +122,7 @@ def test_one_run_per_domain_and_namespace(monkeypatch, tmp_path):
 def test_the_domain_is_the_one_rcl_reads(tmp_path):
     """ROS_DOMAIN_ID is read by rcl as C's strtoul(base 0): the run's lock is keyed by
     that number, asked of rcl with the nodes' own environment."""
-    from maglev_tools.bringup import occupancy, start_occupancy_check
+    from maglev_tools.occupied import occupancy, start_occupancy_check
     from rosgraph import fresh_env
     env = fresh_env()
     n = int(env['ROS_DOMAIN_ID'])

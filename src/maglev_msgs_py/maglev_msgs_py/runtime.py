@@ -21,7 +21,9 @@ from rclpy.parameter import Parameter
 
 from . import contract, rtsched
 from .parent import die_with_parent
-from .pinning import Pins, SerializedTaker
+from .looplog import LoopLog
+from .pinning import Pins
+from .takes import TAKES, info_take, pinned_take, take_for
 from .qos import profile
 
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
@@ -85,7 +87,7 @@ def subscribe(node: Node, msg_type, topic: contract.Topic, callback, raw: bool =
         _hot_group(node).batch.add(sub.handle.pointer)
     if info:
         _hot_group(node).info.add(sub.handle.pointer)
-        _TAKES[sub.handle.pointer] = _info_take
+        TAKES[sub.handle.pointer] = info_take
     elif hot and topic.name in contract.OWNERS and _pinning(node):
         g = _hot_group(node)
         if g.pins is None:
@@ -93,7 +95,7 @@ def subscribe(node: Node, msg_type, topic: contract.Topic, callback, raw: bool =
                                      for e in node.get_publishers_info_by_topic(t)])
         resolved = sub.topic_name
         g.pins.pin(resolved, node.get_namespace(), contract.OWNERS[topic.name])
-        _TAKES[sub.handle.pointer] = _pinned_take(g.pins, resolved, node)
+        TAKES[sub.handle.pointer] = pinned_take(g.pins, resolved, node)
     return sub
 
 
@@ -135,69 +137,12 @@ def _serve_batch(s, take) -> None:
         s.callback(msgs)
 
 
-_TAKER: list = []     # the process's SerializedTaker, once a pinned subscription exists
-_TAKES: dict[int, Callable] = {}   # subscription handle -> its pinned take
-
-
-def _pinned_take(pins: Pins, topic: str, node: Node):
-    """A take function for a pinned subscription: the next message from an owner, as
-    rclpy's take would give it ((msg,) ; raw bytes if the subscription is raw); messages
-    of other publishers are counted in ``pins`` and skipped."""
-    if not _TAKER:
-        _TAKER.append(SerializedTaker())
-    taker = _TAKER[0]
-    from rclpy.serialization import deserialize_message
-
-    def take(s):
-        while True:
-            got = taker.take(s.handle.pointer)
-            if got is None:
-                return None
-            data, gid = got[0], got[1]
-            if pins.accept(topic, gid):
-                return (data if s.raw else deserialize_message(data, s.msg_type),)
-            _log_foreign(node, pins)
-    return take
-
-
-def _info_take(s):
-    """(message, info with the publisher's GID) of the next message of ``s``; None."""
-    if not _TAKER:
-        _TAKER.append(SerializedTaker())
-    got = _TAKER[0].take(s.handle.pointer)
-    if got is None:
-        return None
-    from rclpy.serialization import deserialize_message
-    data, gid, source, seq = got
-    return (data if s.raw else deserialize_message(data, s.msg_type),
-            {'source_timestamp': source, 'publication_sequence_number': seq,
-             'publisher_gid': gid})
-
-
-def _log_foreign(node: Node, pins: Pins) -> None:
-    now = time.monotonic()
-    if now - _LAST_FOREIGN_LOG.get(id(node), -1e9) >= 1.0:
-        _LAST_FOREIGN_LOG[id(node)] = now
-        named = [f'{n} {k}' for k, n in pins.report().items()]
-        unknown = [f'{pins.unverified} from publishers not yet named by discovery'
-                   ] if pins.unverified else []
-        LoopLog(node).warn('rejected messages from publishers that do not own the topic: '
-                           + ', '.join(named + unknown))
-
-
-_LAST_FOREIGN_LOG: dict[int, float] = {}
-
-
-def _rclpy_take(s):
-    return s.handle.take_message(s.msg_type, s.raw)
-
-
 def serve_now(subscription) -> int:
     """Take every message queued on a hot ``subscription`` and run its callback, now (from
     a tick, e.g. to take a command that arrived while the tick was publishing); returns
     how many. Only from the spin loop's thread."""
     n = 0
-    take = _TAKES.get(subscription.handle.pointer, _rclpy_take)
+    take = take_for(subscription)
     while True:
         got = take(subscription)
         if got is None:
@@ -297,7 +242,7 @@ def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None
         stack.enter_context(ctx.handle)
         ws = _rclpy.WaitSet(len(hot), 0, 0, 0, 0, 0, ctx.handle)
         by_ptr = {s.handle.pointer: s for s in hot}
-        takes = {p: _TAKES[p] for p in by_ptr if p in _TAKES}   # pinned: their own take
+        takes = {p: take_for(s) for p, s in by_ptr.items()}   # pinned: through rcl
         timeout_ns = int(service_period * 1e9)
         next_service = 0.0
         while ctx.ok() and not stop():
@@ -313,7 +258,7 @@ def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None
                 ws.wait(wait_ns)
                 for ptr in ws.get_ready_entities('subscription'):
                     s = by_ptr[ptr]
-                    take = takes.get(ptr, _rclpy_take)
+                    take = takes[ptr]
                     if ptr in batch:
                         _serve_batch(s, take)
                         continue
@@ -339,39 +284,6 @@ def drain(publishers, timeout: float = 2.0) -> bool:
     lagging reader such as the recorder. True if all were acknowledged."""
     from rclpy.duration import Duration
     return all([p.wait_for_all_acked(Duration(seconds=timeout)) for p in publishers])
-
-
-class LoopLog:
-    """The node's logger for the loop's own path (a tick, a frame): the same rcutils output,
-    without rclpy's caller lookup. rclpy finds a log call's caller with
-    ``inspect.getframeinfo``, which reads source lines (``os.stat``, ``realpath``): several
-    ms per call on a busy machine, and the stall detector caught the plant's spin thread
-    there (``exists``, ``checkcache``, ``_joinrealpath``) in 10 of 28 stalls. Here the caller
-    comes from ``sys._getframe``. No throttling: call it where a message is rare or paced
-    (progress once per second, one line per overrun)."""
-
-    def __init__(self, node: Node) -> None:
-        from rclpy.impl.implementation_singleton import rclpy_implementation
-        from rclpy.logging import LoggingSeverity
-        self._log_c = rclpy_implementation.rclpy_logging_rcutils_log
-        self.logger = node.get_logger()
-        self.name = self.logger.name
-        self._sev = LoggingSeverity
-
-    def _log(self, severity, message: str) -> None:
-        if self.logger.is_enabled_for(severity):
-            f = sys._getframe(2)
-            self._log_c(severity, self.name, message, f.f_code.co_name, f.f_code.co_filename,
-                        f.f_lineno)
-
-    def info(self, message: str) -> None:
-        self._log(self._sev.INFO, message)
-
-    def warn(self, message: str) -> None:
-        self._log(self._sev.WARN, message)
-
-    def error(self, message: str) -> None:
-        self._log(self._sev.ERROR, message)
 
 
 def accept(node: Node, convert: Callable[[Any], Any], msg, what: str) -> Any:

@@ -24,6 +24,7 @@ from maglev_msgs_py.progress import read_progress
 
 from .completeness import EXIT_INCOMPLETE
 from .graph import COMPOSE_DEFAULT, PROGRESS_FILE, NodeSpec, RunOptions, describe
+from .occupied import claim_graph, occupancy, refuse_occupied, start_occupancy_check
 
 MIN_FREE_BYTES = 200 * 2 ** 20
 FAIL_GRACE = 2.0   # s the rest keeps running after a node died: the plant's watchdog trips
@@ -322,70 +323,6 @@ class Graph:
     def progress(self) -> int:
         """The newest sample the plant side reported (its progress file)."""
         return read_progress(self.plan.run_dir / PROGRESS_FILE)
-
-
-LOCK_DIR = Path('/dev/shm') if Path('/dev/shm').is_dir() else Path('/tmp')
-
-
-def claim_graph(domain: int, namespace: str):
-    """One `maglev run` per DDS domain and namespace on this machine: two graphs with the
-    same topic names would exchange samples (a plant taking another run's commands).
-    The lock lives in a fixed place (/dev/shm, where Fast DDS's shared memory is; not
-    TMPDIR) and is keyed by the domain id as rcl reads it (:mod:`.occupied`), so no change
-    of the caller's environment gets round it. Returns the open lock file (held until the
-    process exits); RunError if taken."""
-    import fcntl
-    path = LOCK_DIR / f'maglev-run-domain{int(domain)}{namespace.replace("/", "_")}.lock'
-    fh = open(path, 'a+')
-    try:
-        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        fh.seek(0)
-        other = fh.read().strip() or '?'
-        fh.close()
-        raise RunError(f'another maglev run (pid {other}) uses ROS_DOMAIN_ID={domain} and '
-                       f'namespace {namespace}: its nodes would answer ours. Wait for it, '
-                       f'or give this run another --namespace or ROS_DOMAIN_ID') from None
-    fh.seek(0)
-    fh.truncate()
-    fh.write(str(os.getpid()))
-    fh.flush()
-    return fh
-
-
-def start_occupancy_check(env: dict[str, str], namespace: str) -> subprocess.Popen:
-    """Ask the DDS graph the nodes will join who is on our topics already
-    (:mod:`maglev_tools.occupied`), in the background while the run is prepared."""
-    return subprocess.Popen([sys.executable, '-m', 'maglev_tools.occupied', namespace],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def occupancy(check: subprocess.Popen) -> tuple[int, list[str]]:
-    """(domain id, what is on our topics) from :func:`start_occupancy_check`."""
-    import json
-    try:
-        out, err = check.communicate(timeout=60)
-        answer = json.loads(out)
-        return int(answer['domain']), list(answer['found'])
-    except subprocess.TimeoutExpired:
-        check.kill()
-        check.wait()
-        raise RunError('the check of the ROS graph for other nodes on our topics '
-                       '(maglev_tools.occupied) did not answer within 60 s') from None
-    except (ValueError, KeyError, TypeError):
-        raise RunError(f'the check of the ROS graph for other nodes on our topics '
-                       f'(maglev_tools.occupied) failed: {err.strip()[-500:]}') from None
-
-
-def refuse_occupied(domain: int, found: list[str], namespace: str) -> None:
-    """RunError naming what is on our topics already, if anything."""
-    if found:
-        raise RunError(f'ROS_DOMAIN_ID={domain} already has nodes on this run\'s topics '
-                       f'({namespace}): ' + '; '.join(found[:8])
-                       + ('; ...' if len(found) > 8 else '') + '. They would exchange '
-                       'samples with this run (a run killed without its nodes, a launch, a '
-                       'node started by hand): stop them, or use another --namespace or '
-                       'ROS_DOMAIN_ID')
 
 
 def run(o: RunOptions, network: bool = False, quiet: bool = False,

@@ -1,4 +1,5 @@
-"""Who is already on a run's topics? (`python -m maglev_tools.occupied NAMESPACE`)
+"""Who is already on a run's topics? (`python -m maglev_tools.occupied NAMESPACE`), and
+the one-run-per-domain lock.
 
 `maglev run` asks this before it starts anything, in a child process with the nodes' own
 environment (domain, discovery range), so the answer is the DDS graph the nodes would
@@ -12,11 +13,18 @@ strings); exit code 0 either way.
 from __future__ import annotations
 
 import json
+import os
+import subprocess
 import sys
 import time
+from pathlib import Path
 
 WAIT_S = 1.5           # discovery of the participants already there (Fast DDS, localhost)
 UNKNOWN = '_NODE_NAME_UNKNOWN_'   # rmw's name of an endpoint whose node is not known yet
+
+
+class OccupiedError(ValueError):
+    """Another graph is, or may be, on this run's domain and namespace."""
 
 
 def occupants(namespace: str, wait_s: float = WAIT_S) -> tuple[int, list[str]]:
@@ -56,6 +64,69 @@ def occupants(namespace: str, wait_s: float = WAIT_S) -> tuple[int, list[str]]:
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+LOCK_DIR = Path('/dev/shm') if Path('/dev/shm').is_dir() else Path('/tmp')
+
+
+def claim_graph(domain: int, namespace: str):
+    """One `maglev run` per DDS domain and namespace on this machine: two graphs with the
+    same topic names would exchange samples (a plant taking another run's commands).
+    The lock lives in a fixed place (/dev/shm, where Fast DDS's shared memory is; not
+    TMPDIR) and is keyed by the domain id as rcl reads it (:mod:`.occupied`), so no change
+    of the caller's environment gets round it. Returns the open lock file (held until the
+    process exits); OccupiedError if taken."""
+    import fcntl
+    path = LOCK_DIR / f'maglev-run-domain{int(domain)}{namespace.replace("/", "_")}.lock'
+    fh = open(path, 'a+')
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.seek(0)
+        other = fh.read().strip() or '?'
+        fh.close()
+        raise OccupiedError(f'another maglev run (pid {other}) uses ROS_DOMAIN_ID={domain} and '
+                       f'namespace {namespace}: its nodes would answer ours. Wait for it, '
+                       f'or give this run another --namespace or ROS_DOMAIN_ID') from None
+    fh.seek(0)
+    fh.truncate()
+    fh.write(str(os.getpid()))
+    fh.flush()
+    return fh
+
+
+def start_occupancy_check(env: dict[str, str], namespace: str) -> subprocess.Popen:
+    """Ask the DDS graph the nodes will join who is on our topics already
+    (:mod:`maglev_tools.occupied`), in the background while the run is prepared."""
+    return subprocess.Popen([sys.executable, '-m', 'maglev_tools.occupied', namespace],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def occupancy(check: subprocess.Popen) -> tuple[int, list[str]]:
+    """(domain id, what is on our topics) from :func:`start_occupancy_check`."""
+    try:
+        out, err = check.communicate(timeout=60)
+        answer = json.loads(out)
+        return int(answer['domain']), list(answer['found'])
+    except subprocess.TimeoutExpired:
+        check.kill()
+        check.wait()
+        raise OccupiedError('the check of the ROS graph for other nodes on our topics '
+                       '(maglev_tools.occupied) did not answer within 60 s') from None
+    except (ValueError, KeyError, TypeError):
+        raise OccupiedError(f'the check of the ROS graph for other nodes on our topics '
+                       f'(maglev_tools.occupied) failed: {err.strip()[-500:]}') from None
+
+
+def refuse_occupied(domain: int, found: list[str], namespace: str) -> None:
+    """OccupiedError naming what is on our topics already, if anything."""
+    if found:
+        raise OccupiedError(f'ROS_DOMAIN_ID={domain} already has nodes on this run\'s topics '
+                       f'({namespace}): ' + '; '.join(found[:8])
+                       + ('; ...' if len(found) > 8 else '') + '. They would exchange '
+                       'samples with this run (a run killed without its nodes, a launch, a '
+                       'node started by hand): stop them, or use another --namespace or '
+                       'ROS_DOMAIN_ID')
 
 
 def main(argv: list[str] | None = None) -> int:
