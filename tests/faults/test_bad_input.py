@@ -23,7 +23,7 @@ UNPINNED = [f'{n}.pin_publishers=false' for n in ('recorder', 'plant_sim', 'obse
 
 def _run_with_rogue(tmp_path, rogue_args=(), params=(), rogues=None):
     """A 30 s lockstep run with the rogue publishing once the run is 1 s in (``rogues``:
-    several rogue runs one after the other, each with its arguments): (exit code, stdout,
+    several rogue processes side by side, each with its arguments): (exit code, stdout,
     stderr, the bag's BagData, each node's newest diagnostics values)."""
     out, env = tmp_path / 'run', fresh_env()
     # 30 s: the nodes report rejections with their diagnostics every 1000 samples, so the
@@ -37,10 +37,12 @@ def _run_with_rogue(tmp_path, rogue_args=(), params=(), rogues=None):
         log = out / 'logs' / 'plant_sim.log'
         wait_for(lambda: log.exists() and 'progress 1000' in log.read_text(), 120,
                  what='one simulated second')
-        for args in (rogues or [rogue_args]):
-            rogue = subprocess.run([sys.executable, str(HERE / 'rogue.py'), *args], env=env,
-                                   capture_output=True, text=True, timeout=60)
-            assert rogue.returncode == 0, rogue.stdout + rogue.stderr
+        procs = [subprocess.Popen([sys.executable, str(HERE / 'rogue.py'), *args], env=env,
+                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                 for args in (rogues or [rogue_args])]     # side by side: a cold start is slow
+        for rogue in procs:
+            said, _ = rogue.communicate(timeout=90)
+            assert rogue.returncode == 0, said
         stdout, stderr = run.communicate(timeout=180)
     finally:
         if run.poll() is None:

@@ -62,9 +62,26 @@ def _drained(port: int) -> bool:
     return st is None or st[0] == 0
 
 
-def test_driver_survives_a_fuzzed_stream_and_counts_every_rejection(tmp_path):
+@pytest.fixture
+def drivers():
+    """Starts drivers with :func:`start_driver`; kills any left running at the end (a
+    failed assertion must not leave a driver behind for the rest of the suite)."""
+    procs = []
+
+    def make(*args, **kwargs):
+        got = start_driver(*args, **kwargs)
+        procs.append(got[0])
+        return got
+    yield make
+    for p in procs:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
+def test_driver_survives_a_fuzzed_stream_and_counts_every_rejection(tmp_path, drivers):
     log = tmp_path / 'driver.log'
-    proc, board_port, local_port = start_driver(log)
+    proc, board_port, local_port = drivers(log)
     rng = random.Random(8)
     stream = _fuzz(rng, 600)
     expect, replays = Counter(), 0
@@ -111,7 +128,8 @@ def test_driver_survives_a_fuzzed_stream_and_counts_every_rejection(tmp_path):
 
 
 @pytest.mark.parametrize('pinned', [False, True])
-def test_driver_rejects_bad_commands_and_sends_the_board_nothing_for_them(tmp_path, pinned):
+def test_driver_rejects_bad_commands_and_sends_the_board_nothing_for_them(tmp_path, pinned,
+                                                                          drivers):
     """NaN/Inf/wrong-length commands on /maglev/command from a node that is not the
     controller: refused as foreign (pinning on, the default) or by the field checks (off);
     either way counted, and no frame to the board."""
@@ -120,7 +138,7 @@ def test_driver_rejects_bad_commands_and_sends_the_board_nothing_for_them(tmp_pa
     from pathlib import Path
     from faults.rogue import N_PER_TOPIC
     log, env = tmp_path / 'driver.log', fresh_env()
-    proc, board_port, local_port = start_driver(log, env, f'pin_publishers:={str(pinned).lower()}')
+    proc, board_port, local_port = drivers(log, env, f'pin_publishers:={str(pinned).lower()}')
     board = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     board.bind(('127.0.0.1', board_port))
     board.settimeout(0.5)

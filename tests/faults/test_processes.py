@@ -73,10 +73,42 @@ def test_a_run_refuses_a_graph_that_already_has_nodes_on_its_topics(tmp_path, ch
                      timeout=120)
     finally:
         stop(squatter)
+    if res.returncode == 1:          # the check did not see it in time (a busy machine):
+        _refused_by_the_plant(res, out)   # the plant's own check stopped the run instead
+        return
     assert res.returncode == 2, res.stdout + res.stderr
     assert 'already has nodes on this run\'s topics' in res.stderr, res.stderr
     assert '/maglev/observer: publishes /maglev/state' in res.stderr
     assert not (out / 'pids.yaml').exists()            # nothing was started
+
+
+def _refused_by_the_plant(res, out) -> None:
+    assert "node plant_sim failed (exit code 7: another graph is on this run's topics" \
+        in res.stderr, res.stdout + res.stderr
+    plant_log = (out / 'logs' / 'plant_sim.log').read_text()
+    assert '/maglev/state: 2 publishers' in plant_log, plant_log
+    from maglev_tools.bagread import read_bag
+    assert read_bag(out / 'bag').counts.get('/maglev/measurement', 0) == 0
+
+
+@pytest.mark.timeout(300)
+def test_the_plant_refuses_to_start_the_clock_beside_another_graph(tmp_path):
+    """The second layer, for a graph the bring-up's check did not see in time (a busy
+    machine; here the check does not look): the plant finds two observers in /maglev once
+    its own peers matched, and stops before its first sample (exit code 7)."""
+    env = {**fresh_env(), 'MAGLEV_GRAPH_CHECK_S': '-1'}
+    log = tmp_path / 'observer.log'
+    squatter = start([str(find_executable('maglev_controller', 'observer')), '--ros-args',
+                      '-r', '__ns:=/maglev'], env, log)
+    try:
+        wait_for(lambda: 'observer: gains' in log.read_text(), 60, what='observer start')
+        out = tmp_path / 'run'
+        res = maglev('run', '--duration', '1', '--out', str(out), '--quiet', env=env,
+                     timeout=180)
+    finally:
+        stop(squatter)
+    assert res.returncode == 1, res.stdout + res.stderr
+    _refused_by_the_plant(res, out)
 
 
 @pytest.mark.timeout(300)

@@ -42,8 +42,10 @@ def _fault_mid_run(out, samples: int, inject, *extra: str) -> tuple[subprocess.P
 
 
 def _progress(out, n: int):
-    log = out / 'logs' / 'plant_sim.log'
-    return (out / 'pids.yaml').exists() and log.exists() and f'progress {n}' in log.read_text()
+    """The plant side is at sample ``n`` or later (its progress file, written once a
+    second of samples; "progress 2500" in the log matched "progress 25000" once)."""
+    from maglev_msgs_py.progress import read_progress
+    return (out / 'pids.yaml').exists() and read_progress(out / 'progress') >= n
 
 
 def test_sigkill_of_the_recorder_loses_at_most_the_flush_interval(tmp_path):
@@ -53,8 +55,9 @@ def test_sigkill_of_the_recorder_loses_at_most_the_flush_interval(tmp_path):
     def kill_recorder():
         os.kill(yaml.safe_load((out / 'pids.yaml').read_text())['recorder'], signal.SIGKILL)
         killed['t'] = time.time_ns()
-    # killed at the plant's sample 2500: the recorder (SCHED_FIFO 10, below the loop) may
-    # lag the lockstep plant by a few hundred samples; at least 1800 must be on disk
+    # killed once the plant passed sample 2500 (at 3000: its progress file moves once a
+    # second of samples): the recorder (SCHED_FIFO 10, below the loop) may lag the lockstep
+    # plant by a few hundred samples; at least 1800 must be on disk
     proc, stdout, stderr = _fault_mid_run(out, 2500, kill_recorder, '--param',
                                           f'recorder.flush_interval={flush}')
     t_kill = killed['t']

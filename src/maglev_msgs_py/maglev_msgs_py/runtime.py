@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import os
+import signal
 import sys
 import time
 from typing import Any, Callable, Sequence
@@ -18,6 +19,7 @@ from rclpy.callback_groups import CallbackGroup
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 
 from . import contract, rtsched
 from .parent import die_with_parent
@@ -97,6 +99,21 @@ def subscribe(node: Node, msg_type, topic: contract.Topic, callback, raw: bool =
         g.pins.pin(resolved, node.get_namespace(), contract.OWNERS[topic.name])
         TAKES[sub.handle.pointer] = pinned_take(g.pins, resolved, node)
     return sub
+
+
+def crowded(node: Node) -> list[str]:
+    """What else is on this node's graph that should not be: more than one publisher on a
+    rig topic (each has one owner; a node left from another run answers as ours, and
+    pinning cannot tell two nodes of one name apart), or two nodes of one name in its
+    namespace. Endpoint counts come from DDS discovery, so they are known as soon as the
+    node's own peers matched; node names can come later."""
+    ns = node.get_namespace()
+    out = [f'{contract.resolve(t, ns)}: {n} publishers' for t in contract.RIG_TOPICS
+           if (n := node.count_publishers(contract.resolve(t, ns))) > 1]
+    names = [n for n, n_ns in node.get_node_names_and_namespaces() if n_ns == ns]
+    out += [f'{ns.rstrip("/")}/{n}: two nodes of this name' for n in sorted(set(names))
+            if names.count(n) > 1]
+    return out
 
 
 def _pinning(node: Node) -> bool:
@@ -278,12 +295,17 @@ def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None
                 next_service = now + service_period
 
 
-def drain(publishers, timeout: float = 2.0) -> bool:
+def drain(publishers, timeout: float = 2.0, total: float | None = None) -> bool:
     """Wait until every reliable reader has acknowledged what ``publishers`` sent (at most
-    ``timeout`` [s] each): a node that ends by itself loses nothing still in flight to a
-    lagging reader such as the recorder. True if all were acknowledged."""
+    ``timeout`` [s] each, or ``total`` [s] for all): a node that ends loses nothing still
+    in flight to a lagging reader such as the recorder. True if all were acknowledged."""
     from rclpy.duration import Duration
-    return all([p.wait_for_all_acked(Duration(seconds=timeout)) for p in publishers])
+    end = None if total is None else time.monotonic() + total
+    ok = True
+    for p in publishers:
+        left = timeout if end is None else max(0.0, end - time.monotonic())
+        ok = p.wait_for_all_acked(Duration(seconds=left)) and ok
+    return ok
 
 
 def accept(node: Node, convert: Callable[[Any], Any], msg, what: str) -> Any:
@@ -401,7 +423,16 @@ def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
     """
     localhost_default()
     die_with_parent()
-    rclpy.init(args=args)
+    # Ctrl-C / SIGTERM end the spin, then what was sent is delivered before the node goes
+    # (rclpy's own handler would shut the context down at once, and a lagging reader, the
+    # recorder, would lose the samples still in the writers' history)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    asked = {'stop': False}
+
+    def on_signal(signum, frame) -> None:
+        asked['stop'] = True
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, on_signal)
     factories = [factory] if callable(factory) else list(factory)
     nodes: list[Node] = []
     code = 0
@@ -409,7 +440,8 @@ def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
         for make in factories:
             nodes.append(make())
         with _profiled(nodes[0].get_name()):
-            spin(nodes)
+            spin(nodes, stop=lambda: asked['stop'])
+        drain([p for n in nodes for p in n.publishers], total=2.0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except StopNode as stop:

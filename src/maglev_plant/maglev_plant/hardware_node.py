@@ -24,7 +24,7 @@ from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
                                     command_horizon_from_wire, measurement_to_wire)
 from maglev_msgs_py.progress import write_progress
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, LoopLog, StopNode, accept,
-                                    declare, drain, publisher, refuse, run, subscribe)
+                                    crowded, declare, drain, publisher, refuse, run, subscribe)
 from maglev_msgs_py.types import Measurement
 
 from .latency import LoopLatency
@@ -228,6 +228,11 @@ class HardwareDriverNode(Node):
         if self.ready_file and self.pub_meas.get_subscription_count() >= 1 + rec \
                 and self.pub_clock.get_subscription_count() >= 1 + rec \
                 and self.sub_cmd.get_publisher_count() >= 1:
+            others = crowded(self)
+            if others:              # another graph on our topics: the board is not started
+                self.get_logger().error('another graph is on this run\'s topics: ' + '; '.join(
+                    others) + '; stop it, or use another namespace or ROS_DOMAIN_ID')
+                raise StopNode(7)
             with open(self.ready_file, 'w') as fh:
                 fh.write('ready\n')
             self.ready_file = ''

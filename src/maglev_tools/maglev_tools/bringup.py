@@ -32,7 +32,8 @@ FAIL_GRACE = 2.0   # s the rest keeps running after a node died: the plant's wat
 EXIT_REASONS = {2: 'start-up error', 3: 'the graph did not come up',
                 4: 'watchdog tripped: no command within watchdog_periods',
                 5: 'recording failed (disk or I/O)',
-                6: "the simulator's realtime tick failed (traceback in its log)"}
+                6: "the simulator's realtime tick failed (traceback in its log)",
+                7: "another graph is on this run's topics (named in its log)"}
 
 
 class RunError(ValueError):
@@ -224,14 +225,21 @@ class Graph:
                            f'within {timeout:g} s, so the board emulator was not started; see '
                            f'{self.plan.run_dir / "logs"} (a node still starting, or another '
                            f'graph on this ROS_DOMAIN_ID)')
+        if self.failed():
+            return                  # the run loop names the driver that failed
         exe = find_executable('maglev_plant', 'board_emulator')
         log = self.plan.run_dir / 'logs' / 'board_emulator.log'
         self.logs['board_emulator'] = log
+        last = self.plan.nodes[-1]                    # the addresses the driver was given
+        driver = last.members.get('hardware_driver', last.parameters)
         with open(log, 'wb') as fh:
             self.procs['board_emulator'] = subprocess.Popen(
                 [str(exe), '--rig', str(self.plan.run_dir / 'rig.yaml'), '--scenario',
                  str(self.plan.run_dir / 'scenario.yaml'), '--duration',
-                 str(self.plan.duration + 5.0)], stdout=fh, stderr=subprocess.STDOUT,
+                 str(self.plan.duration + 5.0),
+                 '--bind', driver.get('board_address', '127.0.0.1:47800'),
+                 '--computer', driver.get('local_address', '127.0.0.1:47801')],
+                stdout=fh, stderr=subprocess.STDOUT,
                 env=self.env, start_new_session=True,
                 preexec_fn=_fifo(RT_PRIORITY) if self.priority else None)
 

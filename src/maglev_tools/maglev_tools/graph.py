@@ -106,6 +106,7 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
         if o.plant == 'sim' else
         NodeSpec(pkg, exe, 'hardware_driver', {
             **common, 'duration': float(duration), 'enable': bool(o.enable or o.emulator),
+            **(emulator_addresses() if o.emulator else {}),
             'ready_file': str(run_dir / 'driver.ready'), 'wait_recorder': True,
             'progress_file': str(run_dir / PROGRESS_FILE)}),
     ]
@@ -155,3 +156,21 @@ def compose(nodes: list[NodeSpec], names: tuple[str, ...]) -> list[NodeSpec]:
         elif spec.name not in members:
             out.append(spec)
     return out
+
+
+def emulator_addresses() -> dict[str, str]:
+    """The driver's two UDP addresses for a run with the board emulator: free ports on
+    127.0.0.1 chosen now (the emulator gets the same). Fixed ports (the driver's defaults
+    47800/47801) collide with the ports Fast DDS computes for domain ids near 161; a real
+    board keeps its configured addresses."""
+    import socket
+    ports = []
+    socks = []
+    for _ in range(2):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(('127.0.0.1', 0))
+        socks.append(s)
+        ports.append(s.getsockname()[1])
+    for s in socks:
+        s.close()
+    return {'local_address': f'127.0.0.1:{ports[0]}', 'board_address': f'127.0.0.1:{ports[1]}'}

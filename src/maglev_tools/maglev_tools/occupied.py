@@ -19,7 +19,8 @@ import sys
 import time
 from pathlib import Path
 
-WAIT_S = 1.5           # discovery of the participants already there (Fast DDS, localhost)
+WAIT_S = 2.5           # discovery of the participants already there (Fast DDS, localhost;
+                       # 1.5 s missed a node once on a busy machine)
 UNKNOWN = '_NODE_NAME_UNKNOWN_'   # rmw's name of an endpoint whose node is not known yet
 
 
@@ -42,7 +43,7 @@ def occupants(namespace: str, wait_s: float = WAIT_S) -> tuple[int, list[str]]:
     try:
         deadline = time.monotonic() + wait_s
         named = None
-        while True:
+        while wait_s >= 0:
             found = []
             for name, ns in node.get_node_names_and_namespaces():
                 if ns == namespace and not name.startswith('_maglev_occupancy'):
@@ -61,6 +62,7 @@ def occupants(namespace: str, wait_s: float = WAIT_S) -> tuple[int, list[str]]:
                     UNKNOWN in f for f in found))):
                 return domain, sorted(set(found))
             time.sleep(0.1)
+        return domain, []
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -131,7 +133,10 @@ def refuse_occupied(domain: int, found: list[str], namespace: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    domain, found = occupants(argv[0] if argv else '/maglev')
+    # MAGLEV_GRAPH_CHECK_S: the wait [s]; negative: no look at all (tests of the nodes' own
+    # check, runtime.crowded)
+    wait = float(os.environ.get('MAGLEV_GRAPH_CHECK_S', WAIT_S))
+    domain, found = occupants(argv[0] if argv else '/maglev', wait)
     print(json.dumps({'domain': domain, 'found': found}))
     return 0
 
