@@ -2,6 +2,7 @@
 and bad configuration that must start nothing."""
 from __future__ import annotations
 
+import ast
 import subprocess
 import sys
 from pathlib import Path
@@ -103,15 +104,19 @@ def test_a_foreign_publisher_is_refused_by_every_node_and_named(tmp_path):
     assert 'levitated ......... yes' in stdout and 'zero power ........ yes' in stdout
     assert 'record ............ complete' in stdout
     assert 'FOREIGN publishers' in stdout and 'command from /maglev/rogue' in stdout
+    # the recorder's count is final: every message of both rogues, kept apart
+    for topic in ('command', 'load', 'measurement', 'state', 'sensor_status'):
+        assert bag.counts[f'/maglev/{topic}/foreign'] == N, bag.counts
+    # the nodes publish diagnostics once a second of samples: on a busy machine the
+    # second rogue may send in the run's last second, after the newest of them
     want = {'maglev/plant_sim': ('command', 'load'), 'maglev/observer': ('measurement',),
             'maglev/controller': ('state', 'sensor_status')}
     for node, topics in want.items():
         v = last[node]
-        assert v['foreign_messages'] == str(N * len(topics)), (node, v)
-        assert v['foreign_from'] == str({f'{t} from /maglev/rogue': N
-                                         for t in sorted(topics)}), (node, v)
+        got = ast.literal_eval(v['foreign_from'])
+        assert set(got) == {f'{t} from /maglev/rogue' for t in topics}, (node, v)
+        assert all(n in (N_PER_TOPIC, N) for n in got.values()), (node, v)
         assert v.get('rejected_messages', '0') == '0'        # never read: no field error
-    assert bag.counts['/maglev/command/foreign'] == N
     assert last['maglev/plant_sim']['touchdowns'] == '0'
     assert last['maglev/plant_sim']['watchdog'] == 'ok'
 
