@@ -171,9 +171,9 @@ class PlantSimNode(Node):
                 raise StopNode(3)
             return
         if not hasattr(self, '_ready_at'):
-            self._ready_at = time.monotonic()   # grace for the reverse discovery direction
-        if time.monotonic() - self._ready_at < 0.3:
-            return
+            self._ready_at = time.monotonic()   # grace for the reverse discovery direction,
+        if time.monotonic() - self._ready_at < 1.0:   # and for discovery of any other graph
+            return                                    # (crowded, below; 0.3 s missed one)
         others = crowded(self)
         if others:                  # another graph on our topics: do not start the clock
             self.get_logger().error('another graph is on this run\'s topics: ' + '; '.join(
