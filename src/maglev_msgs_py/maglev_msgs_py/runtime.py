@@ -116,6 +116,16 @@ def crowded(node: Node) -> list[str]:
     return out
 
 
+def stop_if_crowded(node: Node) -> None:
+    """Log what :func:`crowded` finds and stop the node (exit code 7) if anything: a plant
+    side must not start its clock beside another graph."""
+    others = crowded(node)
+    if others:
+        node.get_logger().error('another graph is on this run\'s topics: ' + '; '.join(others)
+                                + '; stop it, or use another namespace or ROS_DOMAIN_ID')
+        raise StopNode(7)
+
+
 def _pinning(node: Node) -> bool:
     """The node's ``pin_publishers`` parameter (declared here on first use)."""
     if not node.has_parameter('pin_publishers'):

@@ -24,7 +24,8 @@ from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
                                     command_horizon_from_wire, measurement_to_wire)
 from maglev_msgs_py.progress import write_progress
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, LoopLog, StopNode, accept,
-                                    crowded, declare, drain, publisher, refuse, run, subscribe)
+                                    declare, drain, publisher, refuse, run, stop_if_crowded,
+                                    subscribe)
 from maglev_msgs_py.types import Measurement
 
 from .latency import LoopLatency
@@ -171,17 +172,17 @@ class HardwareDriverNode(Node):
         cmd = accept(self, command_from_wire, raw, 'command')
         if cmd is None:
             return
+        k = int(round(cmd.stamp_ns / self.period_ns))
         newest = self.seq.k if self.seq.k is not None else -1
-        if not 0 <= int(round(cmd.stamp_ns / self.period_ns)) <= newest:
+        if not 0 <= k <= newest:
             refuse(self, 'command', f'it answers a sample not measured yet (stamp '
                    f'{cmd.stamp_ns} ns; the newest sample is {newest})')
             return
         with self.lock:
-            self.latency.answered(int(round(cmd.stamp_ns / self.period_ns)), now)
+            self.latency.answered(k, now)
         self.answered += 1
         enable = self.enable_requested and self.answered > self.warmup
         self.cmd_seq += 1
-        k = int(round(cmd.stamp_ns / self.period_ns))
         frame = CommandFrame(self.cmd_seq, self.seq.wire(k), float(cmd.dv[0]), float(cmd.dv[1]),
                              enable)
         self.sock.sendto(encode_command(frame), self.board)
@@ -228,11 +229,7 @@ class HardwareDriverNode(Node):
         if self.ready_file and self.pub_meas.get_subscription_count() >= 1 + rec \
                 and self.pub_clock.get_subscription_count() >= 1 + rec \
                 and self.sub_cmd.get_publisher_count() >= 1:
-            others = crowded(self)
-            if others:              # another graph on our topics: the board is not started
-                self.get_logger().error('another graph is on this run\'s topics: ' + '; '.join(
-                    others) + '; stop it, or use another namespace or ROS_DOMAIN_ID')
-                raise StopNode(7)
+            stop_if_crowded(self)   # another graph on our topics: the board is not started
             with open(self.ready_file, 'w') as fh:
                 fh.write('ready\n')
             self.ready_file = ''

@@ -28,8 +28,8 @@ from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
                                     measurement_to_wire, truth_to_wire)
 from maglev_msgs_py.progress import write_progress
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, LoopLog, StopNode, Ticker,
-                                    accept, crowded, declare, drain, publisher, refuse, run,
-                                    serve_now, set_ticker, subscribe)
+                                    accept, declare, drain, publisher, refuse, run,
+                                    serve_now, set_ticker, stop_if_crowded, subscribe)
 from maglev_msgs_py.types import Measurement, Truth
 
 from .latency import LoopLatency
@@ -173,12 +173,8 @@ class PlantSimNode(Node):
         if not hasattr(self, '_ready_at'):
             self._ready_at = time.monotonic()   # grace for the reverse discovery direction,
         if time.monotonic() - self._ready_at < 1.0:   # and for discovery of any other graph
-            return                                    # (crowded, below; 0.3 s missed one)
-        others = crowded(self)
-        if others:                  # another graph on our topics: do not start the clock
-            self.get_logger().error('another graph is on this run\'s topics: ' + '; '.join(
-                others) + '; stop it, or use another namespace or ROS_DOMAIN_ID')
-            raise StopNode(7)
+            return                                    # (stop_if_crowded; 0.3 s missed one)
+        stop_if_crowded(self)       # another graph on our topics: do not start the clock
         self.started = True
         self._run_started = self._last_progress = time.monotonic()
         self.get_logger().info('graph connected: starting')
