@@ -17,8 +17,8 @@ from maglev_msgs_py import contract as c
 from maglev_tools.bagread import read_bag
 from rosgraph import fresh_env, wait_for
 
-PERIODS = 50
-HORIZON = 30      # shorter than the watchdog: it decides when the trip comes
+PERIODS = 200     # longer than the stalls of a busy machine (tens of ms)
+HORIZON = 100     # shorter than the watchdog: it decides when the trip comes
 
 
 def _realtime_run(out) -> subprocess.Popen:

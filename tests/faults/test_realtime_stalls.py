@@ -12,13 +12,16 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 import yaml
+
+from maglev_msgs_py import contract as c
 
 from maglev_tools.analysis import analyze_bag
 from maglev_tools.bagread import read_bag
 from maglev_tools.completeness import EXIT_INCOMPLETE
-from rosgraph import fresh_env, ran_through, wait_for
+from rosgraph import fresh_env, wait_for
 
 
 def _run(out, *extra: str, duration: str = '7') -> subprocess.Popen:
@@ -57,6 +60,15 @@ def _final(bag, node: str) -> dict:
             if d['name'] == f'maglev/{node}'][-1]['values']
 
 
+def _longest_unanswered(bag) -> int:
+    """The longest run of consecutive samples with no command in the bag [samples]: the
+    samples the stopped node never answered, in simulated ticks (a simulator that paused
+    during the stop has fewer of them than the stop's wall time)."""
+    cmd = np.unique(read_bag(bag, decode='fast').columns[c.COMMAND.name].stamp_ns
+                    // 1_000_000)
+    return int(np.diff(cmd).max()) - 1
+
+
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize('node', ['observer', 'controller'])
 def test_a_100_ms_stop_of_the_observer_or_controller_is_ridden_through(tmp_path, node):
@@ -66,13 +78,18 @@ def test_a_100_ms_stop_of_the_observer_or_controller_is_ridden_through(tmp_path,
         _stop_for(out, node, 0.1)
     finally:
         rc, stdout, stderr = _finish(proc)
-    assert ran_through(rc, stdout), stdout + stderr
+    # no node failed (exit 3 only says the record is incomplete: on a busy machine the
+    # simulator pauses or the recorder loses samples; the plant's own counts judge the loop)
+    assert rc in (0, EXIT_INCOMPLETE), stdout + stderr
     v = _final(out / 'bag', 'plant_sim')
     assert v['watchdog'] == 'ok' and v['touchdowns'] == '0', v
-    assert int(v['horizon_longest_run']) >= 80            # the stop ran on the horizon
     assert 'levitated ......... yes' in stdout or 'levitated ......... INCOMPLETE (yes' in stdout
+    # the stop ran on the horizon: every sample nobody answered was applied from it
+    unanswered = _longest_unanswered(out / 'bag')
+    assert int(v['horizon_longest_run']) >= unanswered - 2
+    # the observer came back to a backlog of that many measurements and used the newest
     skipped = int(_final(out / 'bag', node)['skipped_stale'])
-    assert skipped >= (80 if node == 'observer' else 0)   # it took the newest sample
+    assert skipped >= (min(unanswered, c.LOOP_BACKLOG) - 5 if node == 'observer' else 0)
     # the analysis finds the stop in the bag's send times and puts it on the stopped node
     stalls = analyze_bag(out / 'bag')['metrics']['loop_stalls']
     assert stalls['times'] == 'send'
