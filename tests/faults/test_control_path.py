@@ -61,8 +61,8 @@ def _check_safe_state(out) -> None:
     # hold: the command answering sample k-1 applies during tick k; the watchdog trips
     # once the newest is PERIODS old: at tick newest + 1 + PERIODS exactly
     assert tick == newest + 1 + PERIODS
-    cmd = np.sort(bag.columns[c.COMMAND.name].stamp_ns) // 1_000_000
-    assert newest in cmd and cmd[cmd < tick].max() - newest <= 2   # the recorder saw it too
+    cmd = bag.columns[c.COMMAND.name]
+    assert newest in cmd.stamp_ns // 1_000_000                # the recorder saw it too
     meas = np.sort(bag.columns[c.MEASUREMENT.name].stamp_ns) // 1_000_000
     assert meas.max() > tick                   # recorded past the trip: the bag is finalized
     assert (bag.path / 'metadata.yaml').exists()

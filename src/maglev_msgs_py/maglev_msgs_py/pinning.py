@@ -139,9 +139,8 @@ class SerializedTaker:
     from the spin thread only."""
 
     def __init__(self) -> None:
-        lib = os.path.join(sys.prefix, 'lib')
-        rcl = ctypes.CDLL(_find('librcl.so', lib))
-        rcutils = ctypes.CDLL(_find('librcutils.so', lib))
+        rcl = ctypes.CDLL(ros_library('librcl.so'))
+        rcutils = ctypes.CDLL(ros_library('librcutils.so'))
         rcutils.rcutils_get_default_allocator.restype = _Allocator
         rcutils.rcutils_uint8_array_init.argtypes = [ctypes.POINTER(_Bytes), ctypes.c_size_t,
                                                      ctypes.POINTER(_Allocator)]
@@ -167,8 +166,8 @@ class SerializedTaker:
                 info.publication_sequence_number)
 
 
-def _find(name: str, first: str) -> str:
-    """The shared library ``name``: in ``first`` (the ROS wheels' venv lib folder), else
-    wherever the dynamic loader finds it."""
-    path = os.path.join(first, name)
+def ros_library(name: str) -> str:
+    """The path of the ROS shared library ``name``: in the venv's lib folder (where the ROS
+    wheels put it), else the bare name (wherever the dynamic loader finds it)."""
+    path = os.path.join(sys.prefix, 'lib', name)
     return path if os.path.exists(path) else name

@@ -3,8 +3,7 @@
 Only two kinds of thread run at SCHED_FIFO: the thread that runs the spin loop (the
 loop's tick and its messages), and the DDS threads that deliver our data to it
 (Fast DDS's shared-memory reception threads ``dds.shm.<port>``, its event thread
-``dds.ev.<n>``, and our own helpers named ``maglev.*``: the hardware driver's UDP receive
-thread, the stall detector). Every
+``dds.ev.<n>``, and our own helpers named ``maglev.*``: the stall detector). Every
 other thread (DDS discovery and its sender, the SHM watchdog, numeric libraries' workers)
 stays at normal priority.
 
@@ -35,7 +34,7 @@ PM_QOS = Path('/dev/cpu_dma_latency')
 # thread-name prefixes promoted with the loop thread: DDS's shared-memory reception (our data),
 # its event thread (heartbeats and acknowledgements of the reliable writers: it takes the
 # writers' locks, so at normal priority it could hold up the loop behind normal load), and
-# our own helper threads, all named maglev.* (the driver's receive thread, the stall detector)
+# our own helper threads, all named maglev.* (the stall detector)
 DATA_THREADS = ('dds.shm.', 'dds.ev.', 'maglev.')
 SKIP = ('dds.shm.wdog',)       # the SHM watchdog: housekeeping, stays normal
 

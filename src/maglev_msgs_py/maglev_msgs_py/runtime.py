@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import os
+import select
 import signal
 import sys
 import time
@@ -24,6 +25,7 @@ from rclpy.signals import SignalHandlerOptions
 from . import contract, rtsched
 from .parent import die_with_parent
 from .looplog import LoopLog
+from .events import MessageEvents
 from .pinning import Pins
 from .takes import TAKES, info_take, pinned_take, take_for
 from .qos import profile
@@ -183,6 +185,13 @@ def set_ticker(node: Node, ticker: Ticker) -> None:
     node._maglev_ticker = ticker
 
 
+def add_reader(node: Node, fd: int, callback: Callable[[], None]) -> None:
+    """Run ``callback()`` from the spin loop of ``node``'s process whenever file descriptor
+    ``fd`` (e.g. a non-blocking socket) is readable: the same thread and the same wait as
+    the node's messages, so no second thread of the process competes for the GIL."""
+    node._maglev_readers = (*getattr(node, '_maglev_readers', ()), (fd, callback))
+
+
 def quiet_gc() -> None:
     """Move start-up objects out of the collector and make full collections rare: a
     full collection can pause a 1 kHz node for milliseconds."""
@@ -218,7 +227,7 @@ def leave_realtime() -> None:
 def spin(node: Node | Sequence[Node], stop: Callable[[], bool] = lambda: False,
          service_period: float = 0.02) -> None:
     """Spin ``node`` (or several nodes composed in one process): hot subscriptions in a
-    lean wait loop (one WaitSet, every queued message taken per wake-up), everything else
+    lean wait loop (one ``select``, every queued message taken per wake-up), everything else
     (timers, parameter services) through a standard executor every ``service_period``
     seconds. Returns when ``stop()`` is true;
     raises ExternalShutdownException when the context shuts down (Ctrl-C, SIGTERM).
@@ -258,18 +267,29 @@ def _shutting_down(ctx, wait: float = 0.5) -> bool:
 
 
 def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None:
-    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    """One thread, one ``select``: the hot subscriptions' eventfds (the middleware writes
+    them, :mod:`maglev_msgs_py.events`), the nodes' readers (e.g. the board's socket),
+    the tickers' deadlines, and the standard executor every ``service_period``."""
     hot = [s for n in nodes for s in n.subscriptions if isinstance(s.callback_group, HotGroup)]
     tickers = [t for n in nodes if (t := getattr(n, '_maglev_ticker', None)) is not None]
+    readers = [r for n in nodes for r in getattr(n, '_maglev_readers', ())]
     batch = {p for n in nodes for p in _hot_group(n).batch}
     info = {p for n in nodes for p in _hot_group(n).info}
     with contextlib.ExitStack() as stack:
         for s in hot:
             stack.enter_context(s.handle)
         stack.enter_context(ctx.handle)
-        ws = _rclpy.WaitSet(len(hot), 0, 0, 0, 0, 0, ctx.handle)
-        by_ptr = {s.handle.pointer: s for s in hot}
-        takes = {p: take_for(s) for p, s in by_ptr.items()}   # pinned: through rcl
+        events = stack.enter_context(MessageEvents())
+        serve: dict[int, Callable[[], None]] = {}
+        for s in hot:
+            p = s.handle.pointer
+            fd = events.watch(p)
+            serve[fd] = _server(fd, s, take_for(s), p in batch, p in info)
+        for fd, callback in readers:
+            serve[fd] = callback
+        fds = list(serve)
+        for fd in fds:          # what is queued already (a watch may not wake for it)
+            serve[fd]()
         timeout_ns = int(service_period * 1e9)
         next_service = 0.0
         while ctx.ok() and not stop():
@@ -278,31 +298,36 @@ def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None
                 due = t.deadline()
                 if due is not None:
                     wait_ns = max(0, min(wait_ns, due - time.perf_counter_ns()))
-            if hot:
-                ws.clear_entities()
-                for s in hot:
-                    ws.add_subscription(s.handle)
-                ws.wait(wait_ns)
-                for ptr in ws.get_ready_entities('subscription'):
-                    s = by_ptr[ptr]
-                    take = takes[ptr]
-                    if ptr in batch:
-                        _serve_batch(s, take)
-                        continue
-                    while True:          # drain: every queued message of this topic
-                        got = take(s)
-                        if got is None:
-                            break
-                        if ptr in info:
-                            s.callback(got[0], got[1])
-                        else:
-                            s.callback(got[0])
+            ready = select.select(fds, (), (), wait_ns / 1e9)[0] if fds else ()
+            for fd in ready:
+                serve[fd]()
             for t in tickers:
                 t.tick()
             now = time.monotonic()
-            if now >= next_service or not hot:
-                std.spin_once(timeout_sec=0 if hot else service_period)
+            if now >= next_service or not fds:
+                std.spin_once(timeout_sec=0 if fds else service_period)
                 next_service = now + service_period
+
+
+def _server(fd: int, s, take, batch: bool, info: bool) -> Callable[[], None]:
+    """What the loop runs when ``s``'s eventfd ``fd`` is readable: reset it, then take
+    every queued message (in one list for a ``batch`` subscription)."""
+    fd_clear = MessageEvents.clear
+
+    def serve() -> None:
+        fd_clear(fd)
+        if batch:
+            _serve_batch(s, take)
+            return
+        while True:              # drain: every queued message of this topic
+            got = take(s)
+            if got is None:
+                return
+            if info:
+                s.callback(got[0], got[1])
+            else:
+                s.callback(got[0])
+    return serve
 
 
 def drain(publishers, timeout: float = 2.0, total: float | None = None) -> bool:

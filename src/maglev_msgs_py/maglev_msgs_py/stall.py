@@ -25,6 +25,9 @@ THREAD_NAME = 'maglev.stalls'
 
 
 STALLS_FILE = 'stalls.jsonl'   # its name in a run folder (beside the bag)
+# the spin loop's wait, as its source line reads (runtime._lean_loop's select; before the
+# ninth session a WaitSet's wait, still in older run folders)
+WAIT_CALLS = ('select.select(', '.wait(')
 
 
 class StallDetector:
@@ -97,14 +100,14 @@ def read_stalls(path: str | Path) -> list[dict]:
 
 def summarize(stalls: list[dict]) -> dict:
     """How many stalls, the worst, and where the spin thread was: ``in_wait`` counts the
-    stalls that found it waiting in the DDS wait set (native code, GIL released: the
+    stalls that found it in the spin loop's wait (native code, GIL released: the
     process was not woken in time, the machine's limit); ``elsewhere`` maps the other
     places (our own code) to their counts."""
     in_wait = 0
     elsewhere: dict[str, int] = {}
     for s in stalls:
         where = s.get('spin_thread_in', '')
-        if '.wait(' in s.get('spin_thread_code', ''):   # the spin loop's WaitSet.wait
+        if any(w in s.get('spin_thread_code', '') for w in WAIT_CALLS):
             in_wait += 1
         else:
             elsewhere[where or '?'] = elsewhere.get(where or '?', 0) + 1

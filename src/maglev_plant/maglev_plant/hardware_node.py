@@ -5,11 +5,12 @@ diagnostics; sends the controller's commands back to the board. Observer, contro
 injector, recorder and analysis cannot tell it from the simulator (there is no /truth).
 Frames are accepted only from ``board_address`` and only if valid and in sequence; every
 rejection is counted. The amplifiers are driven only after an explicit ``enable``.
+One thread serves the board's socket and DDS (``runtime.add_reader``): no second Python
+thread of the process can hold the GIL while a frame or a command waits.
 """
 from __future__ import annotations
 
 import socket
-import threading
 import time
 
 from rcl_interfaces.msg import SetParametersResult
@@ -19,13 +20,12 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py import rtsched
 from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
                                     command_horizon_from_wire, measurement_to_wire)
 from maglev_msgs_py.progress import write_progress
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, LoopLog, StopNode, accept,
-                                    declare, drain, publisher, refuse, run, stop_if_crowded,
-                                    subscribe)
+                                    add_reader, declare, drain, publisher, refuse, run,
+                                    stop_if_crowded, subscribe)
 from maglev_msgs_py.types import Measurement
 
 from .latency import LoopLatency
@@ -91,17 +91,15 @@ class HardwareDriverNode(Node):
         self.on_time = self.late = 0          # answer to k sent before frame k+1 came in
         self.status = 0
         self.samples = 0
-        self.lock = threading.Lock()
         self.latency = LoopLatency()      # measurement published -> its command received
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.bind(self.local)
         except OSError as exc:
             raise ValueError(f'local_address {self.local}: cannot bind ({exc.strerror})') from None
-        self.sock.settimeout(0.1)
-        self._stop = threading.Event()
+        self.sock.setblocking(False)
         self._done = False
-        threading.Thread(target=self._rx_loop, daemon=True).start()
+        add_reader(self, self.sock.fileno(), self._on_frames)   # the spin loop's thread
         self.create_timer(0.1, self._check_done)
         self.get_logger().info(f'hardware_driver: {self.local} <- board {self.board}, '
                                f'enable={self.enable_requested}')
@@ -118,14 +116,13 @@ class HardwareDriverNode(Node):
     def _reject(self, kind: str) -> None:
         self.rejects[kind] = self.rejects.get(kind, 0) + 1
 
-    def _rx_loop(self) -> None:
-        rtsched.name_this_thread('maglev.board_rx')   # promoted with the spin thread
-        while not self._stop.is_set():
+    def _on_frames(self) -> None:
+        """Every datagram queued on the board's socket, in order (from the spin loop: one
+        thread serves the board and DDS)."""
+        while not self._done:
             try:
                 data, src = self.sock.recvfrom(4096)
-            except socket.timeout:
-                continue
-            except OSError:
+            except (BlockingIOError, InterruptedError):
                 return
             if src != self.board:
                 self._reject('foreign_sender')
@@ -146,10 +143,9 @@ class HardwareDriverNode(Node):
             si = self.sensors.to_si(self.io.to_signals(f.counts))   # wiring, offsets, K_s/R_s
             stamp = k * self.period_ns
             msg = measurement_to_wire(Measurement(stamp, si))
-            with self.lock:
-                self.status = f.status
-                self.samples += 1
-                self.latency.sent(k, time.perf_counter_ns())
+            self.status = f.status
+            self.samples += 1
+            self.latency.sent(k, time.perf_counter_ns())
             self.pub_meas.publish(msg)                    # the measurement first
             if k % self.clock_divider == 0:
                 self.pub_clock.publish(clock_to_wire(stamp))
@@ -165,7 +161,6 @@ class HardwareDriverNode(Node):
                                        f'messages {self.rejected}')
             if self.n_samples and self.samples >= self.n_samples:
                 self._done = True
-                return
 
     def _on_command(self, raw: bytes) -> None:
         now = time.perf_counter_ns()
@@ -178,8 +173,7 @@ class HardwareDriverNode(Node):
             refuse(self, 'command', f'it answers a sample not measured yet (stamp '
                    f'{cmd.stamp_ns} ns; the newest sample is {newest})')
             return
-        with self.lock:
-            self.latency.answered(k, now)
+        self.latency.answered(k, now)
         self.answered += 1
         enable = self.enable_requested and self.answered > self.warmup
         self.cmd_seq += 1
@@ -209,8 +203,7 @@ class HardwareDriverNode(Node):
         self.horizons_sent += 1
 
     def _publish_diag(self) -> None:
-        with self.lock:
-            st, n = self.status, self.samples
+        st, n = self.status, self.samples
         level = ERROR if st & (SAFE_STATE | AMP_FAULT) else (
             WARN if self.rejects or self.seq.lost or self.seq.jumps else OK)
         self.diag.publish(level, 'board in safe state' if st & SAFE_STATE else 'running',
@@ -239,7 +232,6 @@ class HardwareDriverNode(Node):
             raise StopNode(0)
 
     def destroy_node(self) -> None:
-        self._stop.set()
         self.sock.close()
         super().destroy_node()
 
