@@ -243,3 +243,19 @@ def test_send_times_round_trip_through_the_bag_and_reindex(tmp_path):
     reindex(bag)
     got = from_mcap(bag)
     assert np.array_equal(got[:, 0], rx) and np.array_equal(got[:, 1], tx)
+
+
+def test_foreign_messages_named_late_are_counted_under_their_node(tmp_path):
+    """A foreign publisher that discovery names only after its first messages: the
+    recorder renames their count (``rename_foreign``), and the bag's record says so."""
+    import json
+    bag = tmp_path / 'bag'
+    topics = [('/maglev/command', 'sensor_msgs/msg/JointState', c.CONTROL_QOS)]
+    with BagWriter(bag, topics, {'rig_name': 'test'}, flush_interval=1e9) as w:
+        for k, raw in _messages(5):
+            w.write_foreign('/maglev/command', 'unverified' if k < 3 else '/maglev/rogue',
+                            1_000_000 + k, raw)
+        w.rename_foreign('/maglev/command', 'unverified', '/maglev/rogue', 3)
+        w.rename_foreign('/maglev/command', 'unverified', '/maglev/other', 3)   # none left
+    lost = json.loads(read_bag(bag).context['recorder_lost'])
+    assert lost['foreign'] == {'/maglev/command': {'/maglev/rogue': 5}}

@@ -19,6 +19,8 @@ from collections import Counter
 from typing import Callable, Iterable
 
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'     # rmw: an endpoint whose node is not discovered yet
+OWNER_UNDISCOVERED = 'the owner, not yet discovered'   # an owner's message refused too early
+UNVERIFIED = 'unverified'                # a publisher that discovery has not named (yet)
 REFRESH_S = 0.05                         # at most one graph query per topic this often
 
 
@@ -89,22 +91,25 @@ class Pins:
             return None
         return self.foreign[topic][found]
 
-    def settle(self) -> None:
+    def settle(self) -> list[tuple[str, bytes, str]]:
         """Name the publishers of messages refused as unverified, now that discovery may
-        know them (a graph query per topic: not for the sample path)."""
+        know them (a graph query per topic: not for the sample path). Returns the
+        ``(topic, gid, name)`` named now."""
         for topic in {t for t, _ in self.pending}:
             self._refreshed.pop(topic, None)
             self._refresh(topic, b'')
+        named = []
         for (topic, gid), n in list(self.pending.items()):
             name = self.foreign[topic].get(gid)
-            if name is not None:
-                self.rejected[(topic, name)] += n
-            elif gid in self.allowed[topic]:
-                self.rejected[(topic, 'the owner, not yet discovered')] += n
-            else:
+            if name is None and gid in self.allowed[topic]:
+                name = OWNER_UNDISCOVERED
+            if name is None:
                 continue
+            self.rejected[(topic, name)] += n
             self.unverified -= n
             del self.pending[(topic, gid)]
+            named.append((topic, gid, name))
+        return named
 
     def report(self) -> dict[str, int]:
         """Rejected messages by 'topic from node' (for diagnostics)."""

@@ -158,6 +158,18 @@ class BagWriter:
         if time.monotonic() - self._last_flush > self.flush_interval:
             self.flush()
 
+    def rename_foreign(self, topic: str, old: str, new: str, n: int) -> None:
+        """Move ``n`` foreign messages of ``topic`` counted under node ``old`` to ``new``
+        (a publisher that discovery named only after its messages came)."""
+        by_node = self.foreign.get(topic, {})
+        n = min(n, by_node.get(old, 0))
+        if n <= 0:
+            return
+        by_node[old] -= n
+        if not by_node[old]:
+            del by_node[old]
+        by_node[new] = by_node.get(new, 0) + n
+
     def flush(self) -> None:
         """Put everything received so far on disk (closes the pending MCAP chunk)."""
         storage = self._writer.storage   # rosbags' McapWriter (pinned version, tested)

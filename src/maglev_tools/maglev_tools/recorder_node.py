@@ -8,6 +8,7 @@ exit code 5 and a message naming the cause; the bring-up then stops the run.
 from __future__ import annotations
 
 import importlib
+from collections import Counter
 import shutil
 import signal
 import time
@@ -20,7 +21,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from maglev_msgs_py import contract as c
 from maglev_msgs_py.parent import die_with_parent
-from maglev_msgs_py.pinning import Pins
+from maglev_msgs_py.pinning import UNVERIFIED, Pins
 from maglev_msgs_py.runtime import (OK, WARN, Diagnostics, declare, leave_realtime,
                                     localhost_default, spin, subscribe)
 
@@ -63,6 +64,7 @@ class RecorderNode(Node):
             for t, (topic, _, _) in zip(c.ALL_TOPICS, topics):
                 if t.name in c.OWNERS:
                     self.pins.pin(topic, ns, c.OWNERS[t.name])
+        self._unnamed: Counter = Counter()     # (topic, gid) -> foreign messages 'unverified'
         self.subs = {}
         for t, (topic, msgtype, _) in zip(c.ALL_TOPICS, topics):
             self.subs[t.name] = subscribe(self, msg_class(msgtype), t,
@@ -87,9 +89,13 @@ class RecorderNode(Node):
                 return
             send = int(info.get('source_timestamp') or 0) or None
             try:
-                if pinned and not self.pins.accept(topic, info['publisher_gid']):
-                    node = self.pins.foreign[topic].get(info['publisher_gid'], 'unverified')
-                    self.bag.write_foreign(topic, node, time.time_ns(), data, send)
+                gid = info['publisher_gid']
+                if pinned and not self.pins.accept(topic, gid):
+                    node = self.pins.foreign[topic].get(gid)
+                    if node is None:               # named later: _name_unverified
+                        self._unnamed[(topic, gid)] += 1
+                    self.bag.write_foreign(topic, node or UNVERIFIED, time.time_ns(), data,
+                                           send)
                     return
                 self.bag.write(topic, time.time_ns(), data, send,
                                (int(info.get('publication_sequence_number') or 0) or None)
@@ -121,8 +127,22 @@ class RecorderNode(Node):
             self._ready_timer.cancel()
             self.get_logger().info(f'matched publishers of {expect}: ready')
 
+    def _name_unverified(self) -> None:
+        """Put the foreign messages counted as ``unverified`` (their publisher not yet
+        named by discovery when they came) on the node discovery names now."""
+        for topic, gid, name in self.pins.settle():
+            self.bag.rename_foreign(topic, UNVERIFIED, name, self._unnamed.pop((topic, gid), 0))
+
+    def close(self) -> None:
+        """Name what can be named, then finalize the bag."""
+        if self._unnamed:
+            self._name_unverified()
+        self.bag.close()
+
     def _report(self) -> None:
         self._check_disk()
+        if self._unnamed:
+            self._name_unverified()
         lost = sum(v or 0 for v in self.bag.sequence.lost.values())
         foreign = sum(n for by in self.bag.foreign.values() for n in by.values())
         self.diag.publish(WARN if lost or foreign else OK,
@@ -165,7 +185,7 @@ def main(args=None) -> int:
         leave_realtime()          # closing the bag and DDS teardown at normal priority
         if node is not None:
             try:
-                node.bag.close()
+                node.close()
                 node.get_logger().info(f'bag closed: {node.bag.counts}')
             except OSError as exc:
                 node._fail(f'the bag could not be finalized ({exc.strerror or exc}); recover '
