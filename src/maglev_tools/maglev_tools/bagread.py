@@ -70,6 +70,57 @@ def bag_context(path: Path) -> dict[str, str]:
     return {}
 
 
+@dataclass
+class TopicInfo:
+    name: str
+    msgtype: str
+    count: int
+    serialization: str
+
+
+@dataclass
+class BagInfo:
+    """A bag's metadata.yaml, as `ros2 bag info` shows it (read without the messages)."""
+
+    path: Path
+    files: list[str]
+    size_bytes: int
+    storage: str
+    ros_distro: str
+    start_ns: int
+    duration_ns: int
+    messages: int
+    topics: list[TopicInfo]
+    context: dict[str, str]
+
+
+def bag_info(path: str | Path) -> BagInfo:
+    """The metadata of the bag at ``path`` (a bag folder, a run folder or its .mcap file)."""
+    path = bag_folder(path)
+    meta = path / 'metadata.yaml'
+    if not path.exists():
+        raise BagError(f'{path}: no such bag')
+    if not meta.exists():
+        raise BagError(f'{path}: no metadata.yaml (the recorder did not finish); run '
+                       f'`maglev bag reindex {path}` first')
+    try:
+        info = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']
+        files = [str(f) for f in info.get('relative_file_paths') or []]
+        topics = [TopicInfo(t['topic_metadata']['name'], t['topic_metadata']['type'],
+                            int(t['message_count']),
+                            t['topic_metadata'].get('serialization_format', ''))
+                  for t in info.get('topics_with_message_count') or []]
+        return BagInfo(path, files, sum((path / f).stat().st_size for f in files
+                                        if (path / f).exists()),
+                       str(info.get('storage_identifier', '')), str(info.get('ros_distro', '')),
+                       int(info['starting_time']['nanoseconds_since_epoch']),
+                       int(info['duration']['nanoseconds']), int(info['message_count']),
+                       topics, bag_context(path))
+    except (yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
+        raise BagError(f'{meta}: not a rosbag2 metadata file ({type(exc).__name__}: {exc})'
+                       ) from None
+
+
 def _topic_key(name: str) -> str | None:
     for t in c.ALL_TOPICS:
         if name == t.name or (not t.name.startswith('/') and name.endswith('/' + t.name)):

@@ -45,10 +45,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument('--sensor-fault', action='append', default=[], metavar='SPEC',
                    help='inject a sensor fault, KIND:CHANNEL:START:DURATION[:MAGNITUDE]')
     s.set_defaults(func=_sim)
-    from . import analysis_cli, bringup, reindex
+    from . import analysis_cli, bagcli, bringup
     bringup.add_parser(sub)
     analysis_cli.add_parsers(sub)
-    reindex.add_parser(sub)
+    bagcli.add_parser(sub)
     return p
 
 

@@ -132,22 +132,3 @@ def reindex(bag: str | Path, force: bool = False, progress: bool = False) -> Rei
     tmp.rename(bag)
     return rep
 
-
-def add_parser(sub) -> None:
-    p = sub.add_parser('bag', help='bag maintenance (reindex)')
-    bsub = p.add_subparsers(dest='bag_command', required=True)
-    r = bsub.add_parser('reindex', help='rebuild a bag whose recorder died (metadata, index)')
-    r.add_argument('bag')
-    r.add_argument('--force', action='store_true', help='even if metadata.yaml exists')
-
-    def run(a) -> int:
-        try:
-            rep = reindex(a.bag, a.force, progress=True)
-        except BagError as exc:
-            print(f'error: {exc}')
-            return 2
-        print(rep.summary())
-        for t, n in sorted(rep.messages.items()):
-            print(f'  {t}: {n}')
-        return 0
-    r.set_defaults(func=run)
