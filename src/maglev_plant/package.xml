@@ -16,6 +16,10 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>maglev_msgs_py</exec_depend>
 
+  <exec_depend>python3-numba-pip</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>
