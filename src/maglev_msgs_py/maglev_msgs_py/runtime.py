@@ -457,6 +457,8 @@ def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
     is logged and gives exit code 2.
     """
     localhost_default()
+    if wants_help(sys.argv[1:] if args is None else args):
+        return print_help(factory, args)
     die_with_parent()
     # Ctrl-C / SIGTERM end the spin, then what was sent is delivered before the node goes
     # (rclpy's own handler would shut the context down at once, and a lagging reader, the
@@ -488,6 +490,57 @@ def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
         leave_realtime()
         for node in reversed(nodes):
             node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def wants_help(argv: list[str]) -> bool:
+    """``-h`` or ``--help`` among the arguments before ``--ros-args``."""
+    user = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
+    return any(a in ('-h', '--help') for a in user)
+
+
+def parameter_help(node: Node) -> str:
+    """Every parameter of ``node``: type, default (or the value given), range or choices,
+    whether it can change while running, and its description."""
+    names = sorted(node.list_parameters([], 0).names)
+    lines = [f'{node.get_name()}: parameters (set with --ros-args -p NAME:=VALUE or '
+             f'--params-file FILE)']
+    for name, value, desc in zip(names, node.get_parameters(names),
+                                 node.describe_parameters(names)):
+        if name == 'use_sim_time':
+            continue
+        rng = ''
+        if desc.integer_range:
+            rng = f', {desc.integer_range[0].from_value}..{desc.integer_range[0].to_value}'
+        elif desc.floating_point_range:
+            r = desc.floating_point_range[0]
+            rng = f', {r.from_value:g}..{r.to_value:g}'
+        if desc.additional_constraints:
+            rng += f', {desc.additional_constraints}'
+        kind = value.type_.name.lower()
+        lines.append(f'  {name} ({kind}) = {value.value!r}{rng}'
+                     f'{"" if not desc.read_only else ", read-only while running"}')
+        if desc.description:
+            lines.append(f'      {desc.description}')
+    return '\n'.join(lines)
+
+
+def print_help(factory, args) -> int:
+    """``--help``: build the node(s) with the given parameters, print their parameters and
+    exit 0 without spinning (nothing is published)."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    factories = [factory] if callable(factory) else list(factory)
+    code = 0
+    try:
+        for make in factories:
+            node = make()
+            print(parameter_help(node), flush=True)
+            node.destroy_node()
+    except (ValueError, OSError, rclpy.exceptions.ParameterException) as exc:
+        print(f'[FATAL] {exc}', file=sys.stderr, flush=True)
+        code = 2
+    finally:
         rclpy.try_shutdown()
     return code
 

@@ -110,6 +110,11 @@ class BagWriter:
         self._last_flush = time.monotonic()
 
     def open(self) -> 'BagWriter':
+        """Create the bag folder; FileExistsError (an OSError naming the fix) if it exists."""
+        if self.path.exists():
+            raise FileExistsError(f'bag folder {self.path} exists already (a bag of an earlier '
+                                  f'run, e.g. from a reused params file?); give the recorder '
+                                  f'another output')
         store = get_typestore(Stores.ROS2_JAZZY)
         w = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         for k, v in self.context.items():

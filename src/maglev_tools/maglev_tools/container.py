@@ -37,6 +37,7 @@ def node_classes(names: list[str]) -> list[type]:
 def main(args: list[str] | None = None) -> int:
     argv = sys.argv[1:] if args is None else args
     names = argv[:argv.index('--ros-args')] if '--ros-args' in argv else list(argv)
+    names = [n for n in names if n not in ('-h', '--help')]   # run() prints the help
     try:
         classes = node_classes(names)
     except ValueError as exc:

@@ -11,6 +11,7 @@ import importlib
 from collections import Counter
 import shutil
 import signal
+import sys
 import time
 
 import rclpy
@@ -23,7 +24,8 @@ from maglev_msgs_py import contract as c
 from maglev_msgs_py.parent import die_with_parent
 from maglev_msgs_py.pinning import UNVERIFIED, Pins
 from maglev_msgs_py.runtime import (OK, WARN, Diagnostics, declare, leave_realtime,
-                                    localhost_default, spin, subscribe)
+                                    localhost_default, print_help, spin, subscribe,
+                                    wants_help)
 
 from .bagwrite import FOREIGN_SUFFIX, BagWriter
 
@@ -34,11 +36,10 @@ def msg_class(msgtype: str):
 
 
 class RecorderNode(Node):
-    def __init__(self) -> None:
+    def __init__(self, declare_only: bool = False) -> None:
+        """``declare_only``: declare the parameters and stop (``--help``: no bag)."""
         super().__init__('recorder', namespace=c.DEFAULT_NAMESPACE)
         out = declare(self, 'output', '', 'bag folder to create (must not exist)')
-        if not out:
-            raise ValueError('parameter output is required: the bag folder to create')
         ctx_file = declare(self, 'context_file', '', 'YAML of run context for the metadata')
         flush = declare(self, 'flush_interval', 0.5, 'seconds between flushes to disk '
                         '(the most a crash can lose)', lo=0.01, hi=60.0)
@@ -49,6 +50,13 @@ class RecorderNode(Node):
         self.min_free = declare(self, 'min_free_mb', 32.0, 'stop recording (and close the bag '
                                 'cleanly) when the disk has less free space [MiB]',
                                 lo=0.0, hi=1e6) * 2 ** 20
+        pin = declare(self, 'pin_publishers', True, 'keep messages of publishers that do not '
+                      'own a rig topic (contract.OWNERS) apart, on TOPIC/foreign; false: '
+                      'record every publisher\'s messages on the topic itself')
+        if declare_only:
+            return
+        if not out:
+            raise ValueError('parameter output is required: the bag folder to create')
         self.failure = ''     # why recording stopped early (empty: it did not)
         context = yaml.safe_load(open(ctx_file)) if ctx_file else {}
         context = {str(k): str(v) for k, v in (context or {}).items()}
@@ -58,9 +66,7 @@ class RecorderNode(Node):
         # who owns each rig topic: their messages are the record, the rest is kept apart
         self.pins = Pins(lambda t: [(e.node_namespace, e.node_name, bytes(e.endpoint_gid))
                                     for e in self.get_publishers_info_by_topic(t)])
-        if declare(self, 'pin_publishers', True, 'keep messages of publishers that do not '
-                   'own a rig topic (contract.OWNERS) apart, on TOPIC/foreign; false: record '
-                   'every publisher\'s messages on the topic itself'):
+        if pin:
             for t, (topic, _, _) in zip(c.ALL_TOPICS, topics):
                 if t.name in c.OWNERS:
                     self.pins.pin(topic, ns, c.OWNERS[t.name])
@@ -159,6 +165,8 @@ def _short(topic: str) -> str:
 
 def main(args=None) -> int:
     localhost_default()
+    if wants_help(sys.argv[1:] if args is None else args):
+        return print_help(lambda: RecorderNode(declare_only=True), args)
     die_with_parent()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = {'asked': False}
