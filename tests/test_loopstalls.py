@@ -62,7 +62,8 @@ def test_a_stopped_observer_is_one_episode_of_the_observer(size):
     assert by['recorder']['count'] == 0
     (ep,) = r['episodes']     # the skipped samples wait for the answer to 1040
     assert ep == {'process': 'observer', 'at_s': 1.0, 'longest_ms': pytest.approx(40.0, abs=0.01),
-                  'samples': 38, 'skipped': 37}   # 1000-1037: over 3 ms until then
+                  'samples': 38, 'skipped': 37,   # 1000-1037: over 3 ms until then
+                  'first_sample': 1000, 'last_sample': 1037}
 
 
 def test_an_observer_stopped_while_idle_shows_as_the_samples_it_skipped():

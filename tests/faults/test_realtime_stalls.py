@@ -17,6 +17,7 @@ import pytest
 import yaml
 
 from maglev_msgs_py import contract as c
+from maglev_plant.appliedlog import APPLIED_FILE, applied_counts, read_applied
 
 from maglev_tools.analysis import analyze_bag
 from maglev_tools.bagread import read_bag
@@ -60,13 +61,14 @@ def _final(bag, node: str) -> dict:
             if d['name'] == f'maglev/{node}'][-1]['values']
 
 
-def _longest_unanswered(bag) -> int:
-    """The longest run of consecutive samples with no command in the bag [samples]: the
-    samples the stopped node never answered, in simulated ticks (a simulator that paused
-    during the stop has fewer of them than the stop's wall time)."""
+def _longest_unanswered(bag) -> tuple[int, int]:
+    """The longest run of consecutive samples with no command in the bag: (first, last)
+    sample. Those are the samples the stopped node never answered, in simulated ticks (a
+    simulator that paused during the stop has fewer of them than the stop's wall time)."""
     cmd = np.unique(read_bag(bag, decode='fast').columns[c.COMMAND.name].stamp_ns
                     // 1_000_000)
-    return int(np.diff(cmd).max()) - 1
+    i = int(np.argmax(np.diff(cmd)))
+    return int(cmd[i]) + 1, int(cmd[i + 1]) - 1
 
 
 @pytest.mark.timeout(300)
@@ -85,8 +87,12 @@ def test_a_100_ms_stop_of_the_observer_or_controller_is_ridden_through(tmp_path,
     assert v['watchdog'] == 'ok' and v['touchdowns'] == '0', v
     assert 'levitated ......... yes' in stdout or 'levitated ......... INCOMPLETE (yes' in stdout
     # the stop ran on the horizon: every sample nobody answered was applied from it
-    unanswered = _longest_unanswered(out / 'bag')
+    first, last = _longest_unanswered(out / 'bag')
+    unanswered = last - first + 1
     assert int(v['horizon_longest_run']) >= unanswered - 2
+    # tick by tick (the plant's record): the commands due for them came from the horizon
+    did = applied_counts(read_applied(out / APPLIED_FILE), first + 1, last + 1)
+    assert did['horizon'] >= unanswered - 2 and did['zero'] == 0, (first, last, did)
     # the observer came back to a backlog of that many measurements and used the newest
     skipped = int(_final(out / 'bag', node)['skipped_stale'])
     assert skipped >= (min(unanswered, c.LOOP_BACKLOG) - 5 if node == 'observer' else 0)

@@ -32,6 +32,7 @@ from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, LoopLog, StopN
                                     serve_now, set_ticker, stop_if_crowded, subscribe)
 from maglev_msgs_py.types import Measurement, Truth
 
+from .appliedlog import AppliedLog
 from .latency import LoopLatency
 from .pacing import PlantPacer
 from .rig import load_rig
@@ -100,6 +101,10 @@ class PlantSimNode(Node):
                                        'late [ms] is a stall (stall_file)', lo=0.1, hi=10000.0)
         self.progress_file = declare(self, 'progress_file', '', 'write the newest sample here '
                                      'once a second of samples (`maglev run` watches it)')
+        applied_file = declare(self, 'applied_file', '', 'write what every tick applied '
+                               'here, one byte per tick (on time, horizon, held, zero; empty: '
+                               'off; `maglev run`: the run folder\'s applied.bin)')
+        self.applied_log = AppliedLog(applied_file) if applied_file else None
         self.stalls = None
         if stall_file and self.mode == 'realtime':
             from maglev_msgs_py.stall import StallDetector
@@ -261,6 +266,8 @@ class PlantSimNode(Node):
     def _applied(self, k: int):
         """Voltages of tick k from the hold; reports a trip or touchdown as it happens."""
         dv = self.pacer.applied(k)
+        if self.applied_log is not None:
+            self.applied_log.add(self.hold.source)
         if self.hold.tripped and not self._reported_trip:
             self._reported_trip = True
             self._trip_wall = time.monotonic()
@@ -382,6 +389,8 @@ class PlantSimNode(Node):
     def _finish(self) -> None:
         with self.lock:
             self._publish_diag(final=True)
+        if self.applied_log is not None:
+            self.applied_log.flush()
         if self._run_started is not None:
             wall = time.monotonic() - self._run_started
             self.get_logger().info(f'stepped {self.sim.k} ticks in {wall:.3f} s wall: '
@@ -395,6 +404,11 @@ class PlantSimNode(Node):
             self.get_logger().error('ended after a watchdog trip (stop_after_trip)')
             raise StopNode(4)
         raise StopNode(0)
+
+    def destroy_node(self) -> None:
+        if self.applied_log is not None:      # also after Ctrl-C: the last block
+            self.applied_log.flush()
+        super().destroy_node()
 
 
 def main(args=None) -> int:

@@ -21,6 +21,10 @@ from collections import deque
 
 import numpy as np
 
+# what a tick applied (``CommandHold.source``; the per-tick record, maglev_plant.appliedlog)
+ON_TIME, HORIZON, HELD, ZERO = 0, 1, 2, 3
+APPLIED_KINDS = ('on_time', 'horizon', 'held', 'zero')   # by code: held = an older command
+#   or a horizon's last point; zero = no command yet, or the watchdog's safe state
 STALE_SAMPLES = 20  # a command answering a sample this much older than the tick is dropped
 KEEP_HORIZONS = 8   # the newest horizons kept: the one a tick needs may not be the newest
 HORIZON_LAG = 2     # a horizon this many samples older than the newest command still covers
@@ -39,6 +43,7 @@ class CommandHold:
         self._horizons: deque[tuple[int, np.ndarray, np.ndarray]] = deque(maxlen=KEEP_HORIZONS)
         self.tripped = False
         self.tripped_at: int | None = None
+        self.source = ZERO           # what the newest applied() used (ON_TIME, HORIZON, ...)
 
     def offer(self, stamp_ns: int, dv, now_k: int | None = None) -> bool:
         """A command answering the sample at ``stamp_ns`` arrived; False if stale: not newer
@@ -73,9 +78,10 @@ class CommandHold:
         return self.newest_k is not None and self.newest_k >= k
 
     def applied(self, k: int) -> np.ndarray:
-        """Voltages to hold during tick k."""
+        """Voltages to hold during tick k; :attr:`source` says which kind they are."""
         if self.tripped or k == 0:
             self.horizon_run = 0
+            self.source = ZERO
             return np.zeros(2)
         target = k - 1
         older = [j for j in self._recent if j <= target]
@@ -83,6 +89,7 @@ class CommandHold:
         if j == target:
             self.on_time += 1
             self.horizon_run = 0
+            self.source = ON_TIME
             return self._recent[j]
         if j is not None:
             self.late += 1
@@ -94,13 +101,17 @@ class CommandHold:
                 self.on_horizon += 1
                 self.horizon_run += 1
                 self.horizon_longest = max(self.horizon_longest, self.horizon_run)
+                self.source = HORIZON
                 return _interpolate(offs, dv, o)
         self.horizon_run = 0
         if (j is None and k > self.max_age) or (j is not None and target - j >= self.max_age):
             self._trip(k)
+            self.source = ZERO
             return np.zeros(2)
         if horizon is not None:
+            self.source = HELD
             return horizon[2][-1]                  # past the horizon: its last point
+        self.source = HELD if j is not None else ZERO
         return self._recent[j] if j is not None else np.zeros(2)
 
     def _horizon_for(self, target: int, newest: int | None):

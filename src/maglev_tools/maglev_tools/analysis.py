@@ -8,6 +8,7 @@ import numpy as np
 
 from maglev_msgs_py import contract as c
 from maglev_msgs_py.stall import STALLS_FILE, read_stalls
+from maglev_plant.appliedlog import APPLIED_FILE, applied_counts, read_applied
 from maglev_msgs_py.stall import summarize as stall_summary
 from maglev_plant.rig import RigConfigError, load_rig, rig_from_dict
 
@@ -151,6 +152,9 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
     metrics['verdict']['complete'] = metrics['record']['complete']
     if bag.context.get('mode', 'realtime') != 'lockstep':   # wall-clock delays matter
         metrics['loop_stalls'] = seen.result()
+    applied = path.parent / APPLIED_FILE
+    if applied.exists():           # what each tick applied (plant_sim.applied_file)
+        _add_applied(metrics, read_applied(applied))
     stalls = path.parent / STALLS_FILE
     if stalls.exists():            # beside the bag in a run folder (`maglev run` realtime)
         metrics['stalls'] = stall_summary(read_stalls(stalls))
@@ -162,6 +166,16 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
                                                      'rate_hz', 'seed', 'plant', 'version')},
             'counts': bag.counts, 'metrics': metrics, 'warnings': bag.warnings,
             '_bag': bag, '_series': plot.series(), '_plot': plot.extras(), '_rig': rig}
+
+
+def _add_applied(metrics: dict[str, Any], codes) -> None:
+    """Totals of the plant's per-tick record (``timing.applied``), and for each loop stall
+    what the ticks that needed its samples' commands applied (``episode['applied']``: the
+    command answering sample k is due at tick k + 1)."""
+    metrics['timing']['applied'] = applied_counts(codes, 0, len(codes) - 1)
+    for e in (metrics.get('loop_stalls') or {}).get('episodes', []):
+        if e.get('first_sample', -1) >= 0:
+            e['applied'] = applied_counts(codes, e['first_sample'] + 1, e['last_sample'] + 1)
 
 
 def recorder_losses(text: str) -> dict[str, Any]:

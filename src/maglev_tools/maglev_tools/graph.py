@@ -12,6 +12,7 @@ from typing import Any
 
 from maglev_msgs_py.contract import DEFAULT_NAMESPACE, check_namespace
 from maglev_msgs_py.stall import STALLS_FILE
+from maglev_plant.appliedlog import APPLIED_FILE
 
 PLANTS = {'sim': ('maglev_plant', 'plant_sim'), 'hardware': ('maglev_plant', 'hardware_driver')}
 MODES = ('lockstep', 'realtime')
@@ -102,6 +103,7 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
             'clock_divider': 1 if o.mode == 'lockstep' else 10,   # realtime: 100 Hz at 1 kHz
             'wait_for_load': o.mode == 'lockstep', 'wait_recorder': True,
             'progress_file': str(run_dir / PROGRESS_FILE),
+            'applied_file': str(run_dir / APPLIED_FILE),
             **({'stall_file': str(run_dir / STALLS_FILE)} if o.mode == 'realtime' else {})})
         if o.plant == 'sim' else
         NodeSpec(pkg, exe, 'hardware_driver', {

@@ -52,6 +52,8 @@ class Episode:
     samples: int        # samples over the threshold
     skipped: int        # of those, samples the process did not answer (skipped_stale):
     #                     their delay runs to its next answer
+    first_sample: int = -1   # the samples concerned (their stamps / period)
+    last_sample: int = -1
 
 
 class _Runs:
@@ -79,8 +81,8 @@ class _Runs:
             ep = self.open
             if ep is None or last_ok > ep['k1']:
                 self._close()
-                ep = self.open = {'k1': ki, 't0': float(t_s[i]), 'longest_ns': 0.0,
-                                  'samples': 0, 'skipped': 0}
+                ep = self.open = {'k0': ki, 'k1': ki, 't0': float(t_s[i]),
+                                  'longest_ns': 0.0, 'samples': 0, 'skipped': 0}
             ep['k1'] = ki
             ep['samples'] += 1
             ep['skipped'] += int(skipped[i])
@@ -95,7 +97,7 @@ class _Runs:
         if ep is not None:
             self.done.append(Episode(self.process, round(ep['t0'], 4),
                                      round(ep['longest_ns'] * 1e-6, 2), ep['samples'],
-                                     ep['skipped']))
+                                     ep['skipped'], ep['k0'], ep['k1']))
 
     def finish(self) -> list[Episode]:
         self._close()
@@ -216,3 +218,17 @@ def format_line(r: dict[str, Any]) -> str:
             f' (worst {b["worst_ms"]:.1f} ms at {b["worst_at_s"]:.3f} s)' if b['count'] else ''))
     return (f'  loop stalls in the bag ({r["times"]} times, over {r["threshold_ms"]:g} ms): '
             + ', '.join(parts))
+
+
+def format_applied(r: dict[str, Any]) -> str | None:
+    """One summary line: what the plant applied during the longest stall of a loop
+    process (the episodes carry ``applied`` when the run folder has the plant's per-tick
+    record); None without it."""
+    eps = [e for e in r.get('episodes', []) if 'applied' in e and e['process'] != 'recorder']
+    if not eps:
+        return None
+    e = max(eps, key=lambda e: e['longest_ms'])
+    did = ', '.join(f'{k.replace("_", " ")} {n}' for k, n in e['applied'].items() if n)
+    return (f'  the longest loop stall ({e["process"]}, {e["longest_ms"]:.1f} ms at '
+            f'{e["at_s"]:.3f} s, samples {e["first_sample"]}-{e["last_sample"]}): the plant '
+            f'applied {did or "nothing recorded"}')

@@ -353,8 +353,13 @@ def format_summary(m: dict[str, Any]) -> str:
                      f'{st["worst_ms"]:.1f} ms; {st["in_wait"]} found the spin thread waiting '
                      f'to be woken (the machine), elsewhere: {where}')
     if m.get('loop_stalls') is not None:
-        from .loopstalls import format_line
+        from .loopstalls import format_applied, format_line
         lines.append(format_line(m['loop_stalls']))
+        if (line := format_applied(m['loop_stalls'])) is not None:
+            lines.append(line)
+    if tm.get('applied'):
+        lines.append('  what the plant applied, tick by tick (applied.bin): '
+                     + ', '.join(f'{k.replace("_", " ")} {n}' for k, n in tm['applied'].items()))
     f = m.get('faults') or {}
     if f.get('sensor_fault_at_s') is not None:
         lines.append(f'  sensor fault declared at {f["sensor_fault_at_s"]:.3f} s '

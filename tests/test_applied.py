@@ -1,0 +1,64 @@
+"""The plant's per-tick record of what it applied: the hold's ``source``, the file, and
+what the analysis makes of it for a stall."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from maglev_plant.appliedlog import AppliedLog, applied_counts, read_applied
+from maglev_plant.watchdog import HELD, HORIZON, ON_TIME, ZERO, CommandHold
+from maglev_tools.analysis import _add_applied
+
+NS = 1_000_000
+
+
+def test_the_hold_says_what_each_tick_applied():
+    h = CommandHold(NS, max_age=5)
+    got = []
+    h.applied(0)
+    got.append(h.source)                                   # tick 0: nothing yet
+    h.offer(0, [1.0, 1.0])
+    h.offer_horizon(0, [1, 2], [[2.0, 2.0], [3.0, 3.0]])
+    h.applied(1)
+    got.append(h.source)                                   # answers sample 0: on time
+    for k in (2, 3):
+        h.applied(k)
+        got.append(h.source)                               # samples 1, 2: the horizon
+    h.applied(4)
+    got.append(h.source)                                   # past the horizon: held
+    h.applied(6)
+    got.append(h.source)                                   # 5 old: the watchdog, zero
+    assert got == [ZERO, ON_TIME, HORIZON, HORIZON, HELD, ZERO]
+    assert h.tripped
+
+
+def test_the_log_appends_blocks_and_reads_back(tmp_path):
+    path = tmp_path / 'applied.bin'
+    log = AppliedLog(path, flush_every=4)
+    codes = [ON_TIME] * 5 + [HORIZON] * 3 + [HELD]
+    for c in codes:
+        log.add(c)
+    assert read_applied(path).tolist() == codes[:8]       # two blocks on disk, one pending
+    log.flush()
+    assert read_applied(path).tolist() == codes
+    assert applied_counts(read_applied(path), 4, 7) == {'on_time': 1, 'horizon': 3,
+                                                       'held': 0, 'zero': 0}
+    assert applied_counts(read_applied(path), 8, 100)['held'] == 1   # past the end: not counted
+
+
+def test_a_code_outside_the_kinds_is_refused(tmp_path):
+    path = tmp_path / 'applied.bin'
+    path.write_bytes(bytes([0, 1, 9]))
+    with pytest.raises(ValueError, match='code 9'):
+        read_applied(path)
+
+
+def test_each_stall_gets_what_the_ticks_after_its_samples_applied():
+    codes = np.array([ON_TIME] * 100 + [HORIZON] * 20 + [ON_TIME] * 10, np.uint8)
+    metrics = {'timing': {}, 'loop_stalls': {'episodes': [
+        {'process': 'controller', 'first_sample': 99, 'last_sample': 118, 'longest_ms': 20.0}]}}
+    _add_applied(metrics, codes)
+    assert metrics['timing']['applied'] == {'on_time': 110, 'horizon': 20, 'held': 0, 'zero': 0}
+    # samples 99-118 are answered by the commands due at ticks 100-119
+    assert metrics['loop_stalls']['episodes'][0]['applied'] == {'on_time': 0, 'horizon': 20,
+                                                                'held': 0, 'zero': 0}
