@@ -188,7 +188,9 @@ def test_disk_filling_up_during_a_run_stops_it_with_the_bag_closed(tmp_path):
                         if exc.errno != errno.ENOSPC:
                             raise
                         break
-        proc, stdout, stderr = _fault_mid_run(out, 1000, fill_the_disk)
+        # filled at 3000 plant samples: the recorder lags the plant by up to ~1.5 s on a
+        # busy machine, so the bag then holds at least the first 1000
+        proc, stdout, stderr = _fault_mid_run(out, 3000, fill_the_disk)
         assert proc.returncode == 1
         assert 'node recorder failed (exit code 5: recording failed' in stderr
         assert 'disk nearly full' in stderr
