@@ -448,6 +448,12 @@ class Diagnostics:
         self.pub.publish(arr)
 
 
+# after Ctrl-C/SIGTERM, at most this long [s] for every reader (the recorder) to take what
+# was sent: a recorder 1-2 s behind on a busy machine lost the last 0.2 s of commands with
+# 2 s; below the bring-up's 10 s before it kills a node that does not stop
+STOP_DRAIN_S = 8.0
+
+
 def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
         args: list[str] | None = None) -> int:
     """The Jazzy node ``main()``: init, spin in ``try``, clean shutdown on Ctrl-C/SIGTERM.
@@ -478,7 +484,7 @@ def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
             nodes.append(make())
         with _profiled(nodes[0].get_name()):
             spin(nodes, stop=lambda: asked['stop'])
-        drain([p for n in nodes for p in n.publishers], total=2.0)
+        drain([p for n in nodes for p in n.publishers], total=STOP_DRAIN_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except StopNode as stop:
