@@ -64,7 +64,7 @@ def test_an_unnamed_publisher_is_refused_then_named_by_settle(pins, clock):
     assert pins.unverified == 2 and pins.report() == {}
     assert pins.settle() == []                       # still unnamed: nothing to say
     pins.graph.endpoints[-1] = ('/maglev', 'rogue', LATE)
-    assert pins.settle() == [(TOPIC, LATE, '/maglev/rogue')]
+    assert pins.settle() == [(TOPIC, LATE, '/maglev/rogue', 2)]
     assert pins.unverified == 0 and pins.report() == {'command from /maglev/rogue': 2}
 
 
@@ -73,7 +73,7 @@ def test_an_owner_refused_before_discovery_knew_it_is_named_so(pins, clock):
     clock[0] += 1.0
     assert not pins.accept(TOPIC, OWNER)
     pins.graph.endpoints = [('/maglev', 'controller', OWNER)]
-    assert pins.settle() == [(TOPIC, OWNER, OWNER_UNDISCOVERED)]
+    assert pins.settle() == [(TOPIC, OWNER, OWNER_UNDISCOVERED, 1)]
     assert pins.accept(TOPIC, OWNER)
 
 

@@ -91,10 +91,10 @@ class Pins:
             return None
         return self.foreign[topic][found]
 
-    def settle(self) -> list[tuple[str, bytes, str]]:
+    def settle(self) -> list[tuple[str, bytes, str, int]]:
         """Name the publishers of messages refused as unverified, now that discovery may
         know them (a graph query per topic: not for the sample path). Returns the
-        ``(topic, gid, name)`` named now."""
+        ``(topic, gid, name, messages)`` named now."""
         for topic in {t for t, _ in self.pending}:
             self._refreshed.pop(topic, None)
             self._refresh(topic, b'')
@@ -108,7 +108,7 @@ class Pins:
             self.rejected[(topic, name)] += n
             self.unverified -= n
             del self.pending[(topic, gid)]
-            named.append((topic, gid, name))
+            named.append((topic, gid, name, n))
         return named
 
     def report(self) -> dict[str, int]:

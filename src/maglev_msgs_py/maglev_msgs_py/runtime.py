@@ -170,13 +170,21 @@ def serve_now(subscription) -> int:
     """Take every message queued on a hot ``subscription`` and run its callback, now (from
     a tick, e.g. to take a command that arrived while the tick was publishing); returns
     how many. Only from the spin loop's thread."""
+    return _drain(subscription, take_for(subscription), info=False)
+
+
+def _drain(s, take, info: bool) -> int:
+    """Take every message queued on hot subscription ``s`` and run its callback on each
+    (``callback(msg, info)`` for an ``info`` subscription); returns how many."""
     n = 0
-    take = take_for(subscription)
     while True:
-        got = take(subscription)
+        got = take(s)
         if got is None:
             return n
-        subscription.callback(got[0])
+        if info:
+            s.callback(got[0], got[1])
+        else:
+            s.callback(got[0])
         n += 1
 
 
@@ -318,15 +326,8 @@ def _server(fd: int, s, take, batch: bool, info: bool) -> Callable[[], None]:
         fd_clear(fd)
         if batch:
             _serve_batch(s, take)
-            return
-        while True:              # drain: every queued message of this topic
-            got = take(s)
-            if got is None:
-                return
-            if info:
-                s.callback(got[0], got[1])
-            else:
-                s.callback(got[0])
+        else:
+            _drain(s, take, info)
     return serve
 
 

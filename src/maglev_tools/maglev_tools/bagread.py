@@ -56,14 +56,16 @@ class BagData:
     warnings: list[str] = field(default_factory=list)
 
 
-def bag_context(path: Path) -> dict[str, str]:
-    """Run context from metadata.yaml custom_data, or run_context.yaml if the recorder died."""
+def bag_context(path: Path, info: dict | None = None) -> dict[str, str]:
+    """Run context from metadata.yaml custom_data (``info``: that file's
+    ``rosbag2_bagfile_information``, if read already), or run_context.yaml if the recorder
+    died."""
     meta = path / 'metadata.yaml'
-    if meta.exists():
+    if info is None and meta.exists():
         info = yaml.safe_load(meta.read_text()).get('rosbag2_bagfile_information', {})
-        data = info.get('custom_data') or {}
-        if data:
-            return {str(k): str(v) for k, v in data.items()}
+    data = (info or {}).get('custom_data') or {}
+    if data:
+        return {str(k): str(v) for k, v in data.items()}
     side = path / 'run_context.yaml'
     if side.exists():
         return {str(k): str(v) for k, v in (yaml.safe_load(side.read_text()) or {}).items()}
@@ -115,7 +117,7 @@ def bag_info(path: str | Path) -> BagInfo:
                        str(info.get('storage_identifier', '')), str(info.get('ros_distro', '')),
                        int(info['starting_time']['nanoseconds_since_epoch']),
                        int(info['duration']['nanoseconds']), int(info['message_count']),
-                       topics, bag_context(path))
+                       topics, bag_context(path, info))
     except (yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
         raise BagError(f'{meta}: not a rosbag2 metadata file ({type(exc).__name__}: {exc})'
                        ) from None

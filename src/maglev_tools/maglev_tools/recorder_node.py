@@ -8,7 +8,6 @@ exit code 5 and a message naming the cause; the bring-up then stops the run.
 from __future__ import annotations
 
 import importlib
-from collections import Counter
 import shutil
 import signal
 import sys
@@ -70,7 +69,6 @@ class RecorderNode(Node):
             for t, (topic, _, _) in zip(c.ALL_TOPICS, topics):
                 if t.name in c.OWNERS:
                     self.pins.pin(topic, ns, c.OWNERS[t.name])
-        self._unnamed: Counter = Counter()     # (topic, gid) -> foreign messages 'unverified'
         self.subs = {}
         for t, (topic, msgtype, _) in zip(c.ALL_TOPICS, topics):
             self.subs[t.name] = subscribe(self, msg_class(msgtype), t,
@@ -97,11 +95,8 @@ class RecorderNode(Node):
             try:
                 gid = info['publisher_gid']
                 if pinned and not self.pins.accept(topic, gid):
-                    node = self.pins.foreign[topic].get(gid)
-                    if node is None:               # named later: _name_unverified
-                        self._unnamed[(topic, gid)] += 1
-                    self.bag.write_foreign(topic, node or UNVERIFIED, time.time_ns(), data,
-                                           send)
+                    node = self.pins.foreign[topic].get(gid, UNVERIFIED)   # named later
+                    self.bag.write_foreign(topic, node, time.time_ns(), data, send)
                     return
                 self.bag.write(topic, time.time_ns(), data, send,
                                (int(info.get('publication_sequence_number') or 0) or None)
@@ -136,18 +131,18 @@ class RecorderNode(Node):
     def _name_unverified(self) -> None:
         """Put the foreign messages counted as ``unverified`` (their publisher not yet
         named by discovery when they came) on the node discovery names now."""
-        for topic, gid, name in self.pins.settle():
-            self.bag.rename_foreign(topic, UNVERIFIED, name, self._unnamed.pop((topic, gid), 0))
+        for topic, _, name, n in self.pins.settle():
+            self.bag.rename_foreign(topic, UNVERIFIED, name, n)
 
     def close(self) -> None:
         """Name what can be named, then finalize the bag."""
-        if self._unnamed:
+        if self.pins.pending:
             self._name_unverified()
         self.bag.close()
 
     def _report(self) -> None:
         self._check_disk()
-        if self._unnamed:
+        if self.pins.pending:
             self._name_unverified()
         lost = sum(v or 0 for v in self.bag.sequence.lost.values())
         foreign = sum(n for by in self.bag.foreign.values() for n in by.values())
