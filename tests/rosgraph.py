@@ -71,16 +71,47 @@ def free_udp_port() -> int:
     return port
 
 
-def start_driver(log: Path, env: dict[str, str] | None = None, *params: str):
-    """A running hardware_driver on free ports: (process, board port, driver port);
-    ``params``: more ``NAME:=VALUE`` parameters."""
+def udp_socket_state(port: int) -> tuple[int, int] | None:
+    """(bytes queued, datagrams dropped) of the UDP socket bound to 127.0.0.1:port, from
+    /proc/net/udp; None if there is none."""
+    want = f'0100007F:{port:04X}'
+    for line in open('/proc/net/udp').read().splitlines()[1:]:
+        f = line.split()
+        if f[1] == want:
+            return int(f[4].split(':')[1], 16), int(f[-1])
+    return None
+
+
+def start_driver(log: Path, env: dict[str, str] | None = None, *params: str,
+                 first_seq: int = 0, activate: bool = False):
+    """A running, configured hardware_driver on free ports: (process, board port, driver
+    port). Configured as `maglev run` does it (maglev_tools.lifecycle), with the board's
+    side of the handshake played here: one valid frame numbered ``first_seq`` once the
+    driver's socket is bound, which is then its first sample. ``params``: more
+    ``NAME:=VALUE`` parameters; ``activate``: also enable the amplifiers."""
+    from maglev_plant.protocol import MeasurementFrame, encode_measurement
     from maglev_tools.bringup import find_executable
+    import socket
+    env = env or fresh_env()
     board_port, local_port = free_udp_port(), free_udp_port()
     proc = start([str(find_executable('maglev_plant', 'hardware_driver')), '--ros-args',
                   '-p', f'local_address:=127.0.0.1:{local_port}',
                   '-p', f'board_address:=127.0.0.1:{board_port}',
-                  *[a for p in params for a in ('-p', p)]], env or fresh_env(), log)
+                  *[a for p in params for a in ('-p', p)]], env, log)
     wait_for(lambda: 'hardware_driver:' in log.read_text(), 60, what='driver start')
+    helper = subprocess.Popen([sys.executable, '-m', 'maglev_tools.lifecycle',
+                               '/maglev/hardware_driver', 'configure',
+                               *(['activate'] if activate else [])], env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    wait_for(lambda: udp_socket_state(local_port) is not None or helper.poll() is not None,
+             60, interval=0.01, what='the driver binding its socket (configure)')
+    board = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    board.bind(('127.0.0.1', board_port))
+    board.sendto(encode_measurement(MeasurementFrame(first_seq, first_seq * 10**6, (0,) * 6)),
+                 ('127.0.0.1', local_port))
+    out, _ = helper.communicate(timeout=60)
+    board.close()
+    assert helper.returncode == 0, out
     return proc, board_port, local_port
 
 

@@ -87,3 +87,17 @@ def test_the_realtime_row_judges_our_figures_against_the_probe():
     late = {**run, 'plant_latency_max_ms': 20.0, 'touchdowns': 1}
     verdict = _realtime('x', {**late, 'runs': [late], 'targets': bench.QUIET})[3]
     assert verdict == 'MISSED: no touchdown, max age <= probe + 2 ms'
+
+
+@pytest.mark.parametrize('first, verdict', [(2.4, 'met'), (7.9, 'MISSED')])
+def test_the_startup_row_judges_command_to_first_sample(first, verdict):
+    from maglev_tools.bench_table import rows
+    res = {'startup': {'command_to_first_sample_s': first, 'last_sample_to_exit_s': 3.2,
+                       'wall_s': 40.0, 'duration_s': 30.0, 'target_first_s': 3.0},
+           }
+    row = {r[0]: r for r in rows(res)}['start-up (30 s lockstep run)']
+    assert row[1] == (f'command to first sample {first:.1f} s, last sample to exit 3.2 s '
+                      f'(wall 40.0 s)')
+    assert row[2] == 'first sample <= 3 s' and row[3] == verdict
+    failed = {r[0]: r for r in rows({'startup': {'error': 'no plant'}})}['start-up']
+    assert failed[3] == 'MISSED'

@@ -47,6 +47,33 @@ def test_law_is_state_feedback_with_the_delayed_command(default_gains):
     assert not law.saturated and law.saturated_count == 0
 
 
+def test_a_gains_switch_is_bumpless_and_then_the_new_law_rules(default_gains):
+    """The controller's live gains_file: at the switch the new law gives what the old one
+    would (no bump), from then on the new gains act (u = -K_new [z - q; d])."""
+    import copy
+    import dataclasses
+    g = default_gains
+    K2 = g.K * np.array([[1.3], [0.8]])           # another design's gains, same shape
+    g2 = dataclasses.replace(g, K=K2)
+    zs = 1e-6 * np.random.default_rng(2).standard_normal((60, 8))
+    law = ZeroPowerLaw(g)
+    for z in zs[:30]:
+        law.update(z)
+    old = copy.deepcopy(law)
+    law.switch(g2, zs[29])
+    assert_allclose(law.update(zs[29]), old.update(zs[29]), rtol=1e-9, atol=1e-15)
+    d, q = law.d, law.q_offset
+    for z in zs[30:]:                             # the new gains, with the offsets of the switch
+        zq = z.copy()
+        zq[4:6] -= q
+        u = law.update(z)
+        assert_allclose(u, -(K2 @ np.concatenate([zq, d])), rtol=1e-9, atol=1e-15)
+        d = u
+    singular = dataclasses.replace(g, K=np.zeros_like(g.K))
+    with pytest.raises(ValueError, match='integral gains .* singular'):
+        law.switch(singular, zs[-1])
+
+
 def test_saturated_law_clips_and_holds_the_integral(default_gains):
     law = ZeroPowerLaw(default_gains, saturation_alarm=3)
     z = np.zeros(8)

@@ -1,75 +1,76 @@
-"""The launch file is a thin reader of the graph description (launch is not on PyPI, so
-the launch API is replaced by recording stand-ins)."""
-import importlib.util
+"""The launch file and `maglev run` share one description of a run: its options
+(runargs), its nodes (graph), their launch actions and environment (launch_plan). These
+tests need no launch; tests/graph/test_ros2cli.py runs the real `ros2 launch`."""
+import argparse
 import os
-import sys
-import types
 
 import pytest
 import yaml
 
-from maglev_plant.paths import share_path
 from maglev_tools.bringup import prepare_run
-from maglev_tools.graph import RunOptions
+from maglev_tools.graph import RECORDER_READY, RunOptions, plant_waits_for_recorder
+from maglev_tools.launch_plan import node_actions
+from maglev_tools.runargs import ARGUMENTS, RunArgumentError, add_arguments, choose, from_launch
 
 
-class _Recorder:
-    def __init__(self, *args, **kwargs):
-        self.args, self.kwargs = args, kwargs
+def _parsed(argv: list[str]) -> dict:
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    return vars(p.parse_args(argv))
 
 
-def _fake_launch(monkeypatch, values):
-    launch = types.ModuleType('launch')
-    launch.LaunchDescription = lambda entities: entities
-    actions = types.ModuleType('launch.actions')
-    actions.DeclareLaunchArgument = _Recorder
-    actions.OpaqueFunction = _Recorder
-    subs = types.ModuleType('launch.substitutions')
-
-    class LaunchConfiguration:
-        def __init__(self, name):
-            self.name = name
-
-        def perform(self, context):
-            return values.get(self.name, context[self.name])
-    subs.LaunchConfiguration = LaunchConfiguration
-    launch_ros = types.ModuleType('launch_ros')
-    ros_actions = types.ModuleType('launch_ros.actions')
-    ros_actions.Node = _Recorder
-    for name, mod in {'launch': launch, 'launch.actions': actions, 'launch.substitutions': subs,
-                      'launch_ros': launch_ros, 'launch_ros.actions': ros_actions}.items():
-        monkeypatch.setitem(sys.modules, name, mod)
+def test_every_option_has_one_description_and_both_front_ends_agree():
+    assert all(a.help for a in ARGUMENTS)
+    # the defaults: maglev run with no flags == the launch with no arguments
+    assert choose(_parsed([])) == from_launch({})
+    argv = ['--plant', 'hardware', '--mode', 'realtime', '--duration', '7.5', '--seed', '3',
+            '--param', 'controller.saturation_alarm=0.5', '--param', 'observer.x=1',
+            '--compose', 'observer,controller', '--emulator', '--network',
+            '--no-realtime-priority', '--namespace', '/rig2']
+    text = {'plant': 'hardware', 'mode': 'realtime', 'duration': '7.5', 'seed': '3',
+            'param': 'controller.saturation_alarm=0.5 observer.x=1',
+            'compose': 'observer,controller', 'emulator': 'true', 'network': 'true',
+            'priority': 'false', 'namespace': '/rig2'}
+    a, b = choose(_parsed(argv)), from_launch(text)
+    assert a == b
+    assert a.options.overrides == {'controller': {'saturation_alarm': 0.5}, 'observer': {'x': 1}}
+    assert (a.network, a.priority, a.options.rate) == (True, False, None)
 
 
-def _launch(monkeypatch, values):
-    """The launch file's entities with ``values`` for its arguments; the nodes it makes."""
-    _fake_launch(monkeypatch, values)
-    path = share_path('maglev_tools', 'launch', 'rig.launch.py')
-    spec = importlib.util.spec_from_file_location('rig_launch', path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    entities = mod.generate_launch_description()
-    defaults = {e.args[0]: e.kwargs['default_value'] for e in entities[:-1]}
-    return defaults, entities[-1].kwargs['function']({**defaults, **values})
+@pytest.mark.parametrize('text, match', [
+    ({'duration': 'long'}, "duration:='long': write a number"),
+    ({'seed': '1.5'}, "seed:='1.5': write an integer"),
+    ({'emulator': 'maybe'}, "emulator:='maybe': write true or false"),
+    ({'plant': 'rocket'}, "plant:='rocket'; allowed: sim, hardware"),
+    ({'param': 'controller.gain'}, "param 'controller.gain': write NODE.NAME=VALUE"),
+])
+def test_bad_launch_arguments_name_the_argument_and_the_fix(text, match):
+    with pytest.raises(RunArgumentError, match=match):
+        from_launch(text)
 
 
-def _launch_nodes(monkeypatch, values):
-    return _launch(monkeypatch, values)[1]
+def test_launch_actions_are_the_graph_description(tmp_path):
+    plan = prepare_run(RunOptions(out=str(tmp_path / 'run')))
+    actions = node_actions(plan)
+    assert [(a['package'], a['executable'], a['name'], a['exec_name']) for a in actions] == \
+        [(s.package, s.executable, s.name, s.name) for s in plan.nodes]
+    for a, spec in zip(actions, plan.nodes):
+        assert a['namespace'] == '/maglev'
+        assert a['parameters'] == [str(spec.params_file)] and spec.params_file.exists()
+        env = a['additional_env']
+        assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'   # unless network
+        assert env['MAGLEV_PARENT_PID'] == str(os.getpid())        # dies with the launch
+        assert float(a['sigterm_timeout']) >= 10
+    # the plant side starts once the recorder is ready (both front ends ask this rule)
+    assert plan.nodes[0].parameters['ready_file'] == str(plan.run_dir / RECORDER_READY)
+    assert plant_waits_for_recorder(plan.nodes)
+    composed = prepare_run(RunOptions(out=str(tmp_path / 'run2'), compose=('plant', 'observer')))
+    assert not plant_waits_for_recorder(composed.nodes)   # its own wait_recorder guards
+    assert node_actions(plan, network=True)[0]['additional_env'][
+        'ROS_AUTOMATIC_DISCOVERY_RANGE'] != 'LOCALHOST'
 
 
-def test_launch_file_starts_the_graph_description(monkeypatch, tmp_path):
-    out = tmp_path / 'launched'
-    defaults, nodes = _launch(monkeypatch, {'out': str(out)})
-    assert defaults['scenario'] == 'step100' and defaults['mode'] == 'lockstep'
-    plan = prepare_run(RunOptions(out=str(tmp_path / 'direct')))
-    assert [(n.kwargs['package'], n.kwargs['executable'], n.kwargs['name']) for n in nodes] == \
-        [(s.package, s.executable, s.name) for s in plan.nodes]
-    for n in nodes:
-        assert n.kwargs['namespace'] == '/maglev'
-        assert (out / 'params' / f'{n.kwargs["name"]}.yaml').exists()
-
-
-def test_composed_graph_runs_observer_and_controller_in_one_process(monkeypatch, tmp_path):
+def test_composed_graph_runs_observer_and_controller_in_one_process(tmp_path):
     plan = prepare_run(RunOptions(out=str(tmp_path / 'run'), compose=('observer', 'controller'),
                                   overrides={'controller': {'saturation_alarm': 0.5}}))
     names = [s.name for s in plan.nodes]
@@ -81,12 +82,10 @@ def test_composed_graph_runs_observer_and_controller_in_one_process(monkeypatch,
     assert set(doc) == {'/**/observer', '/**/controller'}
     assert doc['/**/controller']['ros__parameters']['saturation_alarm'] == 0.5
     assert doc['/**/observer']['ros__parameters']['gains_file'].endswith('gains.yaml')
-    # the launch file keeps the nodes' own names for the composed process
-    nodes = _launch_nodes(monkeypatch, {'out': str(tmp_path / 'launched'),
-                                        'compose': 'observer,controller'})
-    composed = [n for n in nodes if n.kwargs['executable'] == 'container']
-    assert len(composed) == 1 and composed[0].kwargs['name'] is None
-    assert composed[0].kwargs['arguments'] == ['observer', 'controller']
+    # the launch keeps the nodes' own names for the composed process, labelled by them
+    composed = node_actions(plan)[1]
+    assert composed['name'] is None and composed['exec_name'] == 'observer+controller'
+    assert composed['arguments'] == ['observer', 'controller']
 
 
 def test_a_composed_plant_still_starts_last(tmp_path):
@@ -132,22 +131,19 @@ def test_the_domain_is_the_one_rcl_reads(tmp_path):
         assert (domain, found) == (want, []), text
 
 
-@pytest.mark.parametrize('priority', ['true', 'false'])
-def test_launch_file_sets_the_loop_priorities_as_maglev_run(monkeypatch, tmp_path, priority):
-    import maglev_tools.bringup as bringup
-    monkeypatch.setattr(bringup, 'can_realtime', lambda: True)
-    nodes = _launch_nodes(monkeypatch, {'out': str(tmp_path / 'launched'), 'priority': priority})
-    got = {n.kwargs['name']: dict(n.kwargs['additional_env']) for n in nodes}
-    assert all(n.kwargs.get('prefix') is None for n in nodes)   # no chrt of the process
-    for env in got.values():                        # each node dies with the launch
-        assert env.pop('MAGLEV_PARENT_PID') == str(os.getpid())
-    if priority == 'false':
-        assert all(not env for env in got.values())
+@pytest.mark.parametrize('priority', [True, False])
+def test_launch_sets_the_loop_priorities_as_maglev_run(monkeypatch, tmp_path, priority):
+    import maglev_tools.launch_plan as launch_plan
+    monkeypatch.setattr(launch_plan, 'can_realtime', lambda: True)
+    plan = prepare_run(RunOptions(out=str(tmp_path / 'run')))
+    got = {a['name']: a['additional_env'].get('MAGLEV_RT_PRIORITY')
+           for a in node_actions(plan, priority=priority)}
+    assert all(a.get('prefix') is None for a in node_actions(plan))   # no chrt of the process
+    if not priority:
+        assert set(got.values()) == {None}
         return
-    key = 'MAGLEV_RT_PRIORITY'
-    assert got == {'recorder': {key: '10'}, 'observer': {key: '50'},
-                   'controller': {key: '50'}, 'injector': {key: '50'},
-                   'plant_sim': {key: '50'}}
+    assert got == {'recorder': '10', 'observer': '50', 'controller': '50', 'injector': '50',
+                   'plant_sim': '50'}
 
 
 def test_composed_processes_get_the_loop_priority():

@@ -13,7 +13,7 @@ from rosgraph import fresh_env
 @pytest.mark.parametrize('package, executable, args, expect', [
     ('maglev_plant', 'plant_sim', (), 'watchdog_periods (integer) = 100, 1..'),
     ('maglev_plant', 'hardware_driver', ('--ros-args', '-p', 'local_address:=127.0.0.1:0'),
-     'enable (bool) = False'),
+     'handshake_timeout (double) = 5.0'),
     ('maglev_controller', 'observer', (), 'pin_publishers (bool) = True'),
     ('maglev_controller', 'controller', (), 'horizon_samples (integer) = 150'),
     ('maglev_tools', 'injector', (), 'scenario'),

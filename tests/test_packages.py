@@ -20,6 +20,7 @@ PYTHON_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'pyth
                'numba': 'python3-numba-pip'}
 ROS_PACKAGES = {'rclpy', 'sensor_msgs', 'geometry_msgs', 'diagnostic_msgs', 'rosgraph_msgs',
                 'std_msgs', 'trajectory_msgs', 'builtin_interfaces', 'rcl_interfaces', 'launch',
+                'lifecycle_msgs',
                 'launch_ros', 'ament_index_python', *PACKAGES}
 
 

@@ -2,6 +2,7 @@
 import math
 
 import numpy as np
+from numpy.testing import assert_allclose
 import pytest
 
 from maglev_plant.scenario import (LoadLimiter, ScenarioError, ScenarioPlayer, check_limits,
@@ -96,3 +97,28 @@ def test_player_is_sequential_and_repeatable(rig):
     assert p.load(599)[0] == loads[599]          # the same tick again is allowed
     with pytest.raises(ValueError):
         p.load(10)
+
+
+def test_a_player_is_replaced_and_paused_while_it_plays(rig):
+    """The injector's live scenario: a replaced scenario starts at the next tick from its
+    own time 0; paused, the scenario's time stands still and the load holds; the rate
+    limits hold across every change."""
+    step = load_scenario('step100', rig)           # 100 N from 0.5 s
+    p = ScenarioPlayer(step, rig)
+    assert p.load(498)[0] == 0.0
+    p.pause()                                      # at 0.499 s: the step never comes
+    assert max(p.load(k)[0] for k in range(499, 1499)) == 0.0
+    p.resume()                                     # the scenario goes on at its 0.499 s
+    assert p.scenario_time(1500) == pytest.approx(0.5)
+    assert p.load(1500)[0] == pytest.approx(100.0)
+    p.pause()
+    assert_allclose([p.load(k)[0] for k in range(1501, 1600)], 100.0)
+    p.replace(load_scenario('yaw20', rig))         # from its start, at the next tick
+    assert p.paused is False and p.scenario_time(1600) == 0.0
+    fresh = ScenarioPlayer(load_scenario('yaw20', rig), rig)
+    want = [fresh.load(k) for k in range(2000)]
+    got = [p.load(1600 + k) for k in range(2000)]
+    limit = LoadLimiter(rig, rig.period).step[0]    # the change from 100 N is rate limited
+    assert np.max(np.abs(np.diff([g[0] for g in got]))) <= limit + 1e-9
+    assert_late = [np.allclose(g, w) for g, w in zip(got[1000:], want[1000:])]
+    assert all(assert_late)                        # settled onto the new scenario

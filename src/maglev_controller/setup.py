@@ -21,8 +21,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'observer = maglev_controller.observer_node:main',
-            'controller = maglev_controller.controller_node:main'
+            'observer = maglev_controller.entry:observer',
+            'controller = maglev_controller.entry:controller'
         ],
     },
 )

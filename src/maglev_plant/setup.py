@@ -22,8 +22,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'plant_sim = maglev_plant.sim_node:main',
-            'hardware_driver = maglev_plant.hardware_node:main',
+            'plant_sim = maglev_plant.entry:plant_sim',
+            'hardware_driver = maglev_plant.entry:hardware_driver',
             'board_emulator = maglev_plant.emulator:main'
         ],
     },

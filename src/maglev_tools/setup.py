@@ -21,9 +21,9 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'injector = maglev_tools.injector_node:main',
-            'container = maglev_tools.container:main',
-            'recorder = maglev_tools.recorder_node:main',
+            'injector = maglev_tools.entry:injector',
+            'container = maglev_tools.entry:container',
+            'recorder = maglev_tools.entry:recorder',
             'rig = maglev_tools.cli:rig_main',
             'maglev = maglev_tools.cli:main'
         ],

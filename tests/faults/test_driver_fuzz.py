@@ -14,7 +14,7 @@ import pytest
 
 from maglev_plant.protocol import (MeasurementFrame, ProtocolError, decode_measurement,
                                    encode_measurement)
-from rosgraph import fresh_env, start_driver, stop, wait_for
+from rosgraph import fresh_env, start_driver, stop, udp_socket_state, wait_for
 
 
 def _frame(seq: int) -> bytes:
@@ -46,19 +46,8 @@ def _fuzz(rng: random.Random, n: int):
     return out
 
 
-def _socket_state(port: int) -> tuple[int, int] | None:
-    """(bytes queued, datagrams dropped) of the UDP socket bound to 127.0.0.1:port, from
-    /proc/net/udp; None if not found."""
-    want = f'0100007F:{port:04X}'
-    for line in open('/proc/net/udp').read().splitlines()[1:]:
-        f = line.split()
-        if f[1] == want:
-            return int(f[4].split(':')[1], 16), int(f[-1])
-    return None
-
-
 def _drained(port: int) -> bool:
-    st = _socket_state(port)
+    st = udp_socket_state(port)
     return st is None or st[0] == 0
 
 
@@ -113,7 +102,7 @@ def test_driver_survives_a_fuzzed_stream_and_counts_every_rejection(tmp_path, dr
                   r'(\d+), rejected (\{.*?\})', line)
     lost, dup, ooo, jumps, resyncs = (int(m[i]) for i in range(1, 6))
     rejected = ast.literal_eval(m[6])
-    state = _socket_state(local_port)
+    state = udp_socket_state(local_port)
     assert state is None or state[1] == 0              # the kernel dropped nothing
     assert rejected == dict(expect)                    # every rejection, by kind
     # replays and the forged frame refused by the sequence check; after the forged one
@@ -138,7 +127,8 @@ def test_driver_rejects_bad_commands_and_sends_the_board_nothing_for_them(tmp_pa
     from pathlib import Path
     from faults.rogue import N_PER_TOPIC
     log, env = tmp_path / 'driver.log', fresh_env()
-    proc, board_port, local_port = drivers(log, env, f'pin_publishers:={str(pinned).lower()}')
+    proc, board_port, local_port = drivers(log, env, f'pin_publishers:={str(pinned).lower()}',
+                                           first_seq=999)
     board = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     board.bind(('127.0.0.1', board_port))
     board.settimeout(0.5)

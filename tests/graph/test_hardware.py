@@ -11,7 +11,7 @@ from rosgraph import fresh_env, maglev, start_driver, stop, wait_for
 
 def test_frames_from_another_sender_are_ignored_and_counted(tmp_path):
     log = tmp_path / 'driver.log'
-    proc, board_port, local_port = start_driver(log)
+    proc, board_port, local_port = start_driver(log, first_seq=999)
     try:
         intruder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         intruder.bind(('127.0.0.1', 0))           # another port: not the board
@@ -33,7 +33,7 @@ def test_frames_from_another_sender_are_ignored_and_counted(tmp_path):
     finally:
         code = stop(proc)                           # no driver left behind when an assert fails
     assert code == 0
-    assert 'enable=False' in log.read_text()   # never enabled implicitly
+    assert 'ENABLED' not in log.read_text()   # configured, never activated: amplifiers off
 
 
 @pytest.mark.skipif(os.environ.get('CI') == 'true', reason='not yet trusted on the 2-core CI '

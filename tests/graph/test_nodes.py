@@ -67,14 +67,18 @@ def test_set_parameters_is_refused_with_a_reason(tmp_path):
         node = rclpy.create_node('param_probe')
         cli = node.create_client(SetParameters, '/maglev/controller/set_parameters')
         assert cli.wait_for_service(timeout_sec=30)
-        req = SetParameters.Request(parameters=[Parameter(
-            name='gains_file', value=ParameterValue(type=ParameterType.PARAMETER_STRING,
-                                                    string_value='/tmp/other.yaml'))])
-        fut = cli.call_async(req)
-        rclpy.spin_until_future_complete(node, fut, timeout_sec=30)
-        result = fut.result().results[0]
+        def set_string(name: str, value: str):
+            req = SetParameters.Request(parameters=[Parameter(
+                name=name, value=ParameterValue(type=ParameterType.PARAMETER_STRING,
+                                                string_value=value))])
+            fut = cli.call_async(req)
+            rclpy.spin_until_future_complete(node, fut, timeout_sec=30)
+            return fut.result().results[0]
+        result = set_string('rig_file', '/tmp/other.yaml')        # read-only
+        assert not result.successful and 'read-only' in result.reason, result.reason
+        result = set_string('gains_file', str(tmp_path / 'none.yaml'))   # live, bad value
         assert not result.successful
-        assert 'read-only' in result.reason
+        assert 'gains_file:' in result.reason and 'cannot read' in result.reason, result.reason
         node.destroy_node()
     finally:
         rclpy.shutdown()

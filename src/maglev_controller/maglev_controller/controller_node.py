@@ -1,6 +1,7 @@
 """`maglev_controller controller`: the zero-power state feedback on the estimate."""
 from __future__ import annotations
 
+import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -8,8 +9,8 @@ from trajectory_msgs.msg import JointTrajectory
 from maglev_msgs_py import contract as c
 from maglev_msgs_py.convert import (command_horizon_to_wire, command_to_wire,
                                     sensor_status_from_msg, state_from_wire)
-from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, accept, declare, publisher,
-                                    refuse, run, subscribe)
+from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, Tunable, accept, declare,
+                                    publisher, refuse, run, subscribe, tunable)
 from maglev_msgs_py.stamps import AheadLimit
 from maglev_msgs_py.types import Command, CommandHorizon
 from maglev_plant.rig import load_rig
@@ -22,18 +23,27 @@ from .loading import gains_for
 class ControllerNode(Node):
     def __init__(self) -> None:
         super().__init__('controller', namespace=c.DEFAULT_NAMESPACE)
-        rig = load_rig(declare(self, 'rig_file', '', 'rig parameter file (empty: default)') or None)
+        rig = load_rig(declare(self, 'rig_file', '', 'rig parameter file (empty: default)',
+                               why='every node of the run uses the same rig') or None)
+        self.rig = rig
         gains = gains_for(rig, declare(self, 'gains_file', '', 'gains file from `maglev design`'
-                                       ' (empty: design at start-up)'),
+                                       ' (empty: design at start-up); live: another file of '
+                                       'this rig and rate takes over without a bump',
+                                       read_only=False),
                           declare(self, 'poles_file', '', 'pole set for a start-up design'))
         alarm = declare(self, 'saturation_alarm', 0.1, 'saturation lasting this long [s] is '
-                        'reported as an error', lo=1e-3, hi=3600.0)
-        horizon = declare(self, 'horizon_samples', DEFAULT_SAMPLES, 'length of the command '
-                          'horizon sent with each command [samples] (0: off); the plant '
-                          'side applies it while fresh commands are missing '
-                          '(docs/design.md, "Command horizon")', lo=0, hi=5000)
+                        'reported as an error (live)', lo=1e-3, hi=3600.0, read_only=False)
+        self.horizon = declare(self, 'horizon_samples', DEFAULT_SAMPLES, 'length of the '
+                               'command horizon sent with each command [samples] (0: off); '
+                               'the plant side applies it while fresh commands are missing '
+                               '(docs/design.md, "Command horizon")', lo=0, hi=5000,
+                               why='the plant side\'s watchdog is sized with it')
         self.core = ZeroPowerLaw(gains, int(round(alarm * gains.rate_hz)))
-        self.predictor = CommandPredictor(rig, gains, horizon)
+        self.predictor = CommandPredictor(rig, gains, self.horizon)
+        self.last_z = None                # the newest estimate answered (a gains switch)
+        self._next_gains = None
+        tunable(self, {'gains_file': Tunable(self._check_gains, self._switch_gains),
+                       'saturation_alarm': Tunable(lambda v: None, self._set_alarm)})
         self._horizon_ns = self.predictor.offsets * int(round(gains.period * 1e9))
         self.pub = publisher(self, JointState, c.COMMAND)
         self.pub_horizon = publisher(self, JointTrajectory, c.COMMAND_HORIZON)
@@ -48,6 +58,28 @@ class ControllerNode(Node):
         self.count = self.rejected = self.duplicates = self.skipped_stale = 0
         self.get_logger().info(f'controller: gains for rig {gains.rig_name!r} at '
                                f'{gains.rate_hz:g} Hz, limit +-{gains.dv_limit:g} V')
+
+    def _check_gains(self, path) -> str | None:
+        """Load the new gains (kept for :meth:`_switch_gains`), or say why not."""
+        if not path:
+            return 'give a gains file (a start-up design cannot be switched to)'
+        try:
+            g = gains_for(self.rig, str(path))
+        except (ValueError, OSError) as exc:
+            return str(exc)
+        if g.rate_hz != self.core.g.rate_hz:
+            return f'designed for {g.rate_hz:g} Hz; the loop runs at {self.core.g.rate_hz:g} Hz'
+        self._next_gains = g
+        return None
+
+    def _switch_gains(self, path) -> None:
+        g = self._next_gains
+        self.core.switch(g, self.last_z if self.last_z is not None else np.zeros(8))
+        self.predictor = CommandPredictor(self.rig, g, self.horizon)
+        self._diag()
+
+    def _set_alarm(self, seconds) -> None:
+        self.core.alarm_samples = max(1, int(round(float(seconds) * self.core.g.rate_hz)))
 
     def _on_states(self, raws: list[bytes]) -> None:
         """Every queued state is checked; after a stall only the newest valid one is
@@ -77,6 +109,7 @@ class ControllerNode(Node):
         alarms = self.core.alarms
         applied = self.core.d
         u = self.core.update(s.z)
+        self.last_z = s.z
         if self.core.alarms != alarms:
             self.get_logger().error(f'actuator saturated for {self.core.alarm_samples} samples '
                                     f'(saturation_alarm) at stamp {s.stamp_ns} ns')

@@ -57,6 +57,25 @@ class ZeroPowerLaw:
         """Latch zero output (until :meth:`reset`)."""
         self.ls[11] = 1.0
 
+    def switch(self, gains: Gains, z_hat: np.ndarray) -> None:
+        """Use ``gains`` from now on without a bump: at the estimate ``z_hat`` (the newest)
+        and the command applied now, the new law gives the output the old one gives. The
+        integral offsets (the slots anti-windup uses) are re-initialised to make it so:
+        K_new·[z − q_new; d] = K_old·[z − q_old; d], solved for q_new through the new
+        gains' integral block. Raises ValueError if that block is singular."""
+        K_new = np.ascontiguousarray(gains.K, dtype=float)
+        z = np.asarray(z_hat, dtype=float)
+        x = np.concatenate([z, self.ls[0:2]])
+        old = x.copy()
+        old[4:6] -= self.ls[2:4]
+        block = K_new[:, 4:6]
+        if abs(np.linalg.det(block)) < 1e-12 * max(1.0, np.abs(block).max() ** 2):
+            raise ValueError('gains: the new integral gains (K columns 4-5) are singular; '
+                             'no bumpless switch is possible')
+        self.ls[2:4] = np.linalg.solve(block, K_new @ x - self._K @ old)
+        self.ls[4:6] = z[4:6]
+        self.g, self._K, self.limit = gains, K_new, float(gains.dv_limit)
+
     def update(self, z_hat: np.ndarray) -> np.ndarray:
         """Command [V] for the 8-state estimate ``z_hat``; applied from the next sample."""
         u = np.empty(2)

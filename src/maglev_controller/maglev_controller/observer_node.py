@@ -7,15 +7,15 @@ from sensor_msgs.msg import JointState
 from maglev_msgs_py import contract as c
 from maglev_msgs_py.convert import (innovation_to_wire, measurement_from_wire,
                                     sensor_status_to_msg, state_to_wire)
-from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, accept, declare, publisher,
-                                    refuse, run, subscribe)
+from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, Tunable, accept, declare,
+                                    publisher, refuse, run, subscribe, tunable)
 from maglev_msgs_py.stamps import AheadLimit
 from maglev_msgs_py.types import Innovation, SensorStatus, StateEstimate
 from maglev_plant.rig import load_rig
 
 from .loading import gains_for
 from .observer import StateObserver
-from .sensor_check import SensorLimits
+from .sensor_check import SensorLimits, SensorMonitor
 
 
 class ObserverNode(Node):
@@ -26,23 +26,29 @@ class ObserverNode(Node):
                                        ' (empty: design at start-up)'),
                           declare(self, 'poles_file', '', 'pole set for a start-up design'))
         d = SensorLimits.for_rig(rig)
+        live = {'read_only': False}          # the sensor gates can be tuned while running
         limits = SensorLimits(
             declare(self, 'max_abs_position', d.max_abs_position, 'a position reading beyond '
-                    'this [m] is implausible (default 1.5 x the stops)', lo=1e-6, hi=1.0),
+                    'this [m] is implausible (default 1.5 x the stops)', lo=1e-6, hi=1.0,
+                    **live),
             declare(self, 'innovation_gate', d.innovation_gate, 'a reading further than this '
-                    'from the prediction [m] is an outlier', lo=1e-7, hi=1.0),
+                    'from the prediction [m] is an outlier', lo=1e-7, hi=1.0, **live),
             declare(self, 'frozen_samples', d.frozen_samples, 'identical readings in a row that '
-                    'mean a stuck sensor (0: off)', lo=0, hi=100000),
+                    'mean a stuck sensor (0: off)', lo=0, hi=100000, **live),
             declare(self, 'coast_limit', d.coast_limit, 'invalid samples (of the last 2x) '
-                    'after which the sensor fault is declared', lo=1, hi=100000),
+                    'after which the sensor fault is declared', lo=1, hi=100000,
+                    why='it sizes the validity window'),
             declare(self, 'contact_position', d.contact_position, 'beyond this [m] the '
                     'platform is at a stop: no outlier gate (default 0.9 x the stops)',
-                    lo=0.0, hi=1.0),
+                    lo=0.0, hi=1.0, **live),
             declare(self, 'missing_limit', d.missing_limit, 'measurement samples missing in a '
                     'row that declare the sensor fault (default: longer than the command '
                     'horizon, so a stall the loop rides through is no sensor fault)',
-                    lo=1, hi=100000))
+                    lo=1, hi=100000, **live))
         self.core = StateObserver(gains, limits)
+        tunable(self, {n: Tunable(lambda v: None,
+                                  lambda v, n=n: self.core.monitor.set_limit(n, v))
+                       for n in SensorMonitor.LIVE})
         self.period_ns = int(round(gains.period * 1e9))
         self.pub_state = publisher(self, JointState, c.STATE)
         self.pub_innov = publisher(self, JointState, c.INNOVATION)

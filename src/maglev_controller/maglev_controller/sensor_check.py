@@ -20,6 +20,7 @@ observer corrects with every plausible reading again, so its (unused) output sta
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,14 +50,24 @@ class SensorMonitor:
     """Per-channel validity, coasting count and the latched fault (arithmetic in
     :mod:`.kernel`; its state lives in ``mi``, ``mf``, ``win``)."""
 
+    # the limits in the kernel's order; all but coast_limit (it sizes the window) can change
+    ORDER = ('max_abs_position', 'innovation_gate', 'frozen_samples', 'coast_limit',
+             'contact_position', 'missing_limit')
+    LIVE = tuple(n for n in ORDER if n != 'coast_limit')
+
     def __init__(self, limits: SensorLimits) -> None:
         self.limits = limits
-        lim = limits
-        self.lim = np.array([lim.max_abs_position, lim.innovation_gate, lim.frozen_samples,
-                             lim.coast_limit, lim.contact_position, lim.missing_limit], float)
+        self.lim = np.array([getattr(limits, n) for n in self.ORDER], float)
         self.mi = np.zeros(kernel.N_MON, dtype=np.int64)
         self.mf = np.full(2, np.nan)
         self.win = np.zeros((2, max(1, 2 * limits.coast_limit)), dtype=np.int8)
+
+    def set_limit(self, name: str, value: float) -> None:
+        """Change one limit from the next sample on (one of :attr:`LIVE`)."""
+        if name not in self.LIVE:
+            raise ValueError(f'{name} cannot change while running; live: {", ".join(self.LIVE)}')
+        self.limits = dataclasses.replace(self.limits, **{name: type(getattr(self.limits, name))(value)})
+        self.lim[self.ORDER.index(name)] = float(value)
 
     @property
     def fault(self) -> bool:

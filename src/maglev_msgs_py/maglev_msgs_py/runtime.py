@@ -6,9 +6,10 @@ import contextlib
 import gc
 import os
 import select
-import signal
 import sys
 import time
+import weakref
+from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 import rclpy
@@ -23,6 +24,7 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from . import contract, rtsched
+from . import stop as stop_request
 from .parent import die_with_parent
 from .looplog import LoopLog
 from .events import MessageEvents
@@ -188,16 +190,40 @@ def _drain(s, take, info: bool) -> int:
         n += 1
 
 
+@dataclass
+class _LoopParts:
+    """What a node adds to its process's spin loop besides its subscriptions."""
+
+    ticker: Ticker | None = None
+    readers: dict[int, Callable[[], None]] = field(default_factory=dict)
+
+
+_PARTS: 'weakref.WeakKeyDictionary[Node, _LoopParts]' = weakref.WeakKeyDictionary()
+_READERS_CHANGED = [0]      # bumped by add_reader/remove_reader: the loop rebuilds its wait
+
+
+def _parts(node: Node) -> _LoopParts:
+    return _PARTS.setdefault(node, _LoopParts())
+
+
 def set_ticker(node: Node, ticker: Ticker) -> None:
     """Serve ``ticker`` from the spin loop of ``node``'s process."""
-    node._maglev_ticker = ticker
+    _parts(node).ticker = ticker
 
 
 def add_reader(node: Node, fd: int, callback: Callable[[], None]) -> None:
     """Run ``callback()`` from the spin loop of ``node``'s process whenever file descriptor
     ``fd`` (e.g. a non-blocking socket) is readable: the same thread and the same wait as
-    the node's messages, so no second thread of the process competes for the GIL."""
-    node._maglev_readers = (*getattr(node, '_maglev_readers', ()), (fd, callback))
+    the node's messages, so no second thread of the process competes for the GIL. May be
+    called while the loop runs (a lifecycle transition); it is served once when added."""
+    _parts(node).readers[fd] = callback
+    _READERS_CHANGED[0] += 1
+
+
+def remove_reader(node: Node, fd: int) -> None:
+    """Stop watching ``fd`` (before closing it)."""
+    if _parts(node).readers.pop(fd, None) is not None:
+        _READERS_CHANGED[0] += 1
 
 
 def quiet_gc() -> None:
@@ -279,8 +305,7 @@ def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None
     them, :mod:`maglev_msgs_py.events`), the nodes' readers (e.g. the board's socket),
     the tickers' deadlines, and the standard executor every ``service_period``."""
     hot = [s for n in nodes for s in n.subscriptions if isinstance(s.callback_group, HotGroup)]
-    tickers = [t for n in nodes if (t := getattr(n, '_maglev_ticker', None)) is not None]
-    readers = [r for n in nodes for r in getattr(n, '_maglev_readers', ())]
+    tickers = [t for n in nodes if (t := _parts(n).ticker) is not None]
     batch = {p for n in nodes for p in _hot_group(n).batch}
     info = {p for n in nodes for p in _hot_group(n).info}
     with contextlib.ExitStack() as stack:
@@ -288,19 +313,27 @@ def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None
             stack.enter_context(s.handle)
         stack.enter_context(ctx.handle)
         events = stack.enter_context(MessageEvents())
-        serve: dict[int, Callable[[], None]] = {}
+        messages: dict[int, Callable[[], None]] = {}
         for s in hot:
             p = s.handle.pointer
             fd = events.watch(p)
-            serve[fd] = _server(fd, s, take_for(s), p in batch, p in info)
-        for fd, callback in readers:
-            serve[fd] = callback
+            messages[fd] = _server(fd, s, take_for(s), p in batch, p in info)
+        for fd in messages:     # what is queued already (a watch may not wake for it)
+            messages[fd]()
+        serve: dict[int, Callable[[], None]] = messages
         fds = list(serve)
-        for fd in fds:          # what is queued already (a watch may not wake for it)
-            serve[fd]()
         timeout_ns = int(service_period * 1e9)
         next_service = 0.0
+        version = None
         while ctx.ok() and not stop():
+            if version != _READERS_CHANGED[0]:      # readers added or removed
+                version = _READERS_CHANGED[0]
+                readers = {fd: cb for n in nodes for fd, cb in _parts(n).readers.items()}
+                new = [fd for fd in readers if fd not in serve]
+                serve = {**messages, **readers}
+                fds = list(serve)
+                for fd in new:
+                    serve[fd]()
             wait_ns = timeout_ns
             for t in tickers:
                 due = t.deadline()
@@ -369,14 +402,21 @@ def refuse(node: Node, what: str, reason: str) -> None:
 _LAST_REJECT_LOG: dict[int, float] = {}
 
 
+FIXED = 'set at start: the node is built from it'   # why most parameters are read-only
+
+
 def declare(node: Node, name: str, default: Any, description: str, *,
             lo: float | None = None, hi: float | None = None, choices: tuple[str, ...] = (),
-            read_only: bool = True) -> Any:
+            read_only: bool = True, why: str = FIXED) -> Any:
     """Declare a typed parameter with a range/choice constraint and return its value.
 
     Out-of-range values are refused by rclpy at start (``--ros-args -p``/params file) and on
-    ``set_parameters``; ``choices`` are checked here (start-up) and the value is read-only.
+    ``set_parameters``; ``choices`` are checked here (start-up). A read-only parameter's
+    descriptor says why (``why``); a live one (``read_only=False``) needs a
+    :func:`tunable` handler.
     """
+    if read_only:
+        description = f'{description} [read-only while running: {why}]'
     desc = ParameterDescriptor(description=description, read_only=read_only)
     if choices:
         desc.additional_constraints = f'one of: {", ".join(choices)}'
@@ -399,14 +439,30 @@ def declare(node: Node, name: str, default: Any, description: str, *,
     return value
 
 
-def reject_changes_of(node: Node, check: Callable[[str, Any], str | None]) -> None:
-    """Validate ``set_parameters`` at run time: ``check(name, value)`` returns a reason to
-    refuse or None to accept."""
-    def cb(params):
+@dataclass(frozen=True)
+class Tunable:
+    """A parameter that may change while the node runs: ``check(value)`` returns a reason
+    to refuse (None: fine), ``apply(value)`` makes the change (in the spin thread)."""
+
+    check: Callable[[Any], str | None]
+    apply: Callable[[Any], None]
+
+
+def tunable(node: Node, handlers: dict[str, Tunable]) -> None:
+    """Accept ``set_parameters`` of the live parameters in ``handlers``: every value of a
+    request is checked first, and applied only if all are fine (else the reason is
+    returned, e.g. to `ros2 param set`). Each change is logged and, as every parameter
+    change, published on /parameter_events (which the recorder keeps in the bag)."""
+    def cb(params) -> SetParametersResult:
         for p in params:
-            reason = check(p.name, p.value)
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
+            if p.name in handlers:
+                reason = handlers[p.name].check(p.value)
+                if reason:
+                    return SetParametersResult(successful=False, reason=f'{p.name}: {reason}')
+        for p in params:
+            if p.name in handlers:
+                handlers[p.name].apply(p.value)
+                node.get_logger().info(f'parameter {p.name} = {p.value!r} (live)')
         return SetParametersResult(successful=True)
     node.add_on_set_parameters_callback(cb)
 
@@ -471,13 +527,8 @@ def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
     # Ctrl-C / SIGTERM end the spin, then what was sent is delivered before the node goes
     # (rclpy's own handler would shut the context down at once, and a lagging reader, the
     # recorder, would lose the samples still in the writers' history)
+    stop_request.install()     # (the entry point did already: maglev_msgs_py.stop)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    asked = {'stop': False}
-
-    def on_signal(signum, frame) -> None:
-        asked['stop'] = True
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, on_signal)
     factories = [factory] if callable(factory) else list(factory)
     nodes: list[Node] = []
     code = 0
@@ -485,7 +536,7 @@ def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
         for make in factories:
             nodes.append(make())
         with _profiled(nodes[0].get_name()):
-            spin(nodes, stop=lambda: asked['stop'])
+            spin(nodes, stop=stop_request.asked)
         drain([p for n in nodes for p in n.publishers], total=STOP_DRAIN_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -528,7 +579,7 @@ def parameter_help(node: Node) -> str:
             rng += f', {desc.additional_constraints}'
         kind = value.type_.name.lower()
         lines.append(f'  {name} ({kind}) = {value.value!r}{rng}'
-                     f'{"" if not desc.read_only else ", read-only while running"}')
+                     f'{", live: can change while running" if not desc.read_only else ""}')
         if desc.description:
             lines.append(f'      {desc.description}')
     return '\n'.join(lines)

@@ -4,17 +4,28 @@ Publishes measurement (calibrated from the board's counts), /clock (board sample
 diagnostics; sends the controller's commands back to the board. Observer, controller,
 injector, recorder and analysis cannot tell it from the simulator (there is no /truth).
 Frames are accepted only from ``board_address`` and only if valid and in sequence; every
-rejection is counted. The amplifiers are driven only after an explicit ``enable``.
-One thread serves the board's socket and DDS (``runtime.add_reader``): no second Python
-thread of the process can hold the GIL while a frame or a command waits.
+rejection is counted. One thread serves the board's socket and DDS (``runtime.add_reader``):
+no second Python thread of the process can hold the GIL while a frame or a command waits.
+
+A managed (lifecycle) node, as ros2_control's hardware components are; every transition
+is asked for (`ros2 lifecycle set`, or `maglev run` / the launch file), none is implicit:
+
+* unconfigured: parameters read, topics advertised, no socket;
+* configure: bind ``local_address``, then the handshake: a valid measurement frame from
+  ``board_address`` within ``handshake_timeout`` (else the transition fails and says why);
+* inactive: every frame is published (measurement, /clock) and every command is forwarded
+  with the amplifiers off, so the board holds its safe state while the loop runs dry;
+* activate: the amplifiers are driven, once ``warmup_samples`` commands were answered;
+* deactivate: the amplifiers off at once (a safe frame is sent now, not at the next answer);
+* cleanup: the socket closed; shutdown and the node's end: a safe frame, then closed.
 """
 from __future__ import annotations
 
+import select
 import socket
 import time
 
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -24,8 +35,8 @@ from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
                                     command_horizon_from_wire, measurement_to_wire)
 from maglev_msgs_py.progress import write_progress
 from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, LoopLog, StopNode, accept,
-                                    add_reader, declare, drain, publisher, refuse, run,
-                                    stop_if_crowded, subscribe)
+                                    add_reader, declare, drain, publisher, refuse,
+                                    remove_reader, run, stop_if_crowded, subscribe)
 from maglev_msgs_py.types import Measurement
 
 from .latency import LoopLatency
@@ -33,6 +44,8 @@ from .model import PlantModel, Sensors
 from .protocol import (AMP_FAULT, MAX_POINTS, SAFE_STATE, CommandFrame, ProtocolError,
                        SequenceCheck, decode_measurement, encode_command)
 from .rig import load_rig
+
+SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 
 
 def parse_address(text: str, what: str) -> tuple[str, int]:
@@ -43,7 +56,7 @@ def parse_address(text: str, what: str) -> tuple[str, int]:
         raise ValueError(f'{what} = {text!r}: write HOST:PORT, e.g. 127.0.0.1:47800') from None
 
 
-class HardwareDriverNode(Node):
+class HardwareDriverNode(LifecycleNode):
     def __init__(self) -> None:
         super().__init__('hardware_driver', namespace=c.DEFAULT_NAMESPACE)
         rig = load_rig(declare(self, 'rig_file', '', 'rig parameter file (calibration)') or None)
@@ -51,23 +64,23 @@ class HardwareDriverNode(Node):
                                            'address to bind (HOST:PORT)'), 'local_address')
         self.board = parse_address(declare(self, 'board_address', '127.0.0.1:47800',
                                            'the only accepted sender (HOST:PORT)'), 'board_address')
-        self.enable_requested = declare(self, 'enable', False, 'drive the amplifiers '
-                                        '(explicit; never at start by default)', read_only=False)
-        self.warmup = declare(self, 'warmup_samples', 300, 'samples answered before an enable '
-                              'takes effect', lo=0, hi=100000)
+        self.handshake_timeout = declare(self, 'handshake_timeout', 5.0, 'configure: wait '
+                                         'this long [s] for a valid frame from the board',
+                                         lo=0.01, hi=600.0)
+        self.warmup = declare(self, 'warmup_samples', 300, 'samples answered before the '
+                              'amplifiers of an active driver are driven', lo=0, hi=100000)
         self.clock_divider = declare(self, 'clock_divider', 10, 'publish /clock every n-th '
                                      'sample', lo=1, hi=1000)
         duration = declare(self, 'duration', 0.0, 'stop after this many seconds of samples '
                            '(0: run until stopped)', lo=0.0, hi=1e6)
         self.ready_file = declare(self, 'ready_file', '', 'file to create once the observer, '
                                   'the injector (/clock) and a command publisher are matched '
-                                  '(bring-up starts the board emulator then)')
+                                  '(bring-up then starts the board emulator and configures)')
         self.wait_recorder = declare(self, 'wait_recorder', False, 'ready_file only once a '
                                      'recorder also reads the measurement and /clock (so the '
                                      'bag has the first sample)')
         self.progress_file = declare(self, 'progress_file', '', 'write the newest sample here '
                                      'once a second of samples (`maglev run` watches it)')
-        self.add_on_set_parameters_callback(self._on_params)
         self.period_ns = int(round(rig.period * 1e9))
         self.n_samples = int(round(duration / rig.period)) if duration else 0
         self.sensors = Sensors(rig, PlantModel(rig))
@@ -92,26 +105,107 @@ class HardwareDriverNode(Node):
         self.status = 0
         self.samples = 0
         self.latency = LoopLatency()      # measurement published -> its command received
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            self.sock.bind(self.local)
-        except OSError as exc:
-            raise ValueError(f'local_address {self.local}: cannot bind ({exc.strerror})') from None
-        self.sock.setblocking(False)
+        self.sock: socket.socket | None = None     # open from configure to cleanup
+        self.active = False                        # lifecycle state active: amplifiers on
         self._done = False
-        add_reader(self, self.sock.fileno(), self._on_frames)   # the spin loop's thread
         self.create_timer(0.1, self._check_done)
-        self.get_logger().info(f'hardware_driver: {self.local} <- board {self.board}, '
-                               f'enable={self.enable_requested}')
+        self.get_logger().info(f'hardware_driver: {self.local} <- board {self.board}; '
+                               f'unconfigured (configure: socket and board handshake; '
+                               f'activate: amplifiers)')
 
-    def _on_params(self, params) -> SetParametersResult:
-        for p in params:
-            if p.name == 'enable':
-                if not isinstance(p.value, bool):
-                    return SetParametersResult(successful=False, reason='enable is a bool')
-                self.enable_requested = p.value
-                self.get_logger().warn(f'amplifiers {"ENABLED" if p.value else "disabled"}')
-        return SetParametersResult(successful=True)
+    # ------------------------------------------------------------------ lifecycle
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.bind(self.local)
+        except OSError as exc:
+            sock.close()
+            self.get_logger().error(f'configure failed: local_address {self.local}: cannot '
+                                    f'bind ({exc.strerror}); free the port or choose another')
+            return FAILURE
+        sock.setblocking(False)
+        if not self._handshake(sock):
+            sock.close()
+            self.get_logger().error(
+                f'configure failed: no valid measurement frame from the board at '
+                f'{self.board} within handshake_timeout ({self.handshake_timeout:g} s); is '
+                f'it powered and connected, and are board_address and local_address right? '
+                f'(rejected meanwhile: {dict(sorted(self.rejects.items()))})')
+            return FAILURE
+        self.sock = sock
+        add_reader(self, sock.fileno(), self._on_frames)   # the spin loop's thread
+        self.get_logger().info(f'configured: the board at {self.board} answers; inactive '
+                               f'(amplifiers off until activate)')
+        return SUCCESS
+
+    def _handshake(self, sock: socket.socket) -> bool:
+        """True once a valid measurement frame from the board is queued (left there: it
+        is the first sample); other datagrams meanwhile are rejected and counted."""
+        deadline = time.monotonic() + self.handshake_timeout
+        while (left := deadline - time.monotonic()) > 0:
+            if not select.select([sock], [], [], left)[0]:
+                continue
+            data, src = sock.recvfrom(4096, socket.MSG_PEEK)
+            if src == self.board:
+                try:
+                    decode_measurement(data)
+                    return True
+                except ProtocolError as exc:
+                    self._reject(exc.kind)
+            else:
+                self._reject('foreign_sender')
+            sock.recvfrom(4096)                 # drop what is not the board's frame
+        return False
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.active = True
+        left = max(0, self.warmup + 1 - self.answered)
+        self.get_logger().warn(f'active: amplifiers ENABLED'
+                               f'{f" after {left} more answered samples (warm-up)" if left else ""}')
+        return SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.active = False
+        self._send_safe()
+        self.get_logger().warn('inactive: amplifiers disabled (safe frame sent)')
+        return SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._close()
+        self.get_logger().info('unconfigured: socket closed')
+        return SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.active = False
+        self._close()
+        return SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.active = False
+        self._close()
+        return SUCCESS
+
+    def _send_safe(self) -> None:
+        """A command frame with the amplifiers off, answering the newest sample."""
+        if self.sock is None or self.seq.k is None:
+            return
+        self.cmd_seq += 1
+        frame = CommandFrame(self.cmd_seq, self.seq.wire(max(self._last_k, 0)), 0.0, 0.0,
+                             False)
+        try:
+            self.sock.sendto(encode_command(frame), self.board)
+        except OSError:
+            pass                    # the board's own hold is the fail-safe then
+        self._last_frame = frame
+
+    def _close(self) -> None:
+        """The amplifiers off, then the socket closed (idempotent)."""
+        if self.sock is None:
+            return
+        self._send_safe()
+        remove_reader(self, self.sock.fileno())
+        self.sock.close()
+        self.sock = None
 
     def _reject(self, kind: str) -> None:
         self.rejects[kind] = self.rejects.get(kind, 0) + 1
@@ -173,9 +267,11 @@ class HardwareDriverNode(Node):
             refuse(self, 'command', f'it answers a sample not measured yet (stamp '
                    f'{cmd.stamp_ns} ns; the newest sample is {newest})')
             return
+        if self.sock is None:
+            return                       # unconfigured: no board to send to
         self.latency.answered(k, now)
         self.answered += 1
-        enable = self.enable_requested and self.answered > self.warmup
+        enable = self.active and self.answered > self.warmup
         self.cmd_seq += 1
         frame = CommandFrame(self.cmd_seq, self.seq.wire(k), float(cmd.dv[0]), float(cmd.dv[1]),
                              enable)
@@ -189,7 +285,7 @@ class HardwareDriverNode(Node):
         missing. Horizons of other samples are not forwarded."""
         h = accept(self, command_horizon_from_wire, raw, 'command_horizon')
         last = self._last_frame
-        if h is None or last is None or not last.enable or not len(h.dv):
+        if h is None or last is None or not last.enable or not len(h.dv) or self.sock is None:
             return
         k = int(round(h.stamp_ns / self.period_ns))
         if k != self._last_k:        # also any stamp not measured yet: _last_k was checked
@@ -210,7 +306,7 @@ class HardwareDriverNode(Node):
                           samples=n, lost=self.seq.lost, duplicate=self.seq.duplicate,
                           out_of_order=self.seq.out_of_order, jumps=self.seq.jumps,
                           resyncs=self.seq.resyncs, status=st,
-                          enabled=self.enable_requested,
+                          enabled=self.active, configured=self.sock is not None,
                           commands_sent=self.cmd_seq - self.horizons_sent,
                           horizons_sent=self.horizons_sent,
                           commands_on_time=self.on_time, commands_late=self.late,
@@ -232,7 +328,8 @@ class HardwareDriverNode(Node):
             raise StopNode(0)
 
     def destroy_node(self) -> None:
-        self.sock.close()
+        self.active = False
+        self._close()
         super().destroy_node()
 
 

@@ -215,13 +215,45 @@ class LoadLimiter:
 
 
 class ScenarioPlayer:
-    """Limited load per loop tick: ``player.load(k)`` for tick k (time k*period)."""
+    """Limited load per loop tick: ``player.load(k)`` for tick k (time k*period).
+
+    It can be changed while it plays (the injector's live parameters): :meth:`replace`
+    starts another scenario at the next tick, :meth:`pause` makes the scenario's time
+    stand still (the load stays where it is) until :meth:`resume`. The rig's rate limits
+    apply across every change: a replaced scenario is reached at the limited rate."""
 
     def __init__(self, sc: Scenario, rig: Rig, period: float | None = None) -> None:
         self.sc = sc
         self.period = rig.period if period is None else period
         self.limiter = LoadLimiter(rig, self.period)
         self._next = 0
+        self._origin = 0                 # the tick at the scenario's time 0
+        self._paused_since: int | None = None
+        self._paused_ticks = 0           # ticks the current scenario stood still
+
+    @property
+    def paused(self) -> bool:
+        return self._paused_since is not None
+
+    def scenario_time(self, k: int) -> float:
+        """The scenario's own time [s] at tick k (k >= the next tick to be played)."""
+        n = k if self._paused_since is None else self._paused_since
+        return (n - self._origin - self._paused_ticks) * self.period
+
+    def replace(self, sc: Scenario) -> None:
+        """Play ``sc`` from its start at the next tick (not paused)."""
+        self.sc, self._origin = sc, self._next
+        self._paused_since, self._paused_ticks = None, 0
+
+    def pause(self) -> None:
+        """From the next tick on, the scenario's time stands still."""
+        if self._paused_since is None:
+            self._paused_since = self._next
+
+    def resume(self) -> None:
+        if self._paused_since is not None:
+            self._paused_ticks += self._next - self._paused_since
+            self._paused_since = None
 
     def load(self, k: int) -> np.ndarray:
         """Load for tick k; ticks must be asked in order (the limiter is stateful)."""
@@ -231,6 +263,6 @@ class ScenarioPlayer:
             return self.limiter.value.copy()
         out = self.limiter.value
         while self._next <= k:
-            out = self.limiter(self.sc.wrench(self._next * self.period))
+            out = self.limiter(self.sc.wrench(self.scenario_time(self._next)))
             self._next += 1
         return out.copy()

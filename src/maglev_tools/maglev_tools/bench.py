@@ -374,6 +374,27 @@ def machine() -> dict:
             'date': dt.date.today().isoformat()}
 
 
+def startup(root: Path, env: dict, seconds: float, repeats: int) -> dict:
+    """Issue 16 item 8: a lockstep `maglev run` of ``seconds``, from the command to its
+    first sample (the plant's send time of measurement 0) and from its last sample to the
+    command's exit (the stop, the recorder's drain, the analysis and the plot)."""
+    first, last, walls = [], [], []
+    for i in range(repeats):
+        t0 = time.time_ns()
+        out = root / f'startup{i}'
+        wall, _ = _run(['--duration', str(seconds)], out, env)
+        from .bagread import read_bag
+        m = read_bag(out / 'bag', decode='fast').columns['measurement']
+        sent = m.send_ns if m.send_ns is not None else m.receive_ns
+        first.append((int(sent[0]) - t0) / 1e9)
+        last.append((t0 + wall * 1e9 - int(sent[-1])) / 1e9)
+        walls.append(wall)
+    return {'command_to_first_sample_s': statistics.median(first),
+            'last_sample_to_exit_s': statistics.median(last),
+            'wall_s': statistics.median(walls), 'runs_first': first, 'runs_last': last,
+            'duration_s': seconds, 'target_first_s': 3.0}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='maglev-bench', description=__doc__.splitlines()[0])
     p.add_argument('--quick', action='store_true', help='short runs (a smoke test)')
@@ -396,6 +417,7 @@ def main(argv: list[str] | None = None) -> int:
         ('model', lambda: model_step()),
         ('offline', lambda: offline(seconds=2.0 if q else 10.0)),
         ('lockstep', lambda: lockstep(root, env, 5.0 if q else 60.0, 1 if q else a.repeats)),
+        ('startup', lambda: startup(root, env, 5.0 if q else 30.0, 1 if q else a.repeats)),
         ('realtime', lambda: realtime_repeated(root, env, 5.0 if q else 60.0, 1000.0, 'rt1000',
                                                repeats=1 if q else a.repeats,
                                                targets=QUIET)),

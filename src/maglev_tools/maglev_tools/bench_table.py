@@ -97,6 +97,17 @@ def rows(res: dict[str, Any]) -> list[Row]:
         else:
             out.append(('lockstep speed', f'error: {ls.get("error", "?")[:80]}', '>= 1.5',
                         'MISSED'))
+    if 'startup' in res:
+        st = res['startup']
+        if 'command_to_first_sample_s' in st:
+            v = st['command_to_first_sample_s']
+            out.append((f'start-up ({st["duration_s"]:g} s lockstep run)',
+                        f'command to first sample {v:.1f} s, last sample to exit '
+                        f'{st["last_sample_to_exit_s"]:.1f} s (wall {st["wall_s"]:.1f} s)',
+                        f'first sample <= {st["target_first_s"]:g} s',
+                        _verdict(v <= st['target_first_s'])))
+        else:
+            out.append(('start-up', f'error: {st.get("error", "?")[:80]}', '<= 3 s', 'MISSED'))
     for key in [k for k in res if k.startswith('realtime')]:
         name = 'realtime 1 kHz' + key[len('realtime'):].replace('_composed_', ', composed ') \
             .replace('_loaded', ', loaded').replace('_hardware', ', hardware driver + emulator')

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import datetime as dt
 import os
-import re
 import shutil
 import signal
 import subprocess
@@ -23,12 +22,16 @@ from maglev_msgs_py import parent, rtsched
 from maglev_msgs_py.progress import read_progress
 
 from .completeness import EXIT_INCOMPLETE
-from .graph import COMPOSE_DEFAULT, PROGRESS_FILE, NodeSpec, RunOptions, describe
+from .graph import (DRIVER_READY, LIFECYCLE, PROGRESS_FILE, RECORDER_READY, NodeSpec,
+                    RunOptions, describe, driver_transitions, plant_waits_for_recorder)
 from .occupied import claim_graph, occupancy, refuse_occupied, start_occupancy_check
+from .runargs import add_arguments, choose
 
 MIN_FREE_BYTES = 200 * 2 ** 20
 FAIL_GRACE = 2.0   # s the rest keeps running after a node died: the plant's watchdog trips
                    # and its safe state is on record before everything stops
+STOP_TIMEOUT = 10.0  # s a node has to stop after SIGINT before it is killed (its drain:
+                     # maglev_msgs_py.runtime.STOP_DRAIN_S, well below)
 EXIT_REASONS = {2: 'start-up error', 3: 'the graph did not come up',
                 4: 'watchdog tripped: no command within watchdog_periods',
                 5: 'recording failed (disk or I/O)',
@@ -60,6 +63,7 @@ class RunPlan:
     namespace: str
     nodes: list[NodeSpec]
     duration: float
+    transitions: tuple[str, ...] = ()     # of the hardware driver, once it matched the graph
 
 
 def _check_writable(folder: Path) -> None:
@@ -93,6 +97,8 @@ def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
     _check_writable(run_dir)
     if (run_dir / 'bag').exists():
         raise RunError(f'{run_dir / "bag"} exists already; choose another --out')
+    for stale in (RECORDER_READY, DRIVER_READY):   # an earlier start in this folder
+        (run_dir / stale).unlink(missing_ok=True)
     (run_dir / 'params').mkdir(exist_ok=True)
     (run_dir / 'logs').mkdir(exist_ok=True)
     rig_file = run_dir / 'rig.yaml'          # the run's own, self-contained rig file
@@ -129,7 +135,7 @@ def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
     for spec in nodes:
         spec.params_file = run_dir / 'params' / f'{spec.name}.yaml'
         spec.params_file.write_text(yaml.safe_dump(spec.params_document(), sort_keys=False))
-    return RunPlan(run_dir, o.namespace, nodes, duration)
+    return RunPlan(run_dir, o.namespace, nodes, duration, driver_transitions(o))
 
 
 def _version() -> str:
@@ -143,18 +149,78 @@ def _version() -> str:
     return f'0.1.0+{commit}' if commit else '0.1.0'
 
 
-def child_env(network: bool = False) -> dict[str, str]:
-    """Environment of every node: localhost-only discovery unless --network was given."""
-    env = dict(os.environ)
+def node_env(network: bool = False, base: dict[str, str] | None = None) -> dict[str, str]:
+    """What every node's environment gets on top of ``base`` (default: ours): localhost-only
+    discovery unless ``network``, the domain, unbuffered output, and our pid to die with."""
+    base = os.environ if base is None else base
+    env = {'ROS_DOMAIN_ID': base.get('ROS_DOMAIN_ID', '42'), 'PYTHONUNBUFFERED': '1',
+           'PYTHONFAULTHANDLER': base.get('PYTHONFAULTHANDLER', '1'),  # a crash leaves its stack
+           parent.ENV: str(os.getpid())}   # each node dies with us (maglev_msgs_py.parent)
     if not network:
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    elif env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST') in ('', 'LOCALHOST'):
+    elif base.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST') in ('', 'LOCALHOST'):
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'   # env.sh's default would undo it
-    env.setdefault('ROS_DOMAIN_ID', '42')
-    env['PYTHONUNBUFFERED'] = '1'
-    env.setdefault('PYTHONFAULTHANDLER', '1')   # a crash leaves its Python stack in the log
-    env[parent.ENV] = str(os.getpid())   # each node dies with us (maglev_msgs_py.parent)
     return env
+
+
+def child_env(network: bool = False) -> dict[str, str]:
+    """Environment of every node: ours with :func:`node_env`."""
+    return {**os.environ, **node_env(network)}
+
+
+def emulator_command(plan: RunPlan) -> list[str]:
+    """The board emulator of a --emulator run, on the addresses the driver was given."""
+    exe = find_executable('maglev_plant', 'board_emulator')
+    driver = driver_parameters(plan)
+    return [str(exe), '--rig', str(plan.run_dir / 'rig.yaml'), '--scenario',
+            str(plan.run_dir / 'scenario.yaml'), '--duration', str(plan.duration + 5.0),
+            '--bind', driver.get('board_address', '127.0.0.1:47800'),
+            '--computer', driver.get('local_address', '127.0.0.1:47801')]
+
+
+def driver_parameters(plan: RunPlan) -> dict:
+    """The hardware driver's parameters in ``plan`` (it runs last, maybe composed)."""
+    last = plan.nodes[-1]
+    return last.members.get('hardware_driver', last.parameters)
+
+
+def driver_bound(plan: RunPlan) -> bool:
+    """True once the driver's UDP socket is bound (configure is waiting for the board's
+    first frame): from /proc/net/udp, read-only, IPv4 as the driver is."""
+    import socket
+    import struct
+    host, _, port = driver_parameters(plan).get('local_address', '127.0.0.1:47801') \
+        .rpartition(':')
+    want = f'{struct.unpack("<I", socket.inet_aton(socket.gethostbyname(host)))[0]:08X}:' \
+           f'{int(port):04X}'
+    try:
+        lines = Path('/proc/net/udp').read_text().splitlines()[1:]
+    except OSError:
+        return True              # cannot tell: do not hold the run up
+    return any(line.split()[1] == want for line in lines)
+
+
+def lifecycle_command(plan: RunPlan) -> list[str]:
+    """The command that takes the hardware driver through ``plan.transitions``."""
+    return [sys.executable, '-m', 'maglev_tools.lifecycle',
+            f'{plan.namespace.rstrip("/")}/hardware_driver', *plan.transitions]
+
+
+def guarded_prepare(o: RunOptions, env: dict[str, str], root: Path | None = None):
+    """The run folder, prepared while the graph check looks for another graph on this
+    domain and namespace; then this run's lock. Returns (plan, lock): hold the lock for
+    as long as the run lives. Raises :class:`OccupiedError` (another run) or RunError."""
+    check = start_occupancy_check(env, o.namespace)
+    try:
+        plan = prepare_run(o, root=root)
+    except BaseException:
+        check.kill()
+        check.wait()
+        raise
+    domain, found = occupancy(check)
+    lock = claim_graph(domain, o.namespace)
+    refuse_occupied(domain, found, o.namespace)
+    return plan, lock
 
 
 RT_PRIORITY = 50        # SCHED_FIFO priority of the loop's processes
@@ -212,44 +278,48 @@ class Graph:
                   'CAP_SYS_NICE; --no-realtime-priority silences this)', file=sys.stderr)
             self.priority = False
 
-    def start_emulator(self, timeout: float = 60.0) -> None:
-        """The board emulator (not a ROS node) for --plant hardware --emulator, once the
-        driver has matched the observer and the controller: then its first frames are
-        answered at once, and the amplifiers are enabled before the scenario's first load."""
-        ready = self.plan.run_dir / 'driver.ready'
+    def bring_up_driver(self, emulator: bool, timeout: float = 60.0) -> None:
+        """Once the driver has matched the observer and the controller: the board emulator
+        (not a ROS node) for --emulator, then the driver's transitions (configure: the
+        handshake with the board; activate: the amplifiers, only if asked for). So the
+        board's first frames are answered at once, and the amplifiers are enabled before
+        the scenario's first load. The emulator starts once configure has bound the
+        driver's socket (a real board streams all along; the handshake takes its frame)."""
+        ready = self.plan.run_dir / DRIVER_READY
         deadline = time.monotonic() + timeout
         while not ready.exists() and not self.failed() and time.monotonic() < deadline:
             time.sleep(0.05)
         if not ready.exists() and not self.failed():
             raise RunError(f'the hardware driver did not match the observer and the controller '
-                           f'within {timeout:g} s, so the board emulator was not started; see '
+                           f'within {timeout:g} s, so the board was not brought up; see '
                            f'{self.plan.run_dir / "logs"} (a node still starting, or another '
                            f'graph on this ROS_DOMAIN_ID)')
         if self.failed():
             return                  # the run loop names the driver that failed
-        exe = find_executable('maglev_plant', 'board_emulator')
-        log = self.plan.run_dir / 'logs' / 'board_emulator.log'
-        self.logs['board_emulator'] = log
-        last = self.plan.nodes[-1]                    # the addresses the driver was given
-        driver = last.members.get('hardware_driver', last.parameters)
+        self._start_process(LIFECYCLE, lifecycle_command(self.plan))
+        if emulator:   # once configure has bound the socket: no first frame of it is lost
+            while not driver_bound(self.plan) and not self.failed() \
+                    and time.monotonic() < deadline + timeout:
+                time.sleep(0.01)
+            self._start_emulator()
+
+    def _start_process(self, name: str, cmd: list[str], **kwargs) -> None:
+        log = self.plan.run_dir / 'logs' / f'{name}.log'
+        self.logs[name] = log
         with open(log, 'wb') as fh:
-            self.procs['board_emulator'] = subprocess.Popen(
-                [str(exe), '--rig', str(self.plan.run_dir / 'rig.yaml'), '--scenario',
-                 str(self.plan.run_dir / 'scenario.yaml'), '--duration',
-                 str(self.plan.duration + 5.0),
-                 '--bind', driver.get('board_address', '127.0.0.1:47800'),
-                 '--computer', driver.get('local_address', '127.0.0.1:47801')],
-                stdout=fh, stderr=subprocess.STDOUT,
-                env=self.env, start_new_session=True,
-                preexec_fn=_fifo(RT_PRIORITY) if self.priority else None)
+            self.procs[name] = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT,
+                                                env=self.env, start_new_session=True, **kwargs)
+
+    def _start_emulator(self) -> None:
+        self._start_process('board_emulator', emulator_command(self.plan),
+                            preexec_fn=_fifo(RT_PRIORITY) if self.priority else None)
 
     def start(self, ready_timeout: float = 60.0) -> None:
         """Start the nodes; the plant (last) only once the recorder has matched every
-        other publisher, so the bag misses nothing from the first sample on."""
+        other publisher (graph.plant_waits_for_recorder), so the bag misses nothing from
+        the first sample on."""
         for spec in self.plan.nodes:
-            # a composed last process publishes some of the topics the recorder waits for:
-            # there the plant's own wait for the recorder's subscriptions is the guard
-            if spec is self.plan.nodes[-1] and not spec.members:
+            if spec is self.plan.nodes[-1] and plant_waits_for_recorder(self.plan.nodes):
                 self._wait_recorder(ready_timeout)
             exe = find_executable(spec.package, spec.executable)
             log = self.plan.run_dir / 'logs' / f'{spec.name}.log'
@@ -264,11 +334,8 @@ class Graph:
                     start_new_session=True)   # Ctrl-C reaches us only; we stop them in order
 
     def _wait_recorder(self, timeout: float) -> None:
-        ready = Path(self.plan.nodes[0].parameters.get('ready_file', ''))
-        if not ready.name:
-            return
         deadline = time.monotonic() + timeout
-        while not ready.exists():
+        while not (self.plan.run_dir / RECORDER_READY).exists():
             if self.failed() or time.monotonic() > deadline:
                 return   # the run loop reports the failed node / the plant's start timeout
             time.sleep(0.05)
@@ -294,7 +361,7 @@ class Graph:
                     out.append(n)
         return out
 
-    def stop(self, timeout: float = 10.0) -> dict[str, int | None]:
+    def stop(self, timeout: float = STOP_TIMEOUT) -> dict[str, int | None]:
         """SIGINT the nodes, then the recorder, then a board emulator; SIGKILL what hangs."""
         board = ['board_emulator'] if 'board_emulator' in self.procs else []
         nodes = [n for n in self.procs if n not in ('recorder', 'board_emulator')]
@@ -322,12 +389,6 @@ class Graph:
         return {n: (0 if p.returncode == -signal.SIGINT and n in asked and n not in hung
                     else p.returncode) for n, p in self.procs.items()}
 
-    def tail(self, name: str, lines: int = 15) -> str:
-        try:
-            return '\n'.join(self.logs[name].read_text(errors='replace').splitlines()[-lines:])
-        except OSError:
-            return ''
-
     def progress(self) -> int:
         """The newest sample the plant side reported (its progress file)."""
         return read_progress(self.plan.run_dir / PROGRESS_FILE)
@@ -335,17 +396,7 @@ class Graph:
 
 def run(o: RunOptions, network: bool = False, quiet: bool = False,
         priority: bool = True) -> int:
-    env = child_env(network)
-    check = start_occupancy_check(env, o.namespace)
-    try:
-        plan = prepare_run(o, root=Path.cwd())
-    except BaseException:
-        check.kill()
-        check.wait()
-        raise
-    domain, found = occupancy(check)
-    lock = claim_graph(domain, o.namespace)   # noqa: F841 (held until exit)
-    refuse_occupied(domain, found, o.namespace)
+    plan, lock = guarded_prepare(o, child_env(network), root=Path.cwd())  # noqa: F841 (held)
     graph = Graph(plan, network, priority)
     interrupted = {'flag': False}
     old = signal.signal(signal.SIGINT, lambda *a: interrupted.__setitem__('flag', True))
@@ -362,8 +413,8 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False,
     silent = ''
     try:
         graph.start()
-        if o.emulator:
-            graph.start_emulator()
+        if plan.transitions:
+            graph.bring_up_driver(o.emulator)
         graph.write_pids()
         watch = ProgressWatch()
         while True:
@@ -394,13 +445,23 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False,
             bar.close()
         signal.signal(signal.SIGINT, old)
         signal.signal(signal.SIGTERM, old_term)
-    failed = [n for n, c in codes.items() if c not in (0, None)] + ([plant] if silent else [])
-    for n in dict.fromkeys(failed):
-        print(f'\nnode {n} failed ({describe_exit(codes[n]) if codes[n] else silent}); last lines of '
-              f'{graph.logs[n]}:\n{graph.tail(n)}', file=sys.stderr)
     for n in hung:
         print(f'\nnode {n} was not running (stopped, state T) when the run failed: it '
               f'answered nothing', file=sys.stderr)
+    return finish_run(plan, codes, graph.logs, {plant: silent} if silent else {})
+
+
+def finish_run(plan: RunPlan, codes: dict[str, int | None], logs: dict[str, Path],
+               silent: dict[str, str] | None = None) -> int:
+    """After every process of the run has exited: name the nodes that failed (with the
+    end of their logs), recover a bag left without metadata, print the summary and plot.
+    Returns the run's exit code: 0 complete, 1 a node failed, EXIT_INCOMPLETE."""
+    silent = silent or {}
+    failed = [n for n, c in codes.items() if c not in (0, None)] + list(silent)
+    for n in dict.fromkeys(failed):
+        why = describe_exit(codes[n]) if codes.get(n) else silent[n]
+        print(f'\nnode {n} failed ({why}); last lines of {logs.get(n)}:\n'
+              f'{tail(logs.get(n))}', file=sys.stderr)
     bag = plan.run_dir / 'bag'
     print(f'\nbag: {bag}')
     _recover(bag)
@@ -423,6 +484,14 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False,
               f'{EXIT_INCOMPLETE}', file=sys.stderr)
         return EXIT_INCOMPLETE
     return 0
+
+
+def tail(log: Path | None, lines: int = 15) -> str:
+    """The last ``lines`` lines of a node's log ('' if there is none)."""
+    try:
+        return '\n'.join(log.read_text(errors='replace').splitlines()[-lines:])
+    except (OSError, AttributeError):
+        return ''
 
 
 class ProgressWatch:
@@ -475,48 +544,12 @@ def _rate(plan: RunPlan) -> float:
     return load_rig(plan.run_dir / 'rig.yaml').loop.rate
 
 
-def _overrides(items: list[str]) -> dict[str, dict]:
-    out: dict[str, dict] = {}
-    for item in items:
-        m = re.fullmatch(r'([\w]+)\.([\w]+)=(.*)', item)
-        if not m:
-            raise RunError(f'--param {item!r}: write NODE.NAME=VALUE, e.g. controller.gains_file=g.yaml')
-        out.setdefault(m[1], {})[m[2]] = yaml.safe_load(m[3])
-    return out
-
-
 def add_parser(sub) -> None:
     p = sub.add_parser('run', help='start the whole graph, record a bag, print a summary')
-    p.add_argument('--plant', choices=('sim', 'hardware'), default='sim')
-    p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
-    p.add_argument('--rig', default='', help='rig parameter file')
-    p.add_argument('--scenario', default='step100', help='scenario name or YAML file')
-    p.add_argument('--rate', type=float, default=None, help='loop rate [Hz] (default: the rig)')
-    p.add_argument('--duration', type=float, default=None, help='[s] (default: scenario)')
-    p.add_argument('--out', default='', help='run folder (default runs/<time>-<scenario>)')
-    p.add_argument('--seed', type=int, default=0)
-    p.add_argument('--gains', default='', help='gains file (default: design now)')
-    p.add_argument('--poles', default='', help='pole set for the design')
-    p.add_argument('--namespace', default='/maglev')
-    p.add_argument('--param', action='append', default=[], metavar='NODE.NAME=VALUE',
-                   help='override a node parameter')
-    p.add_argument('--network', action='store_true',
-                   help='allow DDS discovery beyond this machine (see README: risk)')
+    add_arguments(p)
     p.add_argument('--quiet', action='store_true', help='no progress bar')
-    p.add_argument('--no-realtime-priority', dest='priority', action='store_false',
-                   help='run every node at normal priority (default: the loop at SCHED_FIFO '
-                   f'{RT_PRIORITY}, the recorder at {RECORDER_PRIORITY}, where permitted)')
-    p.add_argument('--compose', nargs='?', const=','.join(COMPOSE_DEFAULT), default='',
-                   metavar='NODES', help='run these nodes in one process (`maglev_tools '
-                   'container`): fewer inter-process hops on the loop. Comma-separated, '
-                   '"plant" for the run\'s plant; alone: observer,controller')
-    p.add_argument('--enable', action='store_true',
-                   help='hardware: drive the amplifiers once the loop runs (explicit step)')
-    p.add_argument('--emulator', action='store_true',
-                   help='hardware: also start the board emulator on 127.0.0.1 (implies --enable)')
-    p.set_defaults(func=lambda a: run(RunOptions(
-        plant=a.plant, mode=a.mode, rig=a.rig, scenario=a.scenario, rate=a.rate,
-        duration=a.duration, out=a.out, seed=a.seed, gains=a.gains, poles=a.poles,
-        namespace=a.namespace, overrides=_overrides(a.param), enable=a.enable,
-        emulator=a.emulator, compose=tuple(n for n in a.compose.split(',') if n)),
-        a.network, a.quiet, a.priority))
+
+    def _run(a) -> int:
+        choice = choose(vars(a))
+        return run(choice.options, choice.network, a.quiet, choice.priority)
+    p.set_defaults(func=_run)

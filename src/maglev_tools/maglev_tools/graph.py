@@ -17,6 +17,10 @@ from maglev_plant.appliedlog import APPLIED_FILE
 PLANTS = {'sim': ('maglev_plant', 'plant_sim'), 'hardware': ('maglev_plant', 'hardware_driver')}
 MODES = ('lockstep', 'realtime')
 PROGRESS_FILE = 'progress'      # the plant side's newest sample (maglev_msgs_py.progress)
+# the recorder writes this file once it has matched every other publisher: then the plant
+# side is started (`maglev run`, the launch file; see plant_waits_for_recorder)
+RECORDER_READY = 'recorder.ready'
+DRIVER_READY = 'driver.ready'   # the driver matched the graph: the board emulator may start
 
 
 @dataclass
@@ -78,6 +82,25 @@ class NodeSpec:
         return tuple(self.members) or (self.name,)
 
 
+LIFECYCLE = 'lifecycle'    # the process that drives the hardware driver's transitions
+
+
+def driver_transitions(o: RunOptions) -> tuple[str, ...]:
+    """The lifecycle transitions that bring the hardware driver up once it has matched the
+    graph (maglev_tools.lifecycle): configure (socket, board handshake), then activate
+    (amplifiers) only if asked for (--enable, or --emulator); none for the simulator."""
+    if o.plant != 'hardware':
+        return ()
+    return ('configure', 'activate') if (o.enable or o.emulator) else ('configure',)
+
+
+def plant_waits_for_recorder(nodes: list[NodeSpec]) -> bool:
+    """True if the last process (the plant side) starts only once the recorder is ready.
+    Not when it is composed with nodes whose topics the recorder waits for: there the
+    plant's own wait for the recorder's subscriptions (``wait_recorder``) is the guard."""
+    return not nodes[-1].members
+
+
 def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
              scenario_file: Path, duration: float) -> list[NodeSpec]:
     """The nodes of one run, in start order (the plant last: it starts the clock)."""
@@ -88,7 +111,7 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
         NodeSpec('maglev_tools', 'recorder', 'recorder', {
             'output': str(run_dir / 'bag'), 'context_file': str(run_dir / 'context.yaml'),
             'flush_interval': o.flush_interval,
-            'ready_file': str(run_dir / 'recorder.ready'),
+            'ready_file': str(run_dir / RECORDER_READY),
             'expect_publishers': ['state', 'innovation', 'command', 'command_horizon', 'load',
                                   '/diagnostics']}),
         NodeSpec('maglev_controller', 'observer', 'observer',
@@ -107,9 +130,9 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
             **({'stall_file': str(run_dir / STALLS_FILE)} if o.mode == 'realtime' else {})})
         if o.plant == 'sim' else
         NodeSpec(pkg, exe, 'hardware_driver', {
-            **common, 'duration': float(duration), 'enable': bool(o.enable or o.emulator),
+            **common, 'duration': float(duration),
             **(emulator_addresses() if o.emulator else {}),
-            'ready_file': str(run_dir / 'driver.ready'), 'wait_recorder': True,
+            'ready_file': str(run_dir / DRIVER_READY), 'wait_recorder': True,
             'progress_file': str(run_dir / PROGRESS_FILE)}),
     ]
     names = [spec.name for spec in nodes]

@@ -1,7 +1,8 @@
 """`maglev_tools recorder`: records every rig topic into a rosbag2 MCAP bag (raw CDR).
 
 It handles SIGINT/SIGTERM itself: on a stop request it keeps taking messages until the
-graph is quiet (so nothing already sent is lost), then closes the bag (metadata written).
+graph is quiet (so nothing already sent is lost; :class:`Drained`), then closes the bag
+(metadata written).
 A failed write (disk full, I/O error) or free space below ``min_free_mb`` stops it with
 exit code 5 and a message naming the cause; the bring-up then stops the run.
 """
@@ -9,7 +10,6 @@ from __future__ import annotations
 
 import importlib
 import shutil
-import signal
 import sys
 import time
 
@@ -20,6 +20,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from maglev_msgs_py import contract as c
+from maglev_msgs_py import stop as stop_request
 from maglev_msgs_py.parent import die_with_parent
 from maglev_msgs_py.pinning import UNVERIFIED, Pins
 from maglev_msgs_py.runtime import (OK, WARN, Diagnostics, declare, leave_realtime,
@@ -140,6 +141,10 @@ class RecorderNode(Node):
             self._name_unverified()
         self.bag.close()
 
+    def rig_publishers(self) -> int:
+        """How many publishers of the rig's per-sample topics (and /clock) are matched."""
+        return sum(self.subs[t.name].get_publisher_count() for t in c.RIG_TOPICS + (c.CLOCK,))
+
     def _report(self) -> None:
         self._check_disk()
         if self.pins.pending:
@@ -158,27 +163,38 @@ def _short(topic: str) -> str:
     return '/'.join(parts[-2:]) if topic.endswith(FOREIGN_SUFFIX) else parts[-1]
 
 
+class Drained:
+    """After a stop request: True once what was sent has been taken. That is quiet for
+    ``quiet_s`` with no rig publisher left (a Ctrl-C that reached every node at once: the
+    others are still delivering their last messages), or quiet for ``long_quiet_s`` (a
+    publisher that cannot leave: a killed node's endpoint lingers), or ``limit_s`` in all."""
+
+    def __init__(self, node: 'RecorderNode', quiet_s: float = 0.3, long_quiet_s: float = 1.5,
+                 limit_s: float = 5.0) -> None:
+        self.node, self.quiet_s, self.long_quiet_s = node, quiet_s, long_quiet_s
+        self.deadline = time.monotonic() + limit_s
+
+    def __call__(self) -> bool:
+        now = time.monotonic()
+        quiet = now - self.node.last_rx
+        return (bool(self.node.failure) or now > self.deadline or quiet > self.long_quiet_s
+                or (quiet > self.quiet_s and self.node.rig_publishers() == 0))
+
+
 def main(args=None) -> int:
     localhost_default()
     if wants_help(sys.argv[1:] if args is None else args):
         return print_help(lambda: RecorderNode(declare_only=True), args)
     die_with_parent()
+    stop_request.install()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = {'asked': False}
-
-    def on_signal(signum, frame):
-        stop['asked'] = True
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
     node = None
     code = 0
     try:
         node = RecorderNode()
-        spin(node, stop=lambda: stop['asked'] or bool(node.failure))
+        spin(node, stop=lambda: stop_request.asked() or bool(node.failure))
         if not node.failure:
-            deadline = time.monotonic() + 5.0   # drain what is still arriving
-            spin(node, stop=lambda: (time.monotonic() > deadline or bool(node.failure)
-                                     or time.monotonic() - node.last_rx > 0.3))
+            spin(node, stop=Drained(node))
     except ExternalShutdownException:
         pass
     except (ValueError, OSError, rclpy.exceptions.ParameterException) as exc:

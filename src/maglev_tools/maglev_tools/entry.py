@@ -1,0 +1,15 @@
+"""Console entry points of the node executables: the stop handlers are in place before
+the node's module is imported (maglev_msgs_py.stop)."""
+from maglev_msgs_py.stop import guarded
+
+
+def injector() -> int:
+    return guarded('maglev_tools.injector_node')
+
+
+def container() -> int:
+    return guarded('maglev_tools.container')
+
+
+def recorder() -> int:
+    return guarded('maglev_tools.recorder_node')

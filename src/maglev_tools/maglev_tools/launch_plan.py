@@ -1,0 +1,23 @@
+"""What `ros2 launch maglev_tools rig.launch.py` starts, without launch: one launch_ros
+``Node`` action's arguments per process of the graph description (maglev_tools.graph),
+with the environment `maglev run` gives the same process (bringup.py)."""
+from __future__ import annotations
+
+from typing import Any
+
+from .bringup import STOP_TIMEOUT, RunPlan, can_realtime, node_env, realtime_env
+
+
+def node_actions(plan: RunPlan, network: bool = False, priority: bool = True,
+                 base_env: dict[str, str] | None = None) -> list[dict[str, Any]]:
+    """Keyword arguments of ``launch_ros.actions.Node`` for each process of ``plan``, in
+    start order. A composed process keeps its nodes' own names (its parameters file names
+    each of them); every process is labelled by the node(s) it runs."""
+    fifo = priority and can_realtime()
+    env = node_env(network, base_env)
+    return [dict(package=s.package, executable=s.executable, arguments=list(s.arguments),
+                 name=None if s.members else s.name, exec_name=s.name,
+                 namespace=plan.namespace, parameters=[str(s.params_file)],
+                 additional_env={**env, **realtime_env(s.node_names, fifo)},
+                 output='screen', sigterm_timeout=str(STOP_TIMEOUT), sigkill_timeout='5')
+            for s in plan.nodes]
