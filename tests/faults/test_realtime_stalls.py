@@ -99,13 +99,12 @@ def test_a_100_ms_stop_of_the_observer_or_controller_is_ridden_through(tmp_path,
     # the analysis finds the stop in the bag's send times and puts it on the stopped node
     stalls = analyze_bag(out / 'bag')['metrics']['loop_stalls']
     assert stalls['times'] == 'send'
-    # the longest loop episode from 3 s on (the stop; the machine may stall any process
-    # elsewhere). On a busy machine part of the stop can hide in samples another process
-    # skipped, so its length there is at least 50 ms, not the full 100.
-    during = [e for e in stalls['episodes'] if 3.0 <= e['at_s'] <= 6.5
-              and e['process'] in ('plant', 'observer', 'controller')]
-    worst = max(during, key=lambda e: e['longest_ms'])
-    assert worst['process'] == node and worst['longest_ms'] >= 50, stalls
+    # a loop episode of the stopped node from 3 s on (the stop). On a busy machine part
+    # of the stop can hide in samples another process skipped, so its length there is at
+    # least 50 ms, not the full 100; and the machine may stall another process as long
+    # meanwhile (seen: the controller 51.8 ms beside an observer stop, two busy processes)
+    during = [e for e in stalls['episodes'] if 3.0 <= e['at_s'] <= 6.5 and e['process'] == node]
+    assert during and max(e['longest_ms'] for e in during) >= 50, stalls
 
 
 @pytest.mark.timeout(300)

@@ -507,8 +507,8 @@ class Diagnostics:
 
 # after Ctrl-C/SIGTERM, at most this long [s] for every reader (the recorder) to take what
 # was sent: a recorder 1-2 s behind on a busy machine lost the last 0.2 s of commands with
-# 2 s. Well below the bring-up's 10 s before it kills a node that does not stop: with 8 s,
-# an observer waiting on a reader that had gone was killed once (busy machine)
+# 2 s. Well below the bring-up's STOP_TIMEOUT (20 s) before it kills a node that does not
+# stop (with 8 s of drain and 10 s of timeout an observer was killed once, busy machine)
 STOP_DRAIN_S = 5.0
 
 

@@ -30,8 +30,9 @@ from .runargs import add_arguments, choose
 MIN_FREE_BYTES = 200 * 2 ** 20
 FAIL_GRACE = 2.0   # s the rest keeps running after a node died: the plant's watchdog trips
                    # and its safe state is on record before everything stops
-STOP_TIMEOUT = 10.0  # s a node has to stop after SIGINT before it is killed (its drain:
-                     # maglev_msgs_py.runtime.STOP_DRAIN_S, well below)
+STOP_TIMEOUT = 20.0  # s a node has to stop after SIGINT before it is killed: its drain
+                     # (maglev_msgs_py.runtime.STOP_DRAIN_S, 5 s) and its DDS teardown;
+                     # with 10 s an injector was killed on a busy machine (tenth session)
 EXIT_REASONS = {2: 'start-up error', 3: 'the graph did not come up',
                 4: 'watchdog tripped: no command within watchdog_periods',
                 5: 'recording failed (disk or I/O)',
