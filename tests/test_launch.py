@@ -151,3 +151,11 @@ def test_composed_processes_get_the_loop_priority():
     assert fifo_priority(('observer', 'controller')) == RT_PRIORITY
     assert fifo_priority(('recorder',)) == RECORDER_PRIORITY
     assert fifo_priority(('something_else',)) is None
+
+
+def test_both_front_ends_stop_in_one_order():
+    from maglev_tools.graph import stop_order
+    assert stop_order(['recorder', 'observer', 'hardware_driver', 'lifecycle',
+                       'board_emulator']) == [['observer', 'hardware_driver', 'lifecycle'],
+                                              ['recorder'], ['board_emulator']]
+    assert stop_order(['recorder', 'plant_sim']) == [['plant_sim'], ['recorder'], []]

@@ -22,8 +22,9 @@ from maglev_msgs_py import parent, rtsched
 from maglev_msgs_py.progress import read_progress
 
 from .completeness import EXIT_INCOMPLETE
-from .graph import (DRIVER_READY, LIFECYCLE, PROGRESS_FILE, RECORDER_READY, NodeSpec,
-                    RunOptions, describe, driver_transitions, plant_waits_for_recorder)
+from .graph import (DRIVER_READY, EMULATOR, LIFECYCLE, PROGRESS_FILE, RECORDER_READY, NodeSpec,
+                    RunOptions, describe, driver_transitions, plant_waits_for_recorder,
+                    stop_order)
 from .occupied import claim_graph, occupancy, refuse_occupied, start_occupancy_check
 from .runargs import add_arguments, choose
 
@@ -312,7 +313,7 @@ class Graph:
                                                 env=self.env, start_new_session=True, **kwargs)
 
     def _start_emulator(self) -> None:
-        self._start_process('board_emulator', emulator_command(self.plan),
+        self._start_process(EMULATOR, emulator_command(self.plan),
                             preexec_fn=_fifo(RT_PRIORITY) if self.priority else None)
 
     def start(self, ready_timeout: float = 60.0) -> None:
@@ -363,14 +364,10 @@ class Graph:
         return out
 
     def stop(self, timeout: float = STOP_TIMEOUT) -> dict[str, int | None]:
-        """SIGINT the nodes, then the recorder, then a board emulator; SIGKILL what hangs."""
-        board = ['board_emulator'] if 'board_emulator' in self.procs else []
-        nodes = [n for n in self.procs if n not in ('recorder', 'board_emulator')]
-        # recorder after the nodes (it drains); the board last: by then the computer has
-        # been silent longer than the board's hold, so it went to its safe state by itself
+        """SIGINT each group of graph.stop_order in turn; SIGKILL what hangs."""
         asked: set[str] = set()
         hung: set[str] = set()
-        for group in (nodes, ['recorder'], board):
+        for group in stop_order(self.procs):
             for n in group:
                 if n in self.procs and self.procs[n].poll() is None:
                     asked.add(n)

@@ -83,6 +83,16 @@ class NodeSpec:
 
 
 LIFECYCLE = 'lifecycle'    # the process that drives the hardware driver's transitions
+EMULATOR = 'board_emulator'   # the board's stand-in (not a ROS node), --emulator
+
+
+def stop_order(processes) -> list[list[str]]:
+    """The groups a run's ``processes`` (names) are stopped in: the nodes, then the
+    recorder (it takes what they still send), then a board emulator (by then the computer
+    has been silent longer than the board's hold: it went to its safe state by itself)."""
+    names = list(processes)
+    return [[n for n in names if n not in ('recorder', EMULATOR)],
+            [n for n in names if n == 'recorder'], [n for n in names if n == EMULATOR]]
 
 
 def driver_transitions(o: RunOptions) -> tuple[str, ...]:

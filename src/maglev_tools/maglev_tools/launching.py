@@ -44,12 +44,11 @@ from maglev_msgs_py.progress import read_progress
 from .bringup import (FAIL_GRACE, RT_PRIORITY, STOP_TIMEOUT, ProgressWatch, can_realtime,
                       driver_bound, emulator_command, finish_run, guarded_prepare,
                       lifecycle_command, node_env)
-from .graph import (DRIVER_READY, LIFECYCLE, PROGRESS_FILE, RECORDER_READY,
-                    plant_waits_for_recorder)
+from .graph import (DRIVER_READY, EMULATOR, LIFECYCLE, PROGRESS_FILE, RECORDER_READY,
+                    plant_waits_for_recorder, stop_order)
 from .launch_plan import node_actions
 from .runargs import ARGUMENTS, from_launch
 
-EMULATOR = 'board_emulator'
 
 
 class RunFailed(RuntimeError):
@@ -148,8 +147,7 @@ class LaunchedRun:
         board emulator), once the groups before it have exited; with none left, the end
         (:meth:`finish`)."""
         self.stopping = True
-        nodes = [n for n in self.actions if n not in ('recorder', EMULATOR)]
-        for group in (nodes, ['recorder'], [EMULATOR]):
+        for group in stop_order(self.actions):
             live = [n for n in group if self.running(n)]
             if not live:
                 continue
