@@ -12,5 +12,7 @@ export AMENT_PREFIX_PATH="$VIRTUAL_ENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 source "$_maglev_root/install/setup.bash"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
+# Fast DDS discovery in < 1 s instead of ~3 s (src/maglev_msgs_py/maglev_msgs_py/discovery.py)
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_maglev_root/src/maglev_msgs_py/maglev_msgs_py/fastdds_discovery.xml}"
 export PATH="$_maglev_root/bin:$PATH"
 unset _maglev_root

@@ -36,6 +36,12 @@ def test_frames_from_another_sender_are_ignored_and_counted(tmp_path):
     assert 'ENABLED' not in log.read_text()   # configured, never activated: amplifiers off
 
 
+# 8 s: the load steps at 0.5 s and y settles ~2.4 s later on a quiet machine; with 6 s a busy
+# run (two CPU hogs beside the suite, 46.6 % of the commands on time) settled at 5.47 s and the
+# steady window was too short for the zero-power verdict (docs/reliability.md)
+HW_SECONDS = 8
+
+
 @pytest.mark.skipif(os.environ.get('CI') == 'true', reason='not yet trusted on the 2-core CI '
                     'machine: the hardware path is CPU-bound there (one of ten 60 s bench '
                     'runs collapsed in the seventh session); it failed 3 of 4 full runs in '
@@ -52,14 +58,15 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
     import re
     out = tmp_path / 'hw'
     res = maglev('run', '--plant', 'hardware', '--mode', 'realtime', '--emulator',
-                 '--duration', '6', '--out', str(out), '--quiet', env=fresh_env(), timeout=180)
+                 '--duration', str(HW_SECONDS), '--out', str(out), '--quiet', env=fresh_env(),
+                 timeout=180)
     assert res.returncode == 0, res.stderr
     hw = analyze_bag(out / 'bag')
     counts = {k.rsplit('/', 1)[-1]: v for k, v in hw['counts'].items()}
     # the driver drains its publishers at the end; the recorder, below the loop's priority,
     # lags on this CPU-bound path, and the writers re-send what it missed from their 5 s
     # history (contract.SAMPLE_HISTORY; with 1 s it once lost 1414 of 6000)
-    assert counts['measurement'] == 6000
+    assert counts['measurement'] == HW_SECONDS * 1000
     # after a late wake-up the observer and the controller answer only the newest sample
     # (skipped_stale, counted): on this busy 2-core machine up to a third of the samples
     assert counts['command'] > 0.6 * counts['measurement']
@@ -77,7 +84,7 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
     from maglev_controller.horizon import DEFAULT_SAMPLES
     # safe once both the hold and the command horizon (protocol v2) are used up
     assert tripped - last <= max(hold, DEFAULT_SAMPLES) + 2
-    if tripped < 6000:
+    if tripped < HW_SECONDS * 1000:
         # the computer side stalled longer than the board's hold mid-run (this 2-core
         # machine stalls up to ~100 ms, 1 run in 8 here): the board went safe by itself,
         # which is the behaviour asserted above; there is no levitation to compare
@@ -90,6 +97,6 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
     seg_sim = [g for g in sim['metrics']['segments'] if g['force_y_n'] > 99][0]
     assert seg_hw['start_s'] == pytest.approx(0.5, abs=0.002)   # enabled before the load
     assert seg_hw['y_steady'] == pytest.approx(seg_sim['y_steady'], rel=0.03)
-    # yaw: the 6 s run ends ~0.5 s after y settles, so the steady window still holds some of
-    # the transient; over hardware runs here its mean spread -3.6..+5.3 urad (sim: ~0)
+    # yaw: the steady window may still hold some of the transient; over 6 s hardware runs
+    # here its mean spread -3.6..+5.3 urad (sim: ~0)
     assert seg_hw['psi_steady'] == pytest.approx(seg_sim['psi_steady'], abs=10e-6)

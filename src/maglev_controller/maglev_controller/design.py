@@ -24,8 +24,6 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
-import scipy.linalg
-import scipy.signal
 import yaml
 
 from maglev_plant.linear import PHYS, LinearModel, linear_model, zero_power_offset
@@ -142,7 +140,8 @@ def discretize(lin: LinearModel, period: float) -> DiscreteModel:
     n, m = Ap.shape[0], Bp.shape[1]
     blk = np.zeros((n + m, n + m))
     blk[:n, :n], blk[:n, n:] = Ap, Bp
-    ex = scipy.linalg.expm(blk * period)
+    from scipy.linalg import expm    # here, not at import: a cached design needs no scipy
+    ex = expm(blk * period)
     Phi_p, Gam_p = ex[:n, :n], ex[:n, n:]
     Phi = np.zeros((10, 10))
     Gam = np.zeros((10, 2))
@@ -155,7 +154,7 @@ def discretize(lin: LinearModel, period: float) -> DiscreteModel:
     Am, Bm = lin.A[np.ix_(mech, mech)], lin.A[np.ix_(mech, [0, 1])]
     blk = np.zeros((8, 8))
     blk[0:4, 0:4], blk[0:4, 4:6], blk[4:6, 6:8] = Am * period, Bm * period, np.eye(2)
-    ex = scipy.linalg.expm(blk)          # FOH: Δi(t) = Δi[k] + (Δi[k+1] − Δi[k])·τ/T
+    ex = expm(blk)                       # FOH: Δi(t) = Δi[k] + (Δi[k+1] − Δi[k])·τ/T
     Phi_m, Ga, Gb = ex[0:4, 0:4], ex[0:4, 4:6], ex[0:4, 6:8]
     C_m = np.zeros((2, 4)); C_m[:, 2:4] = np.eye(2)
     return DiscreteModel(period, Phi_p, Gam_p, Phi, Gam, Phi_m, Ga - Gb, Gb, C_m)
@@ -173,6 +172,7 @@ def _pbh(A: np.ndarray, B: np.ndarray, tol: float = 1e-9) -> list[complex]:
 
 
 def _place(A: np.ndarray, B: np.ndarray, poles_z: Sequence[complex], what: str) -> np.ndarray:
+    import scipy.signal
     try:
         with warnings.catch_warnings():  # YT's robustness iteration may stop early;
             warnings.simplefilter('ignore', UserWarning)  # placement is verified below

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import yaml
 
-from maglev_msgs_py import parent, rtsched
+from maglev_msgs_py import discovery, parent, rtsched
 from maglev_msgs_py.progress import read_progress
 
 from .completeness import EXIT_INCOMPLETE
@@ -84,7 +84,8 @@ def _check_writable(folder: Path) -> None:
 
 def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
     """Validate everything and write the run folder; nothing is started here."""
-    from maglev_controller.design import design, load_poles, write_gains
+    from maglev_controller.design import load_poles
+    from maglev_controller.gaincache import write_designed_gains
     from maglev_controller.gains import load_gains
     from maglev_plant.rig import load_rig
     from maglev_plant.scenario import load_scenario, resolve_scenario_path
@@ -119,7 +120,7 @@ def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
         load_gains(o.gains, rig)                       # refused for another rig
         shutil.copyfile(o.gains, gains_file)
     else:
-        write_gains(design(rig, load_poles(o.poles or None)), gains_file)
+        write_designed_gains(rig, load_poles(o.poles or None), gains_file)  # cached by rig, poles
     duration = o.duration if o.duration is not None else sc.duration
     late = [f'segments[{i}] (starts at {g.start:g} s)' for i, g in enumerate(sc.segments)
             if g.start >= duration]
@@ -153,11 +154,13 @@ def _version() -> str:
 
 def node_env(network: bool = False, base: dict[str, str] | None = None) -> dict[str, str]:
     """What every node's environment gets on top of ``base`` (default: ours): localhost-only
-    discovery unless ``network``, the domain, unbuffered output, and our pid to die with."""
+    discovery unless ``network``, the domain, the discovery timing (maglev_msgs_py.discovery),
+    unbuffered output, and our pid to die with."""
     base = os.environ if base is None else base
     env = {'ROS_DOMAIN_ID': base.get('ROS_DOMAIN_ID', '42'), 'PYTHONUNBUFFERED': '1',
            'PYTHONFAULTHANDLER': base.get('PYTHONFAULTHANDLER', '1'),  # a crash leaves its stack
            parent.ENV: str(os.getpid())}   # each node dies with us (maglev_msgs_py.parent)
+    env.update(discovery.profile_env(base))   # discovery in < 1 s, not ~3 s
     if not network:
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     elif base.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST') in ('', 'LOCALHOST'):

@@ -19,8 +19,9 @@ import sys
 import time
 from pathlib import Path
 
-WAIT_S = 2.5           # discovery of the participants already there (Fast DDS, localhost;
-                       # 1.5 s missed a node once on a busy machine)
+WAIT_S = 1.5           # discovery of the participants already there (Fast DDS, localhost):
+                       # 0.3-0.5 s here with maglev_msgs_py.discovery's profile; with Fast
+                       # DDS's defaults 1.5 s missed a node once on a busy machine (2.5 s then)
 UNKNOWN = '_NODE_NAME_UNKNOWN_'   # rmw's name of an endpoint whose node is not known yet
 
 
