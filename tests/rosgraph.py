@@ -89,9 +89,10 @@ def start_driver(log: Path, env: dict[str, str] | None = None, *params: str,
     side of the handshake played here: one valid frame numbered ``first_seq`` once the
     driver's socket is bound, which is then its first sample. ``params``: more
     ``NAME:=VALUE`` parameters; ``activate``: also enable the amplifiers."""
-    from maglev_plant.protocol import MeasurementFrame, encode_measurement
-    from maglev_tools.bringup import find_executable
     import socket
+
+    from maglev_plant.protocol import MeasurementFrame, encode_measurement
+    from maglev_tools.runplan import find_executable
     env = env or fresh_env()
     board_port, local_port = free_udp_port(), free_udp_port()
     proc = start([str(find_executable('maglev_plant', 'hardware_driver')), '--ros-args',

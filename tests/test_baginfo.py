@@ -17,11 +17,11 @@ CONTEXT = {'rig_name': 'test-rig', 'rig_digest': 'ab' * 32, 'scenario_name': 'st
 
 
 def _bag(tmp_path, n=3):
-    from rosbags.typesys import Stores, get_typestore
-    from rosbags.typesys.stores.ros2_jazzy import (builtin_interfaces__msg__Time as Time,
-                                                   sensor_msgs__msg__JointState as JS,
-                                                   std_msgs__msg__Header as Header)
     import numpy as np
+    from rosbags.typesys import Stores, get_typestore
+    from rosbags.typesys.stores.ros2_jazzy import builtin_interfaces__msg__Time as Time
+    from rosbags.typesys.stores.ros2_jazzy import sensor_msgs__msg__JointState as JS
+    from rosbags.typesys.stores.ros2_jazzy import std_msgs__msg__Header as Header
     store = get_typestore(Stores.ROS2_JAZZY)
     bag = tmp_path / 'run' / 'bag'
     topics = [('/maglev/command', 'sensor_msgs/msg/JointState', c.CONTROL_QOS)]

@@ -54,6 +54,7 @@ def test_the_table_of_the_published_figures_states_each_verdict():
     """docs/benchmarks.json (what make bench wrote, plus the kept rows) as the table."""
     import json
     from pathlib import Path
+
     from maglev_tools.bench_table import format_table, rows
     res = json.loads((Path(__file__).parents[1] / 'docs' / 'benchmarks.json').read_text())
     table = {r[0]: r for r in rows(res)}

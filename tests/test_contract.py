@@ -4,17 +4,28 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from badmsg import mutate
 from numpy.testing import assert_array_equal
 
-from badmsg import mutate
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import (InterfaceError, command_from_msg, command_to_msg,
-                                    innovation_from_msg, innovation_to_msg, load_from_msg,
-                                    load_to_msg, measurement_from_msg, measurement_to_msg,
-                                    ns_to_stamp, state_from_msg, state_to_msg, stamp_to_ns,
-                                    truth_from_msg, truth_to_msg)
-from maglev_msgs_py.types import (Command, Innovation, Load, Measurement, StateEstimate,
-                                  Truth)
+from maglev_msgs_py.convert import (
+    InterfaceError,
+    command_from_msg,
+    command_to_msg,
+    innovation_from_msg,
+    innovation_to_msg,
+    load_from_msg,
+    load_to_msg,
+    measurement_from_msg,
+    measurement_to_msg,
+    ns_to_stamp,
+    stamp_to_ns,
+    state_from_msg,
+    state_to_msg,
+    truth_from_msg,
+    truth_to_msg,
+)
+from maglev_msgs_py.types import Command, Innovation, Load, Measurement, StateEstimate, Truth
 
 CASES = [
     (Measurement, measurement_to_msg, measurement_from_msg, 'values', 6),
@@ -87,8 +98,8 @@ def test_every_topic_owner_is_a_node_of_the_graph(tmp_path):
     """Endpoint pinning takes each topic from contract.OWNERS: those must be the names the
     graph description gives its nodes (sim and hardware)."""
     from maglev_msgs_py import contract as c
-    from maglev_tools.bringup import prepare_run
     from maglev_tools.graph import RunOptions
+    from maglev_tools.runplan import prepare_run
     names = set()
     for plant, mode in (('sim', 'lockstep'), ('hardware', 'realtime')):
         plan = prepare_run(RunOptions(plant=plant, mode=mode, out=str(tmp_path / plant)))

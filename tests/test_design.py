@@ -6,9 +6,16 @@ import pytest
 import yaml
 from numpy.testing import assert_allclose
 
-from maglev_controller.design import (DesignError, PoleSetError, closed_loop, design,
-                                      load_poles, pole_set_from_dict, write_gains)
+from maglev_controller.design import (
+    DesignError,
+    PoleSetError,
+    design,
+    load_poles,
+    pole_set_from_dict,
+    write_gains,
+)
 from maglev_controller.gains import GainsError, load_gains
+from maglev_controller.verify import closed_loop
 from maglev_plant.linear import linear_model
 from maglev_plant.rig import rig_from_dict
 
@@ -60,7 +67,8 @@ def test_margins_are_positive_and_consistent(default_design, channel):
     assert m['delay_margin_s'] > 1e-3    # survives more than one extra sample of delay
     A, b, c = closed_loop(default_design, channel)
     for k, stable in ((m['gain_margin_lower'] * 1.05, True), (m['gain_margin_lower'] * 0.95, False),
-                      (m['gain_margin_upper'] * 0.95, True), (m['gain_margin_upper'] * 1.05, False)):
+                      (m['gain_margin_upper'] * 0.95, True),
+                      (m['gain_margin_upper'] * 1.05, False)):
         assert (np.max(np.abs(np.linalg.eigvals(A + k * np.outer(b, c)))) < 1.0) == stable
 
 

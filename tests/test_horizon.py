@@ -168,8 +168,13 @@ def _horizon(n=38):
 def test_horizon_wire_bytes_are_the_message_rclpy_reads():
     from rclpy.serialization import deserialize_message, serialize_message
     from trajectory_msgs.msg import JointTrajectory
-    from maglev_msgs_py.convert import (command_horizon_from_msg, command_horizon_from_wire,
-                                        command_horizon_to_msg, command_horizon_to_wire)
+
+    from maglev_msgs_py.convert import (
+        command_horizon_from_msg,
+        command_horizon_from_wire,
+        command_horizon_to_msg,
+        command_horizon_to_wire,
+    )
     h = _horizon()
     raw = command_horizon_to_wire(h)
     msg = deserialize_message(raw, JointTrajectory)
@@ -191,8 +196,13 @@ def test_horizon_wire_bytes_are_the_message_rclpy_reads():
 ])
 def test_off_contract_horizons_are_refused_on_both_paths(spoil, match):
     from rclpy.serialization import serialize_message
-    from maglev_msgs_py.convert import (InterfaceError, command_horizon_from_msg,
-                                        command_horizon_from_wire, command_horizon_to_msg)
+
+    from maglev_msgs_py.convert import (
+        InterfaceError,
+        command_horizon_from_msg,
+        command_horizon_from_wire,
+        command_horizon_to_msg,
+    )
     msg = command_horizon_to_msg(_horizon())
     spoil(msg)
     for decode, data in ((command_horizon_from_msg, msg),

@@ -7,10 +7,10 @@ import os
 import pytest
 import yaml
 
-from maglev_tools.bringup import prepare_run
 from maglev_tools.graph import RECORDER_READY, RunOptions, plant_waits_for_recorder
 from maglev_tools.launch_plan import node_actions
 from maglev_tools.runargs import ARGUMENTS, RunArgumentError, add_arguments, choose, from_launch
+from maglev_tools.runplan import prepare_run
 
 
 def _parsed(argv: list[str]) -> dict:
@@ -102,7 +102,8 @@ def test_bad_compositions_are_refused_with_the_choices(tmp_path, names):
 
 
 def test_one_run_per_domain_and_namespace(monkeypatch, tmp_path):
-    from maglev_tools.occupied import OccupiedError as RunError, claim_graph
+    from maglev_tools.occupied import OccupiedError as RunError
+    from maglev_tools.occupied import claim_graph
     held = claim_graph(77, '/maglev')
     with pytest.raises(RunError, match='ROS_DOMAIN_ID=77 and namespace /maglev'):
         claim_graph(77, '/maglev')
@@ -121,8 +122,9 @@ def test_one_run_per_domain_and_namespace(monkeypatch, tmp_path):
 def test_the_domain_is_the_one_rcl_reads(tmp_path):
     """ROS_DOMAIN_ID is read by rcl as C's strtoul(base 0): the run's lock is keyed by
     that number, asked of rcl with the nodes' own environment."""
-    from maglev_tools.occupied import occupancy, start_occupancy_check
     from rosgraph import fresh_env
+
+    from maglev_tools.occupied import occupancy, start_occupancy_check
     env = fresh_env()
     n = int(env['ROS_DOMAIN_ID'])
     for text, want in ((str(n), n), (hex(n), n), (f' {n}', n), ('012', 10)):
@@ -147,7 +149,7 @@ def test_launch_sets_the_loop_priorities_as_maglev_run(monkeypatch, tmp_path, pr
 
 
 def test_composed_processes_get_the_loop_priority():
-    from maglev_tools.bringup import RECORDER_PRIORITY, RT_PRIORITY, fifo_priority
+    from maglev_tools.runenv import RECORDER_PRIORITY, RT_PRIORITY, fifo_priority
     assert fifo_priority(('observer', 'controller')) == RT_PRIORITY
     assert fifo_priority(('recorder',)) == RECORDER_PRIORITY
     assert fifo_priority(('something_else',)) is None

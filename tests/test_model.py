@@ -51,7 +51,8 @@ def test_numerical_jacobian_matches_linear_model(flat_rig):
     pm = PlantModel(flat_rig)
     x0 = pm.equilibrium()
     P, Q = _reduction(flat_rig.platform.a2)
-    f = lambda x, u=(0.0, 0.0), w=(0.0, 0.0): np.array(pm.derivative(x, *u, *w))
+    def f(x, u=(0.0, 0.0), w=(0.0, 0.0)):
+        return np.array(pm.derivative(x, *u, *w))
     J = np.zeros((6, 6))
     for j in range(6):
         dx = Q[:, j] * 1e-7
@@ -134,11 +135,11 @@ def test_sensors_quantise_and_are_seeded(rig):
 def _write_map(tmp_path, rig, scale_y=1.0):
     """A tabulated map equal to the analytic law (per unit length), optionally scaled."""
     import yaml
-    pm, l = rig.permanent_magnets, rig.platform.a2 - rig.platform.a1
+    pm, span = rig.permanent_magnets, rig.platform.a2 - rig.platform.a1
     v = np.linspace(-0.01, 0.01, 21)
     w = np.linspace(-0.004, 0.004, 9)
-    fy = [[float(-scale_y * (pm.K_y + pm.K_yz * wj) * vi / l) for wj in w] for vi in v]
-    fz = [[float(-(pm.K_z * wj + 0.5 * pm.K_yz * vi * vi) / l) for wj in w] for vi in v]
+    fy = [[float(-scale_y * (pm.K_y + pm.K_yz * wj) * vi / span) for wj in w] for vi in v]
+    fz = [[float(-(pm.K_z * wj + 0.5 * pm.K_yz * vi * vi) / span) for wj in w] for vi in v]
     (tmp_path / 'map.yaml').write_text(yaml.safe_dump(
         {'v': v.tolist(), 'w': w.tolist(), 'f_y': fy, 'f_z': fz}))
     d = rig.to_dict()
@@ -161,6 +162,7 @@ def test_tabulated_pm_map_reproduces_the_analytic_law(tmp_path, rig):
 
 def test_tabulated_map_errors_name_the_problem(tmp_path, rig):
     import yaml
+
     from maglev_plant.rig import RigConfigError, load_rig
     path = _write_map(tmp_path, rig)
     m = yaml.safe_load((tmp_path / 'map.yaml').read_text())
@@ -183,8 +185,8 @@ def test_controller_survives_a_stiffer_tabulated_magnet(tmp_path, rig, poles):
     from maglev_controller.design import design
     from maglev_controller.gains import gains_of
     from maglev_plant.rig import load_rig
-    from maglev_tools.offline import simulate
     from maglev_plant.scenario import scenario_from_dict
+    from maglev_tools.offline import simulate
     mapped = load_rig(_write_map(tmp_path, rig, scale_y=1.2))
     gains = gains_of(design(rig, poles))
     gains = type(gains)(**{**gains.__dict__, 'rig_digest': mapped.digest()})

@@ -5,9 +5,9 @@ from __future__ import annotations
 import subprocess
 
 import pytest
-
-from maglev_tools.bringup import find_executable
 from rosgraph import fresh_env
+
+from maglev_tools.runplan import find_executable
 
 
 @pytest.mark.parametrize('package, executable, args, expect', [

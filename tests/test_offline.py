@@ -5,8 +5,8 @@ import pytest
 from maglev_controller.design import design
 from maglev_controller.gains import gains_of
 from maglev_plant.linear import to_platform, zero_power_offset
-from maglev_tools.offline import simulate
 from maglev_plant.scenario import scenario_from_dict
+from maglev_tools.offline import simulate
 
 
 def _final(res, rig, seconds=0.5):

@@ -3,13 +3,23 @@ import struct
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from maglev_plant.emulator import Board, Faults
-from maglev_plant.protocol import (CMD_SIZE, MEAS_SIZE, SAFE_STATE, CommandFrame,
-                                   MeasurementFrame, ProtocolError, SequenceCheck,
-                                   decode_command, decode_measurement, encode_command,
-                                   encode_measurement)
+from maglev_plant.protocol import (
+    CMD_SIZE,
+    MEAS_SIZE,
+    SAFE_STATE,
+    CommandFrame,
+    MeasurementFrame,
+    ProtocolError,
+    SequenceCheck,
+    decode_command,
+    decode_measurement,
+    encode_command,
+    encode_measurement,
+)
 
 
 @given(seq=st.integers(0, 2**32 - 1), t=st.integers(0, 2**64 - 1),

@@ -31,7 +31,8 @@ fds = [os.readlink(f'/proc/{os.getpid()}/fd/{f}') for f in os.listdir(f'/proc/{o
 after = None
 if os.environ.get('LEAVE'):
     rtsched.leave_realtime(rep)
-    after = [rtsched.policy_of(threading.get_native_id())] + [rtsched.policy_of(t) for t in tids.values()]
+    after = [rtsched.policy_of(threading.get_native_id())] + [rtsched.policy_of(t)
+                                                              for t in tids.values()]
 print(json.dumps({'error': rep.error, 'promoted': rep.promoted, 'after': after,
                   'main': rtsched.policy_of(threading.get_native_id()),
                   **{n: rtsched.policy_of(t) for n, t in tids.items()},

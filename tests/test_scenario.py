@@ -2,11 +2,17 @@
 import math
 
 import numpy as np
-from numpy.testing import assert_allclose
 import pytest
+from numpy.testing import assert_allclose
 
-from maglev_plant.scenario import (LoadLimiter, ScenarioError, ScenarioPlayer, check_limits,
-                                   load_scenario, scenario_from_dict)
+from maglev_plant.scenario import (
+    LoadLimiter,
+    ScenarioError,
+    ScenarioPlayer,
+    check_limits,
+    load_scenario,
+    scenario_from_dict,
+)
 
 
 def test_shipped_step100_is_the_papers_test(rig):

@@ -5,17 +5,16 @@ import math
 
 import numpy as np
 import pytest
+from badmsg import mutate
 from geometry_msgs.msg import WrenchStamped
 from numpy.testing import assert_array_equal
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from badmsg import mutate
 from maglev_msgs_py import contract as c
 from maglev_msgs_py import convert as cv
-from maglev_msgs_py.types import (Command, Innovation, Load, Measurement, StateEstimate,
-                                  Truth)
+from maglev_msgs_py.types import Command, Innovation, Load, Measurement, StateEstimate, Truth
 
 CASES = [
     (c.MEASUREMENT, Measurement, cv.measurement_to_msg, cv.measurement_to_wire, 'values'),

@@ -1,10 +1,16 @@
 """Side experiment of docs/benchmarks.md: the cost of one reliable JointState publish
 with N reader processes. Usage (in `source env.sh`): python docs/experiments/publish_cost.py pub N
 (SLEEPY=1: readers never spin; BE=1: best effort; FASTDDS_BUILTIN_TRANSPORTS=UDPv4|SHM)."""
-import sys, time, os, subprocess, rclpy
+import os
+import subprocess
+import sys
+import time
+
+import rclpy
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, DurabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+
 role = sys.argv[1]
 rel = ReliabilityPolicy.BEST_EFFORT if os.environ.get('BE') else ReliabilityPolicy.RELIABLE
 qos = QoSProfile(depth=1000, reliability=rel, history=HistoryPolicy.KEEP_LAST)

@@ -1,4 +1,3 @@
-from glob import glob
 
 from setuptools import find_packages, setup
 
@@ -18,7 +17,8 @@ setup(
     zip_safe=True,
     maintainer='maglev rig maintainers',
     maintainer_email='maintainers@maglev-rig.invalid',
-    description='Interface contract of the maglev rig: topic names, message types, QoS and conversions.',
+    description='Interface contract of the maglev rig: topic names, message types, QoS and '
+                'conversions.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

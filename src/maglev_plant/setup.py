@@ -18,7 +18,8 @@ setup(
     zip_safe=True,
     maintainer='maglev rig maintainers',
     maintainer_email='maintainers@maglev-rig.invalid',
-    description='Nonlinear plant model, rig parameters, load scenarios, the plant simulator node and the hardware driver of the maglev rig.',
+    description='Nonlinear plant model, rig parameters, load scenarios, the plant simulator '
+                'node and the hardware driver of the maglev rig.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -17,7 +17,8 @@ setup(
     zip_safe=True,
     maintainer='maglev rig maintainers',
     maintainer_email='maintainers@maglev-rig.invalid',
-    description='Load injector, bag recorder, bring-up, offline simulation and bag analysis for the maglev rig.',
+    description='Load injector, bag recorder, bring-up, offline simulation and bag analysis '
+                'for the maglev rig.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

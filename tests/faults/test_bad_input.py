@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from rosgraph import fresh_env, maglev, wait_for
 
 from maglev_tools.bagread import read_bag
 from maglev_tools.completeness import EXIT_INCOMPLETE
-from rosgraph import fresh_env, maglev, wait_for
 
 HERE = Path(__file__).resolve().parent
 
@@ -187,10 +187,11 @@ def _after_the_end(tmp_path) -> Path:
 
 
 def test_a_run_shorter_than_a_segment_start_says_so(tmp_path):
-    from maglev_tools.bringup import prepare_run
-    from maglev_tools.graph import RunOptions
     import contextlib
     import io
+
+    from maglev_tools.graph import RunOptions
+    from maglev_tools.runplan import prepare_run
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
         prepare_run(RunOptions(duration=0.3, out=str(tmp_path / 'run')))

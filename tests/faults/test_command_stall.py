@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from rosgraph import fresh_env, maglev
 
 from maglev_tools.analysis import analyze_bag
 from maglev_tools.bagread import read_bag
-from rosgraph import fresh_env, maglev
 
 DROP = "plant_sim.command_faults=['drop:2.5:0.1']"
 

@@ -12,10 +12,10 @@ import sys
 import numpy as np
 import pytest
 import yaml
+from rosgraph import fresh_env, wait_for
 
 from maglev_msgs_py import contract as c
 from maglev_tools.bagread import read_bag
-from rosgraph import fresh_env, wait_for
 
 PERIODS = 200     # longer than the stalls of a busy machine (tens of ms)
 HORIZON = 100     # shorter than the watchdog: it decides when the trip comes

@@ -11,10 +11,14 @@ import struct
 from collections import Counter
 
 import pytest
-
-from maglev_plant.protocol import (MeasurementFrame, ProtocolError, decode_measurement,
-                                   encode_measurement)
 from rosgraph import fresh_env, start_driver, stop, udp_socket_state, wait_for
+
+from maglev_plant.protocol import (
+    MeasurementFrame,
+    ProtocolError,
+    decode_measurement,
+    encode_measurement,
+)
 
 
 def _frame(seq: int) -> bytes:
@@ -125,6 +129,7 @@ def test_driver_rejects_bad_commands_and_sends_the_board_nothing_for_them(tmp_pa
     import subprocess
     import sys
     from pathlib import Path
+
     from faults.rogue import N_PER_TOPIC
     log, env = tmp_path / 'driver.log', fresh_env()
     proc, board_port, local_port = drivers(log, env, f'pin_publishers:={str(pinned).lower()}',
@@ -143,7 +148,7 @@ def test_driver_rejects_bad_commands_and_sends_the_board_nothing_for_them(tmp_pa
         assert 'rejected messages from publishers that do not own the topic' in log.read_text()
     try:
         data = board.recv(4096)
-    except socket.timeout:
+    except TimeoutError:
         data = None
     assert data is None                        # nothing was sent for the bad commands
     assert proc.poll() is None and stop(proc) == 0

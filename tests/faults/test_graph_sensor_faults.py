@@ -3,10 +3,10 @@ nodes did is in the bag."""
 from __future__ import annotations
 
 import numpy as np
+from rosgraph import fresh_env, maglev
 
 from maglev_msgs_py import contract as c
 from maglev_tools.bagread import read_bag
-from rosgraph import fresh_env, maglev
 
 
 def _run(tmp_path, *params: str, duration: str = '2.5'):

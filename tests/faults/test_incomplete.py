@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from maglev_tools.analysis import analyze_bag
-from maglev_tools.bench import offline_bag
 from maglev_tools.completeness import EXIT_INCOMPLETE, check_record
+from maglev_tools.offline_bag import offline_bag
 
 SECONDS = 3.0
 CONTEXT = {'plant': 'sim', 'mode': 'lockstep', 'duration_s': str(SECONDS), 'rate_hz': '1000.0',

@@ -9,9 +9,9 @@ import sys
 
 import pytest
 import yaml
-
-from maglev_tools.bringup import find_executable
 from rosgraph import fresh_env, maglev, start, stop, wait_for
+
+from maglev_tools.runplan import find_executable
 
 
 def _alive(pid: int) -> bool:

@@ -8,12 +8,12 @@ import sys
 import numpy as np
 import pytest
 import yaml
+from rosgraph import fresh_env, start, wait_for
 
-from maglev_tools.bringup import (RECORDER_PRIORITY, RT_PRIORITY, can_realtime, child_env,
-                                   find_executable)
 from maglev_plant.scenario import LoadLimiter
 from maglev_tools.completeness import EXIT_INCOMPLETE
-from rosgraph import fresh_env, start, wait_for
+from maglev_tools.runenv import RECORDER_PRIORITY, RT_PRIORITY, can_realtime, child_env
+from maglev_tools.runplan import find_executable
 
 
 def _environ(pid: int) -> dict[str, str]:
@@ -87,8 +87,9 @@ def test_network_is_an_explicit_opt_in(monkeypatch):
 
 def test_a_node_started_by_hand_defaults_to_localhost(tmp_path):
     """`ros2 run` without env.sh: the nodes' main() sets LOCALHOST unless the user set it."""
-    from maglev_msgs_py.runtime import localhost_default
     import os
+
+    from maglev_msgs_py.runtime import localhost_default
     saved = os.environ.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
     try:
         localhost_default()

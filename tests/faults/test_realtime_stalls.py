@@ -15,14 +15,13 @@ import time
 import numpy as np
 import pytest
 import yaml
+from rosgraph import fresh_env, wait_for
 
 from maglev_msgs_py import contract as c
 from maglev_plant.appliedlog import APPLIED_FILE, applied_counts, read_applied
-
 from maglev_tools.analysis import analyze_bag
 from maglev_tools.bagread import read_bag
 from maglev_tools.completeness import EXIT_INCOMPLETE
-from rosgraph import fresh_env, wait_for
 
 
 def _run(out, *extra: str, duration: str = '7') -> subprocess.Popen:

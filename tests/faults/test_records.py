@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 import yaml
 from rosbags.highlevel import AnyReader
+from rosgraph import fresh_env, maglev, wait_for
 
 from maglev_msgs_py import contract as c
 from maglev_tools.analysis import analyze_bag
 from maglev_tools.bagread import STORE, BagError, read_bag
 from maglev_tools.bagwrite import BagWriter
 from maglev_tools.reindex import reindex
-from rosgraph import fresh_env, maglev, wait_for
 
 
 def _start_run(out, *extra: str) -> subprocess.Popen:
@@ -79,9 +79,9 @@ def test_sigkill_of_the_recorder_loses_at_most_the_flush_interval(tmp_path):
 
 
 def _messages(n: int):
-    from rosbags.typesys.stores.ros2_jazzy import (builtin_interfaces__msg__Time as Time,
-                                                   sensor_msgs__msg__JointState as JS,
-                                                   std_msgs__msg__Header as Header)
+    from rosbags.typesys.stores.ros2_jazzy import builtin_interfaces__msg__Time as Time
+    from rosbags.typesys.stores.ros2_jazzy import sensor_msgs__msg__JointState as JS
+    from rosbags.typesys.stores.ros2_jazzy import std_msgs__msg__Header as Header
     for k in range(n):
         msg = JS(Header(Time(sec=0, nanosec=k * 1000), 'maglev_rig'), list(c.COMMAND_CHANNELS),
                  np.array([k * 0.5, -k * 0.5]), np.zeros(0), np.zeros(0))

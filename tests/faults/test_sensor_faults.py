@@ -7,9 +7,9 @@ import pytest
 from numpy.testing import assert_allclose
 
 from maglev_controller.sensor_check import SensorLimits, SensorMonitor
+from maglev_plant.scenario import load_scenario, resolve_scenario_path
 from maglev_plant.sensor_faults import FaultSpecError, SensorFaults, parse_fault
 from maglev_tools.offline import simulate
-from maglev_plant.scenario import load_scenario, resolve_scenario_path
 
 
 @pytest.fixture(scope='module')

@@ -1,6 +1,5 @@
 """Fixtures for the node-graph tests: shared lockstep runs through `maglev run`."""
 import pytest
-
 from rosgraph import fresh_env, maglev
 
 

@@ -11,13 +11,13 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
+from maglev_controller.gains import load_gains
+from maglev_plant.scenario import load_scenario
 from maglev_tools.analysis import analyze_bag, rig_of
 from maglev_tools.bagread import STORE, BagError, read_bag
 from maglev_tools.metrics import summarize
 from maglev_tools.offline import simulate
 from maglev_tools.offline_cli import series_of
-from maglev_plant.scenario import load_scenario
-from maglev_controller.gains import load_gains
 
 
 def test_analysis_imports_no_ros(lockstep_run):
@@ -70,6 +70,7 @@ def test_fast_decoder_equals_generic_on_every_field(lockstep_run):
 def test_fast_decoder_falls_back_on_other_layouts():
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import JointState
+
     from maglev_tools.fastcdr import decode_many
     msgs = []
     for i, names in enumerate([['y_a', 'y_b'], ['y_a', 'y_b'], ['longer_name', 'y_b'], []]):
@@ -98,7 +99,8 @@ def test_json_output_follows_the_documented_schema(lockstep_run):
     assert set(m) >= {'duration_s', 'samples', 'axes', 'touchdown_events', 'segments', 'verdict',
                       'observer', 'timing', 'faults', 'record'}
     assert m['record'] == {'complete': True, 'problems': []}
-    assert m['faults'] == {'sensor_fault_at_s': None, 'coasted_samples': 0, 'events': m['faults']['events']}
+    assert m['faults'] == {'sensor_fault_at_s': None, 'coasted_samples': 0,
+                           'events': m['faults']['events']}
     assert set(m['verdict']) == {'levitated', 'zero_power', 'zero_power_after_s', 'offset_ok',
                                  'complete'}
     seg = m['segments'][-1]
@@ -187,8 +189,9 @@ def test_off_layout_messages_in_a_topic_take_the_generic_path():
     rows = []
     for i in range(10):
         m = T['sensor_msgs/msg/JointState'](
-            header=T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](sec=i, nanosec=0),
-                                            frame_id='maglev_rig' if i != 4 else 'maglev_xyz'),
+            header=T['std_msgs/msg/Header'](
+                stamp=T['builtin_interfaces/msg/Time'](sec=i, nanosec=0),
+                frame_id='maglev_rig' if i != 4 else 'maglev_xyz'),
             name=list(COMMAND_CHANNELS), position=np.array([i * 1.5, -i * 0.5]),
             velocity=np.array([], dtype=float), effort=np.array([], dtype=float))
         rows.append((1000 + i, bytes(STORE.serialize_cdr(m, 'sensor_msgs/msg/JointState'))))

@@ -2,9 +2,9 @@
 same nodes, names, parameters and topics, so the bag is the same as with separate
 processes."""
 import yaml
+from rosgraph import fresh_env, maglev
 
 from maglev_tools.bagread import read_bag
-from rosgraph import fresh_env, maglev
 
 from .test_graph_lockstep import DATA_TOPICS, _payloads
 
@@ -18,7 +18,8 @@ def test_composed_run_records_the_same_bag(lockstep_run, tmp_path):
     pids = yaml.safe_load((out / 'pids.yaml').read_text())
     assert 'observer+controller' in pids and 'observer' not in pids and 'controller' not in pids
     params = yaml.safe_load((out / 'params' / 'observer+controller.yaml').read_text())
-    assert params['/**/controller']['ros__parameters']['saturation_alarm'] == 1   # an int for a float: accepted
+    # an int for a float: accepted
+    assert params['/**/controller']['ros__parameters']['saturation_alarm'] == 1
     assert 'saturation_alarm' not in params['/**/observer']['ros__parameters']
     # same payloads as the separate-process run of the same seed (the override does not act:
     # nothing saturates in this run)

@@ -3,10 +3,10 @@ import os
 import socket
 
 import pytest
+from rosgraph import fresh_env, maglev, start_driver, stop, wait_for
 
 from maglev_plant.protocol import MeasurementFrame, encode_measurement
 from maglev_tools.analysis import analyze_bag
-from rosgraph import fresh_env, maglev, start_driver, stop, wait_for
 
 
 def test_frames_from_another_sender_are_ignored_and_counted(tmp_path):
@@ -53,8 +53,8 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
     zero power after the 100 N step; its steady offset agrees with the simulator's lockstep
     run of the same scenario (tolerance: 3 % of the offset, yaw within 10 urad, currents
     below 1 % of i0). When the computer side stops, the board goes to the safe state on its
-    own within its hold periods or its command horizon, whichever is longer. If it stalled past the hold mid-run, the board's fail-safe
-    is what is checked (see the branch below)."""
+    own within its hold periods or its command horizon, whichever is longer. If it stalled
+    past the hold mid-run, the board's fail-safe is what is checked (see the branch below)."""
     import re
     out = tmp_path / 'hw'
     res = maglev('run', '--plant', 'hardware', '--mode', 'realtime', '--emulator',

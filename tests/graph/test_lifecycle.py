@@ -7,9 +7,10 @@ import socket
 import subprocess
 import sys
 
+from rosgraph import free_udp_port, fresh_env, start, stop, udp_socket_state, wait_for
+
 from maglev_plant.protocol import MeasurementFrame, decode_command, encode_measurement
-from maglev_tools.bringup import find_executable
-from rosgraph import fresh_env, free_udp_port, start, stop, udp_socket_state, wait_for
+from maglev_tools.runplan import find_executable
 
 NODE = '/maglev/hardware_driver'
 

@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pytest
 import yaml
+from rosgraph import fresh_env, maglev, wait_for
 
 from maglev_tools.bagread import read_bag
-from rosgraph import fresh_env, maglev, wait_for
 
 
 class Params:

@@ -6,10 +6,10 @@ import pytest
 import rclpy
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
+from rosgraph import fresh_env, maglev, ran_through, start, stop, wait_for
 
 from maglev_tools.analysis import analyze_bag
-from maglev_tools.bringup import find_executable
-from rosgraph import fresh_env, maglev, ran_through, start, stop, wait_for
+from maglev_tools.runplan import find_executable
 
 NODES = [('maglev_plant', 'plant_sim'), ('maglev_controller', 'observer'),
          ('maglev_controller', 'controller'), ('maglev_tools', 'injector'),

@@ -1,16 +1,16 @@
 """Issue 4: every run recorded; counts, readers, metadata, SIGINT, failing nodes."""
 import json
 import signal
-import sys
 import subprocess
+import sys
 from pathlib import Path
 
 import yaml
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
+from rosgraph import fresh_env, maglev, wait_for
 
 from maglev_tools.bagread import STORE
-from rosgraph import fresh_env, maglev, wait_for
 
 RIG_TOPICS = ['/maglev/measurement', '/maglev/state', '/maglev/innovation', '/maglev/command',
               '/maglev/load', '/maglev/truth', '/clock']
@@ -36,7 +36,8 @@ def test_recorded_counts_equal_published(lockstep_run):
     for topic in RIG_TOPICS:   # one message per sample on every topic, none lost
         assert counts[topic] == published, topic
     rec = json.loads(_meta(bag)['custom_data']['recorder_lost'])    # sequence numbers
-    assert rec['lost']['/maglev/measurement'] == 0 and rec['before_first']['/maglev/measurement'] == 0
+    assert rec['lost']['/maglev/measurement'] == 0
+    assert rec['before_first']['/maglev/measurement'] == 0
 
 
 def test_bag_opens_with_rosbags_and_mcap(lockstep_run):

@@ -7,10 +7,15 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import (command_horizon_to_wire, command_to_wire,
-                                    sensor_status_from_msg, state_from_wire)
-from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, Tunable, accept, declare,
-                                    publisher, refuse, run, subscribe, tunable)
+from maglev_msgs_py.convert import (
+    command_horizon_to_wire,
+    command_to_wire,
+    sensor_status_from_msg,
+    state_from_wire,
+)
+from maglev_msgs_py.diagnostics import ERROR, OK, WARN, Diagnostics
+from maglev_msgs_py.params import Tunable, declare, tunable
+from maglev_msgs_py.runtime import accept, publisher, refuse, run, subscribe
 from maglev_msgs_py.stamps import AheadLimit
 from maglev_msgs_py.types import Command, CommandHorizon
 from maglev_plant.rig import load_rig

@@ -19,15 +19,18 @@ external load, which then costs a position error of about F/(m·ω_obs²).
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import yaml
 
 from maglev_plant.linear import PHYS, LinearModel, linear_model, zero_power_offset
 from maglev_plant.rig import Rig
+
+from .verify import closed_loop, margins, pole_distance, separation
 
 N_CTRL, N_DELAY, N_OBS = 8, 2, 4
 
@@ -140,7 +143,7 @@ def discretize(lin: LinearModel, period: float) -> DiscreteModel:
     n, m = Ap.shape[0], Bp.shape[1]
     blk = np.zeros((n + m, n + m))
     blk[:n, :n], blk[:n, n:] = Ap, Bp
-    from scipy.linalg import expm    # here, not at import: a cached design needs no scipy
+    from scipy.linalg import expm  # here, not at import: a cached design needs no scipy
     ex = expm(blk * period)
     Phi_p, Gam_p = ex[:n, :n], ex[:n, n:]
     Phi = np.zeros((10, 10))
@@ -180,15 +183,6 @@ def _place(A: np.ndarray, B: np.ndarray, poles_z: Sequence[complex], what: str) 
     except ValueError as exc:
         raise PoleSetError(f'{what}: scipy could not place the poles: {exc}') from None
     return np.real(res.gain_matrix)
-
-
-def _match(requested: Sequence[complex], achieved: Sequence[complex]) -> float:
-    """Largest distance between requested and achieved poles after optimal pairing."""
-    from scipy.optimize import linear_sum_assignment
-    r, a = np.asarray(requested), np.asarray(achieved)
-    cost = np.abs(r[:, None] - a[None, :])
-    i, j = linear_sum_assignment(cost)
-    return float(cost[i, j].max())
 
 
 # ----------------------------------------------------------------------------- design
@@ -256,12 +250,11 @@ def design(rig: Rig, poles: PoleSet, rate: float | None = None,
     d.L = _place(dm.Phi_m.T, (dm.C_m @ dm.Phi_m).T, zo, 'observer poles').T
     ach_c = np.linalg.eigvals(dm.Phi - dm.Gam @ d.K)
     ach_o = np.linalg.eigvals(dm.Phi_m - d.L @ dm.C_m @ dm.Phi_m)
-    err_c, err_o = _match(zc, ach_c), _match(zo, ach_o)
+    err_c, err_o = pole_distance(zc, ach_c), pole_distance(zo, ach_o)
     if err_c > 1e-6 or err_o > 1e-6:
         raise PoleSetError(f'poles not achieved: controller error {err_c:.2e}, observer '
                            f'error {err_o:.2e} (in z); the set is too ill-conditioned, '
                            f'spread repeated poles apart')
-    from .verify import margins, separation
     acl = closed_loop(d)
     unit = zero_power_offset(rig, 1.0, 0.0)
     unit_t = zero_power_offset(rig, 0.0, 1.0)
@@ -283,42 +276,6 @@ def design(rig: Rig, poles: PoleSet, rate: float | None = None,
     return d
 
 
-def closed_loop(d: Design, break_channel: int | None = None
-                ) -> np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Closed loop of the discrete plant, observer, integrators and delay.
-
-    State ``X = [x_p(6), x̄_m(4), q(2), d(2)]`` (plant, observer prior, integrators, applied
-    command); the measured currents drive the observer, the integrators and the Δi
-    feedback. With ``break_channel = j`` returns ``(A, b, c)`` of the loop broken at plant
-    input ``j``: ``d_j[k+1] = w[k]`` and ``c·X = u_j[k]``; closing ``w = u_j`` gives the loop.
-    """
-    dm = d.model
-    T, L = dm.period, d.L
-    Kz, Kd = d.K[:, :8], d.K[:, 8:]
-    Ki, Kv, Kq, Ky = Kz[:, 0:2], Kz[:, 2:4], Kz[:, 4:6], Kz[:, 6:8]
-    Si = np.zeros((2, 6)); Si[:, 0:2] = np.eye(2)          # Δi = Si·x_p
-    Sy = np.zeros((2, 6)); Sy[:, 4:6] = np.eye(2)          # y = Sy·x_p
-    # x̂_m = (I − L·C_m)·x̄_m + L·Sy·x_p
-    Xh_xb, Xh_xp = np.eye(4) - L @ dm.C_m, L @ Sy
-    Km = np.hstack([Kv, Ky])                                # gains on [ẏ, y]
-    U = np.hstack([-(Ki @ Si + Km @ Xh_xp), -(Km @ Xh_xb), -Kq, -Kd])   # (2, 14)
-    A = np.zeros((14, 14))
-    A[0:6, 0:6], A[0:6, 12:14] = dm.Phi_p, dm.Gam_p
-    # x̄_m[k+1] = Φ_m·x̂_m[k] + G0·Δi[k] + G1·Δi[k+1],  Δi[k+1] = Si·(Φ_p·x_p + Γ_p·d)
-    A[6:10, 0:6] = dm.Phi_m @ Xh_xp + dm.G0_m @ Si + dm.G1_m @ Si @ dm.Phi_p
-    A[6:10, 6:10] = dm.Phi_m @ Xh_xb
-    A[6:10, 12:14] = dm.G1_m @ Si @ dm.Gam_p
-    A[10:12, 0:6], A[10:12, 10:12] = T * Si, np.eye(2)
-    if break_channel is None:
-        A[12:14, :] = U
-        return A
-    j, o = break_channel, 1 - break_channel
-    A[12 + o, :] = U[o]
-    b = np.zeros(14); b[12 + j] = 1.0
-    return A, b, U[j].copy()
-
-
-# ----------------------------------------------------------------------------- gains file
 def gains_to_dict(d: Design) -> dict[str, Any]:
     """Everything the observer and controller nodes need, plus provenance."""
     dm = d.model

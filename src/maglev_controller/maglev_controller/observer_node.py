@@ -5,10 +5,15 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import (innovation_to_wire, measurement_from_wire,
-                                    sensor_status_to_msg, state_to_wire)
-from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, Tunable, accept, declare,
-                                    publisher, refuse, run, subscribe, tunable)
+from maglev_msgs_py.convert import (
+    innovation_to_wire,
+    measurement_from_wire,
+    sensor_status_to_msg,
+    state_to_wire,
+)
+from maglev_msgs_py.diagnostics import ERROR, OK, WARN, Diagnostics
+from maglev_msgs_py.params import Tunable, declare, tunable
+from maglev_msgs_py.runtime import accept, publisher, refuse, run, subscribe
 from maglev_msgs_py.stamps import AheadLimit
 from maglev_msgs_py.types import Innovation, SensorStatus, StateEstimate
 from maglev_plant.rig import load_rig

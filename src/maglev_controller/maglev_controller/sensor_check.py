@@ -39,7 +39,7 @@ class SensorLimits:
     #                                  so a stall the loop rides through is no sensor fault
 
     @classmethod
-    def for_rig(cls, rig, **overrides) -> 'SensorLimits':
+    def for_rig(cls, rig, **overrides) -> SensorLimits:
         """Defaults scaled to a rig: implausible beyond 1.5 x the touchdown stops, in
         contact beyond 0.9 x."""
         return cls(**{'max_abs_position': 1.5 * rig.stops.lateral,
@@ -66,7 +66,8 @@ class SensorMonitor:
         """Change one limit from the next sample on (one of :attr:`LIVE`)."""
         if name not in self.LIVE:
             raise ValueError(f'{name} cannot change while running; live: {", ".join(self.LIVE)}')
-        self.limits = dataclasses.replace(self.limits, **{name: type(getattr(self.limits, name))(value)})
+        typed = type(getattr(self.limits, name))(value)
+        self.limits = dataclasses.replace(self.limits, **{name: typed})
         self.lim[self.ORDER.index(name)] = float(value)
 
     @property

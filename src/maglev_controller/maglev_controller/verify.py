@@ -1,6 +1,8 @@
-"""Verification of a design: separation principle and per-loop stability margins."""
+"""Verification of a design: the closed loop, the separation principle and per-loop stability
+margins. Imports nothing of :mod:`.design` at run time (it verifies what design made)."""
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -9,13 +11,56 @@ if TYPE_CHECKING:
     from .design import Design
 
 
-def separation(d: 'Design', acl: np.ndarray | None = None) -> float:
+def pole_distance(requested: Sequence[complex], achieved: Sequence[complex]) -> float:
+    """Largest distance between requested and achieved poles after optimal pairing."""
+    from scipy.optimize import linear_sum_assignment
+    r, a = np.asarray(requested), np.asarray(achieved)
+    cost = np.abs(r[:, None] - a[None, :])
+    i, j = linear_sum_assignment(cost)
+    return float(cost[i, j].max())
+
+
+def closed_loop(d: Design, break_channel: int | None = None
+                ) -> np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Closed loop of the discrete plant, observer, integrators and delay.
+
+    State ``X = [x_p(6), x̄_m(4), q(2), d(2)]`` (plant, observer prior, integrators, applied
+    command); the measured currents drive the observer, the integrators and the Δi
+    feedback. With ``break_channel = j`` returns ``(A, b, c)`` of the loop broken at plant
+    input ``j``: ``d_j[k+1] = w[k]`` and ``c·X = u_j[k]``; closing ``w = u_j`` gives the loop.
+    """
+    dm = d.model
+    T, L = dm.period, d.L
+    Kz, Kd = d.K[:, :8], d.K[:, 8:]
+    Ki, Kv, Kq, Ky = Kz[:, 0:2], Kz[:, 2:4], Kz[:, 4:6], Kz[:, 6:8]
+    Si = np.zeros((2, 6)); Si[:, 0:2] = np.eye(2)          # Δi = Si·x_p
+    Sy = np.zeros((2, 6)); Sy[:, 4:6] = np.eye(2)          # y = Sy·x_p
+    # x̂_m = (I − L·C_m)·x̄_m + L·Sy·x_p
+    Xh_xb, Xh_xp = np.eye(4) - L @ dm.C_m, L @ Sy
+    Km = np.hstack([Kv, Ky])                                # gains on [ẏ, y]
+    U = np.hstack([-(Ki @ Si + Km @ Xh_xp), -(Km @ Xh_xb), -Kq, -Kd])   # (2, 14)
+    A = np.zeros((14, 14))
+    A[0:6, 0:6], A[0:6, 12:14] = dm.Phi_p, dm.Gam_p
+    # x̄_m[k+1] = Φ_m·x̂_m[k] + G0·Δi[k] + G1·Δi[k+1],  Δi[k+1] = Si·(Φ_p·x_p + Γ_p·d)
+    A[6:10, 0:6] = dm.Phi_m @ Xh_xp + dm.G0_m @ Si + dm.G1_m @ Si @ dm.Phi_p
+    A[6:10, 6:10] = dm.Phi_m @ Xh_xb
+    A[6:10, 12:14] = dm.G1_m @ Si @ dm.Gam_p
+    A[10:12, 0:6], A[10:12, 10:12] = T * Si, np.eye(2)
+    if break_channel is None:
+        A[12:14, :] = U
+        return A
+    j, o = break_channel, 1 - break_channel
+    A[12 + o, :] = U[o]
+    b = np.zeros(14); b[12 + j] = 1.0
+    return A, b, U[j].copy()
+
+
+def separation(d: Design, acl: np.ndarray | None = None) -> float:
     """Largest distance (in z) between the closed loop with observer and the union of the
     requested controller and observer poles (0 means exact separation)."""
-    from .design import _match, closed_loop
     acl = closed_loop(d) if acl is None else acl
     zc, zo = d.requested_z()
-    return _match(np.concatenate([zc, zo]), np.linalg.eigvals(acl))
+    return pole_distance(np.concatenate([zc, zo]), np.linalg.eigvals(acl))
 
 
 def _stable(A: np.ndarray) -> bool:
@@ -33,14 +78,13 @@ def _edge(A, bc, lo: float, hi: float, stable_at_lo: bool) -> float:
     return float(np.sqrt(lo * hi))
 
 
-def loop_margins(d: 'Design', channel: int, n_freq: int = 4000) -> dict[str, Any]:
+def loop_margins(d: Design, channel: int, n_freq: int = 4000) -> dict[str, Any]:
     """Margins of the loop broken at plant input ``channel`` (the other loop closed).
 
     Returns the gain interval ``[gm_lower, gm_upper]`` over which the closed loop stays
     stable (an open-loop unstable plant has a lower gain margin), the phase margin [deg]
     at the gain crossover, and the delay margin [s] = phase margin / crossover frequency.
     """
-    from .design import closed_loop
     A, b, c = closed_loop(d, channel)
     bc = np.outer(b, c)
     out: dict[str, Any] = {'channel': 'ab'[channel]}
@@ -78,6 +122,6 @@ def loop_margins(d: 'Design', channel: int, n_freq: int = 4000) -> dict[str, Any
     return out
 
 
-def margins(d: 'Design') -> list[dict[str, Any]]:
+def margins(d: Design) -> list[dict[str, Any]]:
     """Margins for both axes."""
     return [loop_margins(d, 0), loop_margins(d, 1)]

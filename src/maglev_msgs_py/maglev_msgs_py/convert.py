@@ -21,8 +21,16 @@ from sensor_msgs.msg import JointState
 
 from . import contract as c
 from . import wire
-from .types import (Command, CommandHorizon, Innovation, Load, Measurement, SensorStatus,
-                    StateEstimate, Truth)
+from .types import (
+    Command,
+    CommandHorizon,
+    Innovation,
+    Load,
+    Measurement,
+    SensorStatus,
+    StateEstimate,
+    Truth,
+)
 
 
 class InterfaceError(ValueError):

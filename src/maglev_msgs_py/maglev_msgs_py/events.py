@@ -66,7 +66,7 @@ class MessageEvents:
             os.close(fd)
         self.fds.clear()
 
-    def __enter__(self) -> 'MessageEvents':
+    def __enter__(self) -> MessageEvents:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -16,7 +16,7 @@ import os
 import sys
 import time
 from collections import Counter
-from typing import Callable, Iterable
+from collections.abc import Callable, Iterable
 
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'     # rmw: an endpoint whose node is not discovered yet
 OWNER_UNDISCOVERED = 'the owner, not yet discovered'   # an owner's message refused too early
@@ -113,7 +113,8 @@ class Pins:
 
     def report(self) -> dict[str, int]:
         """Rejected messages by 'topic from node' (for diagnostics)."""
-        return {f'{t.rsplit("/", 1)[-1]} from {n}': c for (t, n), c in sorted(self.rejected.items())}
+        return {f'{t.rsplit("/", 1)[-1]} from {n}': c
+                for (t, n), c in sorted(self.rejected.items())}
 
 
 class _Allocator(ctypes.Structure):

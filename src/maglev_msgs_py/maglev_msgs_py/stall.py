@@ -16,8 +16,8 @@ import sys
 import threading
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from . import rtsched
 
@@ -25,7 +25,7 @@ THREAD_NAME = 'maglev.stalls'
 
 
 STALLS_FILE = 'stalls.jsonl'   # its name in a run folder (beside the bag)
-# the spin loop's wait, as its source line reads (runtime._lean_loop's select; before the
+# the spin loop's wait, as its source line reads (spinloop._lean_loop's select; before the
 # ninth session a WaitSet's wait, still in older run folders)
 WAIT_CALLS = ('select.select(', '.wait(')
 
@@ -43,7 +43,7 @@ class StallDetector:
         self._main = threading.main_thread().ident
         self._thread = threading.Thread(target=self._run, name=THREAD_NAME, daemon=True)
 
-    def start(self) -> 'StallDetector':
+    def start(self) -> StallDetector:
         self._thread.start()
         return self
 

@@ -4,7 +4,7 @@ else rclpy's own take. One function per subscription, looked up by its handle.""
 from __future__ import annotations
 
 import time
-from typing import Callable
+from collections.abc import Callable
 
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message

@@ -7,8 +7,8 @@ command horizon (protocol version 2) while commands are missing, and drops to th
 state by itself when no command arrived for ``hold_periods`` samples and the horizon is
 used up. The load is
 the physical one: the emulator plays the scenario file on its own sample clock, the
-clock the driver publishes as /clock, so the injector's /maglev/load records the same profile. The platform is held centred (the rig's
-start-up clamp) until the first enabled command arrives.
+clock the driver publishes as /clock, so the injector's /maglev/load records the same profile.
+The platform is held centred (the rig's start-up clamp) until the first enabled command arrives.
 Faults on request: dropped, duplicated, reordered and corrupted frames, delay, a stuck
 converter channel, an amplifier fault flag, and the simulator's position-sensor faults
 (``--sensor-fault KIND:CHANNEL:START:DURATION[:MAGNITUDE]``: stuck, saturated, noisy
@@ -26,8 +26,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .protocol import (AMP_FAULT, ENABLED, SAFE_STATE, CommandFrame, MeasurementFrame,
-                       ProtocolError, SequenceCheck, decode_command, encode_measurement)
+from .protocol import (
+    AMP_FAULT,
+    ENABLED,
+    SAFE_STATE,
+    CommandFrame,
+    MeasurementFrame,
+    ProtocolError,
+    SequenceCheck,
+    decode_command,
+    encode_measurement,
+)
 from .rig import load_rig
 from .simulator import Simulator
 

@@ -4,7 +4,7 @@ Publishes measurement (calibrated from the board's counts), /clock (board sample
 diagnostics; sends the controller's commands back to the board. Observer, controller,
 injector, recorder and analysis cannot tell it from the simulator (there is no /truth).
 Frames are accepted only from ``board_address`` and only if valid and in sequence; every
-rejection is counted. One thread serves the board's socket and DDS (``runtime.add_reader``):
+rejection is counted. One thread serves the board's socket and DDS (``spinloop.add_reader``):
 no second Python thread of the process can hold the GIL while a frame or a command waits.
 
 A managed (lifecycle) node, as ros2_control's hardware components are; every transition
@@ -31,18 +31,40 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
-                                    command_horizon_from_wire, measurement_to_wire)
+from maglev_msgs_py.convert import (
+    clock_to_wire,
+    command_from_wire,
+    command_horizon_from_wire,
+    measurement_to_wire,
+)
+from maglev_msgs_py.diagnostics import ERROR, OK, WARN, Diagnostics
+from maglev_msgs_py.looplog import LoopLog
+from maglev_msgs_py.params import declare
 from maglev_msgs_py.progress import write_progress
-from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, LoopLog, StopNode, accept,
-                                    add_reader, declare, drain, publisher, refuse,
-                                    remove_reader, run, stop_if_crowded, subscribe)
+from maglev_msgs_py.runtime import (
+    StopNode,
+    accept,
+    publisher,
+    refuse,
+    run,
+    stop_if_crowded,
+    subscribe,
+)
+from maglev_msgs_py.spinloop import add_reader, drain, remove_reader
 from maglev_msgs_py.types import Measurement
 
 from .latency import LoopLatency
 from .model import PlantModel, Sensors
-from .protocol import (AMP_FAULT, MAX_POINTS, SAFE_STATE, CommandFrame, ProtocolError,
-                       SequenceCheck, decode_measurement, encode_command)
+from .protocol import (
+    AMP_FAULT,
+    MAX_POINTS,
+    SAFE_STATE,
+    CommandFrame,
+    ProtocolError,
+    SequenceCheck,
+    decode_measurement,
+    encode_command,
+)
 from .rig import load_rig
 
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
@@ -160,8 +182,8 @@ class HardwareDriverNode(LifecycleNode):
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.active = True
         left = max(0, self.warmup + 1 - self.answered)
-        self.get_logger().warn(f'active: amplifiers ENABLED'
-                               f'{f" after {left} more answered samples (warm-up)" if left else ""}')
+        self.get_logger().warn('active: amplifiers ENABLED'
+                               + (f' after {left} more answered samples (warm-up)' if left else ''))
         return SUCCESS
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:

@@ -9,7 +9,8 @@ from pathlib import Path
 
 
 def share_path(package: str, *parts: str) -> Path:
-    """Path of a data file of ``package`` (e.g. ``share_path('maglev_plant', 'config', 'rig.yaml')``)."""
+    """Path of a data file of ``package``, e.g.
+    ``share_path('maglev_plant', 'config', 'rig.yaml')``."""
     try:
         from ament_index_python.packages import get_package_share_directory
         candidate = Path(get_package_share_directory(package)).joinpath(*parts)

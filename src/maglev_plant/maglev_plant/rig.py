@@ -8,12 +8,12 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from .io_map import IoMap, parse_io
-
 
 MU0 = 4e-7 * math.pi  # H/m, vacuum permeability
 GRAVITY = 9.81  # m/s^2
@@ -151,7 +151,7 @@ class Rig:
     loop: Any
     limits: Any
     simulation: Any
-    pm_map: 'PmMap | None' = None   # optional tabulated PM force law (map_file)
+    pm_map: PmMap | None = None   # optional tabulated PM force law (map_file)
     io: IoMap = IoMap()             # I/O board wiring and offsets (not physics: not hashed)
 
     # --- derived electromagnet constants (linearised about y = 0, i = i0) ---
@@ -261,7 +261,8 @@ def load_pm_map(path: Path, where: str) -> PmMap:
         try:
             t = tuple(tuple(float(x) for x in row) for row in data[key])
         except (KeyError, TypeError, ValueError):
-            raise RigConfigError(f'{where}: {path}: {key} must be a table of numbers [N/m]') from None
+            raise RigConfigError(f'{where}: {path}: {key} must be a table of numbers '
+                                 '[N/m]') from None
         if len(t) != len(grid['v']) or any(len(r) != len(grid['w']) for r in t) or \
                 not all(math.isfinite(x) for r in t for x in r):
             raise RigConfigError(f'{where}: {path}: {key} must be a finite '

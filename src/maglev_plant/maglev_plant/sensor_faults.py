@@ -82,7 +82,7 @@ class SensorFaults:
         self._stuck: dict[int, int] = {}
 
     @classmethod
-    def from_specs(cls, specs, sensors, seed: int = 0) -> 'SensorFaults':
+    def from_specs(cls, specs, sensors, seed: int = 0) -> SensorFaults:
         """From specification strings and a :class:`~maglev_plant.model.Sensors`."""
         faults = [parse_fault(s) for s in specs if s]
         return cls(faults, sensors.gains[0] / sensors.lsb, sensors.cmax, seed)

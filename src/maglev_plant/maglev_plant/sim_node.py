@@ -8,6 +8,11 @@ of the process can hold up a tick) and holds the newest command or the command h
 pauses instead of catching up, and reports it as a simulator overrun: a real plant does
 not stall, so that stretch is not a result about the loop. The rules themselves are in
 :mod:`.pacing` (no ROS); this node wires them to topics.
+
+Why one module: it is one node class, whose rules live elsewhere (:mod:`.pacing`,
+:mod:`.watchdog`, :mod:`.simulator`, :mod:`.latency`). What is here is its 20 parameters
+with their descriptions (~90 lines, the ``--help`` text), the start-up handshake and the
+wiring of both modes; split, each part would reach into the others' state.
 """
 from __future__ import annotations
 
@@ -23,13 +28,28 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.convert import (clock_to_wire, command_from_wire,
-                                    command_horizon_from_wire, load_from_wire,
-                                    measurement_to_wire, truth_to_wire)
+from maglev_msgs_py.convert import (
+    clock_to_wire,
+    command_from_wire,
+    command_horizon_from_wire,
+    load_from_wire,
+    measurement_to_wire,
+    truth_to_wire,
+)
+from maglev_msgs_py.diagnostics import ERROR, OK, WARN, Diagnostics
+from maglev_msgs_py.looplog import LoopLog
+from maglev_msgs_py.params import declare
 from maglev_msgs_py.progress import write_progress
-from maglev_msgs_py.runtime import (ERROR, OK, WARN, Diagnostics, LoopLog, StopNode, Ticker,
-                                    accept, declare, drain, publisher, refuse, run,
-                                    serve_now, set_ticker, stop_if_crowded, subscribe)
+from maglev_msgs_py.runtime import (
+    StopNode,
+    accept,
+    publisher,
+    refuse,
+    run,
+    stop_if_crowded,
+    subscribe,
+)
+from maglev_msgs_py.spinloop import Ticker, drain, serve_now, set_ticker
 from maglev_msgs_py.types import Measurement, Truth
 
 from .appliedlog import AppliedLog
@@ -47,7 +67,8 @@ class PlantSimNode(Node):
         self.rig = load_rig(rig_file or None)
         self.mode = declare(self, 'mode', 'lockstep', 'timing mode',
                             choices=('lockstep', 'realtime'))
-        rate = declare(self, 'rate', 0.0, 'loop rate [Hz] (0: the rig loop rate)', lo=0.0, hi=20000.0)
+        rate = declare(self, 'rate', 0.0, 'loop rate [Hz] (0: the rig loop rate)',
+                       lo=0.0, hi=20000.0)
         seed = declare(self, 'seed', 0, 'seed of the sensor noise', lo=0, hi=2**31 - 1)
         self.duration = declare(self, 'duration', 0.0, 'run length [s] (0: until stopped)',
                                 lo=0.0, hi=1e6)
@@ -139,6 +160,7 @@ class PlantSimNode(Node):
         self._trip_wall: float | None = None
         self.tick_error = ''            # why the realtime tick thread failed (empty: it did not)
         self._run_started: float | None = None
+        self.stepping_wall: float | None = None   # s from sample 0 to the last tick
         self._gate = self.create_timer(0.05, self._startup)
         self.get_logger().info(f'plant_sim: rig {self.rig.name!r}, {self.mode}, '
                                f'{1 / self.sim.period:g} Hz, duration {self.duration:g} s')
@@ -226,9 +248,10 @@ class PlantSimNode(Node):
         if w is None:
             return
         k = int(round(w.stamp_ns / self.sim.period_ns))
-        if k < 0 or k * self.sim.period > self.sim.k * self.sim.period + 1.0:   # at most 1 s ahead (the injector's
+        # at most 1 s ahead (the injector's /clock lags by clock_divider)
+        if k < 0 or k * self.sim.period > self.sim.k * self.sim.period + 1.0:
             refuse(self, 'load', f'it applies from sample {k}, the newest is {self.sim.k}')
-            return                                       # /clock lags by clock_divider)
+            return
         load = np.clip([w.force_y, w.torque_z], -self.load_limit, self.load_limit)
         if np.any(load != (w.force_y, w.torque_z)):      # the rig cannot apply more
             self.loads_clamped += 1
@@ -313,7 +336,7 @@ class PlantSimNode(Node):
                 self.sim.advance(self._applied(k), self.load_now)
                 if self.pacer.done(self.sim.k):
                     self.finished = True
-        except Exception as exc:         # noqa: BLE001: any failure of the tick is fatal
+        except Exception as exc:         # any failure of the tick is fatal
             self.tick_error = f'{type(exc).__name__}: {exc}'
             self.get_logger().error(f'realtime tick failed at tick {self.sim.k}: '
                                     f'{self.tick_error}\n{traceback.format_exc()}')
@@ -372,29 +395,37 @@ class PlantSimNode(Node):
                'touchdown on the stops' if self.sim.touching else
                'finished' if final else 'running')
         self.diag.publish(level, msg, mode=self.mode, tick=self.sim.k,
-                          samples_published=self.published, rate_hz=f'{self.diag.rate(self.sim.k):.1f}',
+                          samples_published=self.published,
+                          rate_hz=f'{self.diag.rate(self.sim.k):.1f}',
                           commands_on_time=h.on_time, commands_late=h.late,
                           commands_missing=h.missing, commands_stale=h.stale,
                           commands_on_horizon=h.on_horizon,
                           horizon_longest_run=h.horizon_longest,
-                          watchdog=('tripped at tick %d' % h.tripped_at) if h.tripped else 'ok',
+                          watchdog=f'tripped at tick {h.tripped_at}' if h.tripped else 'ok',
                           newest_command_sample=h.newest_k if h.newest_k is not None else -1,
-                          rejected_messages=self.rejected, loads_clamped=self.loads_clamped, touchdowns=self.sim.touchdowns,
+                          rejected_messages=self.rejected, loads_clamped=self.loads_clamped,
+                          touchdowns=self.sim.touchdowns,
                           touching=self.sim.touching, measurements_missing=self.missing_samples,
                           resends=self._resends, simulator_overruns=ov.count,
                           simulator_overrun_longest_ms=f'{ov.longest_ns / 1e6:.1f}',
                           simulator_overrun_at=' '.join(ov.first),
-                          **self.latency.diag_values(), final=final)
+                          **self.latency.diag_values(),
+                          # wall time [s] from sample 0 to the last tick (the final report)
+                          **({'stepping_wall_s': f'{self.stepping_wall:.3f}'}
+                             if final and self.stepping_wall is not None else {}),
+                          final=final)
 
     def _finish(self) -> None:
+        if self._run_started is not None:
+            self.stepping_wall = time.monotonic() - self._run_started
+            self.get_logger().info(f'stepped {self.sim.k} ticks in {self.stepping_wall:.3f} s '
+                                   'wall: '
+                                   f'{self.sim.k * self.sim.period / self.stepping_wall:.3f} '
+                                   'sim s per wall s')
         with self.lock:
             self._publish_diag(final=True)
         if self.applied_log is not None:
             self.applied_log.flush()
-        if self._run_started is not None:
-            wall = time.monotonic() - self._run_started
-            self.get_logger().info(f'stepped {self.sim.k} ticks in {wall:.3f} s wall: '
-                                   f'{self.sim.k * self.sim.period / wall:.3f} sim s per wall s')
         drain((self.pub_meas, self.pub_truth, self.pub_clock, self.diag.pub))
         self.get_logger().info(f'finished after {self.sim.k} ticks; late {self.hold.late}, '
                                f'missing {self.hold.missing}')

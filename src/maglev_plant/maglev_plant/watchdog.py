@@ -1,20 +1,20 @@
 """Command hold, command horizon and watchdog (no ROS), shared by the simulator, the
 hardware driver and the board emulator.
 
-During tick k (``[t_k, t_k+1)``) the plant applies the command that answers sample k-1:
-the one-sample computation delay of the design. If it has not arrived (counted late), the
-plant applies the controller's own prediction of it: the newest **command horizon**
+During tick k (``[t_k, t_k+1)``) the plant applies the command that answers sample k-1: the
+one-sample computation delay of the design. If it has not arrived (counted late), the plant
+applies the controller's own prediction of it: the newest **command horizon**
 (:mod:`maglev_controller.horizon`) whose base sample is at most ``HORIZON_LAG`` samples
-older than the newest command and that reaches k-1, linearly interpolated between its
-points (counted ``on_horizon``). The lag is allowed because the controller sends each
-command before its horizon: a controller stopped between the two leaves its newest command
-without a horizon, and the one before it is a far better guess than holding a voltage. Without one, the newest older command is held. A command that never
-arrives is counted missing. The watchdog trips when the newest command is ``max_age``
-periods old or more and no horizon covers the tick (so never before the horizon is used
-up; between a horizon's end and ``max_age`` its last point is held): the safe state is zero
-differential voltage, latched until the node restarts (a platform that dropped onto its
-stops is not re-levitated automatically).
-"""
+older than the newest command and that reaches k-1, linearly interpolated between its points
+(counted ``on_horizon``). The lag is allowed because the controller sends each command
+before its horizon: a controller stopped between the two leaves its newest command without a
+horizon, and the one before it is a far better guess than holding a voltage. Without one,
+the newest older command is held. A command that never arrives is counted missing. The
+watchdog trips when the newest command is ``max_age`` periods old or more and no horizon
+covers the tick (so never before the horizon is used up; between a horizon's end and
+``max_age`` its last point is held): the safe state is zero differential voltage, latched
+until the node restarts (a platform that dropped onto its stops is not re-levitated
+automatically)."""
 from __future__ import annotations
 
 from collections import deque

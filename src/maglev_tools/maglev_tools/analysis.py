@@ -8,8 +8,8 @@ import numpy as np
 
 from maglev_msgs_py import contract as c
 from maglev_msgs_py.stall import STALLS_FILE, read_stalls
-from maglev_plant.appliedlog import APPLIED_FILE, applied_counts, read_applied
 from maglev_msgs_py.stall import summarize as stall_summary
+from maglev_plant.appliedlog import APPLIED_FILE, applied_counts, read_applied
 from maglev_plant.rig import RigConfigError, load_rig, rig_from_dict
 
 from .bagread import BagData, BagError, bag_folder, iter_columns, read_bag
@@ -69,8 +69,10 @@ class PlotData:
 
     def extras(self) -> dict[str, np.ndarray]:
         cat = lambda xs, w: (np.concatenate(xs) if xs else np.zeros((0,) + w))   # noqa: E731
-        return {'est_t': cat([e[0] for e in self.est], ()), 'est_err': cat([e[1] for e in self.est], (2,)),
-                'lat_t': cat([x[0] for x in self.lat], ()), 'lat_s': cat([x[1] for x in self.lat], ())}
+        return {'est_t': cat([e[0] for e in self.est], ()),
+                'est_err': cat([e[1] for e in self.est], (2,)),
+                'lat_t': cat([x[0] for x in self.lat], ()),
+                'lat_s': cat([x[1] for x in self.lat], ())}
 
 
 def _slice(s: Series, sl) -> Series:

@@ -156,7 +156,7 @@ def _compare(args) -> int:
                                        for s in segs]))
     if args.json:
         print(json.dumps({'bags': args.bags, 'rows': [
-            {'metric': l, 'unit': u, 'values': v} for l, u, v in rows]}, indent=2))
+            {'metric': name, 'unit': u, 'values': v} for name, u, v in rows]}, indent=2))
         return 0
     names = [Path(b).parent.name or Path(b).name for b in args.bags]
     w = max(len(n) for n in names + ['x' * 10]) + 2

@@ -7,7 +7,7 @@ recorder's own count of what it lost or kept apart.
 from __future__ import annotations
 
 import json
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 from .bagread import BagError, BagInfo, bag_info
 from .reindex import reindex
@@ -26,7 +26,7 @@ def _size(n: int) -> str:
 
 
 def _time(ns: int) -> str:
-    t = datetime.fromtimestamp(ns / 1e9, tz=timezone.utc)
+    t = datetime.fromtimestamp(ns / 1e9, tz=UTC)
     return f'{t:%b %d %Y %H:%M:%S}.{ns % 1_000_000_000:09d} UTC ({ns // 10**9}.{ns % 10**9:09d})'
 
 

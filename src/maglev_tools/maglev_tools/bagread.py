@@ -7,43 +7,20 @@ fastcdr.py (tested field by field against the generic path).
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
-import numpy as np
 import yaml
 from rosbags.highlevel import AnyReader
-from rosbags.typesys import Stores, get_typestore
 
 from maglev_msgs_py import contract as c
 
-STORE = get_typestore(Stores.ROS2_JAZZY)
+from .columns import STORE, BagError, Columns  # the reader's types, defined there
 
-
-class BagError(ValueError):
-    """A bag is missing, unreadable or lacks what the analysis needs."""
-
-
-@dataclass
-class Columns:
-    """One topic as columns: receive time, header stamp and the named channels; the send
-    time where the reader has it (the direct MCAP path), else None."""
-
-    topic: str
-    names: tuple[str, ...]
-    receive_ns: np.ndarray
-    stamp_ns: np.ndarray
-    values: np.ndarray          # (N, len(names))
-    send_ns: np.ndarray | None = None
-
-    def select(self, mask: np.ndarray) -> 'Columns':
-        """The rows where ``mask`` is true (or at the indices it lists)."""
-        return Columns(self.topic, self.names, self.receive_ns[mask], self.stamp_ns[mask],
-                       self.values[mask], None if self.send_ns is None else self.send_ns[mask])
-
-    def col(self, name: str) -> np.ndarray:
-        return self.values[:, self.names.index(name)]
+__all__ = ['STORE', 'BagError', 'Columns', 'BagData', 'BagInfo', 'TopicInfo', 'bag_context',
+           'bag_folder', 'bag_info', 'iter_columns', 'read_bag']
 
 
 @dataclass
@@ -235,7 +212,7 @@ def read_bag(path: str | Path, decode: str = 'generic', progress: bool = False) 
             from tqdm import tqdm
             it = tqdm(it, total=sum(x.msgcount for x in conns), unit='msg', desc='reading bag',
                       leave=False)
-        from .decode import FastRows, _JOINT
+        from .decode import _JOINT, FastRows
         if decode == 'fast':   # decoded in batches while streaming
             for key in by_topic:
                 if key in _JOINT:

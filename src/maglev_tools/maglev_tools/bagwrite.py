@@ -19,7 +19,14 @@ import time
 from pathlib import Path
 
 import yaml
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -109,7 +116,7 @@ class BagWriter:
         self._conns = {}
         self._last_flush = time.monotonic()
 
-    def open(self) -> 'BagWriter':
+    def open(self) -> BagWriter:
         """Create the bag folder; FileExistsError (an OSError naming the fix) if it exists."""
         if self.path.exists():
             raise FileExistsError(f'bag folder {self.path} exists already (a bag of an earlier '
@@ -128,7 +135,7 @@ class BagWriter:
         self.flush()
         return self
 
-    def __enter__(self) -> 'BagWriter':
+    def __enter__(self) -> BagWriter:
         return self.open()
 
     def __exit__(self, *exc) -> None:

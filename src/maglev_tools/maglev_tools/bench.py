@@ -56,8 +56,9 @@ def offline(repeats: int = 3, seconds: float = 10.0) -> dict:
     from maglev_controller.design import design, load_poles
     from maglev_controller.gains import gains_of
     from maglev_plant.rig import load_rig
-    from .offline import simulate
     from maglev_plant.scenario import load_scenario
+
+    from .offline import simulate
     rig = load_rig()
     g = gains_of(design(rig, load_poles()))
     sc = load_scenario('step100', rig)
@@ -95,7 +96,7 @@ class StealMonitor:
     sampled every 20 ms in a thread): the total [ms] and the largest amount in any 200 ms
     window. Tells a stall of the machine from a stall of the graph."""
 
-    def __enter__(self) -> 'StealMonitor':
+    def __enter__(self) -> StealMonitor:
         import threading
         self.samples: list[tuple[float, int]] = []
         self._stop = threading.Event()
@@ -130,14 +131,11 @@ class StealMonitor:
                 'steal_max_200ms_window_ms': float(np.max(j - j[lo]) * jiffy_ms)}
 
 
-def _plant_wall(out: Path) -> float:
-    """Wall time [s] the plant took for its ticks: from 'graph connected' to the last tick
-    (the plant's own figure; excludes process start-up and the exit, where the plant waits
-    up to 2 s for the acknowledgements of its last samples)."""
-    import re
-    text = ''.join(f.read_text() for f in sorted((out / 'logs').glob('*.log')))  # composed too
-    m = re.findall(r'stepped \d+ ticks in (\d+\.\d+) s wall', text)
-    return float(m[-1]) if m else float('nan')
+def _plant_wall(analysis: dict) -> float:
+    """Wall time [s] the plant took for its ticks: from sample 0 to the last tick (the
+    plant's own figure in its final diagnostics; excludes process start-up and the exit,
+    where the plant waits up to 2 s for the acknowledgements of its last samples)."""
+    return float(analysis['metrics']['timing'].get('plant_stepping_wall_s', float('nan')))
 
 
 # issue 14's targets, judged against the probe in the same run (bench_table)
@@ -159,8 +157,8 @@ def lockstep(root: Path, env: dict, seconds: float, repeats: int) -> dict:
         for tag in speeds:
             extra = ['--compose', COMPOSED[tag]] if tag in COMPOSED else []
             out = root / f'lockstep-{tag}{i}'
-            _run(['--duration', str(seconds), *extra], out, env)
-            speeds[tag].append(seconds / _plant_wall(out))
+            _, res = _run(['--duration', str(seconds), *extra], out, env)
+            speeds[tag].append(seconds / _plant_wall(res))
     return {'lockstep_sim_s_per_wall_s': statistics.median(speeds['separate']),
             'runs': speeds['separate'],
             **{f'composed_{k}_sim_s_per_wall_s': statistics.median(speeds[k]) for k in COMPOSED},
@@ -173,6 +171,7 @@ def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str,
     """One realtime run with the latency probe beside it (and, ``loaded``, the background
     load): our figures and the machine's in the same seconds."""
     import contextlib
+
     from .probe import BackgroundLoad, LatencyProbe
     out = root / tag
     with contextlib.ExitStack() as stack:
@@ -264,73 +263,9 @@ def rate_limit(root: Path, env: dict, seconds: float, extra: tuple[str, ...] = (
             'compose': ','.join(extra[1:])}
 
 
-def synthetic_bag(path: Path, minutes: float) -> int:
-    """A rig bag of ``minutes`` at 1 kHz: 10 s of offline simulation tiled in time, written
-    with the recorder's own writer (raw CDR from rclpy serialisation)."""
-    from maglev_controller.design import design, load_poles
-    from maglev_controller.gains import gains_of
-    from maglev_plant.rig import load_rig
-    from maglev_plant.scenario import load_scenario
-    from .offline import simulate
-    rig = load_rig()
-    sc = load_scenario('step100', rig)
-    res = simulate(rig, gains_of(design(rig, load_poles())), sc, duration=10.0)
-    return offline_bag(path, rig, res, int(minutes * 60_000),
-                       {'scenario_name': 'synthetic', 'mode': 'bench'})
-
-
-def offline_bag(path: Path, rig, res, n: int, context: dict[str, str],
-                drop=None, extra=None) -> int:
-    """Write ``n`` samples of the offline result ``res`` (tiled) as a rig bag, each topic's
-    messages numbered 1, 2, ... as its publisher would; ``drop(topic, k)`` True: sample k
-    of that topic was published but never reached the recorder (its number is skipped);
-    ``extra(k)``: more (topic, raw CDR) to write after sample k, as another publisher's."""
-    import yaml
-    from maglev_msgs_py import contract as c
-    from .bagread import STORE
-    from .bagwrite import BagWriter
-    ctx = {'rig': yaml.safe_dump(rig.to_dict()), **context}
-    T = STORE.types
-    ser = STORE.serialize_cdr
-
-    def header(st):
-        return T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](
-            sec=st // 10**9, nanosec=st % 10**9), frame_id=c.FRAME_ID)
-
-    def joint(st, names, values):
-        return ser(T['sensor_msgs/msg/JointState'](
-            header=header(st), name=list(names), position=np.asarray(values, float),
-            velocity=np.zeros(0), effort=np.zeros(0)), 'sensor_msgs/msg/JointState')
-
-    def wrench(st, w):
-        V = T['geometry_msgs/msg/Vector3']
-        return ser(T['geometry_msgs/msg/WrenchStamped'](header=header(st), wrench=T[
-            'geometry_msgs/msg/Wrench'](force=V(x=0.0, y=float(w[0]), z=0.0),
-                                        torque=V(x=0.0, y=0.0, z=float(w[1])))),
-            'geometry_msgs/msg/WrenchStamped')
-    topics = [(c.resolve(t), t.msgtype, t.qos) for t in (c.MEASUREMENT, c.STATE, c.COMMAND,
-                                                          c.LOAD, c.TRUTH)]
-    others: dict[str, int] = {}
-    with BagWriter(path, topics, ctx, 5.0) as w:
-        for k in range(n):
-            j = k % len(res.t)
-            st = k * 1_000_000
-            for (topic, _, _), raw in zip(topics, (
-                    joint(st, c.MEASUREMENT.channels, res.meas[j]),
-                    joint(st, c.STATE.channels, res.z_hat[j]),
-                    joint(st, c.COMMAND.channels, res.u[j]),
-                    wrench(st, res.load[j]),
-                    joint(st, c.TRUTH.channels, res.truth[j]))):
-                if drop is None or not drop(topic, k):
-                    w.write(topic, st, bytes(raw), seq=k + 1)
-            for topic, raw in (extra(k) if extra is not None else ()):
-                others[topic] = others.get(topic, 0) + 1       # its own numbers: 1, 2, ...
-                w.write(topic, st, bytes(raw), seq=others[topic])
-    return n
-
-
 def decoding(root: Path, minutes: float, repeats: int) -> dict:
     from .bagread import read_bag
+    from .offline_bag import synthetic_bag
     bag = root / f'synthetic-{minutes:g}min'
     if not (bag / 'metadata.yaml').exists():
         synthetic_bag(bag, minutes)
@@ -343,6 +278,7 @@ def decoding(root: Path, minutes: float, repeats: int) -> dict:
 def analysis_scaling(root: Path, env: dict, hour: bool = False) -> dict:
     """`maglev analyze`'s streaming path on 1 and 10 min (and with ``hour`` 60 min) bags:
     wall time and the analysing process's own peak memory."""
+    from .offline_bag import synthetic_bag
     out = {}
     for minutes in (1.0, 10.0) + ((60.0,) if hour else ()):
         bag = root / f'synthetic-{minutes:g}min'

@@ -85,7 +85,8 @@ def check_record(context: dict[str, str], counts: dict[str, int],
             if topic in rig and n:
                 add('before_first', n, f'{n} {topic} published before the recorder\'s first',
                     topic)
-        for topic in sorted(t for t in rig if by_short.get(t) and t not in recorder.get('lost', {})):
+        lost = recorder.get('lost', {})
+        for topic in sorted(t for t in rig if by_short.get(t) and t not in lost):
             add('not_counted', by_short[topic], f'{by_short[topic]} {topic} not covered by the '
                 f"recorder's count (no sequence numbers)", topic)
     required = REQUIRED + (REQUIRED_SIM if context.get('plant', 'sim') == 'sim' else ())

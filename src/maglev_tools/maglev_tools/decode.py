@@ -2,11 +2,14 @@
 assembly of decoded rows into columns."""
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from maglev_msgs_py import contract as c
+
+from .columns import STORE, Columns
 
 _JOINT = {t.name: t for t in (c.MEASUREMENT, c.STATE, c.INNOVATION, c.COMMAND, c.TRUTH,
                               c.SENSOR_STATUS)}
@@ -39,7 +42,6 @@ def _undecodable(key: str, rows: list, out) -> list:
 
 
 def _decoder_for(conn, key: str, mode: str) -> Callable[[bytes, int], Any]:
-    from .bagread import STORE
     des = STORE.deserialize_cdr
     msgtype = conn.msgtype
     if key in _JOINT:
@@ -75,8 +77,7 @@ def _decoder_for(conn, key: str, mode: str) -> Callable[[bytes, int], Any]:
 
 
 def assemble(key: str, rows: list, out) -> Any:
-    """Rows of one topic into :class:`~maglev_tools.bagread.Columns` (or diagnostics)."""
-    from .bagread import Columns
+    """Rows of one topic into :class:`~maglev_tools.columns.Columns` (or diagnostics)."""
     if not isinstance(rows, FastRows):
         rows = _undecodable(key, rows, out)
     if key == c.DIAGNOSTICS.name:
@@ -157,7 +158,6 @@ class FastRows:
 def _assemble_fast(key: str, rows, out):
     """Vectorised JointState columns; off-layout messages go through rosbags (the values
     are the same either way: tests compare both paths field by field)."""
-    from .bagread import Columns
     names = _JOINT[key].channels
     if not isinstance(rows, FastRows):
         fr = FastRows(key)

@@ -11,6 +11,7 @@ import numpy as np
 
 from maglev_msgs_py import contract as c
 
+from .columns import Columns
 from .decode import _JOINT, _finite, assemble, decoder_for
 from .fastcdr import decode_rows, decode_wrench_rows
 from .mcapfast import ChannelMessages
@@ -31,7 +32,6 @@ class _Topic:
     def chunk(self, cm: ChannelMessages, out) -> Any:
         """This chunk's messages as Columns (diagnostics: appended to ``out``), in
         receive order, NaN/Inf and off-contract rows dropped with a warning."""
-        from .bagread import Columns
         if self.ref is None:
             self.ref = cm.raw(0)
         if not self.vector:
@@ -95,7 +95,6 @@ def iter_chunk_columns(chunks, chans: dict[int, str], conns: dict[str, Any],
 
 def concat(key: str, parts: list):
     """One topic's per-chunk Columns as one."""
-    from .bagread import Columns
     names = (_JOINT[key].channels if key in _JOINT else
              c.LOAD.channels if key == c.LOAD.name else ())
     if not parts:

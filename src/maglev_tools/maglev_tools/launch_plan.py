@@ -1,11 +1,13 @@
 """What `ros2 launch maglev_tools rig.launch.py` starts, without launch: one launch_ros
 ``Node`` action's arguments per process of the graph description (maglev_tools.graph),
-with the environment `maglev run` gives the same process (bringup.py)."""
+with the environment `maglev run` gives the same process (runenv.py)."""
 from __future__ import annotations
 
 from typing import Any
 
-from .bringup import STOP_TIMEOUT, RunPlan, can_realtime, node_env, realtime_env
+from .bringup import STOP_TIMEOUT
+from .runenv import can_realtime, node_env, realtime_env
+from .runplan import RunPlan
 
 
 def node_actions(plan: RunPlan, network: bool = False, priority: bool = True,

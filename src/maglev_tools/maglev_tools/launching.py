@@ -2,7 +2,7 @@
 
 Needs launch and launch_ros (a full ROS install). Everything a run is made of comes from
 the modules `maglev run` uses: the options (runargs), the run folder, the graph check and
-the lock (bringup.guarded_prepare), the nodes and their environment (launch_plan), the
+the lock (runplan.guarded_prepare), the nodes and their environment (launch_plan), the
 readiness order (the plant side starts once the recorder is ready, as
 graph.plant_waits_for_recorder says),
 the stop order and the summary (bringup.finish_run). What is launch's own here:
@@ -29,8 +29,13 @@ import signal
 from pathlib import Path
 
 from launch import LaunchDescription
-from launch.actions import (DeclareLaunchArgument, EmitEvent, ExecuteProcess, OpaqueFunction,
-                            RegisterEventHandler)
+from launch.actions import (
+    DeclareLaunchArgument,
+    EmitEvent,
+    ExecuteProcess,
+    OpaqueFunction,
+    RegisterEventHandler,
+)
 from launch.event import Event
 from launch.event_handler import EventHandler
 from launch.event_handlers import OnProcessExit, OnProcessIO, OnProcessStart, OnShutdown
@@ -41,14 +46,20 @@ from launch_ros.actions import Node
 
 from maglev_msgs_py.progress import read_progress
 
-from .bringup import (FAIL_GRACE, RT_PRIORITY, STOP_TIMEOUT, ProgressWatch, can_realtime,
-                      driver_bound, emulator_command, finish_run, guarded_prepare,
-                      lifecycle_command, node_env)
-from .graph import (DRIVER_READY, EMULATOR, LIFECYCLE, PROGRESS_FILE, RECORDER_READY,
-                    plant_waits_for_recorder, stop_order)
+from .bringup import FAIL_GRACE, STOP_TIMEOUT, ProgressWatch, finish_run
+from .graph import (
+    DRIVER_READY,
+    EMULATOR,
+    LIFECYCLE,
+    PROGRESS_FILE,
+    RECORDER_READY,
+    plant_waits_for_recorder,
+    stop_order,
+)
 from .launch_plan import node_actions
 from .runargs import ARGUMENTS, from_launch
-
+from .runenv import RT_PRIORITY, can_realtime, node_env
+from .runplan import driver_bound, emulator_command, guarded_prepare, lifecycle_command
 
 
 class RunFailed(RuntimeError):

@@ -306,10 +306,11 @@ def format_summary(m: dict[str, Any]) -> str:
         from .completeness import format_record
         lines.append(format_record(m['record']))
     for g in m['segments']:
-        lines.append(f'  segment {g["start_s"]:.3f}-{g["end_s"]:.3f} s: F_y = {g["force_y_n"]:.1f} N,'
-                     f' M_z = {g["torque_z_nm"]:.1f} N*m')
+        lines.append(f'  segment {g["start_s"]:.3f}-{g["end_s"]:.3f} s: '
+                     f'F_y = {g["force_y_n"]:.1f} N, M_z = {g["torque_z_nm"]:.1f} N*m')
         lines.append(f'    y = {g["y_steady"] * 1e3:+.4f} mm (predicted '
-                     f'{g["predicted_y_m"] * 1e3:+.4f} mm), psi = {g["psi_steady"] * 1e6:+.1f} urad '
+                     f'{g["predicted_y_m"] * 1e3:+.4f} mm), '
+                     f'psi = {g["psi_steady"] * 1e6:+.1f} urad '
                      f'(predicted {g["predicted_psi_rad"] * 1e6:+.1f} urad)')
         lines.append(f'    Δi_a = {g["di_a_steady_a"] * 1e3:+.2f} mA, Δi_b = '
                      f'{g["di_b_steady_a"] * 1e3:+.2f} mA; settling (2 %) y: '

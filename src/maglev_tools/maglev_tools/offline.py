@@ -19,12 +19,11 @@ from maglev_controller.law import ZeroPowerLaw
 from maglev_controller.observer import StateObserver
 from maglev_controller.sensor_check import SensorLimits
 from maglev_msgs_py.types import Measurement
-from maglev_plant.model import PlantModel, Sensors
 from maglev_plant import kernel as pk
+from maglev_plant.model import PlantModel, Sensors
 from maglev_plant.rig import Rig
-from maglev_plant.sensor_faults import SensorFaults
-
 from maglev_plant.scenario import Scenario, ScenarioPlayer
+from maglev_plant.sensor_faults import SensorFaults
 
 
 @dataclass
@@ -80,7 +79,6 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
         loads = np.array([player.load(k) for k in range(n)]).reshape(n, 2)
         noise = sensors.rng.standard_normal((n, 6))   # the same stream as per-sample draws
         c, mon = plant._c, obs.monitor
-        g = obs.g
         _loop(x, T, plant.rig.simulation.substeps, *plant._kernel, c['a2'], c['hem'],
               sensors.gains, sensors.noise, float(sensors.lsb), float(sensors.cmax), noise,
               loads, obs.s, *obs._m, mon.mi, mon.mf, mon.win, mon.lim, law.ls, law._K,

@@ -17,6 +17,7 @@ def figure4(res: dict[str, Any], path: str | Path) -> Path:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
+
     from maglev_plant.linear import zero_power_offset
     s, rig, extra = res['_series'], res['_rig'], res.get('_plot') or {}
     has_truth = len(extra.get('est_t', ())) > 0

@@ -30,7 +30,7 @@ class LatencyProbe:
         self._proc: subprocess.Popen | None = None
         self._dir = Path(tempfile.mkdtemp(prefix='maglev-probe-'))
 
-    def __enter__(self) -> 'LatencyProbe':
+    def __enter__(self) -> LatencyProbe:
         exe = shutil.which('cyclictest')
         if exe is None:
             self.skipped = ('cyclictest not found: install Debian\'s rt-tests (make bench '
@@ -103,7 +103,7 @@ class BackgroundLoad:
         self._procs: list[subprocess.Popen] = []
         self._dir = Path(tempfile.mkdtemp(prefix='maglev-load-'))
 
-    def __enter__(self) -> 'BackgroundLoad':
+    def __enter__(self) -> BackgroundLoad:
         code = [self.BUSY.format(s=self.seconds)] * self.busy + [
             self.DISK.format(s=self.seconds, f=str(self._dir / 'disk'), mb=self.disk_mb)]
         self._procs = [subprocess.Popen([sys.executable, '-c', c]) for c in code]

@@ -146,6 +146,8 @@ class Timing:
             n = sum(out['commands'].get(k, 0) for k in ('on_time', 'late'))
             out['on_time_fraction'] = out['commands'].get('on_time', 0) / n if n else None
             out['watchdog'] = v.get('watchdog')
+            if v.get('stepping_wall_s'):            # the simulator's wall time for its ticks
+                out['plant_stepping_wall_s'] = float(v['stepping_wall_s'])
             if v.get('latency_samples', '0') not in ('0', ''):   # measured by the plant itself
                 out['sensor_to_command_latency_at_plant_s'] = {
                     q: float(v[f'latency_{q}_us']) * 1e-6 for q in ('p50', 'p99', 'max')}

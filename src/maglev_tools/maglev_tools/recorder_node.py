@@ -21,11 +21,12 @@ from rclpy.signals import SignalHandlerOptions
 
 from maglev_msgs_py import contract as c
 from maglev_msgs_py import stop as stop_request
+from maglev_msgs_py.diagnostics import OK, WARN, Diagnostics
+from maglev_msgs_py.params import declare, wants_help
 from maglev_msgs_py.parent import die_with_parent
 from maglev_msgs_py.pinning import UNVERIFIED, Pins
-from maglev_msgs_py.runtime import (OK, WARN, Diagnostics, declare, leave_realtime,
-                                    localhost_default, print_help, spin, subscribe,
-                                    wants_help)
+from maglev_msgs_py.runtime import localhost_default, print_help, subscribe
+from maglev_msgs_py.spinloop import leave_realtime, spin
 
 from .bagwrite import FOREIGN_SUFFIX, BagWriter
 
@@ -169,7 +170,7 @@ class Drained:
     others are still delivering their last messages), or quiet for ``long_quiet_s`` (a
     publisher that cannot leave: a killed node's endpoint lingers), or ``limit_s`` in all."""
 
-    def __init__(self, node: 'RecorderNode', quiet_s: float = 0.3, long_quiet_s: float = 1.5,
+    def __init__(self, node: RecorderNode, quiet_s: float = 0.3, long_quiet_s: float = 1.5,
                  limit_s: float = 5.0) -> None:
         self.node, self.quiet_s, self.long_quiet_s = node, quiet_s, long_quiet_s
         self.deadline = time.monotonic() + limit_s

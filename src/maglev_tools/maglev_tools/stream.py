@@ -34,7 +34,7 @@ class Block:
     est_t: np.ndarray         # (m,) s, same origin as series.t
     state_rx: np.ndarray | None = None   # (n,) receive time of the estimate of each
     #                                      sample at the recorder [ns], -1: none
-    sent: 'Sent | None' = None           # send times, where the bag has them
+    sent: Sent | None = None           # send times, where the bag has them
 
 
 @dataclass

@@ -1,0 +1,73 @@
+"""The environment and the scheduling of the run's processes (no rclpy): what every node's
+environment gets (localhost discovery, the domain, the discovery profile, dying with the
+bring-up) and which processes run at SCHED_FIFO, at what priority."""
+from __future__ import annotations
+
+import os
+
+from maglev_msgs_py import discovery, parent, rtsched
+
+
+def node_env(network: bool = False, base: dict[str, str] | None = None) -> dict[str, str]:
+    """What every node's environment gets on top of ``base`` (default: ours): localhost-only
+    discovery unless ``network``, the domain, the discovery timing (maglev_msgs_py.discovery),
+    unbuffered output, and our pid to die with."""
+    base = os.environ if base is None else base
+    env = {'ROS_DOMAIN_ID': base.get('ROS_DOMAIN_ID', '42'), 'PYTHONUNBUFFERED': '1',
+           'PYTHONFAULTHANDLER': base.get('PYTHONFAULTHANDLER', '1'),  # a crash leaves its stack
+           parent.ENV: str(os.getpid())}   # each node dies with us (maglev_msgs_py.parent)
+    env.update(discovery.profile_env(base))   # discovery in < 1 s, not ~3 s
+    if not network:
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    elif base.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST') in ('', 'LOCALHOST'):
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'   # env.sh's default would undo it
+    return env
+
+
+def child_env(network: bool = False) -> dict[str, str]:
+    """Environment of every node: ours with :func:`node_env`."""
+    return {**os.environ, **node_env(network)}
+
+
+RT_PRIORITY = 50        # SCHED_FIFO priority of the loop's processes
+
+
+RECORDER_PRIORITY = 10  # below the loop, above everything else
+
+
+# the processes of the loop. In lockstep the plant waits for the injector's load too, so it
+# is on the critical path; at one priority, no loop process preempts another when it wakes
+# it with a message (docs/benchmarks.md: lockstep 1.0x -> 1.5x)
+LOOP_NODES = frozenset({'plant_sim', 'hardware_driver', 'observer', 'controller', 'injector',
+                        'board_emulator'})
+
+
+def fifo_preexec(priority: int):
+    def set_priority() -> None:
+        """In the board emulator's child before exec (one thread, no DDS): SCHED_FIFO."""
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except (PermissionError, OSError):
+            pass   # reported by the parent (can_realtime) before the run
+    return set_priority
+
+
+def realtime_env(names: tuple[str, ...], priority: bool = True) -> dict[str, str]:
+    """Environment of the ROS process that runs the nodes ``names``: MAGLEV_RT_PRIORITY for
+    the loop's processes and the recorder. The node then puts only its spin thread and its
+    DDS data threads at SCHED_FIFO once it is built (:mod:`maglev_msgs_py.rtsched`), not
+    the whole process: a busy-waiting DDS thread at SCHED_FIFO starved this 2-core machine."""
+    prio = fifo_priority(names) if priority else None
+    return {rtsched.ENV: str(prio)} if prio else {}
+
+
+def fifo_priority(names: tuple[str, ...]) -> int | None:
+    """SCHED_FIFO priority of the process that runs the nodes ``names`` (None: normal)."""
+    if set(names) & LOOP_NODES:
+        return RT_PRIORITY
+    return RECORDER_PRIORITY if 'recorder' in names else None
+
+
+def can_realtime() -> bool:
+    """True if this process may use SCHED_FIFO (see :func:`rtsched.permitted`)."""
+    return rtsched.permitted()
