@@ -85,14 +85,14 @@ def udp_socket_state(port: int) -> tuple[int, int] | None:
 def start_driver(log: Path, env: dict[str, str] | None = None, *params: str,
                  first_seq: int = 0, activate: bool = False):
     """A running, configured hardware_driver on free ports: (process, board port, driver
-    port). Configured as `maglev run` does it (maglev_tools.lifecycle), with the board's
+    port). Configured as `maglev run` does it (maglev_tools.run.lifecycle), with the board's
     side of the handshake played here: one valid frame numbered ``first_seq`` once the
     driver's socket is bound, which is then its first sample. ``params``: more
     ``NAME:=VALUE`` parameters; ``activate``: also enable the amplifiers."""
     import socket
 
     from maglev_plant.protocol import MeasurementFrame, encode_measurement
-    from maglev_tools.runplan import find_executable
+    from maglev_tools.run.plan import find_executable
     env = env or fresh_env()
     board_port, local_port = free_udp_port(), free_udp_port()
     proc = start([str(find_executable('maglev_plant', 'hardware_driver')), '--ros-args',
@@ -100,7 +100,7 @@ def start_driver(log: Path, env: dict[str, str] | None = None, *params: str,
                   '-p', f'board_address:=127.0.0.1:{board_port}',
                   *[a for p in params for a in ('-p', p)]], env, log)
     wait_for(lambda: 'hardware_driver:' in log.read_text(), 60, what='driver start')
-    helper = subprocess.Popen([sys.executable, '-m', 'maglev_tools.lifecycle',
+    helper = subprocess.Popen([sys.executable, '-m', 'maglev_tools.run.lifecycle',
                                '/maglev/hardware_driver', 'configure',
                                *(['activate'] if activate else [])], env=env,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

@@ -7,7 +7,7 @@ import pytest
 
 from maglev_plant.appliedlog import AppliedLog, applied_counts, read_applied
 from maglev_plant.watchdog import HELD, HORIZON, ON_TIME, ZERO, CommandHold
-from maglev_tools.analysis import _add_applied
+from maglev_tools.analysis.pipeline import _add_applied
 
 NS = 1_000_000
 

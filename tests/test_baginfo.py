@@ -7,9 +7,9 @@ import sys
 import pytest
 
 from maglev_msgs_py import contract as c
-from maglev_tools.bagcli import format_info
-from maglev_tools.bagread import BagError, bag_info
-from maglev_tools.bagwrite import BagWriter
+from maglev_tools.bag.cli import format_info
+from maglev_tools.bag.read import BagError, bag_info
+from maglev_tools.bag.write import BagWriter
 
 CONTEXT = {'rig_name': 'test-rig', 'rig_digest': 'ab' * 32, 'scenario_name': 'step100',
            'mode': 'lockstep', 'plant': 'sim', 'rate_hz': '1000.0', 'duration_s': '2.0',

@@ -55,7 +55,7 @@ def test_the_table_of_the_published_figures_states_each_verdict():
     import json
     from pathlib import Path
 
-    from maglev_tools.bench_table import format_table, rows
+    from maglev_tools.bench.table import format_table, rows
     res = json.loads((Path(__file__).parents[1] / 'docs' / 'benchmarks.json').read_text())
     table = {r[0]: r for r in rows(res)}
     assert table['lockstep speed (separate processes)'][3] == (
@@ -70,14 +70,14 @@ def test_the_table_of_the_published_figures_states_each_verdict():
 
 
 def test_a_failed_benchmark_is_a_missed_row():
-    from maglev_tools.bench_table import rows
+    from maglev_tools.bench.table import rows
     got = dict((r[0], r) for r in rows({'realtime': {'error': 'watchdog tripped'},
                                          'lockstep': {'error': 'no plant'}}))
     assert got['realtime 1 kHz'][3] == 'MISSED' and got['lockstep speed'][3] == 'MISSED'
 
 
 def test_the_realtime_row_judges_our_figures_against_the_probe():
-    from maglev_tools.bench_table import _realtime
+    from maglev_tools.bench.table import _realtime
     run = {'on_time_fraction': 0.996, 'latency_p99_ms': 0.9, 'plant_latency_p99_ms': 0.95,
            'plant_latency_max_ms': 12.0, 'probe_max_ms': 11.0,
            'probe_within_period_fraction': 0.9994, 'recorder_lost': 0, 'levitated': True,
@@ -92,7 +92,7 @@ def test_the_realtime_row_judges_our_figures_against_the_probe():
 
 @pytest.mark.parametrize('first, verdict', [(2.4, 'met'), (7.9, 'MISSED')])
 def test_the_startup_row_judges_command_to_first_sample(first, verdict):
-    from maglev_tools.bench_table import rows
+    from maglev_tools.bench.table import rows
     res = {'startup': {'command_to_first_sample_s': first, 'last_sample_to_exit_s': 3.2,
                        'wall_s': 40.0, 'duration_s': 30.0, 'target_first_s': 3.0},
            }

@@ -98,8 +98,8 @@ def test_every_topic_owner_is_a_node_of_the_graph(tmp_path):
     """Endpoint pinning takes each topic from contract.OWNERS: those must be the names the
     graph description gives its nodes (sim and hardware)."""
     from maglev_msgs_py import contract as c
-    from maglev_tools.graph import RunOptions
-    from maglev_tools.runplan import prepare_run
+    from maglev_tools.run.graph import RunOptions
+    from maglev_tools.run.plan import prepare_run
     names = set()
     for plant, mode in (('sim', 'lockstep'), ('hardware', 'realtime')):
         plan = prepare_run(RunOptions(plant=plant, mode=mode, out=str(tmp_path / plant)))

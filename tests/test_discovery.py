@@ -7,7 +7,7 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from maglev_msgs_py import discovery
-from maglev_tools.runenv import node_env
+from maglev_tools.run.env import node_env
 
 NS = {'p': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
 

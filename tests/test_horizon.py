@@ -12,7 +12,7 @@ from maglev_controller.law import ZeroPowerLaw
 from maglev_plant.linear import linear_model
 from maglev_plant.scenario import load_scenario
 from maglev_plant.watchdog import HORIZON_LAG, CommandHold, parse_command_faults
-from maglev_tools.offline import simulate
+from maglev_tools.analysis.offline import simulate
 
 NS = 1_000_000      # 1 ms period
 

@@ -7,10 +7,10 @@ import os
 import pytest
 import yaml
 
-from maglev_tools.graph import RECORDER_READY, RunOptions, plant_waits_for_recorder
-from maglev_tools.launch_plan import node_actions
-from maglev_tools.runargs import ARGUMENTS, RunArgumentError, add_arguments, choose, from_launch
-from maglev_tools.runplan import prepare_run
+from maglev_tools.run.graph import RECORDER_READY, RunOptions, plant_waits_for_recorder
+from maglev_tools.run.launch_plan import node_actions
+from maglev_tools.run.options import ARGUMENTS, RunArgumentError, add_arguments, choose, from_launch
+from maglev_tools.run.plan import prepare_run
 
 
 def _parsed(argv: list[str]) -> dict:
@@ -102,8 +102,8 @@ def test_bad_compositions_are_refused_with_the_choices(tmp_path, names):
 
 
 def test_one_run_per_domain_and_namespace(monkeypatch, tmp_path):
-    from maglev_tools.occupied import OccupiedError as RunError
-    from maglev_tools.occupied import claim_graph
+    from maglev_tools.run.occupied import OccupiedError as RunError
+    from maglev_tools.run.occupied import claim_graph
     held = claim_graph(77, '/maglev')
     with pytest.raises(RunError, match='ROS_DOMAIN_ID=77 and namespace /maglev'):
         claim_graph(77, '/maglev')
@@ -124,7 +124,7 @@ def test_the_domain_is_the_one_rcl_reads(tmp_path):
     that number, asked of rcl with the nodes' own environment."""
     from rosgraph import fresh_env
 
-    from maglev_tools.occupied import occupancy, start_occupancy_check
+    from maglev_tools.run.occupied import occupancy, start_occupancy_check
     env = fresh_env()
     n = int(env['ROS_DOMAIN_ID'])
     for text, want in ((str(n), n), (hex(n), n), (f' {n}', n), ('012', 10)):
@@ -135,7 +135,7 @@ def test_the_domain_is_the_one_rcl_reads(tmp_path):
 
 @pytest.mark.parametrize('priority', [True, False])
 def test_launch_sets_the_loop_priorities_as_maglev_run(monkeypatch, tmp_path, priority):
-    import maglev_tools.launch_plan as launch_plan
+    import maglev_tools.run.launch_plan as launch_plan
     monkeypatch.setattr(launch_plan, 'can_realtime', lambda: True)
     plan = prepare_run(RunOptions(out=str(tmp_path / 'run')))
     got = {a['name']: a['additional_env'].get('MAGLEV_RT_PRIORITY')
@@ -149,14 +149,14 @@ def test_launch_sets_the_loop_priorities_as_maglev_run(monkeypatch, tmp_path, pr
 
 
 def test_composed_processes_get_the_loop_priority():
-    from maglev_tools.runenv import RECORDER_PRIORITY, RT_PRIORITY, fifo_priority
+    from maglev_tools.run.env import RECORDER_PRIORITY, RT_PRIORITY, fifo_priority
     assert fifo_priority(('observer', 'controller')) == RT_PRIORITY
     assert fifo_priority(('recorder',)) == RECORDER_PRIORITY
     assert fifo_priority(('something_else',)) is None
 
 
 def test_both_front_ends_stop_in_one_order():
-    from maglev_tools.graph import stop_order
+    from maglev_tools.run.graph import stop_order
     assert stop_order(['recorder', 'observer', 'hardware_driver', 'lifecycle',
                        'board_emulator']) == [['observer', 'hardware_driver', 'lifecycle'],
                                               ['recorder'], ['board_emulator']]

@@ -1,13 +1,13 @@
 """Stalls of each loop process from the bag's send and receive times
-(maglev_tools.loopstalls), on synthetic timelines whose stalls are known."""
+(maglev_tools.analysis.loopstalls), on synthetic timelines whose stalls are known."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from maglev_tools.loopstalls import WARMUP_SAMPLES, LoopStalls, format_line
-from maglev_tools.metrics import Series
-from maglev_tools.stream import Block, Sent
+from maglev_tools.analysis.loopstalls import WARMUP_SAMPLES, LoopStalls, format_line
+from maglev_tools.analysis.metrics import Series
+from maglev_tools.analysis.stream import Block, Sent
 
 MS = 1_000_000
 N = 3000

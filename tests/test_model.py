@@ -186,7 +186,7 @@ def test_controller_survives_a_stiffer_tabulated_magnet(tmp_path, rig, poles):
     from maglev_controller.gains import gains_of
     from maglev_plant.rig import load_rig
     from maglev_plant.scenario import scenario_from_dict
-    from maglev_tools.offline import simulate
+    from maglev_tools.analysis.offline import simulate
     mapped = load_rig(_write_map(tmp_path, rig, scale_y=1.2))
     gains = gains_of(design(rig, poles))
     gains = type(gains)(**{**gains.__dict__, 'rig_digest': mapped.digest()})

@@ -7,7 +7,7 @@ import subprocess
 import pytest
 from rosgraph import fresh_env
 
-from maglev_tools.runplan import find_executable
+from maglev_tools.run.plan import find_executable
 
 
 @pytest.mark.parametrize('package, executable, args, expect', [

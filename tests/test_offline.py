@@ -6,7 +6,7 @@ from maglev_controller.design import design
 from maglev_controller.gains import gains_of
 from maglev_plant.linear import to_platform, zero_power_offset
 from maglev_plant.scenario import scenario_from_dict
-from maglev_tools.offline import simulate
+from maglev_tools.analysis.offline import simulate
 
 
 def _final(res, rig, seconds=0.5):

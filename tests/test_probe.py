@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from maglev_tools.probe import BackgroundLoad, LatencyProbe, parse_histogram
+from maglev_tools.bench.probe import BackgroundLoad, LatencyProbe, parse_histogram
 
 HIST = """# Histogram
 000010 000900

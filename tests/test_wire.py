@@ -120,8 +120,8 @@ def test_clock_wire(stamp):
 
 
 def test_bag_fast_decoder_reads_the_wire_bytes():
-    """The offline decoder (maglev_tools.fastcdr) finds the same layout in our bytes."""
-    from maglev_tools.fastcdr import decode_many
+    """The offline decoder (maglev_tools.bag.fastcdr) finds the same layout in our bytes."""
+    from maglev_tools.bag.fastcdr import decode_many
     samples = [_sample(c.TRUTH, Truth, seed=k, stamp=k * 1_000_000) for k in range(5)]
     st, pos, names, match = decode_many([cv.truth_to_wire(s) for s in samples])
     assert match.all() and names == c.TRUTH_CHANNELS

@@ -12,8 +12,8 @@ import pytest
 import yaml
 from rosgraph import fresh_env, maglev, wait_for
 
-from maglev_tools.bagread import read_bag
-from maglev_tools.completeness import EXIT_INCOMPLETE
+from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
+from maglev_tools.bag.read import read_bag
 
 HERE = Path(__file__).resolve().parent
 
@@ -190,8 +190,8 @@ def test_a_run_shorter_than_a_segment_start_says_so(tmp_path):
     import contextlib
     import io
 
-    from maglev_tools.graph import RunOptions
-    from maglev_tools.runplan import prepare_run
+    from maglev_tools.run.graph import RunOptions
+    from maglev_tools.run.plan import prepare_run
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
         prepare_run(RunOptions(duration=0.3, out=str(tmp_path / 'run')))

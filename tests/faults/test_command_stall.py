@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from rosgraph import fresh_env, maglev
 
-from maglev_tools.analysis import analyze_bag
-from maglev_tools.bagread import read_bag
+from maglev_tools.analysis.pipeline import analyze_bag
+from maglev_tools.bag.read import read_bag
 
 DROP = "plant_sim.command_faults=['drop:2.5:0.1']"
 

@@ -15,7 +15,7 @@ import yaml
 from rosgraph import fresh_env, wait_for
 
 from maglev_msgs_py import contract as c
-from maglev_tools.bagread import read_bag
+from maglev_tools.bag.read import read_bag
 
 PERIODS = 200     # longer than the stalls of a busy machine (tens of ms)
 HORIZON = 100     # shorter than the watchdog: it decides when the trip comes

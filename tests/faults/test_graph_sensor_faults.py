@@ -6,7 +6,7 @@ import numpy as np
 from rosgraph import fresh_env, maglev
 
 from maglev_msgs_py import contract as c
-from maglev_tools.bagread import read_bag
+from maglev_tools.bag.read import read_bag
 
 
 def _run(tmp_path, *params: str, duration: str = '2.5'):

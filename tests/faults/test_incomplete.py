@@ -12,9 +12,9 @@ import sys
 import numpy as np
 import pytest
 
-from maglev_tools.analysis import analyze_bag
-from maglev_tools.completeness import EXIT_INCOMPLETE, check_record
-from maglev_tools.offline_bag import offline_bag
+from maglev_tools.analysis.completeness import EXIT_INCOMPLETE, check_record
+from maglev_tools.analysis.pipeline import analyze_bag
+from maglev_tools.bag.synthetic import offline_bag
 
 SECONDS = 3.0
 CONTEXT = {'plant': 'sim', 'mode': 'lockstep', 'duration_s': str(SECONDS), 'rate_hz': '1000.0',
@@ -27,7 +27,7 @@ def offline():
     from maglev_controller.gains import gains_of
     from maglev_plant.rig import load_rig
     from maglev_plant.scenario import load_scenario
-    from maglev_tools.offline import simulate
+    from maglev_tools.analysis.offline import simulate
     rig = load_rig()
     return rig, simulate(rig, gains_of(design(rig, load_poles())), load_scenario('step100', rig),
                          duration=SECONDS)
@@ -124,7 +124,7 @@ def _hostile(k):
     if k != 1500:
         return ()
     from maglev_msgs_py import contract as c
-    from maglev_tools.bagread import STORE
+    from maglev_tools.bag.read import STORE
     T = STORE.types
 
     def joint(sec, names, values):

@@ -11,7 +11,7 @@ import pytest
 import yaml
 from rosgraph import fresh_env, maglev, start, stop, wait_for
 
-from maglev_tools.runplan import find_executable
+from maglev_tools.run.plan import find_executable
 
 
 def _alive(pid: int) -> bool:
@@ -87,7 +87,7 @@ def _refused_by_the_plant(res, out) -> None:
         in res.stderr, res.stdout + res.stderr
     plant_log = (out / 'logs' / 'plant_sim.log').read_text()
     assert '/maglev/state: 2 publishers' in plant_log, plant_log
-    from maglev_tools.bagread import read_bag
+    from maglev_tools.bag.read import read_bag
     assert read_bag(out / 'bag').counts.get('/maglev/measurement', 0) == 0
 
 

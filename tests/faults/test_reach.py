@@ -11,9 +11,9 @@ import yaml
 from rosgraph import fresh_env, start, wait_for
 
 from maglev_plant.scenario import LoadLimiter
-from maglev_tools.completeness import EXIT_INCOMPLETE
-from maglev_tools.runenv import RECORDER_PRIORITY, RT_PRIORITY, can_realtime, child_env
-from maglev_tools.runplan import find_executable
+from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
+from maglev_tools.run.env import RECORDER_PRIORITY, RT_PRIORITY, can_realtime, child_env
+from maglev_tools.run.plan import find_executable
 
 
 def _environ(pid: int) -> dict[str, str]:

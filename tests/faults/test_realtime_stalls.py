@@ -19,9 +19,9 @@ from rosgraph import fresh_env, wait_for
 
 from maglev_msgs_py import contract as c
 from maglev_plant.appliedlog import APPLIED_FILE, applied_counts, read_applied
-from maglev_tools.analysis import analyze_bag
-from maglev_tools.bagread import read_bag
-from maglev_tools.completeness import EXIT_INCOMPLETE
+from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
+from maglev_tools.analysis.pipeline import analyze_bag
+from maglev_tools.bag.read import read_bag
 
 
 def _run(out, *extra: str, duration: str = '7') -> subprocess.Popen:

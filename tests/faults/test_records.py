@@ -16,10 +16,10 @@ from rosbags.highlevel import AnyReader
 from rosgraph import fresh_env, maglev, wait_for
 
 from maglev_msgs_py import contract as c
-from maglev_tools.analysis import analyze_bag
-from maglev_tools.bagread import STORE, BagError, read_bag
-from maglev_tools.bagwrite import BagWriter
-from maglev_tools.reindex import reindex
+from maglev_tools.analysis.pipeline import analyze_bag
+from maglev_tools.bag.read import STORE, BagError, read_bag
+from maglev_tools.bag.reindex import reindex
+from maglev_tools.bag.write import BagWriter
 
 
 def _start_run(out, *extra: str) -> subprocess.Popen:
@@ -129,7 +129,7 @@ def test_a_recorder_that_stood_still_for_half_a_second_loses_nothing(tmp_path):
     ([1, 2, 3, 1, 2], None, 0),    # a second writer: sequence numbers cannot judge it
 ])
 def test_sequence_numbers_tell_what_the_recorder_never_got(seqs, lost, before):
-    from maglev_tools.bagwrite import SequenceGaps
+    from maglev_tools.bag.write import SequenceGaps
     g = SequenceGaps()
     for s in seqs:
         g.add('/maglev/command', s)
@@ -219,7 +219,7 @@ def test_send_times_round_trip_through_the_bag_and_reindex(tmp_path):
     was received (log_time), across chunk boundaries; readers and reindex keep both."""
     from mcap.reader import make_reader
 
-    from maglev_tools.bagread import iter_columns
+    from maglev_tools.bag.read import iter_columns
     bag = tmp_path / 'bag'
     topics = [('/maglev/command', 'sensor_msgs/msg/JointState', c.CONTROL_QOS)]
     n = 12_000                                     # ~1.4 MiB: more than one chunk

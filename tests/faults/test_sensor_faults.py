@@ -9,7 +9,7 @@ from numpy.testing import assert_allclose
 from maglev_controller.sensor_check import SensorLimits, SensorMonitor
 from maglev_plant.scenario import load_scenario, resolve_scenario_path
 from maglev_plant.sensor_faults import FaultSpecError, SensorFaults, parse_fault
-from maglev_tools.offline import simulate
+from maglev_tools.analysis.offline import simulate
 
 
 @pytest.fixture(scope='module')

@@ -13,17 +13,17 @@ from rosbags.typesys import Stores, get_typestore
 
 from maglev_controller.gains import load_gains
 from maglev_plant.scenario import load_scenario
-from maglev_tools.analysis import analyze_bag, rig_of
-from maglev_tools.bagread import STORE, BagError, read_bag
-from maglev_tools.metrics import summarize
-from maglev_tools.offline import simulate
-from maglev_tools.offline_cli import series_of
+from maglev_tools.analysis.metrics import summarize
+from maglev_tools.analysis.offline import simulate
+from maglev_tools.analysis.offline_cli import series_of
+from maglev_tools.analysis.pipeline import analyze_bag, rig_of
+from maglev_tools.bag.read import STORE, BagError, read_bag
 
 
 def test_analysis_imports_no_ros(lockstep_run):
-    code = ('import sys; from maglev_tools.analysis import analyze_bag; '
+    code = ('import sys; from maglev_tools.analysis.pipeline import analyze_bag; '
             f'r = analyze_bag({str(lockstep_run[0] / "bag")!r}, decode="fast"); '
-            'from maglev_tools.plots import figure4; '
+            'from maglev_tools.analysis.plots import figure4; '
             'bad = [m for m in sys.modules if m.split(".")[0] in ("rclpy", "sensor_msgs", '
             '"geometry_msgs", "diagnostic_msgs", "rosgraph_msgs", "std_msgs", '
             '"builtin_interfaces")]; print(bad); assert not bad')
@@ -71,7 +71,7 @@ def test_fast_decoder_falls_back_on_other_layouts():
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import JointState
 
-    from maglev_tools.fastcdr import decode_many
+    from maglev_tools.bag.fastcdr import decode_many
     msgs = []
     for i, names in enumerate([['y_a', 'y_b'], ['y_a', 'y_b'], ['longer_name', 'y_b'], []]):
         m = JointState(name=names, position=[float(i), -float(i)] if names else [1.0, 2.0, 3.0])
@@ -183,8 +183,8 @@ def test_fast_decoding_in_small_batches_equals_generic(lockstep_run, monkeypatch
 
 def test_off_layout_messages_in_a_topic_take_the_generic_path():
     from maglev_msgs_py.contract import COMMAND_CHANNELS
-    from maglev_tools.bagread import BagData
-    from maglev_tools.decode import FastRows, assemble
+    from maglev_tools.bag.decode import FastRows, assemble
+    from maglev_tools.bag.read import BagData
     T = STORE.types
     rows = []
     for i in range(10):
@@ -227,7 +227,7 @@ def test_streaming_analysis_equals_the_whole_bag_at_once(lockstep_run):
     bag = lockstep_run[0] / 'bag'
     streamed = analyze_bag(bag, decode='fast')
     whole = analyze_bag(bag, decode='generic')
-    from maglev_tools.mcapfast import open_chunks
+    from maglev_tools.bag.mcapfast import open_chunks
     assert sum(1 for _ in open_chunks(next(bag.glob('*.mcap')))[1]) > 3   # really chunked
     _close(streamed['metrics'], whole['metrics'])
     assert_allclose(streamed['_series'].u, whole['_series'].u, rtol=0, atol=0)
@@ -235,9 +235,9 @@ def test_streaming_analysis_equals_the_whole_bag_at_once(lockstep_run):
 
 @pytest.mark.parametrize('n', [10, 19_999, 1_000_001])
 def test_plot_data_stays_bounded_and_keeps_the_extremes(n):
-    from maglev_tools.analysis import PlotData
-    from maglev_tools.metrics import Series
-    from maglev_tools.stream import Block
+    from maglev_tools.analysis.metrics import Series
+    from maglev_tools.analysis.pipeline import PlotData
+    from maglev_tools.analysis.stream import Block
     rng = np.random.default_rng(1)
     pd = PlotData(n)
     spike = n // 3

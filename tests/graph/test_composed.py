@@ -4,7 +4,7 @@ processes."""
 import yaml
 from rosgraph import fresh_env, maglev
 
-from maglev_tools.bagread import read_bag
+from maglev_tools.bag.read import read_bag
 
 from .test_graph_lockstep import DATA_TOPICS, _payloads
 

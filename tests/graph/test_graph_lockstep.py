@@ -5,8 +5,8 @@ from rosbags.highlevel import AnyReader
 
 from maglev_msgs_py import contract as c
 from maglev_plant.linear import zero_power_offset
-from maglev_tools.analysis import analyze_bag
-from maglev_tools.bagread import STORE, read_bag
+from maglev_tools.analysis.pipeline import analyze_bag
+from maglev_tools.bag.read import STORE, read_bag
 
 DATA_TOPICS = ['/maglev/measurement', '/maglev/state', '/maglev/innovation',
                '/maglev/command', '/maglev/load', '/maglev/truth', '/clock']

@@ -6,7 +6,7 @@ import pytest
 from rosgraph import fresh_env, maglev, start_driver, stop, wait_for
 
 from maglev_plant.protocol import MeasurementFrame, encode_measurement
-from maglev_tools.analysis import analyze_bag
+from maglev_tools.analysis.pipeline import analyze_bag
 
 
 def test_frames_from_another_sender_are_ignored_and_counted(tmp_path):

@@ -1,5 +1,5 @@
 """The hardware driver is a managed node (issue 16): nothing opens, and nothing drives the
-amplifiers, unless its transitions are asked for (maglev_tools.lifecycle, as
+amplifiers, unless its transitions are asked for (maglev_tools.run.lifecycle, as
 `ros2 lifecycle set` does)."""
 from __future__ import annotations
 
@@ -10,13 +10,13 @@ import sys
 from rosgraph import free_udp_port, fresh_env, start, stop, udp_socket_state, wait_for
 
 from maglev_plant.protocol import MeasurementFrame, decode_command, encode_measurement
-from maglev_tools.runplan import find_executable
+from maglev_tools.run.plan import find_executable
 
 NODE = '/maglev/hardware_driver'
 
 
 def _lifecycle(env, *transitions: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, '-m', 'maglev_tools.lifecycle', NODE, *transitions],
+    return subprocess.run([sys.executable, '-m', 'maglev_tools.run.lifecycle', NODE, *transitions],
                           env=env, capture_output=True, text=True, timeout=120)
 
 
@@ -52,7 +52,7 @@ def test_the_transitions_open_enable_disable_and_close(tmp_path):
     board.bind(('127.0.0.1', board_port))
     board.settimeout(10.0)
     try:
-        helper = subprocess.Popen([sys.executable, '-m', 'maglev_tools.lifecycle', NODE,
+        helper = subprocess.Popen([sys.executable, '-m', 'maglev_tools.run.lifecycle', NODE,
                                    'configure'], env=env, stdout=subprocess.PIPE,
                                   stderr=subprocess.STDOUT, text=True)
         wait_for(lambda: udp_socket_state(local_port) is not None, 60, interval=0.01,

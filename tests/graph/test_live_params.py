@@ -11,7 +11,7 @@ import pytest
 import yaml
 from rosgraph import fresh_env, maglev, wait_for
 
-from maglev_tools.bagread import read_bag
+from maglev_tools.bag.read import read_bag
 
 
 class Params:

@@ -8,8 +8,8 @@ from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rosgraph import fresh_env, maglev, ran_through, start, stop, wait_for
 
-from maglev_tools.analysis import analyze_bag
-from maglev_tools.runplan import find_executable
+from maglev_tools.analysis.pipeline import analyze_bag
+from maglev_tools.run.plan import find_executable
 
 NODES = [('maglev_plant', 'plant_sim'), ('maglev_controller', 'observer'),
          ('maglev_controller', 'controller'), ('maglev_tools', 'injector'),
@@ -108,7 +108,7 @@ def test_a_failing_realtime_tick_ends_the_plant_with_an_error(monkeypatch):
     exit code 6 (EXIT_REASONS) instead of a node that stops ticking unseen."""
     from maglev_msgs_py.runtime import StopNode
     from maglev_plant.sim_node import PlantSimNode
-    from maglev_tools.bringup import EXIT_REASONS
+    from maglev_tools.run.supervisor import EXIT_REASONS
     monkeypatch.setenv('ROS_DOMAIN_ID', fresh_env()['ROS_DOMAIN_ID'])
     rclpy.init(args=['--ros-args', '-p', 'mode:=realtime', '-p', 'duration:=1.0'])
     try:

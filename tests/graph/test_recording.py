@@ -10,7 +10,7 @@ from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 from rosgraph import fresh_env, maglev, wait_for
 
-from maglev_tools.bagread import STORE
+from maglev_tools.bag.read import STORE
 
 RIG_TOPICS = ['/maglev/measurement', '/maglev/state', '/maglev/innovation', '/maglev/command',
               '/maglev/load', '/maglev/truth', '/clock']

@@ -126,7 +126,7 @@ def test_ros2_lifecycle_drives_the_hardware_driver(tmp_path):
 def test_ros2_param_set_a_live_and_a_read_only_parameter(tmp_path):
     from rosgraph import start, stop
 
-    from maglev_tools.runplan import find_executable
+    from maglev_tools.run.plan import find_executable
     env = fresh_env()
     log = tmp_path / 'injector.log'
     proc = start([str(find_executable('maglev_tools', 'injector'))], env, log)

@@ -58,8 +58,8 @@ def test_the_summary_tells_the_machine_from_our_code(codes, in_wait, elsewhere):
 def test_the_analysis_of_a_run_folder_reports_its_stalls(tmp_path, lockstep_run):
     import shutil
 
-    from maglev_tools.analysis import analyze_bag
-    from maglev_tools.metrics import format_summary
+    from maglev_tools.analysis.metrics import format_summary
+    from maglev_tools.analysis.pipeline import analyze_bag
     run = tmp_path / 'run'
     shutil.copytree(lockstep_run[0] / 'bag', run / 'bag')
     assert 'stalls' not in analyze_bag(run / 'bag')['metrics']      # none recorded: no line

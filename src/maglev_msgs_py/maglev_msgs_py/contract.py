@@ -97,7 +97,7 @@ RIG_TOPICS = (MEASUREMENT, STATE, INNOVATION, COMMAND, COMMAND_HORIZON, LOAD, TR
 # beyond is refused (an observer would otherwise predict through years of samples)
 MAX_AHEAD_S = 2.0
 
-# Who may publish each topic: the node names of the graph (maglev_tools.graph names its
+# Who may publish each topic: the node names of the graph (maglev_tools.run.graph names its
 # nodes so; tests/test_contract.py checks both agree). A node takes a topic only from the
 # publishers of these nodes in its own namespace (endpoint pinning, maglev_msgs_py.pinning).
 PLANT_NODES = ('plant_sim', 'hardware_driver')

@@ -1,6 +1,6 @@
 """The plant side's pacing rules in one place (no ROS): when a tick may run, which command
 it applies, when the run is over. Used by the plant node (``sim_node``) and by the offline
-simulation with command drops (``maglev_tools.offline``); times are arguments.
+simulation with command drops (``maglev_tools.analysis.offline``); times are arguments.
 
 * **lockstep**: tick k runs once the answer to sample k-1 arrived (or sample k-1 was never
   delivered: a sensor fault), with ``wait_for_load`` once the load for k arrived, and, if

@@ -21,7 +21,7 @@ def _design(args: argparse.Namespace) -> int:
 
 
 def _sim(args: argparse.Namespace) -> int:
-    from .offline_cli import run_offline
+    from maglev_tools.analysis.offline_cli import run_offline
     return run_offline(args)
 
 
@@ -45,10 +45,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument('--sensor-fault', action='append', default=[], metavar='SPEC',
                    help='inject a sensor fault, KIND:CHANNEL:START:DURATION[:MAGNITUDE]')
     s.set_defaults(func=_sim)
-    from . import analysis_cli, bagcli, bringup
-    bringup.add_parser(sub)
+    from maglev_tools.analysis.pipeline import cli as analysis_cli
+    from maglev_tools.bag import cli as bag_cli
+    from maglev_tools.run import supervisor
+    supervisor.add_parser(sub)
     analysis_cli.add_parsers(sub)
-    bagcli.add_parser(sub)
+    bag_cli.add_parser(sub)
     return p
 
 

@@ -4,12 +4,12 @@ from maglev_msgs_py.stop import guarded
 
 
 def injector() -> int:
-    return guarded('maglev_tools.injector_node')
+    return guarded('maglev_tools.nodes.injector')
 
 
 def container() -> int:
-    return guarded('maglev_tools.container')
+    return guarded('maglev_tools.run.container')
 
 
 def recorder() -> int:
-    return guarded('maglev_tools.recorder_node')
+    return guarded('maglev_tools.nodes.recorder')

@@ -13,8 +13,7 @@ from dataclasses import dataclass
 import yaml
 
 from maglev_msgs_py.contract import DEFAULT_NAMESPACE
-
-from .graph import COMPOSE_DEFAULT, MODES, PLANTS, RunOptions
+from maglev_tools.run.graph import COMPOSE_DEFAULT, MODES, PLANTS, RunOptions
 
 
 class RunArgumentError(ValueError):

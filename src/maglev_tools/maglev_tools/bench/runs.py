@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .completeness import EXIT_INCOMPLETE
+from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 
 
 def _median_time(fn, repeats: int) -> float:
@@ -57,8 +57,7 @@ def offline(repeats: int = 3, seconds: float = 10.0) -> dict:
     from maglev_controller.gains import gains_of
     from maglev_plant.rig import load_rig
     from maglev_plant.scenario import load_scenario
-
-    from .offline import simulate
+    from maglev_tools.analysis.offline import simulate
     rig = load_rig()
     g = gains_of(design(rig, load_poles()))
     sc = load_scenario('step100', rig)
@@ -79,7 +78,7 @@ def _run(args: list[str], out: Path, env: dict) -> tuple[float, dict]:
     wall = time.perf_counter() - t
     if res.returncode not in (0, EXIT_INCOMPLETE):    # an incomplete record is reported below
         raise RuntimeError(f'maglev run failed: {res.stderr[-2000:]}')
-    from .analysis import analyze_bag
+    from maglev_tools.analysis.pipeline import analyze_bag
     return wall, analyze_bag(out / 'bag', decode='fast')
 
 
@@ -172,7 +171,7 @@ def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str,
     load): our figures and the machine's in the same seconds."""
     import contextlib
 
-    from .probe import BackgroundLoad, LatencyProbe
+    from maglev_tools.bench.probe import BackgroundLoad, LatencyProbe
     out = root / tag
     with contextlib.ExitStack() as stack:
         steal = stack.enter_context(StealMonitor())
@@ -264,8 +263,8 @@ def rate_limit(root: Path, env: dict, seconds: float, extra: tuple[str, ...] = (
 
 
 def decoding(root: Path, minutes: float, repeats: int) -> dict:
-    from .bagread import read_bag
-    from .offline_bag import synthetic_bag
+    from maglev_tools.bag.read import read_bag
+    from maglev_tools.bag.synthetic import synthetic_bag
     bag = root / f'synthetic-{minutes:g}min'
     if not (bag / 'metadata.yaml').exists():
         synthetic_bag(bag, minutes)
@@ -278,7 +277,7 @@ def decoding(root: Path, minutes: float, repeats: int) -> dict:
 def analysis_scaling(root: Path, env: dict, hour: bool = False) -> dict:
     """`maglev analyze`'s streaming path on 1 and 10 min (and with ``hour`` 60 min) bags:
     wall time and the analysing process's own peak memory."""
-    from .offline_bag import synthetic_bag
+    from maglev_tools.bag.synthetic import synthetic_bag
     out = {}
     for minutes in (1.0, 10.0) + ((60.0,) if hour else ()):
         bag = root / f'synthetic-{minutes:g}min'
@@ -286,7 +285,7 @@ def analysis_scaling(root: Path, env: dict, hour: bool = False) -> dict:
             synthetic_bag(bag, minutes)
         # VmHWM of the child itself: ru_maxrss would inherit the parent's high-water mark
         code = ('import time; t = time.perf_counter(); '
-                'from maglev_tools.analysis import analyze_bag; '
+                'from maglev_tools.analysis.pipeline import analyze_bag; '
                 f'analyze_bag({str(bag)!r}, decode="fast"); '
                 'hwm = [l for l in open("/proc/self/status") if l.startswith("VmHWM")][0]; '
                 'print(time.perf_counter() - t, hwm.split()[1])')
@@ -319,7 +318,7 @@ def startup(root: Path, env: dict, seconds: float, repeats: int) -> dict:
         t0 = time.time_ns()
         out = root / f'startup{i}'
         wall, _ = _run(['--duration', str(seconds)], out, env)
-        from .bagread import read_bag
+        from maglev_tools.bag.read import read_bag
         m = read_bag(out / 'bag', decode='fast').columns['measurement']
         sent = m.send_ns if m.send_ns is not None else m.receive_ns
         first.append((int(sent[0]) - t0) / 1e9)
@@ -386,7 +385,7 @@ def main(argv: list[str] | None = None) -> int:
               f'({time.perf_counter() - t:.0f} s)', flush=True)
     name = 'results.json' if not only else f'results-{"-".join(sorted(only))}.json'
     (root / name).write_text(json.dumps(results, indent=2))
-    from .bench_table import format_table, rows
+    from maglev_tools.bench.table import format_table, rows
     table = format_table(rows(results))
     (root / name).with_suffix('.md').write_text(table + '\n')
     print(f'\n{table}\n\nresults: {root / name} (table: {(root / name).with_suffix(".md")})')

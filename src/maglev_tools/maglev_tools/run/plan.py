@@ -14,8 +14,15 @@ from pathlib import Path
 
 import yaml
 
-from .graph import DRIVER_READY, RECORDER_READY, NodeSpec, RunOptions, describe, driver_transitions
-from .occupied import claim_graph, occupancy, refuse_occupied, start_occupancy_check
+from maglev_tools.run.graph import (
+    DRIVER_READY,
+    RECORDER_READY,
+    NodeSpec,
+    RunOptions,
+    describe,
+    driver_transitions,
+)
+from maglev_tools.run.occupied import claim_graph, occupancy, refuse_occupied, start_occupancy_check
 
 MIN_FREE_BYTES = 200 * 2 ** 20
 
@@ -167,7 +174,7 @@ def driver_bound(plan: RunPlan) -> bool:
 
 def lifecycle_command(plan: RunPlan) -> list[str]:
     """The command that takes the hardware driver through ``plan.transitions``."""
-    return [sys.executable, '-m', 'maglev_tools.lifecycle',
+    return [sys.executable, '-m', 'maglev_tools.run.lifecycle',
             f'{plan.namespace.rstrip("/")}/hardware_driver', *plan.transitions]
 
 

@@ -97,7 +97,7 @@ def stop_order(processes) -> list[list[str]]:
 
 def driver_transitions(o: RunOptions) -> tuple[str, ...]:
     """The lifecycle transitions that bring the hardware driver up once it has matched the
-    graph (maglev_tools.lifecycle): configure (socket, board handshake), then activate
+    graph (maglev_tools.run.lifecycle): configure (socket, board handshake), then activate
     (amplifiers) only if asked for (--enable, or --emulator); none for the simulator."""
     if o.plant != 'hardware':
         return ()
@@ -164,7 +164,7 @@ COMPOSABLE = {
     'hardware_driver': 'maglev_plant.hardware_node:HardwareDriverNode',
     'observer': 'maglev_controller.observer_node:ObserverNode',
     'controller': 'maglev_controller.controller_node:ControllerNode',
-    'injector': 'maglev_tools.injector_node:InjectorNode',
+    'injector': 'maglev_tools.nodes.injector:InjectorNode',
 }
 
 

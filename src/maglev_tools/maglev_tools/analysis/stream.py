@@ -15,8 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from maglev_msgs_py import contract as c
-
-from .metrics import Series
+from maglev_tools.analysis.metrics import Series
 
 MARGIN_NS = 6_000_000_000   # the QoS history (5 s at 1 kHz) and a second to spare
 

@@ -6,7 +6,7 @@ import json
 import os
 from pathlib import Path
 
-from .completeness import EXIT_INCOMPLETE
+from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 
 KEYS = [  # (label, path in the analysis result, scale, unit)
     ('levitated', ('metrics', 'verdict', 'levitated'), None, ''),
@@ -49,7 +49,7 @@ def public(res: dict) -> dict:
 
 def check_outputs(plot: str | None, csv_dir: str | None) -> None:
     """Refuse, before any work, a plot path or CSV folder that cannot be written."""
-    from .plots import OutputError
+    from maglev_tools.analysis.plots import OutputError
     if plot:
         parent = Path(plot).resolve().parent
         if Path(plot).is_dir():
@@ -73,12 +73,12 @@ def check_outputs(plot: str | None, csv_dir: str | None) -> None:
 
 
 def _analyze(args) -> int:
-    from .analysis import analyze_bag
-    from .metrics import format_summary
+    from maglev_tools.analysis.metrics import format_summary
+    from maglev_tools.analysis.pipeline import analyze_bag
     check_outputs(args.plot, args.csv)
     res = analyze_bag(args.bag, decode='fast', progress=not args.json)
     if args.plot:
-        from .plots import figure4
+        from maglev_tools.analysis.plots import figure4
         res['plot'] = str(figure4(res, args.plot))
     if args.csv:
         res['csv'] = export_csv(args.bag, Path(args.csv))
@@ -118,7 +118,7 @@ def _analyze(args) -> int:
 def export_csv(bag_path: str | Path, folder: Path) -> list[str]:
     """One CSV per topic: receive_ns, stamp_ns and the named channels (streamed chunk by
     chunk, in the bag's order)."""
-    from .bagread import iter_columns
+    from maglev_tools.bag.read import iter_columns
     folder.mkdir(parents=True, exist_ok=True)
     files: dict[str, tuple] = {}
     _, chunks = iter_columns(bag_path)
@@ -144,7 +144,7 @@ def export_csv(bag_path: str | Path, folder: Path) -> list[str]:
 
 
 def _compare(args) -> int:
-    from .analysis import analyze_bag
+    from maglev_tools.analysis.pipeline import analyze_bag
     results = [analyze_bag(b, decode='fast') for b in args.bags]
     rows = [(label, unit, [_fmt(_get(r, path), scale) for r in results])
             for label, path, scale, unit in KEYS]

@@ -17,8 +17,7 @@ import importlib
 import sys
 
 from maglev_msgs_py.runtime import run
-
-from .graph import COMPOSABLE
+from maglev_tools.run.graph import COMPOSABLE
 
 
 def node_classes(names: list[str]) -> list[type]:

@@ -1,6 +1,6 @@
 """Drive a managed node through lifecycle transitions, as `ros2 lifecycle set` does.
 
-    python -m maglev_tools.lifecycle /maglev/hardware_driver configure activate
+    python -m maglev_tools.run.lifecycle /maglev/hardware_driver configure activate
 
 Each transition is asked for in order through the node's ``change_state`` service; the
 first one refused (or not answered within ``--timeout`` s) ends the command with exit
@@ -55,7 +55,7 @@ def change_states(node: str, transitions: list[str], timeout: float = 30.0) -> t
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog='python -m maglev_tools.lifecycle',
+    p = argparse.ArgumentParser(prog='python -m maglev_tools.run.lifecycle',
                                 description=__doc__.splitlines()[0])
     p.add_argument('node', help='the managed node, e.g. /maglev/hardware_driver')
     p.add_argument('transitions', nargs='+', choices=TRANSITIONS)

@@ -11,9 +11,8 @@ from maglev_msgs_py.stall import STALLS_FILE, read_stalls
 from maglev_msgs_py.stall import summarize as stall_summary
 from maglev_plant.appliedlog import APPLIED_FILE, applied_counts, read_applied
 from maglev_plant.rig import RigConfigError, load_rig, rig_from_dict
-
-from .bagread import BagData, BagError, bag_folder, iter_columns, read_bag
-from .metrics import Series
+from maglev_tools.analysis.metrics import Series
+from maglev_tools.bag.read import BagData, BagError, bag_folder, iter_columns, read_bag
 
 
 def rig_of(bag: BagData):
@@ -107,11 +106,11 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
     """Metrics and context of a bag (see docs/analysis.md for the schema), in two streaming
     passes: memory does not grow with the length of the run on the fast path (the
     recorder's MCAP files); ``decode='generic'`` reads the whole bag through rosbags."""
-    from .completeness import check_record
-    from .loopstalls import LoopStalls
-    from .metrics import Summary
-    from .quality import Faults, ObserverQuality, Timing
-    from .stream import Joiner
+    from maglev_tools.analysis.completeness import check_record
+    from maglev_tools.analysis.loopstalls import LoopStalls
+    from maglev_tools.analysis.metrics import Summary
+    from maglev_tools.analysis.quality import Faults, ObserverQuality, Timing
+    from maglev_tools.analysis.stream import Joiner
     path = bag_folder(path)
     if decode == 'generic':
         whole = read_bag(path, decode='generic', progress=progress)

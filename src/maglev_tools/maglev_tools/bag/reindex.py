@@ -17,8 +17,8 @@ from pathlib import Path
 import yaml
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from .bagread import STORE, BagError
-from .bagwrite import CONTEXT_FILE, write_message
+from maglev_tools.bag.read import STORE, BagError
+from maglev_tools.bag.write import CONTEXT_FILE, write_message
 
 
 @dataclass

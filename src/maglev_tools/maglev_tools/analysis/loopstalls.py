@@ -129,7 +129,7 @@ class LoopStalls:
         self._pending = {f: np.zeros(0) for f in _FIELDS}
 
     def feed_block(self, blk) -> None:
-        """One :class:`~maglev_tools.stream.Block` (stamp order, consecutive blocks)."""
+        """One :class:`~maglev_tools.analysis.stream.Block` (stamp order, consecutive blocks)."""
         st, mrx = blk.stamp_ns, blk.meas_rx
         if not len(st):
             return

@@ -1,4 +1,4 @@
-"""The fast path of :func:`~maglev_tools.bagread.read_bag` for the recorder's own MCAP
+"""The fast path of :func:`~maglev_tools.bag.read.read_bag` for the recorder's own MCAP
 files: chunk by chunk (:mod:`.mcapfast`), each rig topic decoded as one byte array
 (:mod:`.fastcdr`); messages off the topic's layout and the small topics (diagnostics,
 parameter events) go through rosbags' deserialiser. Tested field by field against the
@@ -10,11 +10,10 @@ from typing import Any
 import numpy as np
 
 from maglev_msgs_py import contract as c
-
-from .columns import Columns
-from .decode import _JOINT, _finite, assemble, decoder_for
-from .fastcdr import decode_rows, decode_wrench_rows
-from .mcapfast import ChannelMessages
+from maglev_tools.bag.columns import Columns
+from maglev_tools.bag.decode import _JOINT, _finite, assemble, decoder_for
+from maglev_tools.bag.fastcdr import decode_rows, decode_wrench_rows
+from maglev_tools.bag.mcapfast import ChannelMessages
 
 
 class _Topic:

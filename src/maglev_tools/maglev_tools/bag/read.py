@@ -16,8 +16,7 @@ import yaml
 from rosbags.highlevel import AnyReader
 
 from maglev_msgs_py import contract as c
-
-from .columns import STORE, BagError, Columns  # the reader's types, defined there
+from maglev_tools.bag.columns import STORE, BagError, Columns  # the reader's types, defined there
 
 __all__ = ['STORE', 'BagError', 'Columns', 'BagData', 'BagInfo', 'TopicInfo', 'bag_context',
            'bag_folder', 'bag_info', 'iter_columns', 'read_bag']
@@ -168,7 +167,7 @@ def _chunk_columns(path: Path, conns, out: BagData, progress: bool):
     if opened is None:
         return None
     chans, chunks = opened
-    from .direct import iter_chunk_columns
+    from maglev_tools.bag.direct import iter_chunk_columns
     bar = None
     if progress:
         from tqdm import tqdm
@@ -188,7 +187,7 @@ def _chunk_columns(path: Path, conns, out: BagData, progress: bool):
 
 def _direct(path: Path):
     """open_chunks() of the bag's single MCAP file in the recorder's layout, else None."""
-    from .mcapfast import open_chunks
+    from maglev_tools.bag.mcapfast import open_chunks
     info = yaml.safe_load((path / 'metadata.yaml').read_text()).get(
         'rosbag2_bagfile_information', {})
     files = info.get('relative_file_paths') or []
@@ -205,14 +204,14 @@ def read_bag(path: str | Path, decode: str = 'generic', progress: bool = False) 
         by_topic: dict[str, list] = {_topic_key(x.topic): [] for x in conns}
         if decode == 'fast' and _read_fast(path, conns, out, progress):
             return out
-        from .decode import assemble, decoder_for
+        from maglev_tools.bag.decode import assemble, decoder_for
         decoders = {conn.id: decoder_for(conn, _topic_key(conn.topic), decode) for conn in conns}
         it: Iterable = reader.messages(connections=conns)
         if progress:
             from tqdm import tqdm
             it = tqdm(it, total=sum(x.msgcount for x in conns), unit='msg', desc='reading bag',
                       leave=False)
-        from .decode import _JOINT, FastRows
+        from maglev_tools.bag.decode import _JOINT, FastRows
         if decode == 'fast':   # decoded in batches while streaming
             for key in by_topic:
                 if key in _JOINT:
@@ -230,7 +229,7 @@ def read_bag(path: str | Path, decode: str = 'generic', progress: bool = False) 
 def _read_fast(path: Path, conns, out: BagData, progress: bool) -> bool:
     """The direct chunk reader (:mod:`.direct`); False if the bag is not in the recorder's
     layout (the caller then streams it through rosbags)."""
-    from .direct import read_direct
+    from maglev_tools.bag.direct import read_direct
     chunks = _chunk_columns(path, conns, out, progress)
     if chunks is None:
         return False

@@ -52,7 +52,7 @@ def check_record(context: dict[str, str], counts: dict[str, int],
     counts : dict
         Messages per topic in the bag (full topic names).
     recorder : dict or None
-        The recorder's own count (:func:`maglev_tools.analysis.recorder_losses`), by
+        The recorder's own count (:func:`maglev_tools.analysis.pipeline.recorder_losses`), by
         topic short name; None if the bag has none.
     timing : dict
         ``metrics['timing']`` (simulator overruns).

@@ -15,8 +15,7 @@ def synthetic_bag(path: Path, minutes: float) -> int:
     from maglev_controller.gains import gains_of
     from maglev_plant.rig import load_rig
     from maglev_plant.scenario import load_scenario
-
-    from .offline import simulate
+    from maglev_tools.analysis.offline import simulate
     rig = load_rig()
     sc = load_scenario('step100', rig)
     res = simulate(rig, gains_of(design(rig, load_poles())), sc, duration=10.0)
@@ -33,9 +32,8 @@ def offline_bag(path: Path, rig, res, n: int, context: dict[str, str],
     import yaml
 
     from maglev_msgs_py import contract as c
-
-    from .bagread import STORE
-    from .bagwrite import BagWriter
+    from maglev_tools.bag.read import STORE
+    from maglev_tools.bag.write import BagWriter
     ctx = {'rig': yaml.safe_dump(rig.to_dict()), **context}
     T = STORE.types
     ser = STORE.serialize_cdr

@@ -8,8 +8,7 @@ from typing import Any
 import numpy as np
 
 from maglev_msgs_py import contract as c
-
-from .columns import STORE, Columns
+from maglev_tools.bag.columns import STORE, Columns
 
 _JOINT = {t.name: t for t in (c.MEASUREMENT, c.STATE, c.INNOVATION, c.COMMAND, c.TRUTH,
                               c.SENSOR_STATUS)}
@@ -46,7 +45,7 @@ def _decoder_for(conn, key: str, mode: str) -> Callable[[bytes, int], Any]:
     msgtype = conn.msgtype
     if key in _JOINT:
         if mode == 'fast':
-            from .fastcdr import joint_state_decoder
+            from maglev_tools.bag.fastcdr import joint_state_decoder
             return joint_state_decoder()
 
         def joint(raw, t):
@@ -64,7 +63,7 @@ def _decoder_for(conn, key: str, mode: str) -> Callable[[bytes, int], Any]:
     if key == c.CLOCK.name:
         return lambda raw, t: (t, _ns(des(raw, msgtype).clock), (), ())
     if key == c.COMMAND_HORIZON.name:     # the stamp only (header first: bytes 4-12)
-        from .bagwrite import header_stamp_ns
+        from maglev_tools.bag.write import header_stamp_ns
         return lambda raw, t: (t, header_stamp_ns(raw), (), ())
     if key == c.DIAGNOSTICS.name:
         def diag(raw, t):
@@ -77,7 +76,7 @@ def _decoder_for(conn, key: str, mode: str) -> Callable[[bytes, int], Any]:
 
 
 def assemble(key: str, rows: list, out) -> Any:
-    """Rows of one topic into :class:`~maglev_tools.columns.Columns` (or diagnostics)."""
+    """Rows of one topic into :class:`~maglev_tools.bag.columns.Columns` (or diagnostics)."""
     if not isinstance(rows, FastRows):
         rows = _undecodable(key, rows, out)
     if key == c.DIAGNOSTICS.name:
@@ -138,7 +137,7 @@ class FastRows:
             self.flush()
 
     def flush(self) -> None:
-        from .fastcdr import decode_many
+        from maglev_tools.bag.fastcdr import decode_many
         if not self.pending:
             return
         # the reference goes first: it fixes the layout and always matches itself;

@@ -45,9 +45,8 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from maglev_msgs_py.progress import read_progress
-
-from .bringup import FAIL_GRACE, STOP_TIMEOUT, ProgressWatch, finish_run
-from .graph import (
+from maglev_tools.run.env import RT_PRIORITY, can_realtime, node_env
+from maglev_tools.run.graph import (
     DRIVER_READY,
     EMULATOR,
     LIFECYCLE,
@@ -56,10 +55,10 @@ from .graph import (
     plant_waits_for_recorder,
     stop_order,
 )
-from .launch_plan import node_actions
-from .runargs import ARGUMENTS, from_launch
-from .runenv import RT_PRIORITY, can_realtime, node_env
-from .runplan import driver_bound, emulator_command, guarded_prepare, lifecycle_command
+from maglev_tools.run.launch_plan import node_actions
+from maglev_tools.run.options import ARGUMENTS, from_launch
+from maglev_tools.run.plan import driver_bound, emulator_command, guarded_prepare, lifecycle_command
+from maglev_tools.run.supervisor import FAIL_GRACE, STOP_TIMEOUT, ProgressWatch, finish_run
 
 
 class RunFailed(RuntimeError):
@@ -265,7 +264,7 @@ def _chrt() -> bool:
 
 
 def generate_launch_description() -> LaunchDescription:
-    """One launch argument per run option (maglev_tools.runargs), then the run."""
+    """One launch argument per run option (maglev_tools.run.options), then the run."""
     return LaunchDescription(
         [DeclareLaunchArgument(a.name, default_value=a.launch_default, description=a.help,
                                **({'choices': list(a.choices)} if a.choices else {}))

@@ -303,7 +303,7 @@ def format_summary(m: dict[str, Any]) -> str:
                 if v['zero_power_after_s'] is not None else ''),
              f'  offset as predicted {yes[v["offset_ok"]]}  (tolerance 2 %)']
     if m.get('record') is not None:
-        from .completeness import format_record
+        from maglev_tools.analysis.completeness import format_record
         lines.append(format_record(m['record']))
     for g in m['segments']:
         lines.append(f'  segment {g["start_s"]:.3f}-{g["end_s"]:.3f} s: '
@@ -354,7 +354,7 @@ def format_summary(m: dict[str, Any]) -> str:
                      f'{st["worst_ms"]:.1f} ms; {st["in_wait"]} found the spin thread waiting '
                      f'to be woken (the machine), elsewhere: {where}')
     if m.get('loop_stalls') is not None:
-        from .loopstalls import format_applied, format_line
+        from maglev_tools.analysis.loopstalls import format_applied, format_line
         lines.append(format_line(m['loop_stalls']))
         if (line := format_applied(m['loop_stalls'])) is not None:
             lines.append(line)

@@ -1,4 +1,4 @@
-"""Who is already on a run's topics? (`python -m maglev_tools.occupied NAMESPACE`), and
+"""Who is already on a run's topics? (`python -m maglev_tools.run.occupied NAMESPACE`), and
 the one-run-per-domain lock.
 
 `maglev run` asks this before it starts anything, in a child process with the nodes' own
@@ -100,8 +100,8 @@ def claim_graph(domain: int, namespace: str):
 
 def start_occupancy_check(env: dict[str, str], namespace: str) -> subprocess.Popen:
     """Ask the DDS graph the nodes will join who is on our topics already
-    (:mod:`maglev_tools.occupied`), in the background while the run is prepared."""
-    return subprocess.Popen([sys.executable, '-m', 'maglev_tools.occupied', namespace],
+    (:mod:`maglev_tools.run.occupied`), in the background while the run is prepared."""
+    return subprocess.Popen([sys.executable, '-m', 'maglev_tools.run.occupied', namespace],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -115,10 +115,10 @@ def occupancy(check: subprocess.Popen) -> tuple[int, list[str]]:
         check.kill()
         check.wait()
         raise OccupiedError('the check of the ROS graph for other nodes on our topics '
-                       '(maglev_tools.occupied) did not answer within 60 s') from None
+                       '(maglev_tools.run.occupied) did not answer within 60 s') from None
     except (ValueError, KeyError, TypeError):
         raise OccupiedError(f'the check of the ROS graph for other nodes on our topics '
-                       f'(maglev_tools.occupied) failed: {err.strip()[-500:]}') from None
+                       f'(maglev_tools.run.occupied) failed: {err.strip()[-500:]}') from None
 
 
 def refuse_occupied(domain: int, found: list[str], namespace: str) -> None:

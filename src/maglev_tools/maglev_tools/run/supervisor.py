@@ -16,9 +16,9 @@ from pathlib import Path
 import yaml
 
 from maglev_msgs_py.progress import read_progress
-
-from .completeness import EXIT_INCOMPLETE
-from .graph import (
+from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
+from maglev_tools.run.env import RT_PRIORITY, can_realtime, child_env, fifo_preexec, realtime_env
+from maglev_tools.run.graph import (
     DRIVER_READY,
     EMULATOR,
     LIFECYCLE,
@@ -28,9 +28,8 @@ from .graph import (
     plant_waits_for_recorder,
     stop_order,
 )
-from .runargs import add_arguments, choose
-from .runenv import RT_PRIORITY, can_realtime, child_env, fifo_preexec, realtime_env
-from .runplan import (
+from maglev_tools.run.options import add_arguments, choose
+from maglev_tools.run.plan import (
     RunError,
     RunPlan,
     driver_bound,
@@ -252,9 +251,9 @@ def finish_run(plan: RunPlan, codes: dict[str, int | None], logs: dict[str, Path
     _recover(bag)
     complete = False
     if (bag / 'metadata.yaml').exists():
-        from .analysis import analyze_bag
-        from .metrics import format_summary
-        from .plots import figure4
+        from maglev_tools.analysis.metrics import format_summary
+        from maglev_tools.analysis.pipeline import analyze_bag
+        from maglev_tools.analysis.plots import figure4
         try:
             res = analyze_bag(bag, decode='fast')
             complete = res['metrics']['record']['complete']
@@ -312,7 +311,7 @@ def describe_exit(code: int) -> str:
 
 def _recover(bag: Path) -> None:
     """A bag left without metadata (recorder killed): rebuild it from what was flushed."""
-    from .reindex import needs_reindex, reindex
+    from maglev_tools.bag.reindex import needs_reindex, reindex
     if not needs_reindex(bag):
         return
     print('the recorder did not finalize the bag: recovering what it flushed',

@@ -9,8 +9,8 @@ from __future__ import annotations
 import json
 from datetime import UTC, datetime
 
-from .bagread import BagError, BagInfo, bag_info
-from .reindex import reindex
+from maglev_tools.bag.read import BagError, BagInfo, bag_info
+from maglev_tools.bag.reindex import reindex
 
 _CONTEXT = ('rig_name', 'rig_digest', 'scenario_name', 'mode', 'plant', 'rate_hz',
             'duration_s', 'seed')          # the short run-context keys, in this order

@@ -27,8 +27,7 @@ from maglev_msgs_py.parent import die_with_parent
 from maglev_msgs_py.pinning import UNVERIFIED, Pins
 from maglev_msgs_py.runtime import localhost_default, print_help, subscribe
 from maglev_msgs_py.spinloop import leave_realtime, spin
-
-from .bagwrite import FOREIGN_SUFFIX, BagWriter
+from maglev_tools.bag.write import FOREIGN_SUFFIX, BagWriter
 
 
 def msg_class(msgtype: str):

@@ -11,9 +11,8 @@ from maglev_controller.gains import gains_of, load_gains
 from maglev_plant.model import PlantModel
 from maglev_plant.rig import load_rig
 from maglev_plant.scenario import load_scenario
-
-from .metrics import Series, format_summary, summarize
-from .offline import SimResult, simulate
+from maglev_tools.analysis.metrics import Series, format_summary, summarize
+from maglev_tools.analysis.offline import SimResult, simulate
 
 
 def series_of(res: SimResult, rig=None) -> Series:

@@ -1,13 +1,13 @@
 """What `ros2 launch maglev_tools rig.launch.py` starts, without launch: one launch_ros
-``Node`` action's arguments per process of the graph description (maglev_tools.graph),
+``Node`` action's arguments per process of the graph description (maglev_tools.run.graph),
 with the environment `maglev run` gives the same process (runenv.py)."""
 from __future__ import annotations
 
 from typing import Any
 
-from .bringup import STOP_TIMEOUT
-from .runenv import can_realtime, node_env, realtime_env
-from .runplan import RunPlan
+from maglev_tools.run.env import can_realtime, node_env, realtime_env
+from maglev_tools.run.plan import RunPlan
+from maglev_tools.run.supervisor import STOP_TIMEOUT
 
 
 def node_actions(plan: RunPlan, network: bool = False, priority: bool = True,

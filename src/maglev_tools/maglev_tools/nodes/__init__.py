@@ -1,0 +1,1 @@
+"""The tools' own rclpy nodes: the recorder and the load injector."""
