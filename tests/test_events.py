@@ -7,7 +7,7 @@ import select
 
 import pytest
 import rclpy
-from rosgraph import fresh_env
+from rigprocs import fresh_env
 from std_msgs.msg import String
 
 from maglev_msgs_py.events import MessageEvents

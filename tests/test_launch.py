@@ -122,7 +122,7 @@ def test_one_run_per_domain_and_namespace(monkeypatch, tmp_path):
 def test_the_domain_is_the_one_rcl_reads(tmp_path):
     """ROS_DOMAIN_ID is read by rcl as C's strtoul(base 0): the run's lock is keyed by
     that number, asked of rcl with the nodes' own environment."""
-    from rosgraph import fresh_env
+    from rigprocs import fresh_env
 
     from maglev_tools.run.occupied import occupancy, start_occupancy_check
     env = fresh_env()

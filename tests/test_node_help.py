@@ -5,7 +5,7 @@ from __future__ import annotations
 import subprocess
 
 import pytest
-from rosgraph import fresh_env
+from rigprocs import fresh_env
 
 from maglev_tools.run.plan import find_executable
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from rosgraph import fresh_env, maglev, wait_for
+from rigprocs import fresh_env, maglev, wait_for
 
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 from maglev_tools.bag.read import read_bag

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from rosgraph import fresh_env, maglev
+from rigprocs import fresh_env, maglev
 
 from maglev_tools.analysis.pipeline import analyze_bag
 from maglev_tools.bag.read import read_bag

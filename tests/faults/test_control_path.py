@@ -12,7 +12,7 @@ import sys
 import numpy as np
 import pytest
 import yaml
-from rosgraph import fresh_env, wait_for
+from rigprocs import fresh_env, wait_for
 
 from maglev_msgs_py import contract as c
 from maglev_tools.bag.read import read_bag

@@ -11,7 +11,7 @@ import struct
 from collections import Counter
 
 import pytest
-from rosgraph import fresh_env, start_driver, stop, udp_socket_state, wait_for
+from rigprocs import fresh_env, start_driver, stop, udp_socket_state, wait_for
 
 from maglev_plant.protocol import (
     MeasurementFrame,

@@ -3,7 +3,7 @@ nodes did is in the bag."""
 from __future__ import annotations
 
 import numpy as np
-from rosgraph import fresh_env, maglev
+from rigprocs import fresh_env, maglev
 
 from maglev_msgs_py import contract as c
 from maglev_tools.bag.read import read_bag

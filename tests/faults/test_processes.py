@@ -9,7 +9,7 @@ import sys
 
 import pytest
 import yaml
-from rosgraph import fresh_env, maglev, start, stop, wait_for
+from rigprocs import fresh_env, maglev, start, stop, wait_for
 
 from maglev_tools.run.plan import find_executable
 

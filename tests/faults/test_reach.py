@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 import yaml
-from rosgraph import fresh_env, start, wait_for
+from rigprocs import fresh_env, start, wait_for
 
 from maglev_plant.scenario import LoadLimiter
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE

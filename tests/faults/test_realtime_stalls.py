@@ -15,7 +15,7 @@ import time
 import numpy as np
 import pytest
 import yaml
-from rosgraph import fresh_env, wait_for
+from rigprocs import fresh_env, wait_for
 
 from maglev_msgs_py import contract as c
 from maglev_plant.appliedlog import APPLIED_FILE, applied_counts, read_applied

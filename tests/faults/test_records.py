@@ -12,8 +12,8 @@ import time
 import numpy as np
 import pytest
 import yaml
+from rigprocs import fresh_env, maglev, wait_for
 from rosbags.highlevel import AnyReader
-from rosgraph import fresh_env, maglev, wait_for
 
 from maglev_msgs_py import contract as c
 from maglev_tools.analysis.pipeline import analyze_bag

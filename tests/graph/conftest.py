@@ -1,6 +1,6 @@
 """Fixtures for the node-graph tests: shared lockstep runs through `maglev run`."""
 import pytest
-from rosgraph import fresh_env, maglev
+from rigprocs import fresh_env, maglev
 
 
 def _lockstep(tmp_path_factory, name: str):

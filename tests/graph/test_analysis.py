@@ -1,4 +1,4 @@
-"""Issue 5: offline analysis of bags made by the project (no ROS imported by the analysis)."""
+"""Offline analysis of bags made by the project (no ROS imported by the analysis)."""
 import json
 import shutil
 import subprocess

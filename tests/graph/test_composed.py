@@ -2,7 +2,7 @@
 same nodes, names, parameters and topics, so the bag is the same as with separate
 processes."""
 import yaml
-from rosgraph import fresh_env, maglev
+from rigprocs import fresh_env, maglev
 
 from maglev_tools.bag.read import read_bag
 

@@ -1,4 +1,4 @@
-"""Issue 3: the four nodes as separate processes, lockstep, zero power, determinism."""
+"""The four nodes as separate processes, lockstep, zero power, determinism."""
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader

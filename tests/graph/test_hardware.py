@@ -1,9 +1,9 @@
-"""Issue 6: the hardware driver against the board emulator over UDP on 127.0.0.1."""
+"""The hardware driver against the board emulator over UDP on 127.0.0.1."""
 import os
 import socket
 
 import pytest
-from rosgraph import fresh_env, maglev, start_driver, stop, wait_for
+from rigprocs import fresh_env, maglev, start_driver, stop, wait_for
 
 from maglev_plant.protocol import MeasurementFrame, encode_measurement
 from maglev_tools.analysis.pipeline import analyze_bag

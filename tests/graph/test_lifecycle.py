@@ -7,7 +7,7 @@ import socket
 import subprocess
 import sys
 
-from rosgraph import free_udp_port, fresh_env, start, stop, udp_socket_state, wait_for
+from rigprocs import free_udp_port, fresh_env, start, stop, udp_socket_state, wait_for
 
 from maglev_plant.protocol import MeasurementFrame, decode_command, encode_measurement
 from maglev_tools.run.plan import find_executable

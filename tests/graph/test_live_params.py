@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 import yaml
-from rosgraph import fresh_env, maglev, wait_for
+from rigprocs import fresh_env, maglev, wait_for
 
 from maglev_tools.bag.read import read_bag
 

@@ -1,4 +1,4 @@
-"""Issue 3: executables where `ros2 run` looks, parameters, clean shutdown, realtime."""
+"""Executables where `ros2 run` looks, parameters, clean shutdown, realtime."""
 import signal
 import time
 
@@ -6,7 +6,7 @@ import pytest
 import rclpy
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rosgraph import fresh_env, maglev, ran_through, start, stop, wait_for
+from rigprocs import fresh_env, maglev, ran_through, start, stop, wait_for
 
 from maglev_tools.analysis.pipeline import analyze_bag
 from maglev_tools.run.plan import find_executable

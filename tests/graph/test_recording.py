@@ -1,4 +1,4 @@
-"""Issue 4: every run recorded; counts, readers, metadata, SIGINT, failing nodes."""
+"""Every run recorded; counts, readers, metadata, SIGINT, failing nodes."""
 import json
 import signal
 import subprocess
@@ -7,8 +7,8 @@ from pathlib import Path
 
 import yaml
 from mcap.reader import make_reader
+from rigprocs import fresh_env, maglev, wait_for
 from rosbags.highlevel import AnyReader
-from rosgraph import fresh_env, maglev, wait_for
 
 from maglev_tools.bag.read import STORE
 

@@ -14,7 +14,7 @@ import sys
 
 import pytest
 import yaml
-from rosgraph import fresh_env, wait_for
+from rigprocs import fresh_env, wait_for
 
 ROS2 = shutil.which('ros2')
 LAUNCH_ERR = ('no `ros2` on PATH: the real ROS 2 CLI is not installed here '
@@ -103,7 +103,7 @@ def _ros2(*args: str, env) -> subprocess.CompletedProcess:
 
 
 def test_ros2_lifecycle_drives_the_hardware_driver(tmp_path):
-    from rosgraph import start_driver, stop
+    from rigprocs import start_driver, stop
     env = fresh_env()
     proc, _, _ = start_driver(tmp_path / 'driver.log', env)       # configured: inactive
     try:
@@ -124,7 +124,7 @@ def test_ros2_lifecycle_drives_the_hardware_driver(tmp_path):
 
 
 def test_ros2_param_set_a_live_and_a_read_only_parameter(tmp_path):
-    from rosgraph import start, stop
+    from rigprocs import start, stop
 
     from maglev_tools.run.plan import find_executable
     env = fresh_env()

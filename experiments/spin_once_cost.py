@@ -1,7 +1,7 @@
 """Side experiment of docs/benchmarks.md (fourth session): the cost of one
 `SingleThreadedExecutor.spin_once(timeout_sec=0)` with nothing ready, for a node like ours
 (use_sim_time, ten parameters, one timer). Usage (in `source env.sh`):
-python docs/experiments/spin_once_cost.py"""
+python experiments/spin_once_cost.py"""
 import time
 
 import rclpy
@@ -16,7 +16,7 @@ n.create_timer(0.05, lambda: None)
 ex = rclpy.executors.SingleThreadedExecutor()
 ex.add_node(n)
 ts = []
-for k in range(2000):
+for _ in range(2000):
     t = time.perf_counter()
     ex.spin_once(timeout_sec=0)
     ts.append(time.perf_counter() - t)

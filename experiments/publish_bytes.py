@@ -1,6 +1,6 @@
 """Side experiment of docs/benchmarks.md (fourth session): building a JointState message and
 publishing it, against publishing the same message as prebuilt CDR bytes. Usage (in
-`source env.sh`): python docs/experiments/publish_bytes.py pub N   (N reader processes)."""
+`source env.sh`): python experiments/publish_bytes.py pub N   (N reader processes)."""
 import os
 import subprocess
 import sys
@@ -20,7 +20,7 @@ role = sys.argv[1]
 qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                  history=HistoryPolicy.KEEP_LAST)
 rclpy.init()
-n = Node('x%d' % os.getpid())
+n = Node(f'x{os.getpid()}')
 if role == 'sub':
     s = n.create_subscription(JointState, '/t', lambda m: None, qos, raw=True)
     end = time.time() + float(sys.argv[2])
