@@ -36,7 +36,7 @@ def test_the_horizon_rides_through_a_100_ms_stall(tmp_path):
     v = _plant_final(bag)
     assert v['watchdog'] == 'ok' and v['touchdowns'] == '0'
     assert v['commands_on_horizon'] == '100' and v['horizon_longest_run'] == '100'
-    m = analyze_bag(bag)['metrics']
+    m = analyze_bag(bag).metrics
     assert m['verdict']['levitated']
     assert m['timing']['commands']['on_horizon'] == 100
     assert m['timing']['horizon_longest_run'] == 100

@@ -41,7 +41,7 @@ def _analyze(path):
 def test_a_complete_bag_gets_its_yes_and_exit_0(tmp_path, offline):
     rig, res = offline
     offline_bag(tmp_path / 'bag', rig, res, int(SECONDS * 1000), CONTEXT)
-    m = analyze_bag(tmp_path / 'bag')['metrics']
+    m = analyze_bag(tmp_path / 'bag').metrics
     assert m['record'] == {'complete': True, 'problems': []}
     assert m['verdict']['complete'] and m['verdict']['levitated'] and m['verdict']['zero_power']
     out = _analyze(tmp_path / 'bag')
@@ -71,7 +71,7 @@ def _no_truth(topic, k):
 def test_an_incomplete_bag_never_gets_yes(tmp_path, offline, drop, n, kinds, counts):
     rig, res = offline
     offline_bag(tmp_path / 'bag', rig, res, n, CONTEXT, drop=drop)
-    m = analyze_bag(tmp_path / 'bag')['metrics']
+    m = analyze_bag(tmp_path / 'bag').metrics
     rec = m['record']
     assert not rec['complete'] and not m['verdict']['complete']
     assert {p['kind'] for p in rec['problems']} == kinds, rec
@@ -156,7 +156,7 @@ def test_the_analysis_survives_any_recorded_message(tmp_path, offline):
     assert out.returncode == EXIT_INCOMPLETE, out.stderr
     assert 'Traceback' not in out.stderr
     assert 'stamped outside the run left out' in out.stdout
-    m = analyze_bag(tmp_path / 'bag')['metrics']
+    m = analyze_bag(tmp_path / 'bag').metrics
     assert m['samples'] == int(SECONDS * 1000)
     assert abs(m['segments'][-1]['y_steady'] - m['segments'][-1]['predicted_y_m']) < 2e-5
     assert {p['kind'] for p in m['record']['problems']} == {'several_writers'}, m['record']

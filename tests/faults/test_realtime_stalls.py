@@ -96,7 +96,7 @@ def test_a_100_ms_stop_of_the_observer_or_controller_is_ridden_through(tmp_path,
     skipped = int(_final(out / 'bag', node)['skipped_stale'])
     assert skipped >= (min(unanswered, c.LOOP_BACKLOG) - 5 if node == 'observer' else 0)
     # the analysis finds the stop in the bag's send times and puts it on the stopped node
-    stalls = analyze_bag(out / 'bag')['metrics']['loop_stalls']
+    stalls = analyze_bag(out / 'bag').metrics['loop_stalls']
     assert stalls['times'] == 'send'
     # a loop episode of the stopped node from 3 s on (the stop). On a busy machine part
     # of the stop can hide in samples another process skipped, so its length there is at

@@ -116,7 +116,7 @@ def test_a_recorder_that_stood_still_for_half_a_second_loses_nothing(tmp_path):
         assert len(k) == 8000 and k[0] == 0 and k[-1] == 7999, (topic.name, len(k))
     clock = data.columns[c.CLOCK.name]
     assert len(np.unique(clock.stamp_ns)) == 8000
-    rec = analyze_bag(out / 'bag')['metrics']['timing']['recorder']   # its own count says so
+    rec = analyze_bag(out / 'bag').metrics['timing']['recorder']   # its own count says so
     assert rec['lost']['measurement'] == 0 and rec['lost']['clock'] == 0, rec
     assert all(v == 0 for v in rec['lost'].values()), rec
     assert 'nothing lost' in stdout

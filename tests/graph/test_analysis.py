@@ -36,11 +36,11 @@ def test_bag_metrics_match_the_offline_simulation(lockstep_run):
     same seed gives the same measurements, so the metrics agree (up to float noise)."""
     out = lockstep_run[0]
     bag_res = analyze_bag(out / 'bag')
-    rig = rig_of(bag_res['_bag'])
+    rig = rig_of(bag_res.data)
     gains = load_gains(out / 'gains.yaml', rig)
     sim = simulate(rig, gains, load_scenario(out / 'scenario.yaml', rig), seed=1, duration=5.0)
     offline = summarize(series_of(sim, rig), rig)
-    online = bag_res['metrics']
+    online = bag_res.metrics
     for key, value in offline['verdict'].items():
         assert online['verdict'][key] == pytest.approx(value, abs=1e-9), key
     for a, b in zip(online['segments'], offline['segments']):
@@ -49,7 +49,7 @@ def test_bag_metrics_match_the_offline_simulation(lockstep_run):
     for k in ('a', 'b'):
         assert online['axes'][k]['rms_command_v'] == pytest.approx(
             offline['axes'][k]['rms_command_v'], rel=1e-6)
-    assert_allclose(bag_res['_series'].y_a, sim.meas[:, 0], rtol=0, atol=1e-12)
+    assert_allclose(bag_res.series.y_a, sim.meas[:, 0], rtol=0, atol=1e-12)
 
 
 def test_fast_decoder_equals_generic_on_every_field(lockstep_run):
@@ -163,12 +163,12 @@ def test_foreign_bag_is_analysed_as_far_as_it_goes(tmp_path, lockstep_run):
         for c, t, raw in r.messages(connections=[x for x in r.connections if x.id in conns]):
             w.write(conns[c.id], t, raw)
     res = analyze_bag(bag)
-    text = ' | '.join(res['warnings'])
+    text = ' | '.join(res.warnings)
     assert 'no rig in the bag metadata' in text
     assert '/camera/info' in text and 'not part of the rig contract' in text
     assert 'no load messages' in text
-    assert res['metrics']['samples'] == len(src.columns['measurement'].stamp_ns)
-    assert res['metrics']['verdict']['levitated']
+    assert res.metrics['samples'] == len(src.columns['measurement'].stamp_ns)
+    assert res.metrics['verdict']['levitated']
 
 
 def test_fast_decoding_in_small_batches_equals_generic(lockstep_run, monkeypatch):
@@ -229,8 +229,8 @@ def test_streaming_analysis_equals_the_whole_bag_at_once(lockstep_run):
     whole = analyze_bag(bag, decode='generic')
     from maglev_tools.bag.mcapfast import open_chunks
     assert sum(1 for _ in open_chunks(next(bag.glob('*.mcap')))[1]) > 3   # really chunked
-    _close(streamed['metrics'], whole['metrics'])
-    assert_allclose(streamed['_series'].u, whole['_series'].u, rtol=0, atol=0)
+    _close(streamed.metrics, whole.metrics)
+    assert_allclose(streamed.series.u, whole.series.u, rtol=0, atol=0)
 
 
 @pytest.mark.parametrize('n', [10, 19_999, 1_000_001])

@@ -15,7 +15,7 @@ DATA_TOPICS = ['/maglev/measurement', '/maglev/state', '/maglev/innovation',
 def test_levitates_and_reaches_zero_power_at_the_predicted_offset(lockstep_run, rig):
     out, _ = lockstep_run
     res = analyze_bag(out / 'bag')
-    m = res['metrics']
+    m = res.metrics
     assert m['verdict']['levitated']
     seg = [s for s in m['segments'] if s['force_y_n'] == pytest.approx(100.0)][0]
     i0 = rig.electromagnets.bias_current
@@ -65,7 +65,7 @@ def test_command_stamps_answer_measurements(lockstep_run):
 
 
 def test_the_plant_measures_its_sensor_to_command_latency(lockstep_run):
-    tm = analyze_bag(lockstep_run[0] / 'bag')['metrics']['timing']
+    tm = analyze_bag(lockstep_run[0] / 'bag').metrics['timing']
     lat = tm['sensor_to_command_latency_at_plant_s']
     assert lat['n'] == 5000                        # every sample answered, counted once
     assert 0 < lat['p50'] <= lat['p99'] <= lat['max'] < 2.0

@@ -62,7 +62,7 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
                  timeout=180)
     assert res.returncode == 0, res.stderr
     hw = analyze_bag(out / 'bag')
-    counts = {k.rsplit('/', 1)[-1]: v for k, v in hw['counts'].items()}
+    counts = {k.rsplit('/', 1)[-1]: v for k, v in hw.counts.items()}
     # the driver drains its publishers at the end; the recorder, below the loop's priority,
     # lags on this CPU-bound path, and the writers re-send what it missed from their 5 s
     # history (contract.SAMPLE_HISTORY; with 1 s it once lost 1414 of 6000)
@@ -71,10 +71,10 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
     # (skipped_stale, counted): on this busy 2-core machine up to a third of the samples
     assert counts['command'] > 0.6 * counts['measurement']
     assert counts['load'] > 0 and counts['truth'] == 0          # hardware: no truth
-    drv = [d for d in hw['_bag'].diagnostics if d['name'] == 'maglev/hardware_driver']
+    drv = [d for d in hw.data.diagnostics if d['name'] == 'maglev/hardware_driver']
     # the driver's own count: one command frame per answer of the controller
     assert drv and int(drv[-1]['values']['commands_sent']) > 0.6 * counts['measurement']
-    lat = hw['metrics']['timing']['sensor_to_command_latency_at_plant_s']   # the driver's
+    lat = hw.metrics['timing']['sensor_to_command_latency_at_plant_s']   # the driver's
     assert lat['n'] > 0.6 * counts['measurement'] and 0 < lat['p50'] <= lat['p99'] <= lat['max']
     log = (out / 'logs' / 'board_emulator.log').read_text()
     m = re.search(r'safe state: True, tripped at (\d+), last command answered (\d+), hold (\d+)',
@@ -90,11 +90,11 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
         # which is the behaviour asserted above; there is no levitation to compare
         print(f'board hold tripped mid-run at sample {tripped}: fail-safe, not levitation')
         return
-    v = hw['metrics']['verdict']
+    v = hw.metrics['verdict']
     assert v['levitated'] and v['zero_power'] and v['offset_ok'], res.stdout
     sim = analyze_bag(lockstep_run[0] / 'bag')
-    seg_hw = [g for g in hw['metrics']['segments'] if g['force_y_n'] > 99][0]
-    seg_sim = [g for g in sim['metrics']['segments'] if g['force_y_n'] > 99][0]
+    seg_hw = [g for g in hw.metrics['segments'] if g['force_y_n'] > 99][0]
+    seg_sim = [g for g in sim.metrics['segments'] if g['force_y_n'] > 99][0]
     assert seg_hw['start_s'] == pytest.approx(0.5, abs=0.002)   # enabled before the load
     assert seg_hw['y_steady'] == pytest.approx(seg_sim['y_steady'], rel=0.03)
     # yaw: the steady window may still hold some of the transient; over 6 s hardware runs

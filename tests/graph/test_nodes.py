@@ -93,8 +93,8 @@ def test_realtime_short_run_levitates_and_reports_late_commands(tmp_path):
                  env=fresh_env())
     assert ran_through(res.returncode, res.stdout), res.stdout + res.stderr
     r = analyze_bag(out / 'bag')
-    assert r['metrics']['verdict']['levitated']
-    final = [d for d in r['_bag'].diagnostics if d['name'] == 'maglev/plant_sim'
+    assert r.metrics['verdict']['levitated']
+    final = [d for d in r.data.diagnostics if d['name'] == 'maglev/plant_sim'
              and d['values'].get('final') == 'True'][-1]['values']
     on_time, late = int(final['commands_on_time']), int(final['commands_late'])
     warmup = 200                             # paced by the graph, not counted

@@ -62,13 +62,13 @@ def test_the_analysis_of_a_run_folder_reports_its_stalls(tmp_path, lockstep_run)
     from maglev_tools.analysis.pipeline import analyze_bag
     run = tmp_path / 'run'
     shutil.copytree(lockstep_run[0] / 'bag', run / 'bag')
-    assert 'stalls' not in analyze_bag(run / 'bag')['metrics']      # none recorded: no line
+    assert 'stalls' not in analyze_bag(run / 'bag').metrics      # none recorded: no line
     recs = [{'stall': 1, 'late_ms': 12.5, 'spin_thread_in': '_lean_loop (runtime.py:9)',
              'spin_thread_code': 'ws.wait(wait_ns)', 'threads': {}},
             {'stall': 2, 'late_ms': 4.0, 'spin_thread_in': 'decode (convert.py:3)',
              'spin_thread_code': 'x = y', 'threads': {}}]
     (run / 'stalls.jsonl').write_text(''.join(json.dumps(r) + '\n' for r in recs))
-    m = analyze_bag(run / 'bag')['metrics']
+    m = analyze_bag(run / 'bag').metrics
     assert m['stalls'] == {'count': 2, 'worst_ms': 12.5, 'in_wait': 1,
                            'elsewhere': {'decode (convert.py:3)': 1}}
     text = format_summary(m)

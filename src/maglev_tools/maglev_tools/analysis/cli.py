@@ -39,12 +39,8 @@ def _fmt(v, scale) -> str:
 
 
 def _last_segment(res):
-    segs = [s for s in res['metrics']['segments'] if s['force_y_n'] or s['torque_z_nm']]
+    segs = [s for s in res.metrics['segments'] if s['force_y_n'] or s['torque_z_nm']]
     return segs[-1] if segs else None
-
-
-def public(res: dict) -> dict:
-    return {k: v for k, v in res.items() if not k.startswith('_')}
 
 
 def check_outputs(plot: str | None, csv_dir: str | None) -> None:
@@ -77,25 +73,26 @@ def _analyze(args) -> int:
     from maglev_tools.analysis.pipeline import analyze_bag
     check_outputs(args.plot, args.csv)
     res = analyze_bag(args.bag, decode='fast', progress=not args.json)
+    out = res.report()
     if args.plot:
         from maglev_tools.analysis.plots import figure4
-        res['plot'] = str(figure4(res, args.plot))
+        out['plot'] = str(figure4(res, args.plot))
     if args.csv:
-        res['csv'] = export_csv(args.bag, Path(args.csv))
-    status = 0 if res['metrics']['record']['complete'] else EXIT_INCOMPLETE
+        out['csv'] = export_csv(args.bag, Path(args.csv))
+    status = 0 if res.metrics['record']['complete'] else EXIT_INCOMPLETE
     if args.json:
-        print(json.dumps(public(res), indent=2))
+        print(json.dumps(out, indent=2))
         return status
-    ctx = res['context']
-    print(f'bag {res["bag"]}: rig {ctx.get("rig_name", "?")}, scenario '
+    ctx = res.context
+    print(f'bag {res.bag}: rig {ctx.get("rig_name", "?")}, scenario '
           f'{ctx.get("scenario_name", "?")}, {ctx.get("mode", "?")} at '
           f'{ctx.get("rate_hz", "?")} Hz')
-    print(format_summary(res['metrics']))
-    obs = res['metrics'].get('observer')
+    print(format_summary(res.metrics))
+    obs = res.metrics.get('observer')
     if obs:
         print(f'  observer error rms: y_a {obs["rms"]["y_a"] * 1e6:.2f} um, vy_a '
               f'{obs["rms"]["vy_a"] * 1e3:.3f} mm/s ({obs["samples"]} samples)')
-    tm = res['metrics'].get('timing') or {}
+    tm = res.metrics.get('timing') or {}
     if tm.get('sensor_to_command_latency_s'):
         lat = tm['sensor_to_command_latency_s']
         print(f'  sensor-to-command latency at the recorder: p50 {lat["p50"] * 1e3:.2f} ms, '
@@ -106,12 +103,12 @@ def _analyze(args) -> int:
               f'p99 {lat["p99"] * 1e3:.2f} ms, max {lat["max"] * 1e3:.2f} ms')
     if tm.get('commands'):
         print(f'  commands: {tm["commands"]}, lost per topic: {tm["lost_messages"]}')
-    for w in res['warnings']:
+    for w in res.warnings:
         print(f'warning: {w}')
-    if res.get('plot'):
-        print(f'plot: {res["plot"]}')
-    if res.get('csv'):
-        print(f'csv: {", ".join(res["csv"])}')
+    if out.get('plot'):
+        print(f'plot: {out["plot"]}')
+    if out.get('csv'):
+        print(f'csv: {", ".join(out["csv"])}')
     return status
 
 
@@ -146,7 +143,7 @@ def export_csv(bag_path: str | Path, folder: Path) -> list[str]:
 def _compare(args) -> int:
     from maglev_tools.analysis.pipeline import analyze_bag
     results = [analyze_bag(b, decode='fast') for b in args.bags]
-    rows = [(label, unit, [_fmt(_get(r, path), scale) for r in results])
+    rows = [(label, unit, [_fmt(_get(r.report(), path), scale) for r in results])
             for label, path, scale, unit in KEYS]
     segs = [_last_segment(r) for r in results]
     rows.append(('steady y', 'mm', [f'{s["y_steady"] * 1e3:.4f}' if s else '-' for s in segs]))

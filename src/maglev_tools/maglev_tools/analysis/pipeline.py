@@ -1,6 +1,7 @@
 """Offline analysis of a rig bag (no ROS): align the topics, compute the metrics."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -10,7 +11,7 @@ from maglev_msgs_py import contract as c
 from maglev_msgs_py.stall import STALLS_FILE, read_stalls
 from maglev_msgs_py.stall import summarize as stall_summary
 from maglev_plant.appliedlog import APPLIED_FILE, applied_counts, read_applied
-from maglev_plant.rig import RigConfigError, load_rig, rig_from_dict
+from maglev_plant.rig import Rig, RigConfigError, load_rig, rig_from_dict
 from maglev_tools.analysis.metrics import Series
 from maglev_tools.bag.read import BagData, BagError, bag_folder, iter_columns, read_bag
 
@@ -101,8 +102,29 @@ def _envelope(s: Series, n: int, D: int) -> Series:
     return Series(tt, env(s.y_a), env(s.y_b), env(s.di_a), env(s.di_b), env(s.u), load, None)
 
 
+@dataclass
+class Analysis:
+    """What :func:`analyze_bag` found: the report (JSON-able, :meth:`report`; its schema
+    is docs/analysis.md) and the data behind it, for the plots."""
+
+    bag: str                          # the bag's folder
+    context: dict[str, str]           # rig, scenario, mode, rate, seed, plant, version
+    counts: dict[str, int]            # messages per topic
+    metrics: dict[str, Any]
+    warnings: list[str]
+    data: BagData                     # what was read: diagnostics, context, counts
+    series: Series                    # the plot's time series (decimated)
+    plot_extras: dict[str, np.ndarray]   # estimate error and latency, if recorded
+    rig: Rig
+
+    def report(self) -> dict[str, Any]:
+        """The JSON-able part: bag, context, counts, metrics, warnings."""
+        return {'bag': self.bag, 'context': self.context, 'counts': self.counts,
+                'metrics': self.metrics, 'warnings': self.warnings}
+
+
 def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
-                ) -> dict[str, Any]:
+                ) -> Analysis:
     """Metrics and context of a bag (see docs/analysis.md for the schema), in two streaming
     passes: memory does not grow with the length of the run on the fast path (the
     recorder's MCAP files); ``decode='generic'`` reads the whole bag through rosbags."""
@@ -162,11 +184,11 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
     bag.warnings.extend(joiner.warnings())
     if guard.warning():
         bag.warnings.append(guard.warning())
-    return {'bag': str(bag.path), 'context': {k: v for k, v in bag.context.items()
-                                            if k in ('rig_name', 'scenario_name', 'mode',
-                                                     'rate_hz', 'seed', 'plant', 'version')},
-            'counts': bag.counts, 'metrics': metrics, 'warnings': bag.warnings,
-            '_bag': bag, '_series': plot.series(), '_plot': plot.extras(), '_rig': rig}
+    context = {k: v for k, v in bag.context.items()
+               if k in ('rig_name', 'scenario_name', 'mode', 'rate_hz', 'seed', 'plant',
+                        'version')}
+    return Analysis(str(bag.path), context, bag.counts, metrics, bag.warnings, bag,
+                    plot.series(), plot.extras(), rig)
 
 
 def _add_applied(metrics: dict[str, Any], codes) -> None:

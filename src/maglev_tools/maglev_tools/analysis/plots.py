@@ -2,16 +2,19 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from maglev_tools.analysis.pipeline import Analysis
 
 
 class OutputError(ValueError):
     """An output file or folder (plot, CSV) that cannot be written."""
 
 
-def figure4(res: dict[str, Any], path: str | Path) -> Path:
+def figure4(res: Analysis, path: str | Path) -> Path:
     """Command, position and current of each axis under the load, with the load and the
     predicted zero-power offset drawn; estimate-vs-truth and timing panels if available."""
     import matplotlib
@@ -19,7 +22,7 @@ def figure4(res: dict[str, Any], path: str | Path) -> Path:
     import matplotlib.pyplot as plt
 
     from maglev_plant.linear import zero_power_offset
-    s, rig, extra = res['_series'], res['_rig'], res.get('_plot') or {}
+    s, rig, extra = res.series, res.rig, res.plot_extras
     has_truth = len(extra.get('est_t', ())) > 0
     rows = 4 if has_truth else 3
     fig, ax = plt.subplots(rows, 2, figsize=(12, 2.6 * rows + 0.8), sharex='col',
@@ -59,7 +62,7 @@ def figure4(res: dict[str, Any], path: str | Path) -> Path:
             ax[3, 1].legend(loc='upper right', fontsize=8)
     for a in ax[-1]:
         a.set_xlabel('time [s]')
-    ctx = res.get('context', {})
+    ctx = res.context
     fig.suptitle(f'{ctx.get("scenario_name", "run")} on {ctx.get("rig_name", "rig")} '
                  f'({ctx.get("mode", "?")}): the position settles against the load, '
                  f'the current returns to zero')

@@ -16,10 +16,14 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
+
+if TYPE_CHECKING:
+    from maglev_tools.analysis.pipeline import Analysis
 
 
 def _median_time(fn, repeats: int) -> float:
@@ -69,7 +73,7 @@ def offline(repeats: int = 3, seconds: float = 10.0) -> dict:
             'python_loop_sim_s_per_wall_s': seconds / python, 'target': 50, 'aim': 200}
 
 
-def _run(args: list[str], out: Path, env: dict) -> tuple[float, dict]:
+def _run(args: list[str], out: Path, env: dict) -> tuple[float, Analysis]:
     import shutil
     shutil.rmtree(out, ignore_errors=True)       # a rerun replaces the previous run folder
     t = time.perf_counter()
@@ -130,11 +134,11 @@ class StealMonitor:
                 'steal_max_200ms_window_ms': float(np.max(j - j[lo]) * jiffy_ms)}
 
 
-def _plant_wall(analysis: dict) -> float:
+def _plant_wall(analysis: Analysis) -> float:
     """Wall time [s] the plant took for its ticks: from sample 0 to the last tick (the
     plant's own figure in its final diagnostics; excludes process start-up and the exit,
     where the plant waits up to 2 s for the acknowledgements of its last samples)."""
-    return float(analysis['metrics']['timing'].get('plant_stepping_wall_s', float('nan')))
+    return float(analysis.metrics['timing'].get('plant_stepping_wall_s', float('nan')))
 
 
 # issue 14's targets, judged against the probe in the same run (bench_table)
@@ -184,8 +188,8 @@ def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str,
         except RuntimeError as exc:        # e.g. a watchdog trip: keep what the VM did
             stack.close()
             raise RunFailed(str(exc), {**steal.figures(), **probe.figures()}) from None
-    touchdowns = res['metrics'].get('touchdown_events')
-    tm = res['metrics']['timing']
+    touchdowns = res.metrics.get('touchdown_events')
+    tm = res.metrics['timing']
     lat = tm.get('sensor_to_command_latency_s', {})
     at_plant = tm.get('sensor_to_command_latency_at_plant_s', {})
     return {'rate_hz': rate, 'duration_s': seconds,
@@ -197,11 +201,11 @@ def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str,
                for q in ('p50', 'p99', 'max')},
             # what the recorder never got, from its publishers' sequence numbers (states
             # and commands skipped on purpose, skipped_stale, were never published)
-            'recorder_lost': sum(p['count'] for p in res['metrics']['record']['problems']
+            'recorder_lost': sum(p['count'] for p in res.metrics['record']['problems']
                                  if p['kind'] in ('lost', 'before_first')),
-            'record_complete': res['metrics']['record']['complete'],
+            'record_complete': res.metrics['record']['complete'],
             'skipped_stale': tm.get('skipped_stale'),
-            'levitated': res['metrics']['verdict']['levitated'], 'watchdog': tm.get('watchdog'),
+            'levitated': res.metrics['verdict']['levitated'], 'watchdog': tm.get('watchdog'),
             'touchdowns': touchdowns, 'loaded': loaded,
             'on_horizon': (tm.get('commands') or {}).get('on_horizon'),
             'horizon_longest_run': tm.get('horizon_longest_run'),

@@ -256,8 +256,8 @@ def finish_run(plan: RunPlan, codes: dict[str, int | None], logs: dict[str, Path
         from maglev_tools.analysis.plots import figure4
         try:
             res = analyze_bag(bag, decode='fast')
-            complete = res['metrics']['record']['complete']
-            print(format_summary(res['metrics']))
+            complete = res.metrics['record']['complete']
+            print(format_summary(res.metrics))
             print(f'plot: {figure4(res, plan.run_dir / "figure4.png")}')
         except ValueError as exc:
             print(f'analysis: {exc}', file=sys.stderr)
