@@ -117,8 +117,18 @@ def bag_folder(path: str | Path) -> Path:
     return path
 
 
+def _metadata(path: Path) -> dict[str, Any]:
+    """The ``rosbag2_bagfile_information`` of the bag folder ``path`` (parsed once per
+    open: the context, the layout check and the reader all take it from here)."""
+    try:
+        doc = yaml.safe_load((path / 'metadata.yaml').read_text()) or {}
+        return doc.get('rosbag2_bagfile_information', {}) or {}
+    except (OSError, yaml.YAMLError, AttributeError) as exc:
+        raise BagError(f'{path / "metadata.yaml"}: unreadable ({exc})') from None
+
+
 def _open(path: Path):
-    """(rosbags reader, BagData with context and counts, rig connections)."""
+    """(rosbags reader, BagData with context and counts, rig connections, metadata)."""
     path = bag_folder(path)
     if not path.exists():
         raise BagError(f'{path}: no such bag')
@@ -130,7 +140,8 @@ def _open(path: Path):
         reader.open()
     except Exception as exc:  # rosbags raises its own error types
         raise BagError(f'{path}: cannot open the bag: {exc}') from None
-    out = BagData(path, bag_context(path), {})
+    info = _metadata(path)
+    out = BagData(path, bag_context(path, info), {})
     conns = []
     for conn in reader.connections:
         key = _topic_key(conn.topic)
@@ -140,7 +151,7 @@ def _open(path: Path):
                                 f'rig contract: ignored')
             continue
         conns.append(conn)
-    return reader, out, conns
+    return reader, out, conns, info
 
 
 def iter_columns(path: str | Path, progress: bool = False, out: BagData | None = None):
@@ -148,11 +159,11 @@ def iter_columns(path: str | Path, progress: bool = False, out: BagData | None =
     direct path (memory stays flat), else one dict for the whole bag. Diagnostics and
     warnings go to the BagData as they are read."""
     path = bag_folder(path)
-    reader, bag, conns = _open(path)
+    reader, bag, conns, info = _open(path)
     reader.close()
     if out is not None:
         bag = out
-    chunks = _chunk_columns(path, conns, bag, progress)
+    chunks = _chunk_columns(path, info, conns, bag, progress)
     if chunks is None:
         full = read_bag(path, decode='fast', progress=progress)
         bag.diagnostics[:] = full.diagnostics
@@ -161,9 +172,9 @@ def iter_columns(path: str | Path, progress: bool = False, out: BagData | None =
     return bag, chunks
 
 
-def _chunk_columns(path: Path, conns, out: BagData, progress: bool):
+def _chunk_columns(path: Path, info: dict[str, Any], conns, out: BagData, progress: bool):
     """Per-chunk columns of the bag's MCAP file in the recorder's layout, else None."""
-    opened = _direct(path)
+    opened = _direct(path, info)
     if opened is None:
         return None
     chans, chunks = opened
@@ -185,11 +196,9 @@ def _chunk_columns(path: Path, conns, out: BagData, progress: bool):
     return gen()
 
 
-def _direct(path: Path):
+def _direct(path: Path, info: dict[str, Any]):
     """open_chunks() of the bag's single MCAP file in the recorder's layout, else None."""
     from maglev_tools.bag.mcapfast import open_chunks
-    info = yaml.safe_load((path / 'metadata.yaml').read_text()).get(
-        'rosbag2_bagfile_information', {})
     files = info.get('relative_file_paths') or []
     if len(files) != 1 or not str(files[0]).endswith('.mcap'):
         return None
@@ -199,10 +208,10 @@ def _direct(path: Path):
 def read_bag(path: str | Path, decode: str = 'generic', progress: bool = False) -> BagData:
     """Read the rig topics of a bag into columns (one streaming pass)."""
     path = bag_folder(path)
-    reader, out, conns = _open(path)
+    reader, out, conns, info = _open(path)
     try:
         by_topic: dict[str, list] = {_topic_key(x.topic): [] for x in conns}
-        if decode == 'fast' and _read_fast(path, conns, out, progress):
+        if decode == 'fast' and _read_fast(path, info, conns, out, progress):
             return out
         from maglev_tools.bag.decode import assemble, decoder_for
         decoders = {conn.id: decoder_for(conn, _topic_key(conn.topic), decode) for conn in conns}
@@ -226,11 +235,11 @@ def read_bag(path: str | Path, decode: str = 'generic', progress: bool = False) 
     return out
 
 
-def _read_fast(path: Path, conns, out: BagData, progress: bool) -> bool:
+def _read_fast(path: Path, info: dict[str, Any], conns, out: BagData, progress: bool) -> bool:
     """The direct chunk reader (:mod:`.direct`); False if the bag is not in the recorder's
     layout (the caller then streams it through rosbags)."""
     from maglev_tools.bag.direct import read_direct
-    chunks = _chunk_columns(path, conns, out, progress)
+    chunks = _chunk_columns(path, info, conns, out, progress)
     if chunks is None:
         return False
     read_direct(chunks, [_topic_key(x.topic) for x in conns], out)
