@@ -33,46 +33,55 @@ except ImportError:            # pragma: no cover - numba is in requirements.txt
 REASONS = ('', 'missing', 'y_a', 'y_b')
 N_OBS, N_MON, N_LAW = 9, 11, 12
 
+# the slots of the layouts above, by name (a vector's first slot; numba takes these as
+# compile-time constants)
+OBS_X, OBS_Q, OBS_DI, OBS_STARTED = 0, 4, 6, 8
+MON_SAME, MON_INVALID, MON_MISSING, MON_MISSING_RUN = 0, 2, 4, 5
+MON_FAULT, MON_REASON, MON_REASON_COUNT, MON_FILL, MON_POS = 6, 7, 8, 9, 10
+LIM_MAX_ABS, LIM_GATE, LIM_FROZEN, LIM_COAST, LIM_CONTACT, LIM_MISSING = 0, 1, 2, 3, 4, 5
+LAW_D, LAW_Q_OFFSET, LAW_LAST_Q, LAW_HAVE_Q = 0, 2, 4, 6
+LAW_SATURATED, LAW_SAT_COUNT, LAW_SAT_RUN, LAW_ALARMS, LAW_SAFE = 7, 8, 9, 10, 11
+
 
 @njit(cache=True)
 def monitor_missing(mi, lim, n):  # pragma: no cover - compiled
     """``n`` more samples in a row never arrived."""
-    mi[4] += n
-    mi[5] += n
-    if mi[5] >= lim[5] and mi[6] == 0:
-        mi[6], mi[7], mi[8] = 1, 1, mi[5]
+    mi[MON_MISSING] += n
+    mi[MON_MISSING_RUN] += n
+    if mi[MON_MISSING_RUN] >= lim[LIM_MISSING] and mi[MON_FAULT] == 0:
+        mi[MON_FAULT], mi[MON_REASON], mi[MON_REASON_COUNT] = 1, 1, mi[MON_MISSING_RUN]
 
 
 @njit(cache=True)
 def monitor_check(mi, mf, win, lim, y, innov, has_innov, valid):  # pragma: no cover
     """Validity of the readings ``y`` (2,) given ``innov`` (2,) into ``valid`` (2,)."""
-    mi[5] = 0
+    mi[MON_MISSING_RUN] = 0
     for ch in range(2):
         yc = y[ch]
-        ok = abs(yc) <= lim[0]
-        mi[ch] = mi[ch] + 1 if yc == mf[ch] else 0
+        ok = abs(yc) <= lim[LIM_MAX_ABS]
+        mi[MON_SAME + ch] = mi[MON_SAME + ch] + 1 if yc == mf[ch] else 0
         mf[ch] = yc
-        if mi[6] == 0:
+        if mi[MON_FAULT] == 0:
             if has_innov:
                 e = innov[ch]
-                at_stop = abs(yc) > lim[4] and abs(yc - e) > lim[4]
-                ok = ok and (abs(e) <= lim[1] or at_stop)
-            if lim[2] > 0:
-                ok = ok and mi[ch] < lim[2] - 1
-            win[ch, mi[10]] = 0 if ok else 1
+                at_stop = abs(yc) > lim[LIM_CONTACT] and abs(yc - e) > lim[LIM_CONTACT]
+                ok = ok and (abs(e) <= lim[LIM_GATE] or at_stop)
+            if lim[LIM_FROZEN] > 0:
+                ok = ok and mi[MON_SAME + ch] < lim[LIM_FROZEN] - 1
+            win[ch, mi[MON_POS]] = 0 if ok else 1
         valid[ch] = ok
         if not ok:
-            mi[2 + ch] += 1
-    if mi[6] == 0:
+            mi[MON_INVALID + ch] += 1
+    if mi[MON_FAULT] == 0:
         n = win.shape[1]
-        mi[10] = (mi[10] + 1) % n
-        mi[9] = min(mi[9] + 1, n)
+        mi[MON_POS] = (mi[MON_POS] + 1) % n
+        mi[MON_FILL] = min(mi[MON_FILL] + 1, n)
         for ch in range(2):
             bad = 0
             for j in range(n):
                 bad += win[ch, j]
-            if bad >= lim[3]:
-                mi[6], mi[7], mi[8] = 1, 2 + ch, bad
+            if bad >= lim[LIM_COAST]:
+                mi[MON_FAULT], mi[MON_REASON], mi[MON_REASON_COUNT] = 1, 2 + ch, bad
                 return
 
 
@@ -82,13 +91,13 @@ def observer_coast(s, Phi, G, T, n):  # pragma: no cover - compiled
     x = np.empty(4)
     for _ in range(n):
         for i in range(4):
-            acc = G[i, 0] * s[6] + G[i, 1] * s[7]
+            acc = G[i, 0] * s[OBS_DI] + G[i, 1] * s[OBS_DI + 1]
             for j in range(4):
-                acc += Phi[i, j] * s[j]
+                acc += Phi[i, j] * s[OBS_X + j]
             x[i] = acc
-        s[0:4] = x
-        s[4] += T * s[6]
-        s[5] += T * s[7]
+        s[OBS_X:OBS_X + 4] = x
+        s[OBS_Q] += T * s[OBS_DI]
+        s[OBS_Q + 1] += T * s[OBS_DI + 1]
 
 
 @njit(cache=True)
@@ -96,17 +105,18 @@ def observer_update(s, Phi, G0, G1, C, L, T, meas, mi, mf, win, lim,
                     z, innov, valid):  # pragma: no cover - compiled
     """Sample k: ``meas`` = [Δi_a, Δi_b, y_a, y_b] -> ``z`` (8,), ``innov`` (2,), ``valid``."""
     prior = np.empty(4)
-    first = s[8] == 0.0
+    first = s[OBS_STARTED] == 0.0
     if first:
         prior[0], prior[1], prior[2], prior[3] = 0.0, 0.0, meas[2], meas[3]
     else:
         for i in range(4):
-            acc = G0[i, 0] * s[6] + G0[i, 1] * s[7] + G1[i, 0] * meas[0] + G1[i, 1] * meas[1]
+            acc = (G0[i, 0] * s[OBS_DI] + G0[i, 1] * s[OBS_DI + 1] + G1[i, 0] * meas[0]
+                   + G1[i, 1] * meas[1])
             for j in range(4):
-                acc += Phi[i, j] * s[j]
+                acc += Phi[i, j] * s[OBS_X + j]
             prior[i] = acc
-        s[4] += T * s[6]
-        s[5] += T * s[7]
+        s[OBS_Q] += T * s[OBS_DI]
+        s[OBS_Q + 1] += T * s[OBS_DI + 1]
     for r in range(2):
         acc = 0.0
         for j in range(4):
@@ -118,30 +128,30 @@ def observer_update(s, Phi, G0, G1, C, L, T, meas, mi, mf, win, lim,
         for r in range(2):
             if valid[r]:
                 acc += L[i, r] * innov[r]
-        s[i] = acc
-    s[6], s[7], s[8] = meas[0], meas[1], 1.0
+        s[OBS_X + i] = acc
+    s[OBS_DI], s[OBS_DI + 1], s[OBS_STARTED] = meas[0], meas[1], 1.0
     z[0], z[1] = meas[0], meas[1]
-    z[2], z[3] = s[0], s[1]
-    z[4], z[5] = s[4], s[5]
-    z[6], z[7] = s[2], s[3]
+    z[2], z[3] = s[OBS_X], s[OBS_X + 1]             # velocities
+    z[4], z[5] = s[OBS_Q], s[OBS_Q + 1]             # integrals
+    z[6], z[7] = s[OBS_X + 2], s[OBS_X + 3]         # positions
 
 
 @njit(cache=True)
 def law_update(ls, K, limit, alarm_samples, z_hat, u):  # pragma: no cover - compiled
     """u = −K·[z; d] with saturation, conditional integration and the safe state."""
-    if ls[11] != 0.0:
-        ls[0], ls[1], ls[7], ls[9] = 0.0, 0.0, 0.0, 0.0
+    if ls[LAW_SAFE] != 0.0:
+        ls[LAW_D], ls[LAW_D + 1], ls[LAW_SATURATED], ls[LAW_SAT_RUN] = 0.0, 0.0, 0.0, 0.0
         u[0], u[1] = 0.0, 0.0
         return
-    if ls[7] != 0.0 and ls[6] != 0.0:
-        ls[2] += z_hat[4] - ls[4]
-        ls[3] += z_hat[5] - ls[5]
-    ls[4], ls[5], ls[6] = z_hat[4], z_hat[5], 1.0
+    if ls[LAW_SATURATED] != 0.0 and ls[LAW_HAVE_Q] != 0.0:   # hold the integrals
+        ls[LAW_Q_OFFSET] += z_hat[4] - ls[LAW_LAST_Q]
+        ls[LAW_Q_OFFSET + 1] += z_hat[5] - ls[LAW_LAST_Q + 1]
+    ls[LAW_LAST_Q], ls[LAW_LAST_Q + 1], ls[LAW_HAVE_Q] = z_hat[4], z_hat[5], 1.0
     sat = False
     for r in range(2):
-        acc = K[r, 8] * ls[0] + K[r, 9] * ls[1]
+        acc = K[r, 8] * ls[LAW_D] + K[r, 9] * ls[LAW_D + 1]
         for j in range(8):
-            zj = z_hat[j] - (ls[2 + j - 4] if j == 4 or j == 5 else 0.0)
+            zj = z_hat[j] - (ls[LAW_Q_OFFSET + j - 4] if j == 4 or j == 5 else 0.0)
             acc += K[r, j] * zj
         raw = -acc
         v = raw
@@ -151,15 +161,15 @@ def law_update(ls, K, limit, alarm_samples, z_hat, u):  # pragma: no cover - com
             v = -limit
         sat = sat or v != raw
         u[r] = v
-    ls[0], ls[1] = u[0], u[1]
-    ls[7] = 1.0 if sat else 0.0
+    ls[LAW_D], ls[LAW_D + 1] = u[0], u[1]
+    ls[LAW_SATURATED] = 1.0 if sat else 0.0
     if sat:
-        ls[8] += 1.0
-        ls[9] += 1.0
+        ls[LAW_SAT_COUNT] += 1.0
+        ls[LAW_SAT_RUN] += 1.0
     else:
-        ls[9] = 0.0
-    if ls[9] == alarm_samples:
-        ls[10] += 1.0
+        ls[LAW_SAT_RUN] = 0.0
+    if ls[LAW_SAT_RUN] == alarm_samples:
+        ls[LAW_ALARMS] += 1.0
 
 
 # --------------------------------------------------------------------- command horizon
@@ -197,7 +207,7 @@ def horizon_predict(hs, z_hat, d, ls, K, Phi, Gam, Gw, Bias, Qshift, limit, offs
     corrected state answers as the law on the estimate does.
     ``out`` (n, 2) [V]."""
     n = offsets.shape[0]
-    if ls[11] != 0.0:                  # safe state: zero from now on
+    if ls[LAW_SAFE] != 0.0:            # safe state: zero from now on
         for j in range(n):
             out[j, 0], out[j, 1] = 0.0, 0.0
         return
@@ -205,8 +215,8 @@ def horizon_predict(hs, z_hat, d, ls, K, Phi, Gam, Gw, Bias, Qshift, limit, offs
     nxt = np.empty(10)
     for i in range(8):
         xi[i] = z_hat[i]
-    xi[4] -= ls[2]
-    xi[5] -= ls[3]
+    xi[4] -= ls[LAW_Q_OFFSET]
+    xi[5] -= ls[LAW_Q_OFFSET + 1]
     for i in range(4):                 # bias rows: vy_a, vy_b, y_a, y_b
         e = Bias[i, 0] * hs[0] + Bias[i, 1] * hs[1]
         xi[2 + i if i < 2 else 4 + i] += e

@@ -15,6 +15,10 @@ import numpy as np
 from . import kernel
 from .gains import Gains
 
+_D = slice(kernel.LAW_D, kernel.LAW_D + 2)                      # applied command [V]
+_Q_OFFSET = slice(kernel.LAW_Q_OFFSET, kernel.LAW_Q_OFFSET + 2)   # integral offset [A*s]
+_LAST_Q = slice(kernel.LAW_LAST_Q, kernel.LAW_LAST_Q + 2)
+
 
 class ZeroPowerLaw:
     """State feedback with integral action on the coil current difference. The arithmetic
@@ -32,16 +36,19 @@ class ZeroPowerLaw:
     def reset(self) -> None:
         self.ls = np.zeros(kernel.N_LAW)
 
-    d = property(lambda self: self.ls[0:2].copy(),
+    d = property(lambda self: self.ls[_D].copy(),
                  doc='command applied now (the previous output) [V]')
-    q_offset = property(lambda self: self.ls[2:4].copy(),
+    q_offset = property(lambda self: self.ls[_Q_OFFSET].copy(),
                         doc='integral absorbed while saturated [A*s]')
-    saturated = property(lambda self: bool(self.ls[7]), doc='the last output was clipped')
-    saturated_count = property(lambda self: int(self.ls[8]), doc='samples saturated in all')
-    saturated_run = property(lambda self: int(self.ls[9]), doc='samples saturated in a row')
-    alarms = property(lambda self: int(self.ls[10]),
+    saturated = property(lambda self: bool(self.ls[kernel.LAW_SATURATED]),
+                         doc='the last output was clipped')
+    saturated_count = property(lambda self: int(self.ls[kernel.LAW_SAT_COUNT]),
+                               doc='samples saturated in all')
+    saturated_run = property(lambda self: int(self.ls[kernel.LAW_SAT_RUN]),
+                             doc='samples saturated in a row')
+    alarms = property(lambda self: int(self.ls[kernel.LAW_ALARMS]),
                       doc='saturation episodes longer than the alarm time')
-    safe = property(lambda self: bool(self.ls[11]), doc='latched in the safe state')
+    safe = property(lambda self: bool(self.ls[kernel.LAW_SAFE]), doc='latched in the safe state')
 
     @property
     def gain_matrix(self) -> np.ndarray:
@@ -55,7 +62,7 @@ class ZeroPowerLaw:
 
     def enter_safe_state(self) -> None:
         """Latch zero output (until :meth:`reset`)."""
-        self.ls[11] = 1.0
+        self.ls[kernel.LAW_SAFE] = 1.0
 
     def switch(self, gains: Gains, z_hat: np.ndarray) -> None:
         """Use ``gains`` from now on without a bump: at the estimate ``z_hat`` (the newest)
@@ -65,15 +72,15 @@ class ZeroPowerLaw:
         gains' integral block. Raises ValueError if that block is singular."""
         K_new = np.ascontiguousarray(gains.K, dtype=float)
         z = np.asarray(z_hat, dtype=float)
-        x = np.concatenate([z, self.ls[0:2]])
+        x = np.concatenate([z, self.ls[_D]])
         old = x.copy()
-        old[4:6] -= self.ls[2:4]
+        old[4:6] -= self.ls[_Q_OFFSET]
         block = K_new[:, 4:6]
         if abs(np.linalg.det(block)) < 1e-12 * max(1.0, np.abs(block).max() ** 2):
             raise ValueError('gains: the new integral gains (K columns 4-5) are singular; '
                              'no bumpless switch is possible')
-        self.ls[2:4] = np.linalg.solve(block, K_new @ x - self._K @ old)
-        self.ls[4:6] = z[4:6]
+        self.ls[_Q_OFFSET] = np.linalg.solve(block, K_new @ x - self._K @ old)
+        self.ls[_LAST_Q] = z[4:6]
         self.g, self._K, self.limit = gains, K_new, float(gains.dv_limit)
 
     def update(self, z_hat: np.ndarray) -> np.ndarray:

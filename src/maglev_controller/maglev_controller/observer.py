@@ -42,14 +42,19 @@ class StateObserver:
         self.valid = np.ones(2, dtype=np.bool_)  # position channels used at the last sample
 
     @property
+    def matrices(self) -> tuple[np.ndarray, ...]:
+        """(Phi, G0, G1, C, L) as the kernels take them (contiguous float64)."""
+        return self._m
+
+    @property
     def x_post(self) -> np.ndarray:
         """x̂_m[k] = [ẏ_a, ẏ_b, y_a, y_b]."""
-        return self.s[0:4].copy()
+        return self.s[kernel.OBS_X:kernel.OBS_X + 4].copy()
 
     @property
     def q(self) -> np.ndarray:
         """q[k] = T·Σ_{j<k} Δi[j] [A*s]."""
-        return self.s[4:6].copy()
+        return self.s[kernel.OBS_Q:kernel.OBS_Q + 2].copy()
 
     def coast(self, n: int) -> None:
         """Predict through ``n`` missing samples (the last measured Δi held). After a gap
@@ -60,14 +65,15 @@ class StateObserver:
         The integrals keep integrating the last measured current through the gap."""
         if not self._started or n <= 0:
             return
-        if self.s[8] != 0.0:
+        if self.s[kernel.OBS_STARTED] != 0.0:
             kernel.observer_coast(self.s, self._m[0], self._G, self.g.period, int(n))
         else:                    # re-acquiring: the integrals only
-            self.s[4:6] += self.g.period * n * self.s[6:8]
+            self.s[kernel.OBS_Q:kernel.OBS_Q + 2] += (self.g.period * n
+                                                      * self.s[kernel.OBS_DI:kernel.OBS_DI + 2])
         self.monitor.missing(n)
         self._missing_run += n
         if self._missing_run >= REACQUIRE_AFTER:
-            self.s[8] = 0.0
+            self.s[kernel.OBS_STARTED] = 0.0
             self.reacquired += 1
 
     def update(self, meas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

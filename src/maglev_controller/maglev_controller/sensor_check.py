@@ -72,30 +72,30 @@ class SensorMonitor:
 
     @property
     def fault(self) -> bool:
-        return bool(self.mi[6])
+        return bool(self.mi[kernel.MON_FAULT])
 
     @property
     def reason(self) -> str:
         """Why the fault was declared ('' before)."""
-        code, n = int(self.mi[7]), int(self.mi[8])
+        code, n = int(self.mi[kernel.MON_REASON]), int(self.mi[kernel.MON_REASON_COUNT])
         if code == 1:
             return f'{n} measurement samples missing in a row'
         if code >= 2:
             return (f'position sensor {kernel.REASONS[code]}: {n} of the last '
-                    f'{int(self.mi[9])} samples invalid')
+                    f'{int(self.mi[kernel.MON_FILL])} samples invalid')
         return ''
 
     @property
     def invalid_total(self) -> np.ndarray:
-        return self.mi[2:4].copy()
+        return self.mi[kernel.MON_INVALID:kernel.MON_INVALID + 2].copy()
 
     @property
     def missing_total(self) -> int:
-        return int(self.mi[4])
+        return int(self.mi[kernel.MON_MISSING])
 
     @property
     def missing_run(self) -> int:
-        return int(self.mi[5])
+        return int(self.mi[kernel.MON_MISSING_RUN])
 
     def missing(self, n: int) -> None:
         """``n`` more samples in a row never arrived (predicted through). Not invalid

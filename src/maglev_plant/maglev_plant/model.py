@@ -15,6 +15,8 @@ voltage at the supply and, as an asymmetric half-bridge, never drives a negative
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from types import MappingProxyType
 
 import numpy as np
 
@@ -83,6 +85,18 @@ class PlantModel:
         )
         self._kernel = (kernel.pack(self._c, self._mh_inv, self._pts)
                         if compiled and kernel.available and self._map is None else None)
+
+    @property
+    def constants(self) -> Mapping[str, float]:
+        """The model's derived constants by name (mass, geometry, magnet and coil
+        constants, stops), read-only."""
+        return MappingProxyType(self._c)
+
+    @property
+    def kernel_params(self) -> tuple | None:
+        """The packed parameters of the compiled step (:func:`.kernel.pack`), or None
+        when the step is not compiled (no numba, or a tabulated PM map)."""
+        return self._kernel
 
     def equilibrium(self) -> np.ndarray:
         """Centred state with all coils at the bias current."""
@@ -227,7 +241,7 @@ class Sensors:
     def counts_for(self, x, z) -> np.ndarray:
         """Counts for state ``x`` with the standard-normal draws ``z`` (6,) given
         (:func:`.kernel.sensor_counts`)."""
-        c = self.model._c
+        c = self.model.constants
         out = np.empty(6)
         kernel.sensor_counts(np.asarray(x, dtype=float), c['a2'], c['hem'], self.gains,
                              self.noise, np.asarray(z, dtype=float), self.lsb,

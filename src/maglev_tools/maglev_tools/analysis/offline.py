@@ -75,15 +75,15 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
     if command_drops:
         return _simulate_plant_side(plant, sensors, obs, law, player, x, out, T, rig, gains,
                                     command_drops, horizon, watchdog_periods)
-    if compiled and not faults.faults and plant._kernel is not None:
+    if compiled and not faults.faults and plant.kernel_params is not None:
         loads = np.array([player.load(k) for k in range(n)]).reshape(n, 2)
         noise = sensors.rng.standard_normal((n, 6))   # the same stream as per-sample draws
-        c, mon = plant._c, obs.monitor
-        _loop(x, T, plant.rig.simulation.substeps, *plant._kernel, c['a2'], c['hem'],
+        c, mon = plant.constants, obs.monitor
+        _loop(x, T, plant.rig.simulation.substeps, *plant.kernel_params, c['a2'], c['hem'],
               sensors.gains, sensors.noise, float(sensors.lsb), float(sensors.cmax), noise,
-              loads, obs.s, *obs._m, mon.mi, mon.mf, mon.win, mon.lim, law.ls, law._K,
-              law.limit, float(law.alarm_samples), out.truth, out.meas, out.z_hat, out.u,
-              out.load, out.saturated, out.valid, out.fault)
+              loads, obs.s, *obs.matrices, mon.mi, mon.mf, mon.win, mon.lim, law.ls,
+              law.gain_matrix, law.limit, float(law.alarm_samples), out.truth, out.meas,
+              out.z_hat, out.u, out.load, out.saturated, out.valid, out.fault)
         return out
     applied = np.zeros(2)       # command applied during [t_k, t_k+1)
     it = range(n)
@@ -173,8 +173,8 @@ def _loop(x, T, nsub, p, mh, pts, a2, hem, sgain, snoise, lsb, cmax, noise, load
         m = counts * lsb / sgain
         v[0], v[1], v[2], v[3] = m[2] - m[3], m[4] - m[5], m[0], m[1]
         ck.observer_update(s, Phi, G0, G1, C, L, T, v, mi, mf, win, lim, z, innov, ok)
-        if mi[6] != 0:
-            ls[11] = 1.0
+        if mi[ck.MON_FAULT] != 0:
+            ls[ck.LAW_SAFE] = 1.0
         ck.law_update(ls, K, limit, alarm, z, u)
         valid[k, 0], valid[k, 1] = ok[0], ok[1]
         truth[k] = x
@@ -182,7 +182,7 @@ def _loop(x, T, nsub, p, mh, pts, a2, hem, sgain, snoise, lsb, cmax, noise, load
         z_hat[k] = z
         u_out[k] = u
         load[k] = loads[k]
-        saturated[k] = ls[7] != 0.0
-        fault[k] = mi[6] != 0
+        saturated[k] = ls[ck.LAW_SATURATED] != 0.0
+        fault[k] = mi[ck.MON_FAULT] != 0
         x = pk.step(x, T, nsub, applied0, applied1, loads[k, 0], loads[k, 1], p, mh, pts)
         applied0, applied1 = u[0], u[1]
