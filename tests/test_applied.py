@@ -7,7 +7,7 @@ import pytest
 
 from maglev_plant.appliedlog import AppliedLog, applied_counts, read_applied
 from maglev_plant.watchdog import HELD, HORIZON, ON_TIME, ZERO, CommandHold
-from maglev_tools.analysis.pipeline import _add_applied
+from maglev_tools.analysis.loopstalls import add_applied
 
 NS = 1_000_000
 
@@ -57,7 +57,7 @@ def test_each_stall_gets_what_the_ticks_after_its_samples_applied():
     codes = np.array([ON_TIME] * 100 + [HORIZON] * 20 + [ON_TIME] * 10, np.uint8)
     metrics = {'timing': {}, 'loop_stalls': {'episodes': [
         {'process': 'controller', 'first_sample': 99, 'last_sample': 118, 'longest_ms': 20.0}]}}
-    _add_applied(metrics, codes)
+    add_applied(metrics, codes)
     assert metrics['timing']['applied'] == {'on_time': 110, 'horizon': 20, 'held': 0, 'zero': 0}
     # samples 99-118 are answered by the commands due at ticks 100-119
     assert metrics['loop_stalls']['episodes'][0]['applied'] == {'on_time': 0, 'horizon': 20,

@@ -206,7 +206,7 @@ def test_compiled_step_equals_the_python_model(rig):
     if not kernel.available:
         pytest.skip('numba not installed')
     fast, ref = PlantModel(rig), PlantModel(rig, compiled=False)
-    assert fast._kernel is not None and ref._kernel is None
+    assert fast.kernel_params is not None and ref.kernel_params is None
     rng = np.random.default_rng(0)
     scale = np.array([1e-3, 1e-4, 1e-3, 1e-3, 1e-3, 1e-2, 1e-3, 1e-2, 1e-2, 1e-2, 1, 1, 1, 1])
     for i in range(300):

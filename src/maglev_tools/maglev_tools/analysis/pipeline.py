@@ -10,7 +10,7 @@ import numpy as np
 from maglev_msgs_py import contract as c
 from maglev_msgs_py.stall import STALLS_FILE, read_stalls
 from maglev_msgs_py.stall import summarize as stall_summary
-from maglev_plant.appliedlog import APPLIED_FILE, applied_counts, read_applied
+from maglev_plant.appliedlog import APPLIED_FILE, read_applied
 from maglev_plant.rig import Rig, RigConfigError, load_rig, rig_from_dict
 from maglev_tools.analysis.metrics import Series
 from maglev_tools.bag.read import BagData, BagError, bag_folder, iter_columns, read_bag
@@ -129,7 +129,7 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
     passes: memory does not grow with the length of the run on the fast path (the
     recorder's MCAP files); ``decode='generic'`` reads the whole bag through rosbags."""
     from maglev_tools.analysis.completeness import check_record
-    from maglev_tools.analysis.loopstalls import LoopStalls
+    from maglev_tools.analysis.loopstalls import LoopStalls, add_applied
     from maglev_tools.analysis.metrics import Summary
     from maglev_tools.analysis.quality import Faults, ObserverQuality, Timing
     from maglev_tools.analysis.stream import Joiner
@@ -177,7 +177,7 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
         metrics['loop_stalls'] = seen.result()
     applied = path.parent / APPLIED_FILE
     if applied.exists():           # what each tick applied (plant_sim.applied_file)
-        _add_applied(metrics, read_applied(applied))
+        add_applied(metrics, read_applied(applied))
     stalls = path.parent / STALLS_FILE
     if stalls.exists():            # beside the bag in a run folder (`maglev run` realtime)
         metrics['stalls'] = stall_summary(read_stalls(stalls))
@@ -189,16 +189,6 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
                         'version')}
     return Analysis(str(bag.path), context, bag.counts, metrics, bag.warnings, bag,
                     plot.series(), plot.extras(), rig)
-
-
-def _add_applied(metrics: dict[str, Any], codes) -> None:
-    """Totals of the plant's per-tick record (``timing.applied``), and for each loop stall
-    what the ticks that needed its samples' commands applied (``episode['applied']``: the
-    command answering sample k is due at tick k + 1)."""
-    metrics['timing']['applied'] = applied_counts(codes, 0, len(codes) - 1)
-    for e in (metrics.get('loop_stalls') or {}).get('episodes', []):
-        if e.get('first_sample', -1) >= 0:
-            e['applied'] = applied_counts(codes, e['first_sample'] + 1, e['last_sample'] + 1)
 
 
 def recorder_losses(text: str) -> dict[str, Any]:
