@@ -105,10 +105,10 @@ def test_realtime_short_run_levitates_and_reports_late_commands(tmp_path):
 
 def test_a_failing_realtime_tick_ends_the_plant_with_an_error(monkeypatch):
     """An exception in the wall-clock tick is not silent: ERROR diagnostics and
-    exit code 6 (EXIT_REASONS) instead of a node that stops ticking unseen."""
+    exit code 6 (NodeExit.TICK_FAILED) instead of a node that stops ticking unseen."""
+    from maglev_msgs_py.exitcodes import REASONS, NodeExit
     from maglev_msgs_py.runtime import StopNode
     from maglev_plant.sim_node import PlantSimNode
-    from maglev_tools.run.supervisor import EXIT_REASONS
     monkeypatch.setenv('ROS_DOMAIN_ID', fresh_env()['ROS_DOMAIN_ID'])
     rclpy.init(args=['--ros-args', '-p', 'mode:=realtime', '-p', 'duration:=1.0'])
     try:
@@ -125,7 +125,7 @@ def test_a_failing_realtime_tick_ends_the_plant_with_an_error(monkeypatch):
         assert node.finished and node.tick_error == 'RuntimeError: model blew up'
         with pytest.raises(StopNode) as stop_:
             node._finish()
-        assert stop_.value.code == 6 and 'tick failed' in EXIT_REASONS[6]
+        assert stop_.value.code == NodeExit.TICK_FAILED and 'tick failed' in REASONS[6]
         assert sent[-1][1] == 'realtime tick failed: RuntimeError: model blew up'
         from diagnostic_msgs.msg import DiagnosticStatus
         assert sent[-1][0] == DiagnosticStatus.ERROR

@@ -20,6 +20,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from . import contract
 from . import stop as stop_request
+from .exitcodes import NodeExit
 from .looplog import LoopLog
 from .params import parameter_help, wants_help
 from .parent import die_with_parent
@@ -100,7 +101,7 @@ def stop_if_crowded(node: Node) -> None:
     if others:
         node.get_logger().error('another graph is on this run\'s topics: ' + '; '.join(others)
                                 + '; stop it, or use another namespace or ROS_DOMAIN_ID')
-        raise StopNode(7)
+        raise StopNode(NodeExit.ANOTHER_GRAPH)
 
 
 def _pinning(node: Node) -> bool:
@@ -176,7 +177,7 @@ def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
         code = stop.code
     except (ValueError, OSError, rclpy.exceptions.ParameterException) as exc:
         print(f'[FATAL] {exc}', file=sys.stderr, flush=True)
-        code = 2
+        code = NodeExit.START_UP
     finally:
         leave_realtime()
         for node in reversed(nodes):
@@ -198,7 +199,7 @@ def print_help(factory, args) -> int:
             node.destroy_node()
     except (ValueError, OSError, rclpy.exceptions.ParameterException) as exc:
         print(f'[FATAL] {exc}', file=sys.stderr, flush=True)
-        code = 2
+        code = NodeExit.START_UP
     finally:
         rclpy.try_shutdown()
     return code

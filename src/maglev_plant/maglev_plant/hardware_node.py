@@ -38,6 +38,7 @@ from maglev_msgs_py.convert import (
     measurement_to_wire,
 )
 from maglev_msgs_py.diagnostics import ERROR, OK, WARN, Diagnostics
+from maglev_msgs_py.exitcodes import NodeExit
 from maglev_msgs_py.looplog import LoopLog
 from maglev_msgs_py.params import declare
 from maglev_msgs_py.progress import write_progress
@@ -347,7 +348,7 @@ class HardwareDriverNode(LifecycleNode):
         if self._done:
             self._publish_diag()
             drain((self.pub_meas, self.pub_clock, self.diag.pub))   # nothing in flight lost
-            raise StopNode(0)
+            raise StopNode(NodeExit.OK)
 
     def destroy_node(self) -> None:
         self.active = False

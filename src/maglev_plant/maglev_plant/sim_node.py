@@ -37,6 +37,7 @@ from maglev_msgs_py.convert import (
     truth_to_wire,
 )
 from maglev_msgs_py.diagnostics import ERROR, OK, WARN, Diagnostics
+from maglev_msgs_py.exitcodes import NodeExit
 from maglev_msgs_py.looplog import LoopLog
 from maglev_msgs_py.params import declare
 from maglev_msgs_py.progress import write_progress
@@ -195,7 +196,7 @@ class PlantSimNode(Node):
             if time.monotonic() - self._t0 > self.start_timeout:
                 self.get_logger().error('the graph did not come up: no observer/controller '
                                         'connected within start_timeout')
-                raise StopNode(3)
+                raise StopNode(NodeExit.NO_GRAPH)
             return
         if not hasattr(self, '_ready_at'):
             self._ready_at = time.monotonic()   # grace for the reverse discovery direction,
@@ -430,11 +431,11 @@ class PlantSimNode(Node):
         self.get_logger().info(f'finished after {self.sim.k} ticks; late {self.hold.late}, '
                                f'missing {self.hold.missing}')
         if self.tick_error:
-            raise StopNode(6)
+            raise StopNode(NodeExit.TICK_FAILED)
         if self.hold.tripped and self.stop_after_trip:
             self.get_logger().error('ended after a watchdog trip (stop_after_trip)')
-            raise StopNode(4)
-        raise StopNode(0)
+            raise StopNode(NodeExit.WATCHDOG)
+        raise StopNode(NodeExit.OK)
 
     def destroy_node(self) -> None:
         if self.applied_log is not None:      # also after Ctrl-C: the last block

@@ -22,6 +22,7 @@ from rclpy.signals import SignalHandlerOptions
 from maglev_msgs_py import contract as c
 from maglev_msgs_py import stop as stop_request
 from maglev_msgs_py.diagnostics import OK, WARN, Diagnostics
+from maglev_msgs_py.exitcodes import NodeExit
 from maglev_msgs_py.params import declare, wants_help
 from maglev_msgs_py.parent import die_with_parent
 from maglev_msgs_py.pinning import UNVERIFIED, Pins
@@ -199,7 +200,7 @@ def main(args=None) -> int:
         pass
     except (ValueError, OSError, rclpy.exceptions.ParameterException) as exc:
         print(f'[FATAL] {exc}', flush=True)
-        code = 2
+        code = NodeExit.START_UP
     finally:
         leave_realtime()          # closing the bag and DDS teardown at normal priority
         if node is not None:
@@ -210,7 +211,7 @@ def main(args=None) -> int:
                 node._fail(f'the bag could not be finalized ({exc.strerror or exc}); recover '
                            f'what was flushed with `maglev bag reindex {node.bag.path}`')
             if node.failure:
-                code = 5
+                code = NodeExit.RECORDING_FAILED
             node.destroy_node()
         rclpy.try_shutdown()
     return code

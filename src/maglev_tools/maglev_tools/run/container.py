@@ -16,6 +16,7 @@ from __future__ import annotations
 import importlib
 import sys
 
+from maglev_msgs_py.exitcodes import NodeExit
 from maglev_msgs_py.runtime import run
 from maglev_tools.run.graph import COMPOSABLE
 
@@ -41,7 +42,7 @@ def main(args: list[str] | None = None) -> int:
         classes = node_classes(names)
     except ValueError as exc:
         print(f'[FATAL] {exc}', file=sys.stderr, flush=True)
-        return 2
+        return NodeExit.START_UP
     return run(classes, args)
 
 

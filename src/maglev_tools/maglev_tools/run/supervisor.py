@@ -15,6 +15,7 @@ from pathlib import Path
 
 import yaml
 
+from maglev_msgs_py.exitcodes import describe_exit
 from maglev_msgs_py.progress import read_progress
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 from maglev_tools.run.env import RT_PRIORITY, can_realtime, child_env, fifo_preexec, realtime_env
@@ -44,11 +45,6 @@ FAIL_GRACE = 2.0   # s the rest keeps running after a node died: the plant's wat
 STOP_TIMEOUT = 20.0  # s a node has to stop after SIGINT before it is killed: its drain
                      # (maglev_msgs_py.runtime.STOP_DRAIN_S, 5 s) and its DDS teardown;
                      # with 10 s an injector was killed on a busy machine (tenth session)
-EXIT_REASONS = {2: 'start-up error', 3: 'the graph did not come up',
-                4: 'watchdog tripped: no command within watchdog_periods',
-                5: 'recording failed (disk or I/O)',
-                6: "the simulator's realtime tick failed (traceback in its log)",
-                7: "another graph is on this run's topics (named in its log)"}
 
 
 class Graph:
@@ -297,16 +293,6 @@ class ProgressWatch:
             return ''
         return (f'published no sample for {now - self.since:.0f} s (the newest: {sample})'
                 if sample else f'published no second of samples within {limit:.0f} s')
-
-
-def describe_exit(code: int) -> str:
-    """'exit code 4: watchdog tripped ...' or 'killed by SIGKILL'."""
-    if code < 0:
-        try:
-            return f'killed by {signal.Signals(-code).name}'
-        except ValueError:
-            return f'killed by signal {-code}'
-    return f'exit code {code}' + (f': {EXIT_REASONS[code]}' if code in EXIT_REASONS else '')
 
 
 def _recover(bag: Path) -> None:
