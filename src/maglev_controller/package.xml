@@ -16,7 +16,7 @@
   <exec_depend>maglev_msgs_py</exec_depend>
   <exec_depend>maglev_plant</exec_depend>
 
-  <exec_depend>python3-numba-pip</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
