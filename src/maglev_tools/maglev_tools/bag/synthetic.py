@@ -1,26 +1,11 @@
-"""A rig bag written from an offline simulation (no ROS): the recorder's own writer and
-layout, each topic numbered as its publisher would. For the benchmarks' long bags and for
-tests that need a bag with known gaps or foreign messages."""
+"""A rig bag written from an offline simulation's result (no ROS): the recorder's own
+writer and layout, each topic numbered as its publisher would. For the benchmarks' long
+bags and for tests that need a bag with known gaps or foreign messages."""
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
-
-
-def synthetic_bag(path: Path, minutes: float) -> int:
-    """A rig bag of ``minutes`` at 1 kHz: 10 s of offline simulation tiled in time, written
-    with the recorder's own writer (raw CDR from rclpy serialisation)."""
-    from maglev_controller.design import design, load_poles
-    from maglev_controller.gains import gains_of
-    from maglev_plant.rig import load_rig
-    from maglev_plant.scenario import load_scenario
-    from maglev_tools.analysis.offline import simulate
-    rig = load_rig()
-    sc = load_scenario('step100', rig)
-    res = simulate(rig, gains_of(design(rig, load_poles())), sc, duration=10.0)
-    return offline_bag(path, rig, res, int(minutes * 60_000),
-                       {'scenario_name': 'synthetic', 'mode': 'bench'})
 
 
 def offline_bag(path: Path, rig, res, n: int, context: dict[str, str],

@@ -21,18 +21,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
+from maglev_tools.bench.bags import analysis_scaling, decoding
+from maglev_tools.bench.timing import median_time
 
 if TYPE_CHECKING:
     from maglev_tools.analysis.pipeline import Analysis
-
-
-def _median_time(fn, repeats: int) -> float:
-    out = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t)
-    return statistics.median(out)
 
 
 def model_step(repeats: int = 5) -> dict:
@@ -46,12 +39,12 @@ def model_step(repeats: int = 5) -> dict:
     pm = PlantModel(rig)
     x = pm.equilibrium()
     n = 2000
-    step = _median_time(lambda: [pm.step(x, rig.period, 1.0, -1.0, 50.0, 0.0)
+    step = median_time(lambda: [pm.step(x, rig.period, 1.0, -1.0, 50.0, 0.0)
                                  for _ in range(n)], repeats) / n
     g = gains_of(design(rig, load_poles()))
     obs, law = StateObserver(g), ZeroPowerLaw(g)
     meas = np.array([0.01, -0.01, 1e-5, -1e-5])
-    ctl = _median_time(lambda: [law.update(obs.update(meas)[0]) for _ in range(n)], repeats) / n
+    ctl = median_time(lambda: [law.update(obs.update(meas)[0]) for _ in range(n)], repeats) / n
     return {'model_step_us': step * 1e6, 'substeps': rig.simulation.substeps,
             'observer_controller_us': ctl * 1e6}
 
@@ -66,8 +59,8 @@ def offline(repeats: int = 3, seconds: float = 10.0) -> dict:
     g = gains_of(design(rig, load_poles()))
     sc = load_scenario('step100', rig)
     simulate(rig, g, sc, duration=0.01)          # numba compiles (or loads its cache) once
-    wall = _median_time(lambda: simulate(rig, g, sc, duration=seconds), repeats)
-    python = _median_time(lambda: simulate(rig, g, sc, duration=seconds, compiled=False),
+    wall = median_time(lambda: simulate(rig, g, sc, duration=seconds), repeats)
+    python = median_time(lambda: simulate(rig, g, sc, duration=seconds, compiled=False),
                           repeats)
     return {'offline_sim_s_per_wall_s': seconds / wall,
             'python_loop_sim_s_per_wall_s': seconds / python, 'target': 50, 'aim': 200}
@@ -266,42 +259,6 @@ def rate_limit(root: Path, env: dict, seconds: float, extra: tuple[str, ...] = (
             'compose': ','.join(extra[1:])}
 
 
-def decoding(root: Path, minutes: float, repeats: int) -> dict:
-    from maglev_tools.bag.read import read_bag
-    from maglev_tools.bag.synthetic import synthetic_bag
-    bag = root / f'synthetic-{minutes:g}min'
-    if not (bag / 'metadata.yaml').exists():
-        synthetic_bag(bag, minutes)
-    fast = _median_time(lambda: read_bag(bag, 'fast'), repeats)
-    generic = _median_time(lambda: read_bag(bag, 'generic'), repeats)
-    return {'bag_minutes': minutes, 'fast_s': fast, 'generic_s': generic,
-            'speedup': generic / fast, 'target_speedup': 5.0}
-
-
-def analysis_scaling(root: Path, env: dict, hour: bool = False) -> dict:
-    """`maglev analyze`'s streaming path on 1 and 10 min (and with ``hour`` 60 min) bags:
-    wall time and the analysing process's own peak memory."""
-    from maglev_tools.bag.synthetic import synthetic_bag
-    out = {}
-    for minutes in (1.0, 10.0) + ((60.0,) if hour else ()):
-        bag = root / f'synthetic-{minutes:g}min'
-        if not (bag / 'metadata.yaml').exists():
-            synthetic_bag(bag, minutes)
-        # VmHWM of the child itself: ru_maxrss would inherit the parent's high-water mark
-        code = ('import time; t = time.perf_counter(); '
-                'from maglev_tools.analysis.pipeline import analyze_bag; '
-                f'analyze_bag({str(bag)!r}, decode="fast"); '
-                'hwm = [l for l in open("/proc/self/status") if l.startswith("VmHWM")][0]; '
-                'print(time.perf_counter() - t, hwm.split()[1])')
-        res = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
-                             text=True, check=True)
-        wall, rss_kb = res.stdout.split()
-        out[f'{minutes:g}min'] = {'wall_s': float(wall), 'peak_rss_mb': int(rss_kb) / 1024}
-    out['time_ratio_10_to_1'] = out['10min']['wall_s'] / out['1min']['wall_s']
-    out['memory_ratio_10_to_1'] = out['10min']['peak_rss_mb'] / out['1min']['peak_rss_mb']
-    return out
-
-
 def machine() -> dict:
     cpu = ''
     try:
@@ -398,3 +355,5 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == '__main__':
     sys.exit(main())
+
+
