@@ -69,3 +69,17 @@ def test_the_plant_measures_its_sensor_to_command_latency(lockstep_run):
     lat = tm['sensor_to_command_latency_at_plant_s']
     assert lat['n'] == 5000                        # every sample answered, counted once
     assert 0 < lat['p50'] <= lat['p99'] <= lat['max'] < 2.0
+
+
+def test_the_plant_reports_its_stepping_time(lockstep_run):
+    """The plant's wall time from sample 0 to its last tick is in its final diagnostics
+    (what the bench's lockstep row divides by), not only in a log line."""
+    bag = read_bag(lockstep_run[0] / 'bag', decode='fast')
+    final = [d for d in bag.diagnostics if d['name'] == 'maglev/plant_sim'
+             and 'stepping_wall_s' in d['values']]
+    assert len(final) == 1                          # the final report only
+    wall = float(final[0]['values']['stepping_wall_s'])
+    sent = bag.columns[c.MEASUREMENT.name].send_ns
+    assert wall >= (int(sent[-1]) - int(sent[0])) / 1e9 > 0   # it spans every sample sent
+    tm = analyze_bag(lockstep_run[0] / 'bag').metrics['timing']
+    assert tm['plant_stepping_wall_s'] == wall
