@@ -45,7 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument('--sensor-fault', action='append', default=[], metavar='SPEC',
                    help='inject a sensor fault, KIND:CHANNEL:START:DURATION[:MAGNITUDE]')
     s.set_defaults(func=_sim)
-    from maglev_tools.analysis.pipeline import cli as analysis_cli
+    from maglev_tools.analysis import cli as analysis_cli
     from maglev_tools.bag import cli as bag_cli
     from maglev_tools.run import supervisor
     supervisor.add_parser(sub)
