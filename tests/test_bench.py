@@ -1,7 +1,7 @@
 """The benchmark's aggregation of repeated realtime runs (no runs: canned results)."""
 import pytest
 
-from maglev_tools import bench
+from maglev_tools.bench import runs as bench
 
 
 def _fake_runs(monkeypatch, results):

@@ -172,7 +172,7 @@ def test_foreign_bag_is_analysed_as_far_as_it_goes(tmp_path, lockstep_run):
 
 
 def test_fast_decoding_in_small_batches_equals_generic(lockstep_run, monkeypatch):
-    from maglev_tools import decode
+    from maglev_tools.bag import decode
     monkeypatch.setattr(decode, 'BATCH', 333)
     g = read_bag(lockstep_run[0] / 'bag', decode='generic')
     f = read_bag(lockstep_run[0] / 'bag', decode='fast')

@@ -43,6 +43,7 @@ from maglev_msgs_py.looplog import LoopLog
 from maglev_msgs_py.params import declare
 from maglev_msgs_py.progress import write_progress
 from maglev_msgs_py.runtime import (
+    STOP_DRAIN_S,
     StopNode,
     accept,
     publisher,
@@ -347,7 +348,8 @@ class HardwareDriverNode(LifecycleNode):
             self.ready_file = ''
         if self._done:
             self._publish_diag()
-            drain((self.pub_meas, self.pub_clock, self.diag.pub))   # nothing in flight lost
+            drain((self.pub_meas, self.pub_clock, self.diag.pub),    # nothing in flight lost
+                  total=STOP_DRAIN_S)
             raise StopNode(NodeExit.OK)
 
     def destroy_node(self) -> None:

@@ -42,6 +42,7 @@ from maglev_msgs_py.looplog import LoopLog
 from maglev_msgs_py.params import declare
 from maglev_msgs_py.progress import write_progress
 from maglev_msgs_py.runtime import (
+    STOP_DRAIN_S,
     StopNode,
     accept,
     publisher,
@@ -427,7 +428,10 @@ class PlantSimNode(Node):
             self._publish_diag(final=True)
         if self.applied_log is not None:
             self.applied_log.flush()
-        drain((self.pub_meas, self.pub_truth, self.pub_clock, self.diag.pub))
+        # the recorder may lag seconds behind on a busy machine: it gets what is in flight
+        # (2 s per publisher once lost the last 0.15 s of measurements there)
+        drain((self.pub_meas, self.pub_truth, self.pub_clock, self.diag.pub),
+              total=STOP_DRAIN_S)
         self.get_logger().info(f'finished after {self.sim.k} ticks; late {self.hold.late}, '
                                f'missing {self.hold.missing}')
         if self.tick_error:
