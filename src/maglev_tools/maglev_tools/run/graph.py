@@ -1,6 +1,6 @@
 """The rig graph, described once: which nodes, their parameters and names.
 
-`maglev run` (bringup.py) and `ros2 launch maglev_tools rig.launch.py` both turn this
+`maglev run` (supervisor.py) and `ros2 launch maglev_tools rig.launch.py` both turn this
 description into processes; neither holds a node list of its own.
 """
 from __future__ import annotations

@@ -13,7 +13,7 @@ the stop order and the summary (bringup.finish_run). What is launch's own here:
   watchdog trips meanwhile, as in `maglev run`);
 * Ctrl-C reaches every process at once (the terminal's process group): each node takes
   it as its stop request, the recorder takes what is still arriving until the rig's
-  publishers are gone (recorder_node.Drained), and the summary follows;
+  publishers are gone (nodes.recorder.Drained), and the summary follows;
 * SIGTERM to `ros2 launch` ends the launch at once (launch's own rule; it says so): every
   node then gets SIGTERM as its parent dies (maglev_msgs_py.parent) and stops as on
   Ctrl-C, and the recorder closes the bag; no summary is printed (`maglev analyze`);

@@ -1,6 +1,6 @@
 """The options of a run, described once: `maglev run`'s flags and the launch arguments.
 
-Each option has one name, one default, one description. `maglev run` (bringup.py) builds
+Each option has one name, one default, one description. `maglev run` (supervisor.py) builds
 its argparse flags from :data:`ARGUMENTS`; `ros2 launch maglev_tools rig.launch.py`
 declares one launch argument per option with the same description and reads the values
 back with :func:`from_launch` (launch arguments are text).
