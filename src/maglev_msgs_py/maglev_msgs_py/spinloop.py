@@ -48,7 +48,10 @@ _GROUPS: weakref.WeakKeyDictionary[Node, HotGroup] = weakref.WeakKeyDictionary()
 
 def hot_group(node: Node) -> HotGroup:
     """The callback group of ``node``'s hot subscriptions (made on first use)."""
-    return _GROUPS.setdefault(node, HotGroup())
+    group = _GROUPS.get(node)
+    if group is None:
+        group = _GROUPS[node] = HotGroup()
+    return group
 
 
 def hot_group_of(node: Node) -> HotGroup | None:
