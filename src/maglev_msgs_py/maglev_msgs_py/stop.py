@@ -4,14 +4,20 @@ Every node executable enters through :func:`guarded`, which installs the handler
 the node's module (rclpy, numpy, ...) is imported: a Ctrl-C during those seconds of
 start-up is a stop request like any other, not a ``KeyboardInterrupt`` traceback. A
 second signal (the terminal's SIGINT to the whole process group, then the launch's own)
-changes nothing: the first one is being served. No ROS here.
+changes nothing: the first one is being served. SIGUSR1 (:data:`DUMP_SIGNAL`) writes
+every Python thread's stack to stderr (the node's log): the supervisor asks for it before
+it kills a node that did not stop, so the log says where it hung. No ROS here.
 """
 from __future__ import annotations
 
+import faulthandler
 import importlib
 import signal
+import sys
 
 _asked: list[int] = []      # the signals received, in order
+
+DUMP_SIGNAL = signal.SIGUSR1   # dump the Python stacks to stderr, and go on
 
 
 def _on_signal(signum, frame) -> None:
@@ -19,9 +25,11 @@ def _on_signal(signum, frame) -> None:
 
 
 def install() -> None:
-    """SIGINT and SIGTERM set the stop request (idempotent)."""
+    """SIGINT and SIGTERM set the stop request; :data:`DUMP_SIGNAL` dumps the stacks
+    (idempotent)."""
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, _on_signal)
+    faulthandler.register(DUMP_SIGNAL, file=sys.stderr, all_threads=True, chain=False)
 
 
 def asked() -> bool:

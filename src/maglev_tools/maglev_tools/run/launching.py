@@ -45,6 +45,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from maglev_msgs_py.progress import read_progress
+from maglev_tools.run import hang
 from maglev_tools.run.env import RT_PRIORITY, can_realtime, node_env
 from maglev_tools.run.graph import (
     DRIVER_READY,
@@ -94,7 +95,7 @@ class LaunchedRun:
         self.asked: set[str] = set()
         self.stopping = False
         self.finished = False
-        self.silent: dict[str, str] = {}
+        self.silent: dict[str, str] = {}     # node -> why (went silent, hung)
         self.emulator = emulator
         self.watcher: asyncio.Task | None = None
         self.logs = {n: plan.run_dir / 'logs' / f'{n}.log' for n in
@@ -176,6 +177,11 @@ class LaunchedRun:
 
     def _kill(self, context, name: str) -> None:
         if self.running(name):
+            pid = (self.actions[name].process_details or {}).get('pid')
+            if pid:
+                where = hang.describe(pid, self.logs.get(name))
+                self.silent[name] = (f'it did not stop within {STOP_TIMEOUT:g} s of SIGINT; '
+                                     f'{where}')
             self._signal(context, name, 'SIGKILL')
 
     def finish(self, context):

@@ -18,6 +18,7 @@ import yaml
 from maglev_msgs_py.exitcodes import describe_exit
 from maglev_msgs_py.progress import read_progress
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
+from maglev_tools.run import hang
 from maglev_tools.run.env import RT_PRIORITY, can_realtime, child_env, fifo_preexec, realtime_env
 from maglev_tools.run.graph import (
     DRIVER_READY,
@@ -55,6 +56,7 @@ class Graph:
         self.env = child_env(network)
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Path] = {}
+        self.hung: dict[str, str] = {}     # node -> where it hung when it did not stop
         self.priority = priority
         if priority and not can_realtime():
             print('warning: no permission for real-time scheduling (SCHED_FIFO): realtime runs '
@@ -134,44 +136,50 @@ class Graph:
 
     def stuck(self) -> list[str]:
         """Nodes still running but stopped (SIGSTOP, a debugger): they answer nothing."""
-        out = []
-        for n, p in self.procs.items():
-            if p.poll() is None:
-                try:
-                    state = Path(f'/proc/{p.pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
-                except (OSError, IndexError):
-                    continue
-                if state in ('T', 't'):
-                    out.append(n)
-        return out
+        return [n for n, p in self.procs.items()
+                if p.poll() is None and hang.state(p.pid) in ('T', 't')]
 
     def stop(self, timeout: float = STOP_TIMEOUT) -> dict[str, int | None]:
-        """SIGINT each group of graph.stop_order in turn; SIGKILL what hangs."""
-        asked: set[str] = set()
-        hung: set[str] = set()
-        for group in stop_order(self.procs):
-            for n in group:
-                if n in self.procs and self.procs[n].poll() is None:
-                    asked.add(n)
-                    self.procs[n].send_signal(signal.SIGCONT)   # a stopped one must run to stop
-                    self.procs[n].send_signal(signal.SIGINT)
-            for n in group:
-                if n not in self.procs:
-                    continue
-                try:
-                    self.procs[n].wait(timeout)
-                except subprocess.TimeoutExpired:
-                    self.procs[n].kill()
-                    self.procs[n].wait()
-                    hung.add(n)
-        # a node still importing when our SIGINT came dies of it (Python's default
-        # handler): that is the stop we asked for, not a failure
-        return {n: (0 if p.returncode == -signal.SIGINT and n in asked and n not in hung
-                    else p.returncode) for n, p in self.procs.items()}
+        """SIGINT each group of graph.stop_order in turn; SIGKILL what hangs (named, with
+        where it hung, in :attr:`hung`). Returns the exit codes."""
+        codes, hung = stop_processes(self.procs, self.logs, timeout)
+        self.hung.update(hung)
+        return codes
 
     def progress(self) -> int:
         """The newest sample the plant side reported (its progress file)."""
         return read_progress(self.plan.run_dir / PROGRESS_FILE)
+
+
+def stop_processes(procs: dict[str, subprocess.Popen], logs: dict[str, Path],
+                   timeout: float = STOP_TIMEOUT) -> tuple[dict[str, int | None], dict[str, str]]:
+    """SIGINT each group of ``procs`` in graph.stop_order, wait up to ``timeout`` [s] for
+    each, and SIGKILL one that does not stop, after its stack went to its log (run.hang).
+    Returns the exit codes (a SIGINT we sent counts as 0) and, for each killed node, where
+    it hung."""
+    asked: set[str] = set()
+    hung: dict[str, str] = {}
+    for group in stop_order(procs):
+        for n in group:
+            if n in procs and procs[n].poll() is None:
+                asked.add(n)
+                procs[n].send_signal(signal.SIGCONT)   # a stopped one must run to stop
+                procs[n].send_signal(signal.SIGINT)
+        for n in group:
+            if n not in procs:
+                continue
+            try:
+                procs[n].wait(timeout)
+            except subprocess.TimeoutExpired:
+                where = hang.describe(procs[n].pid, logs.get(n))
+                hung[n] = f'it did not stop within {timeout:g} s of SIGINT; {where}'
+                procs[n].kill()
+                procs[n].wait()
+    # a node still importing when our SIGINT came dies of it (Python's default
+    # handler): that is the stop we asked for, not a failure
+    codes = {n: (0 if p.returncode == -signal.SIGINT and n in asked and n not in hung
+                 else p.returncode) for n, p in procs.items()}
+    return codes, hung
 
 
 def run(o: RunOptions, network: bool = False, quiet: bool = False,
@@ -228,19 +236,22 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False,
     for n in hung:
         print(f'\nnode {n} was not running (stopped, state T) when the run failed: it '
               f'answered nothing', file=sys.stderr)
-    return finish_run(plan, codes, graph.logs, {plant: silent} if silent else {})
+    why = {**graph.hung, **({plant: silent} if silent else {})}
+    return finish_run(plan, codes, graph.logs, why)
 
 
 def finish_run(plan: RunPlan, codes: dict[str, int | None], logs: dict[str, Path],
-               silent: dict[str, str] | None = None) -> int:
+               why: dict[str, str] | None = None) -> int:
     """After every process of the run has exited: name the nodes that failed (with the
-    end of their logs), recover a bag left without metadata, print the summary and plot.
+    end of their logs, and ``why``: what the supervisor saw of a node that hung or went
+    silent), recover a bag left without metadata, print the summary and plot.
     Returns the run's exit code: 0 complete, 1 a node failed, EXIT_INCOMPLETE."""
-    silent = silent or {}
-    failed = [n for n, c in codes.items() if c not in (0, None)] + list(silent)
+    why = why or {}
+    failed = [n for n, c in codes.items() if c not in (0, None)] + list(why)
     for n in dict.fromkeys(failed):
-        why = describe_exit(codes[n]) if codes.get(n) else silent[n]
-        print(f'\nnode {n} failed ({why}); last lines of {logs.get(n)}:\n'
+        reason = '; '.join(r for r in (describe_exit(codes[n]) if codes.get(n) else '',
+                                       why.get(n, '')) if r)
+        print(f'\nnode {n} failed ({reason}); last lines of {logs.get(n)}:\n'
               f'{tail(logs.get(n))}', file=sys.stderr)
     bag = plan.run_dir / 'bag'
     print(f'\nbag: {bag}')

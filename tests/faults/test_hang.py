@@ -1,0 +1,70 @@
+"""A node that does not stop when asked is killed, and the run says where it hung: its
+Python stack in its log, its threads' states (maglev_tools.run.hang)."""
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import pytest
+
+from maglev_tools.run import hang
+from maglev_tools.run.supervisor import stop_processes
+
+# a node that ignores the stop request: stop.install() as every node does, then a loop
+# that never checks it (a teardown stuck in a call that does not return)
+STUCK = '''
+from maglev_msgs_py import stop
+stop.install()
+import threading, time
+threading.Thread(target=time.sleep, args=(60,), name='helper', daemon=True).start()
+def stuck_in_teardown():
+    while True:
+        time.sleep(0.01)
+print('ready', flush=True)
+stuck_in_teardown()
+'''
+
+
+def start(tmp_path, code: str, name: str):
+    log = tmp_path / f'{name}.log'
+    with open(log, 'wb') as fh:
+        proc = subprocess.Popen([sys.executable, '-c', code], stdout=fh,
+                                stderr=subprocess.STDOUT, start_new_session=True)
+    deadline = time.monotonic() + 30
+    while 'ready' not in log.read_text():
+        assert proc.poll() is None and time.monotonic() < deadline, log.read_text()
+        time.sleep(0.02)
+    return proc, log
+
+
+def test_describe_names_the_main_thread_and_dumps_the_python_stack(tmp_path):
+    proc, log = start(tmp_path, STUCK, 'controller')
+    try:
+        where = hang.describe(proc.pid, log)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert where.startswith('main thread: python'), where
+    assert f'Python stack in {log}' in where
+    text = log.read_text()
+    assert 'stuck_in_teardown' in text and 'Thread 0x' in text   # every Python thread
+    assert proc.returncode == -9                 # the dump did not end it: the kill did
+
+
+def test_a_node_that_ignores_sigint_is_killed_and_named(tmp_path):
+    hung_proc, hung_log = start(tmp_path, STUCK, 'controller')
+    ok_proc, ok_log = start(tmp_path, "print('ready', flush=True)\nimport time\n"
+                            "time.sleep(60)", 'observer')
+    procs = {'controller': hung_proc, 'observer': ok_proc}
+    codes, hung = stop_processes(procs, {'controller': hung_log, 'observer': ok_log},
+                                 timeout=1.0)
+    assert codes == {'controller': -9, 'observer': 0}   # SIGINT we sent: a clean stop
+    assert list(hung) == ['controller']
+    assert hung['controller'].startswith('it did not stop within 1 s of SIGINT; main thread')
+    assert 'stuck_in_teardown' in hung_log.read_text()
+
+
+@pytest.mark.parametrize('pid', [0x7FFFFFF0])
+def test_a_gone_process_has_no_threads_and_no_state(pid):
+    assert hang.threads(pid) == [] and hang.state(pid) == ''
