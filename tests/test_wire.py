@@ -14,6 +14,7 @@ from sensor_msgs.msg import JointState
 
 from maglev_msgs_py import contract as c
 from maglev_msgs_py import convert as cv
+from maglev_msgs_py import wire
 from maglev_msgs_py.types import Command, Innovation, Load, Measurement, StateEstimate, Truth
 
 CASES = [
@@ -119,11 +120,12 @@ def test_clock_wire(stamp):
     assert cv.clock_from_wire(serialize_message(Clock(clock=cv.ns_to_stamp(stamp)))) == stamp
 
 
-def test_bag_fast_decoder_reads_the_wire_bytes():
-    """The offline decoder (maglev_tools.bag.fastcdr) finds the same layout in our bytes."""
-    from maglev_tools.bag.fastcdr import decode_many
+def test_many_messages_decode_at_once_with_the_same_template():
+    """What the bag reader does (maglev_tools.bag.topics): one numpy operation over many
+    messages of a topic, with the template the node published them with."""
     samples = [_sample(c.TRUTH, Truth, seed=k, stamp=k * 1_000_000) for k in range(5)]
-    st, pos, names, match = decode_many([cv.truth_to_wire(s) for s in samples])
-    assert match.all() and names == c.TRUTH_CHANNELS
+    rows = np.array([np.frombuffer(cv.truth_to_wire(s), np.uint8) for s in samples])
+    st, pos, match = wire.for_topic(c.TRUTH.name).decode_rows(rows)
+    assert match.all()
     assert_array_equal(st, [s.stamp_ns for s in samples])
     assert_array_equal(pos, np.array([s.x for s in samples]))

@@ -22,12 +22,12 @@
 
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-mcap-pip</test_depend>   <!-- tests read bags with Foxglove's reader too -->
 
   <export>
     <build_type>ament_python</build_type>

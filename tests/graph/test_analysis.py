@@ -52,9 +52,12 @@ def test_bag_metrics_match_the_offline_simulation(lockstep_run):
     assert_allclose(bag_res.series.y_a, sim.meas[:, 0], rtol=0, atol=1e-12)
 
 
-def test_fast_decoder_equals_generic_on_every_field(lockstep_run):
+@pytest.mark.parametrize('source', ['auto', 'rosbags'])
+def test_fast_decoder_equals_generic_on_every_field(lockstep_run, source):
+    """The templates (on the direct source, and on rosbags' batches) give what rosbags'
+    deserialiser gives, field by field; the direct source also has the send times."""
     g = read_bag(lockstep_run[0] / 'bag', decode='generic')
-    f = read_bag(lockstep_run[0] / 'bag', decode='fast')
+    f = read_bag(lockstep_run[0] / 'bag', decode='fast', source=source)
     assert g.columns.keys() == f.columns.keys()
     assert g.diagnostics == f.diagnostics
     for k, a in g.columns.items():
@@ -65,28 +68,48 @@ def test_fast_decoder_equals_generic_on_every_field(lockstep_run):
         assert a.names == b.names
         assert np.array_equal(a.values, b.values), k
         assert np.array_equal(a.stamp_ns, b.stamp_ns) and np.array_equal(a.receive_ns, b.receive_ns)
+        assert a.send_ns is None
+        if len(b.stamp_ns):
+            assert (b.send_ns is None) == (source == 'rosbags'), k
 
 
-def test_fast_decoder_falls_back_on_other_layouts():
-    from rclpy.serialization import deserialize_message, serialize_message
-    from sensor_msgs.msg import JointState
+def _joint_state(stamp_s: int, names, position, frame_id='maglev_rig', velocity=()) -> bytes:
+    T = STORE.types
+    m = T['sensor_msgs/msg/JointState'](
+        header=T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](
+            sec=stamp_s, nanosec=7), frame_id=frame_id),
+        name=list(names), position=np.array(position, dtype=float),
+        velocity=np.array(velocity, dtype=float), effort=np.array([], dtype=float))
+    return bytes(STORE.serialize_cdr(m, 'sensor_msgs/msg/JointState'))
 
-    from maglev_tools.bag.fastcdr import decode_many
-    msgs = []
-    for i, names in enumerate([['y_a', 'y_b'], ['y_a', 'y_b'], ['longer_name', 'y_b'], []]):
-        m = JointState(name=names, position=[float(i), -float(i)] if names else [1.0, 2.0, 3.0])
-        m.header.stamp.sec, m.header.stamp.nanosec = i, 7
-        m.header.frame_id = 'rig' if i < 3 else 'other'
-        m.velocity = [0.5] if i == 3 else []
-        msgs.append(bytes(serialize_message(m)))
-    st, pos, names, match = decode_many(msgs[:2])
-    assert match.all() and names == ('y_a', 'y_b')
-    for raw, s, p in zip(msgs[:2], st, pos):
-        ref = deserialize_message(raw, JointState)
-        assert s == ref.header.stamp.sec * 10**9 + ref.header.stamp.nanosec
-        assert list(p) == list(ref.position)
-    _, _, _, match = decode_many(msgs)
-    assert list(match) == [True, True, False, False]   # other names/frame id: generic path
+
+def test_off_layout_messages_take_the_generic_path_with_the_same_result():
+    """Only messages of the topic's exact template are decoded in one numpy operation; the
+    others (another frame id, a velocity, other names) go through rosbags one by one, with
+    the same result as all of them going that way, in receive order."""
+    from maglev_msgs_py import wire
+    from maglev_msgs_py.contract import COMMAND_CHANNELS
+    from maglev_tools.bag.mcapfile import ChannelMessages
+    from maglev_tools.bag.topics import OTHER_CHANNELS, TopicDecoder
+    raws = [_joint_state(i, COMMAND_CHANNELS, [i * 1.5, -i * 0.5],
+                         frame_id='maglev_xyz' if i == 4 else 'maglev_rig',
+                         velocity=[0.5, 0.5] if i == 6 else ())
+            for i in range(10)]
+    raws.append(_joint_state(10, ['other', 'names'], [1.0, 2.0]))
+    tpl = wire.for_topic('command')
+    same = [len(r) == tpl.size for r in raws]
+    rows = np.array([np.frombuffer(r, np.uint8) for r, ok in zip(raws, same) if ok])
+    assert tpl.decode_rows(rows)[2].sum() == 8          # 4, 6 and the other names: not
+    batch = ChannelMessages.of(list(range(1000, 1011)), raws)
+    fast = TopicDecoder('command', 'sensor_msgs/msg/JointState')
+    slow = TopicDecoder('command', 'sensor_msgs/msg/JointState', vectorised=False)
+    a, b = fast.batch(batch, []), slow.batch(batch, [])
+    assert list(a.receive_ns) == list(range(1000, 1010)) == list(b.receive_ns)
+    assert_allclose(a.values, [[i * 1.5, -i * 0.5] for i in range(10)], rtol=0, atol=0)
+    assert_allclose(b.values, a.values, rtol=0, atol=0)
+    assert list(a.stamp_ns) == [i * 10**9 + 7 for i in range(10)] == list(b.stamp_ns)
+    assert fast.warnings() == slow.warnings() == ['command: 1 messages with other channels '
+                                                  'skipped'] and fast.skipped[OTHER_CHANNELS]
 
 
 def test_json_output_follows_the_documented_schema(lockstep_run):
@@ -172,37 +195,13 @@ def test_foreign_bag_is_analysed_as_far_as_it_goes(tmp_path, lockstep_run):
 
 
 def test_fast_decoding_in_small_batches_equals_generic(lockstep_run, monkeypatch):
-    from maglev_tools.bag import decode
-    monkeypatch.setattr(decode, 'BATCH', 333)
+    from maglev_tools.bag import sources
+    monkeypatch.setattr(sources, 'BATCH', 333)
     g = read_bag(lockstep_run[0] / 'bag', decode='generic')
-    f = read_bag(lockstep_run[0] / 'bag', decode='fast')
+    f = read_bag(lockstep_run[0] / 'bag', decode='fast', source='rosbags')
     for k, a in g.columns.items():
         if a is not None:
             assert np.array_equal(a.values, f.columns[k].values), k
-
-
-def test_off_layout_messages_in_a_topic_take_the_generic_path():
-    from maglev_msgs_py.contract import COMMAND_CHANNELS
-    from maglev_tools.bag.decode import FastRows, assemble
-    from maglev_tools.bag.read import BagData
-    T = STORE.types
-    rows = []
-    for i in range(10):
-        m = T['sensor_msgs/msg/JointState'](
-            header=T['std_msgs/msg/Header'](
-                stamp=T['builtin_interfaces/msg/Time'](sec=i, nanosec=0),
-                frame_id='maglev_rig' if i != 4 else 'maglev_xyz'),
-            name=list(COMMAND_CHANNELS), position=np.array([i * 1.5, -i * 0.5]),
-            velocity=np.array([], dtype=float), effort=np.array([], dtype=float))
-        rows.append((1000 + i, bytes(STORE.serialize_cdr(m, 'sensor_msgs/msg/JointState'))))
-    fr = FastRows('command')
-    for r in rows:
-        fr.append(r)
-    col = assemble('command', fr, BagData(None, {}, {}))
-    assert len(fr.misfits) == 1                        # the other frame id: generic path
-    assert list(col.receive_ns) == [r[0] for r in rows]
-    assert_allclose(col.values, [[i * 1.5, -i * 0.5] for i in range(10)])
-    assert list(col.stamp_ns) == [i * 10**9 for i in range(10)]
 
 
 def _close(a, b, path=''):
@@ -227,7 +226,7 @@ def test_streaming_analysis_equals_the_whole_bag_at_once(lockstep_run):
     bag = lockstep_run[0] / 'bag'
     streamed = analyze_bag(bag, decode='fast')
     whole = analyze_bag(bag, decode='generic')
-    from maglev_tools.bag.mcapfast import open_chunks
+    from maglev_tools.bag.mcapfile import open_chunks
     assert sum(1 for _ in open_chunks(next(bag.glob('*.mcap')))[1]) > 3   # really chunked
     _close(streamed.metrics, whole.metrics)
     assert_allclose(streamed.series.u, whole.series.u, rtol=0, atol=0)

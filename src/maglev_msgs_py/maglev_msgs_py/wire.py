@@ -13,12 +13,19 @@ and ``rosgraph_msgs/msg/Clock``, so any ROS node reads them; tests compare them 
 rclpy's own serialization. ``decode`` returns None for bytes off the template (another
 publisher's names, padding or encoding). The caller then uses the generic deserializer
 (:mod:`maglev_msgs_py.convert`), so the result is the same either way.
+
+The same templates read many messages at once (``decode_rows``: one numpy operation over
+an (N, size) byte array), which is how a bag's rig topics are decoded
+(:mod:`maglev_tools.bag.topics`): one template per topic (:func:`for_topic`) on both sides.
 """
 from __future__ import annotations
 
 import struct
+from functools import cache
 
 import numpy as np
+
+from . import contract as c
 
 CDR_LE = b'\x00\x01\x00\x00'     # encapsulation header: plain CDR, little endian
 _STAMP = struct.Struct('<iI')    # builtin_interfaces/Time: sec, nanosec
@@ -98,6 +105,28 @@ class _Template:
         sec, nsec = _STAMP.unpack_from(raw, 4)
         return sec * _NS + nsec, np.frombuffer(raw, '<f8', self.n, self.offset).copy()
 
+    @property
+    def size(self) -> int:
+        """Bytes of every message with this layout."""
+        return len(self.template)
+
+    def decode_rows(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Many messages of :attr:`size` bytes at once, as an (N, size) uint8 array:
+        (stamps [ns] (N,), values (N, n), mask of the rows with this layout). Rows off the
+        layout get values too, meaningless: use the mask."""
+        head = np.frombuffer(self.template, np.uint8)
+        match = ((rows[:, :2] == head[:2]).all(axis=1)
+                 & (rows[:, 12:self.offset] == head[12:self.offset]).all(axis=1)
+                 & (rows[:, self.end:] == head[self.end:]).all(axis=1))
+        return _stamps(rows), rows[:, self.offset:self.end].copy().view('<f8'), match
+
+
+def _stamps(rows: np.ndarray) -> np.ndarray:
+    """The header stamps [ns] of messages as an (N, size) uint8 array (bytes 4-12)."""
+    sec = rows[:, 4:8].copy().view('<i4').ravel().astype(np.int64)
+    nsec = rows[:, 8:12].copy().view('<u4').ravel().astype(np.int64)
+    return sec * _NS + nsec
+
 
 def joint_state(names: tuple[str, ...], frame_id: str) -> _Template:
     """sensor_msgs/JointState with these names and frame id; position only (velocity and
@@ -133,6 +162,11 @@ class ClockWire:
             return None
         sec, nsec = _STAMP.unpack_from(raw, 4)
         return sec * _NS + nsec
+
+    def decode_rows(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """As :meth:`_Template.decode_rows` (no values: shape (N, 0))."""
+        match = (rows[:, :2] == np.frombuffer(CDR_LE[:2], np.uint8)).all(axis=1)
+        return _stamps(rows), np.zeros((len(rows), 0)), match
 
 
 class TrajectoryWire:
@@ -188,3 +222,20 @@ class TrajectoryWire:
         sec, nsec = _STAMP.unpack_from(raw, 4)
         pos = arr[self._pos.ravel()[:, None] + np.arange(8)].copy().view('<f8')
         return sec * _NS + nsec, pos.reshape(self.n, self.m)
+
+
+@cache
+def for_topic(name: str) -> _Template | ClockWire | None:
+    """The template of the rig topic called ``name`` in the contract (JointState topics,
+    the load, the clock); None for a topic without a fixed layout (diagnostics, the
+    command horizon, whose point times vary)."""
+    topic = next((t for t in c.ALL_TOPICS if t.name == name), None)
+    if topic is None:
+        return None
+    if topic.msgtype == 'sensor_msgs/msg/JointState':
+        return joint_state(topic.channels, c.FRAME_ID)
+    if topic.name == c.LOAD.name:
+        return wrench_stamped(c.LOAD_FRAME_ID)
+    if topic.name == c.CLOCK.name:
+        return ClockWire()
+    return None

@@ -10,6 +10,7 @@ one is about twice as fast (docs/benchmarks.md)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -79,11 +80,13 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
         loads = np.array([player.load(k) for k in range(n)]).reshape(n, 2)
         noise = sensors.rng.standard_normal((n, 6))   # the same stream as per-sample draws
         c, mon = plant.constants, obs.monitor
-        _loop(x, T, plant.rig.simulation.substeps, *plant.kernel_params, c['a2'], c['hem'],
-              sensors.gains, sensors.noise, float(sensors.lsb), float(sensors.cmax), noise,
-              loads, obs.s, *obs.matrices, mon.mi, mon.mf, mon.win, mon.lim, law.ls,
-              law.gain_matrix, law.limit, float(law.alarm_samples), out.truth, out.meas,
-              out.z_hat, out.u, out.load, out.saturated, out.valid, out.fault)
+        _loop(x, _PlantArgs(T, plant.rig.simulation.substeps, *plant.kernel_params),
+              _SensorArgs(c['a2'], c['hem'], sensors.gains, sensors.noise,
+                          float(sensors.lsb), float(sensors.cmax)),
+              _ObserverArgs(obs.s, *obs.matrices, mon.mi, mon.mf, mon.win, mon.lim),
+              _LawArgs(law.ls, law.gain_matrix, law.limit, float(law.alarm_samples)),
+              noise, loads, _Series(out.truth, out.meas, out.z_hat, out.u, out.load,
+                                    out.saturated, out.valid, out.fault))
         return out
     applied = np.zeros(2)       # command applied during [t_k, t_k+1)
     it = range(n)
@@ -155,12 +158,70 @@ def _simulate_plant_side(plant, sensors, obs, law, player, x, out, T, rig, gains
     return out
 
 
+class _PlantArgs(NamedTuple):
+    """What the compiled plant step takes (:func:`maglev_plant.kernel.step`)."""
+
+    T: float                 # s, the loop period
+    nsub: int                # integration substeps per period
+    p: np.ndarray            # packed parameters (maglev_plant.kernel.pack)
+    mh: np.ndarray           # 3x3 inverse mass matrix
+    pts: np.ndarray          # quadrature points
+
+
+class _SensorArgs(NamedTuple):
+    """What :func:`maglev_plant.kernel.sensor_counts` takes besides the state."""
+
+    a2: float                # m, the model constants 'a2' and 'hem' (sensor geometry)
+    hem: float               # m
+    gain: np.ndarray         # (6,) V per SI unit (m, A)
+    noise_sd: np.ndarray     # (6,) noise standard deviation, SI
+    lsb: float               # V per count
+    cmax: float              # the ADC's largest count
+
+
+class _ObserverArgs(NamedTuple):
+    """The observer's state, matrices and monitor (:mod:`maglev_controller.kernel`)."""
+
+    s: np.ndarray
+    Phi: np.ndarray
+    G0: np.ndarray
+    G1: np.ndarray
+    C: np.ndarray
+    L: np.ndarray
+    mi: np.ndarray           # monitor integers (MON_*)
+    mf: np.ndarray           # monitor floats
+    win: np.ndarray          # monitor window
+    lim: np.ndarray          # sensor limits (LIM_*)
+
+
+class _LawArgs(NamedTuple):
+    """The zero-power law's state and gains (:func:`maglev_controller.kernel.law_update`)."""
+
+    ls: np.ndarray           # law state (LAW_*)
+    K: np.ndarray            # (2, 10) gain matrix
+    limit: float             # V
+    alarm: float             # samples of saturation before the alarm
+
+
+class _Series(NamedTuple):
+    """The output rows the loop fills (the arrays of :class:`SimResult`)."""
+
+    truth: np.ndarray
+    meas: np.ndarray
+    z_hat: np.ndarray
+    u: np.ndarray
+    load: np.ndarray
+    saturated: np.ndarray
+    valid: np.ndarray
+    fault: np.ndarray
+
+
 @pk.njit(cache=True)
-def _loop(x, T, nsub, p, mh, pts, a2, hem, sgain, snoise, lsb, cmax, noise, loads,
-          s, Phi, G0, G1, C, L, mi, mf, win, lim, ls, K, limit, alarm,
-          truth, meas, z_hat, u_out, load, saturated, valid, fault):  # pragma: no cover
+def _loop(x, plant, sens, obs, law, noise, loads, out):  # pragma: no cover
     """The Python loop of :func:`simulate` without faults, compiled: same kernels, same
-    order (command of sample k applied from k+1)."""
+    order (command of sample k applied from k+1). ``plant``, ``sens``, ``obs``, ``law``
+    and ``out`` are the named tuples above; ``noise`` (N, 6) the sensor draws, ``loads``
+    (N, 2) the scenario."""
     counts = np.empty(6)
     v = np.empty(4)
     z = np.empty(8)
@@ -169,20 +230,23 @@ def _loop(x, T, nsub, p, mh, pts, a2, hem, sgain, snoise, lsb, cmax, noise, load
     u = np.empty(2)
     applied0, applied1 = 0.0, 0.0
     for k in range(loads.shape[0]):
-        pk.sensor_counts(x, a2, hem, sgain, snoise, noise[k], lsb, cmax, counts)
-        m = counts * lsb / sgain
+        pk.sensor_counts(x, sens.a2, sens.hem, sens.gain, sens.noise_sd, noise[k], sens.lsb,
+                         sens.cmax, counts)
+        m = counts * sens.lsb / sens.gain
         v[0], v[1], v[2], v[3] = m[2] - m[3], m[4] - m[5], m[0], m[1]
-        ck.observer_update(s, Phi, G0, G1, C, L, T, v, mi, mf, win, lim, z, innov, ok)
-        if mi[ck.MON_FAULT] != 0:
-            ls[ck.LAW_SAFE] = 1.0
-        ck.law_update(ls, K, limit, alarm, z, u)
-        valid[k, 0], valid[k, 1] = ok[0], ok[1]
-        truth[k] = x
-        meas[k] = m
-        z_hat[k] = z
-        u_out[k] = u
-        load[k] = loads[k]
-        saturated[k] = ls[ck.LAW_SATURATED] != 0.0
-        fault[k] = mi[ck.MON_FAULT] != 0
-        x = pk.step(x, T, nsub, applied0, applied1, loads[k, 0], loads[k, 1], p, mh, pts)
+        ck.observer_update(obs.s, obs.Phi, obs.G0, obs.G1, obs.C, obs.L, plant.T, v, obs.mi,
+                           obs.mf, obs.win, obs.lim, z, innov, ok)
+        if obs.mi[ck.MON_FAULT] != 0:
+            law.ls[ck.LAW_SAFE] = 1.0
+        ck.law_update(law.ls, law.K, law.limit, law.alarm, z, u)
+        out.valid[k, 0], out.valid[k, 1] = ok[0], ok[1]
+        out.truth[k] = x
+        out.meas[k] = m
+        out.z_hat[k] = z
+        out.u[k] = u
+        out.load[k] = loads[k]
+        out.saturated[k] = law.ls[ck.LAW_SATURATED] != 0.0
+        out.fault[k] = obs.mi[ck.MON_FAULT] != 0
+        x = pk.step(x, plant.T, plant.nsub, applied0, applied1, loads[k, 0], loads[k, 1],
+                    plant.p, plant.mh, plant.pts)
         applied0, applied1 = u[0], u[1]

@@ -1,22 +1,26 @@
 """Reading rig bags without ROS: metadata, run context and topics as numpy columns.
 
-Imports only rosbags and numpy (no rclpy, no ROS message packages), so bags are analysed
-on any laptop. ``read_columns`` streams the bag once; ``decode='generic'`` deserialises
-message by message with rosbags, ``decode='fast'`` uses the fixed-layout kernels of
-fastcdr.py (tested field by field against the generic path).
+The one reader of the project. It parses metadata.yaml once per open, takes the
+messages from a source (:mod:`.sources`: the recorder's MCAP file read directly, any other
+bag through rosbags) and decodes each rig topic with one decoder (:mod:`.topics`, the
+nodes' own wire templates). Imports only rosbags and numpy (no rclpy, no ROS message
+packages), so bags are analysed on any laptop. ``decode='fast'`` (the default): the direct
+source where it can and the templates; ``decode='generic'``: rosbags' reader and its
+deserialiser for every message, the reference the fast path is tested against.
 """
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
-from rosbags.highlevel import AnyReader
 
 from maglev_msgs_py import contract as c
 from maglev_tools.bag.columns import STORE, BagError, Columns  # the reader's types, defined there
+from maglev_tools.bag.sources import Source, open_source
+from maglev_tools.bag.topics import TopicDecoder, concat
 
 __all__ = ['STORE', 'BagError', 'Columns', 'BagData', 'BagInfo', 'TopicInfo', 'bag_context',
            'bag_folder', 'bag_info', 'iter_columns', 'read_bag']
@@ -81,8 +85,8 @@ def bag_info(path: str | Path) -> BagInfo:
     if not meta.exists():
         raise BagError(f'{path}: no metadata.yaml (the recorder did not finish); run '
                        f'`maglev bag reindex {path}` first')
+    info = _metadata(path)
     try:
-        info = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']
         files = [str(f) for f in info.get('relative_file_paths') or []]
         topics = [TopicInfo(t['topic_metadata']['name'], t['topic_metadata']['type'],
                             int(t['message_count']),
@@ -118,129 +122,116 @@ def bag_folder(path: str | Path) -> Path:
 
 
 def _metadata(path: Path) -> dict[str, Any]:
-    """The ``rosbag2_bagfile_information`` of the bag folder ``path`` (parsed once per
-    open: the context, the layout check and the reader all take it from here)."""
+    """The ``rosbag2_bagfile_information`` of the bag folder ``path``."""
     try:
         doc = yaml.safe_load((path / 'metadata.yaml').read_text()) or {}
-        return doc.get('rosbag2_bagfile_information', {}) or {}
+        info = doc.get('rosbag2_bagfile_information', {}) or {}
     except (OSError, yaml.YAMLError, AttributeError) as exc:
-        raise BagError(f'{path / "metadata.yaml"}: unreadable ({exc})') from None
+        raise BagError(f'{path / "metadata.yaml"}: not a rosbag2 metadata file (unreadable: '
+                       f'{type(exc).__name__}: {exc})') from None
+    if not isinstance(info, dict):
+        raise BagError(f'{path / "metadata.yaml"}: not a rosbag2 metadata file')
+    return info
 
 
-def _open(path: Path):
-    """(rosbags reader, BagData with context and counts, rig connections, metadata)."""
-    path = bag_folder(path)
+@dataclass
+class _Opened:
+    """A bag opened once: what it holds and where its messages come from."""
+
+    data: BagData
+    keys: dict[str, str]          # topic in the bag -> contract key (rig topics only)
+    msgtypes: dict[str, str]      # topic -> message type
+    source: Source
+
+
+def _open(path: Path, decode: str, out: BagData | None, source: str) -> _Opened:
+    if decode not in ('fast', 'generic'):
+        raise ValueError(f"decode {decode!r}: expected 'fast' or 'generic'")
     if not path.exists():
         raise BagError(f'{path}: no such bag')
     if not (path / 'metadata.yaml').exists():
         raise BagError(f'{path}: no metadata.yaml (the recorder did not finish); run '
                        f'`maglev bag reindex {path}` first')
-    try:
-        reader = AnyReader([path], default_typestore=STORE)
-        reader.open()
-    except Exception as exc:  # rosbags raises its own error types
-        raise BagError(f'{path}: cannot open the bag: {exc}') from None
     info = _metadata(path)
-    out = BagData(path, bag_context(path, info), {})
-    conns = []
-    for conn in reader.connections:
-        key = _topic_key(conn.topic)
-        out.counts[conn.topic] = conn.msgcount
-        if key is None:
-            out.warnings.append(f'topic {conn.topic} ({conn.msgtype}) is not part of the '
-                                f'rig contract: ignored')
-            continue
-        conns.append(conn)
-    return reader, out, conns, info
+    data = out if out is not None else BagData(path, bag_context(path, info), {})
+    keys, msgtypes = {}, {}
+    try:
+        for t in info.get('topics_with_message_count') or []:
+            name, msgtype = t['topic_metadata']['name'], t['topic_metadata']['type']
+            if out is None:
+                data.counts[name] = int(t['message_count'])
+            key = _topic_key(name)
+            if key is None:
+                if out is None:
+                    data.warnings.append(f'topic {name} ({msgtype}) is not part of the rig '
+                                         f'contract: ignored')
+                continue
+            keys[name], msgtypes[name] = key, msgtype
+    except (KeyError, TypeError, ValueError) as exc:
+        raise BagError(f'{path / "metadata.yaml"}: not a rosbag2 metadata file '
+                       f'({type(exc).__name__}: {exc})') from None
+    files = [str(f) for f in info.get('relative_file_paths') or []]
+    return _Opened(data, keys, msgtypes,
+                   open_source(path, files, 'rosbags' if decode == 'generic' else source))
 
 
-def iter_columns(path: str | Path, progress: bool = False, out: BagData | None = None):
-    """(BagData, iterator of {contract key: Columns}): one dict per MCAP chunk on the
-    direct path (memory stays flat), else one dict for the whole bag. Diagnostics and
-    warnings go to the BagData as they are read."""
-    path = bag_folder(path)
-    reader, bag, conns, info = _open(path)
-    reader.close()
-    if out is not None:
-        bag = out
-    chunks = _chunk_columns(path, info, conns, bag, progress)
-    if chunks is None:
-        full = read_bag(path, decode='fast', progress=progress)
-        bag.diagnostics[:] = full.diagnostics
-        bag.warnings[:] = full.warnings
-        return bag, iter([full.columns])
-    return bag, chunks
+def iter_columns(path: str | Path, progress: bool = False, out: BagData | None = None,
+                 decode: str = 'fast', source: str = 'auto'
+                 ) -> tuple[BagData, Iterator[dict[str, Columns]]]:
+    """(BagData, iterator of {contract key: Columns}), one dict per batch (an MCAP chunk on
+    the direct source: memory stays flat). Diagnostics go to the BagData as they are read,
+    the warnings about skipped messages once the iterator is done. With ``out``, those go
+    there instead (a second pass over the same bag: nothing counted twice). ``source``:
+    ``'rosbags'`` reads even a bag in the recorder's layout through rosbags."""
+    opened = _open(bag_folder(path), decode, out, source)
+    return opened.data, _batches(opened, decode == 'fast', progress)
 
 
-def _chunk_columns(path: Path, info: dict[str, Any], conns, out: BagData, progress: bool):
-    """Per-chunk columns of the bag's MCAP file in the recorder's layout, else None."""
-    opened = _direct(path, info)
-    if opened is None:
-        return None
-    chans, chunks = opened
-    from maglev_tools.bag.direct import iter_chunk_columns
+def _batches(opened: _Opened, vectorised: bool, progress: bool
+             ) -> Iterator[dict[str, Columns]]:
+    data = opened.data
+    decoders = {topic: TopicDecoder(key, opened.msgtypes[topic], vectorised)
+                for topic, key in opened.keys.items()}
     bar = None
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=sum(x.msgcount for x in conns), unit='msg', desc='reading bag',
-                   leave=False)
-
-    def gen():
-        try:
-            yield from iter_chunk_columns(chunks, chans, {x.topic: x for x in conns},
-                                          {x.topic: _topic_key(x.topic) for x in conns}, out,
-                                          bar)
-        finally:
-            if bar is not None:
-                bar.close()
-    return gen()
-
-
-def _direct(path: Path, info: dict[str, Any]):
-    """open_chunks() of the bag's single MCAP file in the recorder's layout, else None."""
-    from maglev_tools.bag.mcapfast import open_chunks
-    files = info.get('relative_file_paths') or []
-    if len(files) != 1 or not str(files[0]).endswith('.mcap'):
-        return None
-    return open_chunks(path / files[0])
-
-
-def read_bag(path: str | Path, decode: str = 'generic', progress: bool = False) -> BagData:
-    """Read the rig topics of a bag into columns (one streaming pass)."""
-    path = bag_folder(path)
-    reader, out, conns, info = _open(path)
+        bar = tqdm(total=sum(data.counts.get(t, 0) for t in decoders), unit='msg',
+                   desc='reading bag', leave=False)
     try:
-        by_topic: dict[str, list] = {_topic_key(x.topic): [] for x in conns}
-        if decode == 'fast' and _read_fast(path, info, conns, out, progress):
-            return out
-        from maglev_tools.bag.decode import assemble, decoder_for
-        decoders = {conn.id: decoder_for(conn, _topic_key(conn.topic), decode) for conn in conns}
-        it: Iterable = reader.messages(connections=conns)
-        if progress:
-            from tqdm import tqdm
-            it = tqdm(it, total=sum(x.msgcount for x in conns), unit='msg', desc='reading bag',
-                      leave=False)
-        from maglev_tools.bag.decode import _JOINT, FastRows
-        if decode == 'fast':   # decoded in batches while streaming
-            for key in by_topic:
-                if key in _JOINT:
-                    by_topic[key] = FastRows(key)
-        keys = {conn.id: _topic_key(conn.topic) for conn in conns}
-        for conn, t_ns, raw in it:
-            by_topic[keys[conn.id]].append(decoders[conn.id](raw, t_ns))
-        for key, rows in by_topic.items():
-            out.columns[key] = assemble(key, rows, out)
+        for batch in opened.source.batches(set(decoders)):
+            cols = {}
+            for topic, cm in batch.items():
+                col = decoders[topic].batch(cm, data.diagnostics)
+                if col is not None:
+                    cols[decoders[topic].key] = col
+                if bar is not None:
+                    bar.update(len(cm.log_ns))
+            yield cols
+        for d in decoders.values():
+            data.warnings += d.warnings()
     finally:
-        reader.close()
-    return out
+        if bar is not None:
+            bar.close()
 
 
-def _read_fast(path: Path, info: dict[str, Any], conns, out: BagData, progress: bool) -> bool:
-    """The direct chunk reader (:mod:`.direct`); False if the bag is not in the recorder's
-    layout (the caller then streams it through rosbags)."""
-    from maglev_tools.bag.direct import read_direct
-    chunks = _chunk_columns(path, info, conns, out, progress)
-    if chunks is None:
-        return False
-    read_direct(chunks, [_topic_key(x.topic) for x in conns], out)
-    return True
+def read_bag(path: str | Path, decode: str = 'fast', progress: bool = False,
+             source: str = 'auto') -> BagData:
+    """The rig topics of a bag as columns, in one streaming pass (``decode``, ``source``:
+    see :func:`iter_columns`). Every rig topic in the bag gets Columns, empty if it has no
+    messages; the diagnostics are in :attr:`BagData.diagnostics`."""
+    data, batches = iter_columns(path, progress, decode=decode, source=source)
+    keys = set(_open_keys(data))
+    parts: dict[str, list[Columns]] = {k: [] for k in keys if k != c.DIAGNOSTICS.name}
+    for cols in batches:
+        for k, col in cols.items():
+            parts[k].append(col)
+    for k, p in parts.items():
+        data.columns[k] = concat(k, p)
+    if c.DIAGNOSTICS.name in keys:
+        data.columns[c.DIAGNOSTICS.name] = None   # read into data.diagnostics
+    return data
+
+
+def _open_keys(data: BagData) -> list[str]:
+    """The contract keys of the rig topics in ``data.counts``."""
+    return [k for k in (_topic_key(t) for t in data.counts) if k is not None]

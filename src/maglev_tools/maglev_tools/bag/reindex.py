@@ -17,7 +17,8 @@ from pathlib import Path
 import yaml
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from maglev_tools.bag.read import STORE, BagError
+from maglev_tools.bag.columns import STORE, BagError
+from maglev_tools.bag.mcapfile import Channel, Message, Schema, TornRecord, records
 from maglev_tools.bag.write import CONTEXT_FILE, write_message
 
 
@@ -45,7 +46,7 @@ def needs_reindex(bag: Path) -> bool:
     return not (bag / 'metadata.yaml').exists() and any(bag.glob('*.mcap'))
 
 
-def _qos(channel) -> list:
+def _qos(channel: Channel) -> list:
     from rosbags.rosbag2.storage_mcap import get_qos
     try:
         return list(get_qos(channel.metadata.get('offered_qos_profiles', '').encode()))
@@ -55,9 +56,6 @@ def _qos(channel) -> list:
 
 def reindex(bag: str | Path, force: bool = False, progress: bool = False) -> ReindexReport:
     """Rebuild ``bag`` from the readable part of its MCAP file; see the module docstring."""
-    from mcap.exceptions import McapError
-    from mcap.records import Channel, Message, Schema
-    from mcap.stream_reader import StreamReader
     bag = Path(bag)
     if not bag.is_dir():
         raise BagError(f'{bag}: no such bag folder')
@@ -87,9 +85,8 @@ def reindex(bag: str | Path, force: bool = False, progress: bool = False) -> Rei
         bar = tqdm(total=rep.bytes_total, unit='B', unit_scale=True, desc='reindex', leave=False)
     try:
         with open(src, 'rb') as fh:
-            reader = StreamReader(fh, emit_chunks=False)
             try:
-                for rec in reader.records:
+                for rec in records(fh):
                     if isinstance(rec, Schema):
                         schemas[rec.id] = rec.name
                     elif isinstance(rec, Channel) and rec.id not in conns:
@@ -107,9 +104,7 @@ def reindex(bag: str | Path, force: bool = False, progress: bool = False) -> Rei
                         if bar is not None and rep.messages[t] % 5000 == 0:
                             bar.n = fh.tell()
                             bar.refresh()
-            except (McapError, EOFError, ValueError, KeyError) as exc:
-                rep.damaged_tail = f'{type(exc).__name__} {exc}'.strip()
-            except Exception as exc:     # struct.error and the like on a torn record
+            except (TornRecord, UnicodeDecodeError) as exc:
                 rep.damaged_tail = f'{type(exc).__name__} {exc}'.strip()
             rep.bytes_read = fh.tell()
         writer.set_custom_data('reindexed', json.dumps(
