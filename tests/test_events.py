@@ -1,4 +1,4 @@
-"""maglev_msgs_py.events: the middleware wakes a select() through an eventfd per
+"""maglev_msgs_py.node.events: the middleware wakes a select() through an eventfd per
 subscription, and a closed MessageEvents leaves no callback behind."""
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import rclpy
 from rigprocs import fresh_env
 from std_msgs.msg import String
 
-from maglev_msgs_py.events import MessageEvents
+from maglev_msgs_py.node.events import MessageEvents
 
 
 @pytest.fixture

@@ -8,7 +8,7 @@ CHILD = r'''
 import inspect
 import rclpy
 from rclpy.node import Node
-from maglev_msgs_py.looplog import LoopLog
+from maglev_msgs_py.node.looplog import LoopLog
 
 rclpy.init()
 node = Node('looplog_test')

@@ -1,10 +1,10 @@
-"""maglev_msgs_py.pinning.Pins: which publishers a node takes a topic from (no ROS: the
+"""maglev_msgs_py.node.pinning.Pins: which publishers a node takes a topic from (no ROS: the
 graph is a function here), and how refused messages are named."""
 from __future__ import annotations
 
 import pytest
 
-from maglev_msgs_py.pinning import OWNER_UNDISCOVERED, UNKNOWN_NODE, Pins
+from maglev_msgs_py.node.pinning import OWNER_UNDISCOVERED, UNKNOWN_NODE, Pins
 
 TOPIC = '/maglev/command'
 OWNER, ROGUE, LATE = b'o' * 16, b'r' * 16, b'l' * 16

@@ -1,4 +1,4 @@
-"""Real-time scheduling thread by thread (maglev_msgs_py.rtsched): only the spin thread and
+"""Real-time scheduling thread by thread (maglev_msgs_py.node.rtsched): only the spin thread and
 the DDS data threads go to SCHED_FIFO; the CPU wake-up latency request is held."""
 import json
 import os
@@ -7,11 +7,11 @@ import sys
 
 import pytest
 
-from maglev_msgs_py import rtsched
+from maglev_msgs_py.node import rtsched
 
 CHILD = r'''
 import ctypes, json, os, threading
-from maglev_msgs_py import rtsched
+from maglev_msgs_py.node import rtsched
 
 libc = ctypes.CDLL(None)
 ready, done, tids = threading.Barrier(4), threading.Event(), {}

@@ -3,7 +3,7 @@
 <package format="3">
   <name>maglev_msgs_py</name>
   <version>0.1.0</version>
-  <description>Interface contract of the maglev rig: topic names, message types, QoS and conversions.</description>
+  <description>Interface contract of the maglev rig (topic names, message types, QoS, conversions) and, in maglev_msgs_py.node, the runtime every rig node runs on.</description>
   <maintainer email="maintainers@maglev-rig.invalid">maglev rig maintainers</maintainer>
   <license>Apache-2.0</license>
 

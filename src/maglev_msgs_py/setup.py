@@ -17,8 +17,8 @@ setup(
     zip_safe=True,
     maintainer='maglev rig maintainers',
     maintainer_email='maintainers@maglev-rig.invalid',
-    description='Interface contract of the maglev rig: topic names, message types, QoS and '
-                'conversions.',
+    description='Interface contract of the maglev rig (topic names, message types, QoS, '
+                'conversions) and, in maglev_msgs_py.node, the runtime every rig node runs on.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

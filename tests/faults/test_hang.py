@@ -14,7 +14,7 @@ from maglev_tools.run.supervisor import stop_processes
 # a node that ignores the stop request: stop.install() as every node does, then a loop
 # that never checks it (a teardown stuck in a call that does not return)
 STUCK = '''
-from maglev_msgs_py import stop
+from maglev_msgs_py.node import stop
 stop.install()
 import threading, time
 threading.Thread(target=time.sleep, args=(60,), name='helper', daemon=True).start()

@@ -28,7 +28,7 @@ def _scheduling(pid: int) -> tuple[int, int]:
 
 def _other_threads(pid: int) -> dict[str, tuple[int, int]]:
     """Policy and priority of the threads rtsched leaves at normal priority."""
-    from maglev_msgs_py.rtsched import threads
+    from maglev_msgs_py.node.rtsched import threads
     return {name: _scheduling(tid) for tid, name in threads(pid).items()
             if name.startswith(('dds.asyn', 'dds.udp', 'dds.shm.wdog'))}
 
@@ -89,7 +89,7 @@ def test_a_node_started_by_hand_defaults_to_localhost(tmp_path):
     """`ros2 run` without env.sh: the nodes' main() sets LOCALHOST unless the user set it."""
     import os
 
-    from maglev_msgs_py.runtime import localhost_default
+    from maglev_msgs_py.node.runtime import localhost_default
     saved = os.environ.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
     try:
         localhost_default()

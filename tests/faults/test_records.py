@@ -44,7 +44,7 @@ def _fault_mid_run(out, samples: int, inject, *extra: str) -> tuple[subprocess.P
 def _progress(out, n: int):
     """The plant side is at sample ``n`` or later (its progress file, written once a
     second of samples; "progress 2500" in the log matched "progress 25000" once)."""
-    from maglev_msgs_py.progress import read_progress
+    from maglev_msgs_py.node.progress import read_progress
     return (out / 'pids.yaml').exists() and read_progress(out / 'progress') >= n
 
 

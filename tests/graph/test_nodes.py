@@ -107,7 +107,7 @@ def test_a_failing_realtime_tick_ends_the_plant_with_an_error(monkeypatch):
     """An exception in the wall-clock tick is not silent: ERROR diagnostics and
     exit code 6 (NodeExit.TICK_FAILED) instead of a node that stops ticking unseen."""
     from maglev_msgs_py.exitcodes import REASONS, NodeExit
-    from maglev_msgs_py.runtime import StopNode
+    from maglev_msgs_py.node.runtime import StopNode
     from maglev_plant.sim_node import PlantSimNode
     monkeypatch.setenv('ROS_DOMAIN_ID', fresh_env()['ROS_DOMAIN_ID'])
     rclpy.init(args=['--ros-args', '-p', 'mode:=realtime', '-p', 'duration:=1.0'])

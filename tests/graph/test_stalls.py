@@ -1,4 +1,4 @@
-"""The stall detector (maglev_msgs_py.stall): a late tick leaves a JSON record of every
+"""The stall detector (maglev_msgs_py.node.stall): a late tick leaves a JSON record of every
 thread's stack; the analysis of a run folder summarises where the spin thread was."""
 import json
 import threading
@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from maglev_msgs_py.stall import StallDetector, read_stalls, summarize
+from maglev_msgs_py.node.stall import StallDetector, read_stalls, summarize
 
 
 def _wait_for(cond, timeout=10.0):

@@ -13,9 +13,9 @@ from maglev_msgs_py.convert import (
     sensor_status_from_msg,
     state_from_wire,
 )
-from maglev_msgs_py.diagnostics import ERROR, OK, WARN, Diagnostics
-from maglev_msgs_py.params import Tunable, declare, tunable
-from maglev_msgs_py.runtime import accept, publisher, refuse, run, subscribe
+from maglev_msgs_py.node.diagnostics import ERROR, OK, WARN, Diagnostics
+from maglev_msgs_py.node.params import Tunable, declare, tunable
+from maglev_msgs_py.node.runtime import accept, publisher, refuse, run, subscribe
 from maglev_msgs_py.stamps import AheadLimit
 from maglev_msgs_py.types import Command, CommandHorizon
 from maglev_plant.rig import load_rig

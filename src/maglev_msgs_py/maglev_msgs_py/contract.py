@@ -99,7 +99,7 @@ MAX_AHEAD_S = 2.0
 
 # Who may publish each topic: the node names of the graph (maglev_tools.run.graph names its
 # nodes so; tests/test_contract.py checks both agree). A node takes a topic only from the
-# publishers of these nodes in its own namespace (endpoint pinning, maglev_msgs_py.pinning).
+# publishers of these nodes in its own namespace (endpoint pinning, maglev_msgs_py.node.pinning).
 PLANT_NODES = ('plant_sim', 'hardware_driver')
 OWNERS = {MEASUREMENT.name: PLANT_NODES, CLOCK.name: PLANT_NODES, TRUTH.name: ('plant_sim',),
           STATE.name: ('observer',), INNOVATION.name: ('observer',),

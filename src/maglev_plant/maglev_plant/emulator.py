@@ -150,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--sensor-fault', action='append', default=[], metavar='SPEC',
                    help='position-sensor fault KIND:CHANNEL:START:DURATION[:MAGNITUDE]')
     a = p.parse_args(argv)
-    from maglev_msgs_py.parent import die_with_parent
+    from maglev_msgs_py.node.parent import die_with_parent
     die_with_parent()        # started by `maglev run --emulator`: not outlive it
     rig = load_rig(a.rig or None)
     scenario = None

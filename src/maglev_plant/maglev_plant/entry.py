@@ -1,6 +1,6 @@
 """Console entry points of the node executables: the stop handlers are in place before
-the node's module is imported (maglev_msgs_py.stop)."""
-from maglev_msgs_py.stop import guarded
+the node's module is imported (maglev_msgs_py.node.stop)."""
+from maglev_msgs_py.node.stop import guarded
 
 
 def plant_sim() -> int:

@@ -37,12 +37,12 @@ from maglev_msgs_py.convert import (
     command_horizon_from_wire,
     measurement_to_wire,
 )
-from maglev_msgs_py.diagnostics import ERROR, OK, WARN, Diagnostics
 from maglev_msgs_py.exitcodes import NodeExit
-from maglev_msgs_py.looplog import LoopLog
-from maglev_msgs_py.params import declare
-from maglev_msgs_py.progress import write_progress
-from maglev_msgs_py.runtime import (
+from maglev_msgs_py.node.diagnostics import ERROR, OK, WARN, Diagnostics
+from maglev_msgs_py.node.looplog import LoopLog
+from maglev_msgs_py.node.params import declare
+from maglev_msgs_py.node.progress import write_progress
+from maglev_msgs_py.node.runtime import (
     STOP_DRAIN_S,
     StopNode,
     accept,
@@ -52,7 +52,7 @@ from maglev_msgs_py.runtime import (
     stop_if_crowded,
     subscribe,
 )
-from maglev_msgs_py.spinloop import add_reader, drain, remove_reader
+from maglev_msgs_py.node.spinloop import add_reader, drain, remove_reader
 from maglev_msgs_py.types import Measurement
 
 from .latency import LoopLatency

@@ -36,12 +36,12 @@ from maglev_msgs_py.convert import (
     measurement_to_wire,
     truth_to_wire,
 )
-from maglev_msgs_py.diagnostics import ERROR, OK, WARN, Diagnostics
 from maglev_msgs_py.exitcodes import NodeExit
-from maglev_msgs_py.looplog import LoopLog
-from maglev_msgs_py.params import declare
-from maglev_msgs_py.progress import write_progress
-from maglev_msgs_py.runtime import (
+from maglev_msgs_py.node.diagnostics import ERROR, OK, WARN, Diagnostics
+from maglev_msgs_py.node.looplog import LoopLog
+from maglev_msgs_py.node.params import declare
+from maglev_msgs_py.node.progress import write_progress
+from maglev_msgs_py.node.runtime import (
     STOP_DRAIN_S,
     StopNode,
     accept,
@@ -51,7 +51,7 @@ from maglev_msgs_py.runtime import (
     stop_if_crowded,
     subscribe,
 )
-from maglev_msgs_py.spinloop import Ticker, drain, serve_now, set_ticker
+from maglev_msgs_py.node.spinloop import Ticker, drain, serve_now, set_ticker
 from maglev_msgs_py.types import Measurement, Truth
 
 from .appliedlog import AppliedLog
@@ -130,7 +130,7 @@ class PlantSimNode(Node):
         self.applied_log = AppliedLog(applied_file) if applied_file else None
         self.stalls = None
         if stall_file and self.mode == 'realtime':
-            from maglev_msgs_py.stall import StallDetector
+            from maglev_msgs_py.node.stall import StallDetector
             self.stalls = StallDetector(lambda: self.pacer.next_due, stall_file,
                                         self.stall_threshold).start()
         self.latency = LoopLatency()      # measurement published -> its command received

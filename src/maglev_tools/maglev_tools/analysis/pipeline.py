@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py.stall import STALLS_FILE, read_stalls
-from maglev_msgs_py.stall import summarize as stall_summary
+from maglev_msgs_py.node.stall import STALLS_FILE, read_stalls
+from maglev_msgs_py.node.stall import summarize as stall_summary
 from maglev_plant.appliedlog import APPLIED_FILE, read_applied
 from maglev_plant.rig import Rig, RigConfigError, load_rig, rig_from_dict
 from maglev_tools.analysis.metrics import Series

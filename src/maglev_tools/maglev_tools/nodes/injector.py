@@ -7,9 +7,9 @@ from rosgraph_msgs.msg import Clock
 
 from maglev_msgs_py import contract as c
 from maglev_msgs_py.convert import clock_from_wire, load_to_wire
-from maglev_msgs_py.diagnostics import OK, WARN, Diagnostics
-from maglev_msgs_py.params import Tunable, declare, tunable
-from maglev_msgs_py.runtime import accept, publisher, run, subscribe
+from maglev_msgs_py.node.diagnostics import OK, WARN, Diagnostics
+from maglev_msgs_py.node.params import Tunable, declare, tunable
+from maglev_msgs_py.node.runtime import accept, publisher, run, subscribe
 from maglev_msgs_py.types import Load
 from maglev_plant.rig import load_rig
 from maglev_plant.scenario import ScenarioPlayer, load_scenario

@@ -20,14 +20,14 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from maglev_msgs_py import contract as c
-from maglev_msgs_py import stop as stop_request
-from maglev_msgs_py.diagnostics import OK, WARN, Diagnostics
 from maglev_msgs_py.exitcodes import NodeExit
-from maglev_msgs_py.params import declare, wants_help
-from maglev_msgs_py.parent import die_with_parent
-from maglev_msgs_py.pinning import UNVERIFIED, Pins
-from maglev_msgs_py.runtime import localhost_default, print_help, subscribe
-from maglev_msgs_py.spinloop import leave_realtime, spin
+from maglev_msgs_py.node import stop as stop_request
+from maglev_msgs_py.node.diagnostics import OK, WARN, Diagnostics
+from maglev_msgs_py.node.params import declare, wants_help
+from maglev_msgs_py.node.parent import die_with_parent
+from maglev_msgs_py.node.pinning import UNVERIFIED, Pins
+from maglev_msgs_py.node.runtime import localhost_default, print_help, subscribe
+from maglev_msgs_py.node.spinloop import leave_realtime, spin
 from maglev_tools.bag.write import FOREIGN_SUFFIX, BagWriter
 
 

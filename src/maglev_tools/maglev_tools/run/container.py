@@ -2,7 +2,7 @@
 
 The Python counterpart of a ROS 2 component container: the same node classes, names,
 topics and parameters as their own executables, in one context and one spin loop
-(:func:`maglev_msgs_py.runtime.run`). Messages between them are delivered inside the
+(:func:`maglev_msgs_py.node.runtime.run`). Messages between them are delivered inside the
 process (Fast DDS intra-process delivery) instead of crossing to another process: on a
 2-core machine every woken reader process costs the publisher ~0.1 ms
 (docs/benchmarks.md). Parameters are per node (``/**/observer: ros__parameters: ...`` in
@@ -17,7 +17,7 @@ import importlib
 import sys
 
 from maglev_msgs_py.exitcodes import NodeExit
-from maglev_msgs_py.runtime import run
+from maglev_msgs_py.node.runtime import run
 from maglev_tools.run.graph import COMPOSABLE
 
 

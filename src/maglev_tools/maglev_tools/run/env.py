@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import os
 
-from maglev_msgs_py import discovery, parent, rtsched
+from maglev_msgs_py import discovery
+from maglev_msgs_py.node import parent, rtsched
 
 
 def node_env(network: bool = False, base: dict[str, str] | None = None) -> dict[str, str]:
@@ -15,7 +16,7 @@ def node_env(network: bool = False, base: dict[str, str] | None = None) -> dict[
     base = os.environ if base is None else base
     env = {'ROS_DOMAIN_ID': base.get('ROS_DOMAIN_ID', '42'), 'PYTHONUNBUFFERED': '1',
            'PYTHONFAULTHANDLER': base.get('PYTHONFAULTHANDLER', '1'),  # a crash leaves its stack
-           parent.ENV: str(os.getpid())}   # each node dies with us (maglev_msgs_py.parent)
+           parent.ENV: str(os.getpid())}   # each node dies with us (maglev_msgs_py.node.parent)
     env.update(discovery.profile_env(base))   # discovery in < 1 s, not ~3 s
     if not network:
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -55,7 +56,7 @@ def fifo_preexec(priority: int):
 def realtime_env(names: tuple[str, ...], priority: bool = True) -> dict[str, str]:
     """Environment of the ROS process that runs the nodes ``names``: MAGLEV_RT_PRIORITY for
     the loop's processes and the recorder. The node then puts only its spin thread and its
-    DDS data threads at SCHED_FIFO once it is built (:mod:`maglev_msgs_py.rtsched`), not
+    DDS data threads at SCHED_FIFO once it is built (:mod:`maglev_msgs_py.node.rtsched`), not
     the whole process: a busy-waiting DDS thread at SCHED_FIFO starved this 2-core machine."""
     prio = fifo_priority(names) if priority else None
     return {rtsched.ENV: str(prio)} if prio else {}

@@ -11,12 +11,12 @@ from pathlib import Path
 from typing import Any
 
 from maglev_msgs_py.contract import DEFAULT_NAMESPACE, check_namespace
-from maglev_msgs_py.stall import STALLS_FILE
+from maglev_msgs_py.node.stall import STALLS_FILE
 from maglev_plant.appliedlog import APPLIED_FILE
 
 PLANTS = {'sim': ('maglev_plant', 'plant_sim'), 'hardware': ('maglev_plant', 'hardware_driver')}
 MODES = ('lockstep', 'realtime')
-PROGRESS_FILE = 'progress'      # the plant side's newest sample (maglev_msgs_py.progress)
+PROGRESS_FILE = 'progress'      # the plant side's newest sample (maglev_msgs_py.node.progress)
 # the recorder writes this file once it has matched every other publisher: then the plant
 # side is started (`maglev run`, the launch file; see plant_waits_for_recorder)
 RECORDER_READY = 'recorder.ready'

@@ -1,5 +1,5 @@
 """Where a process that did not stop is stuck, before it is killed: its Python stack
-(written to its log on :data:`maglev_msgs_py.stop.DUMP_SIGNAL`) and each thread's name,
+(written to its log on :data:`maglev_msgs_py.node.stop.DUMP_SIGNAL`) and each thread's name,
 state and kernel wait channel (``/proc``, Linux; elsewhere only the stack). No ROS here."""
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from maglev_msgs_py.stop import DUMP_SIGNAL
+from maglev_msgs_py.node.stop import DUMP_SIGNAL
 
 
 @dataclass(frozen=True)

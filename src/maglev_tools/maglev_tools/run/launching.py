@@ -15,7 +15,7 @@ the stop order and the summary (bringup.finish_run). What is launch's own here:
   it as its stop request, the recorder takes what is still arriving until the rig's
   publishers are gone (nodes.recorder.Drained), and the summary follows;
 * SIGTERM to `ros2 launch` ends the launch at once (launch's own rule; it says so): every
-  node then gets SIGTERM as its parent dies (maglev_msgs_py.parent) and stops as on
+  node then gets SIGTERM as its parent dies (maglev_msgs_py.node.parent) and stops as on
   Ctrl-C, and the recorder closes the bag; no summary is printed (`maglev analyze`);
 * launch can only exit 0 or 1: a run that failed or whose record is incomplete raises
   :class:`RunFailed` after the summary, and launch exits 1 with its message.
@@ -44,7 +44,7 @@ from launch.events.process import SignalProcess
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from maglev_msgs_py.progress import read_progress
+from maglev_msgs_py.node.progress import read_progress
 from maglev_tools.run import hang
 from maglev_tools.run.env import RT_PRIORITY, can_realtime, node_env
 from maglev_tools.run.graph import (

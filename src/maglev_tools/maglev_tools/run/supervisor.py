@@ -16,7 +16,7 @@ from pathlib import Path
 import yaml
 
 from maglev_msgs_py.exitcodes import describe_exit
-from maglev_msgs_py.progress import read_progress
+from maglev_msgs_py.node.progress import read_progress
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 from maglev_tools.run import hang
 from maglev_tools.run.env import RT_PRIORITY, can_realtime, child_env, fifo_preexec, realtime_env
@@ -44,7 +44,7 @@ from maglev_tools.run.plan import (
 FAIL_GRACE = 2.0   # s the rest keeps running after a node died: the plant's watchdog trips
                    # and its safe state is on record before everything stops
 STOP_TIMEOUT = 20.0  # s a node has to stop after SIGINT before it is killed: its drain
-                     # (maglev_msgs_py.runtime.STOP_DRAIN_S, 5 s) and its DDS teardown;
+                     # (maglev_msgs_py.node.runtime.STOP_DRAIN_S, 5 s) and its DDS teardown;
                      # with 10 s an injector was killed on a busy machine (tenth session)
 
 

@@ -8,7 +8,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
-from . import contract
+from .. import contract
 from .runtime import publisher
 from .spinloop import hot_group_of
 

@@ -31,7 +31,7 @@ class HotGroup(CallbackGroup):
         super().__init__()
         self.batch: set[int] = set()          # subscription handles served in batches
         self.info: set[int] = set()           # handles whose callback takes (msg, info)
-        self.pins: Pins | None = None         # (endpoint pinning, maglev_msgs_py.pinning)
+        self.pins: Pins | None = None         # (endpoint pinning, maglev_msgs_py.node.pinning)
 
     def can_execute(self, entity) -> bool:
         return False
@@ -154,7 +154,7 @@ _REALTIME: list = []          # the RealtimeReport of this process, once entered
 
 def _enter_realtime(node: Node) -> None:
     """With ``MAGLEV_RT_PRIORITY`` set, the spin thread and the DDS data threads go to
-    SCHED_FIFO now that the nodes are built (:mod:`maglev_msgs_py.rtsched`); logged once."""
+    SCHED_FIFO now that the nodes are built (:mod:`maglev_msgs_py.node.rtsched`); logged once."""
     prio = rtsched.requested()
     if prio is None or _REALTIME:
         return
@@ -217,7 +217,7 @@ def _shutting_down(ctx, wait: float = 0.5) -> bool:
 
 def _lean_loop(nodes: list[Node], std, ctx, stop, service_period: float) -> None:
     """One thread, one ``select``: the hot subscriptions' eventfds (the middleware writes
-    them, :mod:`maglev_msgs_py.events`), the nodes' readers (e.g. the board's socket),
+    them, :mod:`maglev_msgs_py.node.events`), the nodes' readers (e.g. the board's socket),
     the tickers' deadlines, and the standard executor every ``service_period``."""
     hot = [s for n in nodes for s in n.subscriptions if isinstance(s.callback_group, HotGroup)]
     tickers = [t for n in nodes if (t := _parts(n).ticker) is not None]

@@ -18,14 +18,14 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from . import contract
+from .. import contract
+from ..exitcodes import NodeExit
+from ..qos import profile
 from . import stop as stop_request
-from .exitcodes import NodeExit
 from .looplog import LoopLog
 from .params import parameter_help, wants_help
 from .parent import die_with_parent
 from .pinning import Pins
-from .qos import profile
 from .spinloop import drain, hot_group, leave_realtime, spin
 from .takes import TAKES, info_take, pinned_take
 
@@ -57,7 +57,7 @@ def subscribe(node: Node, msg_type, topic: contract.Topic, callback, raw: bool =
     ``full_history``: the writers' whole history (the recorder).
     A hot subscription to a topic with an owner in ``contract.OWNERS`` (not with ``info``)
     takes it only from that node's publishers in this node's namespace, unless the node's
-    parameter ``pin_publishers`` is false (:mod:`maglev_msgs_py.pinning`)."""
+    parameter ``pin_publishers`` is false (:mod:`maglev_msgs_py.node.pinning`)."""
     group = hot_group(node) if hot else None
     sub = node.create_subscription(
         msg_type, name or topic.name, callback, profile(topic, reader=not full_history),
@@ -117,7 +117,7 @@ def accept(node: Node, convert: Callable[[Any], Any], msg, what: str) -> Any:
     """``convert(msg)``, or None for a message off the contract: counted in
     ``node.rejected`` (reported on /diagnostics) and logged, throttled. The node keeps its
     last valid input and keeps running."""
-    from .convert import InterfaceError
+    from ..convert import InterfaceError
     try:
         return convert(msg)
     except InterfaceError as exc:
@@ -160,7 +160,7 @@ def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
     # Ctrl-C / SIGTERM end the spin, then what was sent is delivered before the node goes
     # (rclpy's own handler would shut the context down at once, and a lagging reader, the
     # recorder, would lose the samples still in the writers' history)
-    stop_request.install()     # (the entry point did already: maglev_msgs_py.stop)
+    stop_request.install()     # (the entry point did already: maglev_msgs_py.node.stop)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     factories = [factory] if callable(factory) else list(factory)
     nodes: list[Node] = []
