@@ -224,18 +224,30 @@ class TrajectoryWire:
         return sec * _NS + nsec, pos.reshape(self.n, self.m)
 
 
+def frame_id(raw: bytes) -> str | None:
+    """The header frame id of a message that starts with a std_msgs/Header (None if the
+    bytes cannot hold one)."""
+    if len(raw) < 16 or raw[:2] != CDR_LE[:2]:
+        return None
+    (n,) = struct.unpack_from('<I', raw, 12)
+    if n == 0 or 16 + n > len(raw):
+        return None
+    return raw[16:16 + n - 1].decode(errors='replace')
+
+
 @cache
-def for_topic(name: str) -> _Template | ClockWire | None:
+def for_topic(name: str, frame: str | None = None) -> _Template | ClockWire | None:
     """The template of the rig topic called ``name`` in the contract (JointState topics,
-    the load, the clock); None for a topic without a fixed layout (diagnostics, the
-    command horizon, whose point times vary)."""
+    the load, the clock), with the contract's frame id or ``frame`` (a bag of another
+    recorder); None for a topic without a fixed layout (diagnostics, the command
+    horizon, whose point times vary)."""
     topic = next((t for t in c.ALL_TOPICS if t.name == name), None)
     if topic is None:
         return None
     if topic.msgtype == 'sensor_msgs/msg/JointState':
-        return joint_state(topic.channels, c.FRAME_ID)
+        return joint_state(topic.channels, c.FRAME_ID if frame is None else frame)
     if topic.name == c.LOAD.name:
-        return wrench_stamped(c.LOAD_FRAME_ID)
+        return wrench_stamped(c.LOAD_FRAME_ID if frame is None else frame)
     if topic.name == c.CLOCK.name:
         return ClockWire()
     return None

@@ -23,9 +23,9 @@ def offline_bag(path: Path, rig, res, n: int, context: dict[str, str],
     T = STORE.types
     ser = STORE.serialize_cdr
 
-    def header(st):
+    def header(st, frame_id=c.FRAME_ID):
         return T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](
-            sec=st // 10**9, nanosec=st % 10**9), frame_id=c.FRAME_ID)
+            sec=st // 10**9, nanosec=st % 10**9), frame_id=frame_id)
 
     def joint(st, names, values):
         return ser(T['sensor_msgs/msg/JointState'](
@@ -34,9 +34,9 @@ def offline_bag(path: Path, rig, res, n: int, context: dict[str, str],
 
     def wrench(st, w):
         V = T['geometry_msgs/msg/Vector3']
-        return ser(T['geometry_msgs/msg/WrenchStamped'](header=header(st), wrench=T[
-            'geometry_msgs/msg/Wrench'](force=V(x=0.0, y=float(w[0]), z=0.0),
-                                        torque=V(x=0.0, y=0.0, z=float(w[1])))),
+        return ser(T['geometry_msgs/msg/WrenchStamped'](
+            header=header(st, c.LOAD_FRAME_ID), wrench=T['geometry_msgs/msg/Wrench'](
+                force=V(x=0.0, y=float(w[0]), z=0.0), torque=V(x=0.0, y=0.0, z=float(w[1])))),
             'geometry_msgs/msg/WrenchStamped')
     topics = [(c.resolve(t), t.msgtype, t.qos) for t in (c.MEASUREMENT, c.STATE, c.COMMAND,
                                                           c.LOAD, c.TRUTH)]

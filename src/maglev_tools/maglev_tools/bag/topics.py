@@ -97,15 +97,26 @@ class TopicDecoder:
                         diagnostics.append({'receive_ns': int(cm.log_ns[i]),
                                             'stamp_ns': got[0], **s})
             return None
+        if n and self.template is not None and not isinstance(self.template, wire.ClockWire):
+            self._adopt_frame(cm.raw(0))
+        if self.template is None:
+            return self._rest(cm, np.zeros(n, bool), np.zeros(n, np.int64),
+                              np.zeros((n, len(self.names))))
+        same, rows = cm.fixed(self.template.size)
+        s_, v_, ok = self.template.decode_rows(rows)
+        v_ = self._contract_values(v_)
+        if len(s_) == n and ok.all():        # every message on the template: no scatter
+            return self._select(cm, np.isfinite(v_).all(axis=1), s_, v_)
         fast = np.zeros(n, bool)
         st = np.zeros(n, np.int64)
         vals = np.zeros((n, len(self.names)))
-        if self.template is not None:
-            same, rows = cm.fixed(self.template.size)
-            s_, v_, ok = self.template.decode_rows(rows)
-            idx = np.flatnonzero(same)[ok]
-            fast[idx], st[idx] = True, s_[ok]
-            vals[idx] = self._contract_values(v_[ok])
+        idx = np.flatnonzero(same)[ok]
+        fast[idx], st[idx], vals[idx] = True, s_[ok], v_[ok]
+        return self._rest(cm, fast, st, vals)
+
+    def _rest(self, cm: ChannelMessages, fast: np.ndarray, st: np.ndarray,
+              vals: np.ndarray) -> Columns:
+        """The messages not ``fast`` (decoded already) through rosbags, one by one."""
         good = fast.copy()
         for i in np.flatnonzero(~fast):
             got = self._one(cm.raw(int(i)))
@@ -115,11 +126,29 @@ class TopicDecoder:
                 self.skipped[OTHER_CHANNELS] += 1
                 continue
             st[i], vals[i], good[i] = got[0], got[1], True
-        finite = np.isfinite(vals).all(axis=1)
-        self.skipped[NOT_FINITE] += int((good & ~finite).sum())
-        keep = good & finite
+        return self._select(cm, good & np.isfinite(vals).all(axis=1), st, vals, good)
+
+    def _select(self, cm: ChannelMessages, keep: np.ndarray, st: np.ndarray,
+                vals: np.ndarray, good: np.ndarray | None = None) -> Columns:
+        """The rows to ``keep`` as Columns; the decoded ones (``good``; None: all) not
+        kept had NaN/Inf (counted)."""
+        decoded = np.ones(len(keep), bool) if good is None else good
+        self.skipped[NOT_FINITE] += int((decoded & ~keep).sum())
+        if keep.all():
+            return Columns(self.key, self.names, cm.log_ns, st, vals, cm.pub_ns)
         send = None if cm.pub_ns is None else cm.pub_ns[keep]
         return Columns(self.key, self.names, cm.log_ns[keep], st[keep], vals[keep], send)
+
+    def _adopt_frame(self, first: bytes) -> None:
+        """A batch whose first message carries another frame id than the contract's (a bag
+        of another recorder, an older rig): the same template with that frame id (the
+        values are the same either way; only the speed differs)."""
+        if self.template.decode(first) is not None:
+            return
+        frame = wire.frame_id(first)
+        other = None if frame is None else wire.for_topic(self.key, frame)
+        if other is not None and other.decode(first) is not None:
+            self.template = other
 
     def _contract_values(self, v: np.ndarray) -> np.ndarray:
         """The template's doubles as the topic's channels (the load: force y and torque z
