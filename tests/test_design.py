@@ -12,9 +12,8 @@ from maglev_controller.design import (
     design,
     load_poles,
     pole_set_from_dict,
-    write_gains,
 )
-from maglev_controller.gains import GainsError, load_gains
+from maglev_controller.gains import GainsError, load_gains, write_gains
 from maglev_controller.verify import closed_loop
 from maglev_plant.linear import linear_model
 from maglev_plant.rig import rig_from_dict

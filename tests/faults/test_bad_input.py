@@ -226,7 +226,8 @@ def _over_limit(tmp_path) -> Path:
 
 
 def _other_rig_gains(tmp_path) -> Path:
-    from maglev_controller.design import design, load_poles, write_gains
+    from maglev_controller.design import design, load_poles
+    from maglev_controller.gains import write_gains
     from maglev_plant.rig import load_rig
     heavy = load_rig(HERE.parent / 'data' / 'heavy_rig.yaml')
     p = tmp_path / 'heavy_gains.yaml'

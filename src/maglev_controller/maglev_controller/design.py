@@ -25,7 +25,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from maglev_plant.linear import PHYS, LinearModel, linear_model, zero_power_offset
 from maglev_plant.rig import Rig
@@ -274,28 +273,3 @@ def design(rig: Rig, poles: PoleSet, rate: float | None = None,
         'yaw_per_newton_metre_rad': float((unit_t[0] - unit_t[1]) / (2 * rig.platform.a2)),
     }
     return d
-
-
-def gains_to_dict(d: Design) -> dict[str, Any]:
-    """Everything the observer and controller nodes need, plus provenance."""
-    dm = d.model
-    return {
-        'format': 'maglev-gains/1',
-        'rig_name': d.rig.name,
-        'rig_digest': d.rig.digest(),
-        'rate_hz': 1.0 / dm.period,
-        'dv_limit': d.rig.dv_limit,
-        'poles_rad_s': d.poles.to_dict(),
-        'state_order': ['di_a', 'di_b', 'vy_a', 'vy_b', 'q_a', 'q_b', 'y_a', 'y_b',
-                        'd_a', 'd_b'],
-        'K': d.K.tolist(),
-        'observer': {'Phi': dm.Phi_m.tolist(), 'G0': dm.G0_m.tolist(),
-                     'G1': dm.G1_m.tolist(), 'C': dm.C_m.tolist(), 'L': d.L.tolist(),
-                     'state_order': ['vy_a', 'vy_b', 'y_a', 'y_b'],
-                     'input_order': ['di_a', 'di_b'], 'output_order': ['y_a', 'y_b']},
-        'predicted_offset_per_newton_m': d.report.get('offset_per_newton_m'),
-    }
-
-
-def write_gains(d: Design, path: str | Path) -> None:
-    Path(path).write_text(yaml.safe_dump(gains_to_dict(d), sort_keys=False))

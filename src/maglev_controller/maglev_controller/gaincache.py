@@ -91,7 +91,8 @@ def write_designed_gains(rig: Rig, poles: PoleSet, path: str | Path,
         if text and _usable(text, rig, poles, str(entry)):
             Path(path).write_text(text)
             return True
-    from .design import design, write_gains
+    from .design import design
+    from .gains import write_gains
     write_gains(design(rig, poles), path)
     if entry is not None:
         try:

@@ -3,11 +3,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import yaml
 
 from maglev_plant.rig import Rig
+
+if TYPE_CHECKING:
+    from .design import Design
 
 FORMAT = 'maglev-gains/1'
 
@@ -88,5 +92,30 @@ def load_gains(path: str | Path, rig: Rig | None = None) -> Gains:
 
 def gains_of(design) -> Gains:
     """Gains straight from a :class:`~maglev_controller.design.Design` (no file)."""
-    from .design import gains_to_dict
     return gains_from_dict(gains_to_dict(design), '<design>', design.rig)
+
+
+def gains_to_dict(d: Design) -> dict[str, Any]:
+    """Everything the observer and controller nodes need, plus provenance."""
+    dm = d.model
+    return {
+        'format': FORMAT,
+        'rig_name': d.rig.name,
+        'rig_digest': d.rig.digest(),
+        'rate_hz': 1.0 / dm.period,
+        'dv_limit': d.rig.dv_limit,
+        'poles_rad_s': d.poles.to_dict(),
+        'state_order': ['di_a', 'di_b', 'vy_a', 'vy_b', 'q_a', 'q_b', 'y_a', 'y_b',
+                        'd_a', 'd_b'],
+        'K': d.K.tolist(),
+        'observer': {'Phi': dm.Phi_m.tolist(), 'G0': dm.G0_m.tolist(),
+                     'G1': dm.G1_m.tolist(), 'C': dm.C_m.tolist(), 'L': d.L.tolist(),
+                     'state_order': ['vy_a', 'vy_b', 'y_a', 'y_b'],
+                     'input_order': ['di_a', 'di_b'], 'output_order': ['y_a', 'y_b']},
+        'predicted_offset_per_newton_m': d.report.get('offset_per_newton_m'),
+    }
+
+
+def write_gains(d: Design, path: str | Path) -> None:
+    """The gains file of design ``d`` at ``path`` (what :func:`load_gains` reads)."""
+    Path(path).write_text(yaml.safe_dump(gains_to_dict(d), sort_keys=False))

@@ -9,7 +9,8 @@ import sys
 
 
 def _design(args: argparse.Namespace) -> int:
-    from maglev_controller.design import design, load_poles, write_gains
+    from maglev_controller.design import design, load_poles
+    from maglev_controller.gains import write_gains
     from maglev_controller.report import format_report
     from maglev_plant.rig import load_rig
     d = design(load_rig(args.rig), load_poles(args.poles), args.rate)

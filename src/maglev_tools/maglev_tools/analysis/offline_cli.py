@@ -8,6 +8,7 @@ import numpy as np
 
 from maglev_controller.design import design, load_poles
 from maglev_controller.gains import gains_of, load_gains
+from maglev_msgs_py import contract as c
 from maglev_plant.model import PlantModel
 from maglev_plant.rig import load_rig
 from maglev_plant.scenario import load_scenario
@@ -22,8 +23,9 @@ def series_of(res: SimResult, rig=None) -> Series:
     for k in range(1, len(m)):
         if not np.isfinite(m[k]).all():
             m[k] = m[k - 1]
-    return Series(res.t, m[:, 0], m[:, 1], m[:, 2] - m[:, 3], m[:, 4] - m[:, 5], res.u, res.load,
-                  touch_y=None if rig is None else
+    m = dict(zip(c.MEASUREMENT_CHANNELS, m.T))
+    return Series(res.t, m['y_a'], m['y_b'], m['i_1'] - m['i_2'], m['i_3'] - m['i_4'], res.u,
+                  res.load, touch_y=None if rig is None else
                   np.column_stack(PlantModel(rig).sensor_positions(res.truth.T)))
 
 

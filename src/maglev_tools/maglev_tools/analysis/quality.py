@@ -194,8 +194,8 @@ class Faults:
         st = cols.get(c.SENSOR_STATUS.name)
         if st is None or not len(st.stamp_ns):
             return
-        self.coasted += int((st.values[:, :2] > 0).sum())
-        hit = st.stamp_ns[st.values[:, 2] > 0]
+        self.coasted += int((st.col('invalid_a') > 0).sum() + (st.col('invalid_b') > 0).sum())
+        hit = st.stamp_ns[st.col('fault') > 0]
         if len(hit):
             first = int(hit.min())
             self.fault_stamp = first if self.fault_stamp is None else min(self.fault_stamp, first)

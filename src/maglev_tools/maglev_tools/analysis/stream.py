@@ -162,7 +162,8 @@ class Joiner:
             ei = np.searchsorted(tst, est).clip(0, len(tst) - 1)
             e_ok = tst[ei] == est
             err = ev[e_ok] - z_true[ei[e_ok]]
-        s = Series((st - t0) * 1e-9, mv[:, 0], mv[:, 1], mv[:, 2] - mv[:, 3], mv[:, 4] - mv[:, 5],
+        m = dict(zip(c.MEASUREMENT_CHANNELS, mv.T))
+        s = Series((st - t0) * 1e-9, m['y_a'], m['y_b'], m['i_1'] - m['i_2'], m['i_3'] - m['i_4'],
                    u, load, touch)
         return Block(s, st, rx, cmd_rx, est[e_ok], err, (est[e_ok] - t0) * 1e-9, state_rx,
                      Sent(mtx, state_tx, cmd_tx))
