@@ -26,6 +26,18 @@ stuck_in_teardown()
 '''
 
 
+# a node that stops when asked, as every rig node does (its own handler: a process started
+# from a non-interactive shell's background job inherits SIGINT ignored)
+OBEYS = '''
+from maglev_msgs_py.node import stop
+stop.install()
+import time
+print('ready', flush=True)
+while not stop.asked():
+    time.sleep(0.01)
+'''
+
+
 def start(tmp_path, code: str, name: str):
     log = tmp_path / f'{name}.log'
     with open(log, 'wb') as fh:
@@ -54,14 +66,13 @@ def test_describe_names_the_main_thread_and_dumps_the_python_stack(tmp_path):
 
 def test_a_node_that_ignores_sigint_is_killed_and_named(tmp_path):
     hung_proc, hung_log = start(tmp_path, STUCK, 'controller')
-    ok_proc, ok_log = start(tmp_path, "print('ready', flush=True)\nimport time\n"
-                            "time.sleep(60)", 'observer')
+    ok_proc, ok_log = start(tmp_path, OBEYS, 'observer')
     procs = {'controller': hung_proc, 'observer': ok_proc}
     codes, hung = stop_processes(procs, {'controller': hung_log, 'observer': ok_log},
-                                 timeout=1.0)
+                                 timeout=5.0)
     assert codes == {'controller': -9, 'observer': 0}   # SIGINT we sent: a clean stop
     assert list(hung) == ['controller']
-    assert hung['controller'].startswith('it did not stop within 1 s of SIGINT; main thread')
+    assert hung['controller'].startswith('it did not stop within 5 s of SIGINT; main thread')
     assert 'stuck_in_teardown' in hung_log.read_text()
 
 

@@ -52,23 +52,25 @@ def threads(pid: int, proc: Path = Path('/proc')) -> list[ThreadState]:
     return out
 
 
-def dump_stacks(pid: int, log: Path | None, timeout: float = 2.0) -> bool:
+def dump_stacks(pid: int, log: Path | None, timeout: float = 5.0, quiet: float = 0.3) -> bool:
     """Ask process ``pid`` to write its Python stacks to its ``log`` and wait (up to
-    ``timeout`` [s]) until the log has grown and is quiet again; True if it did."""
+    ``timeout`` [s]) until the log has grown and then not changed for ``quiet`` [s] (a
+    busy machine can pause the writer between lines); True if it grew."""
     size = _size(log)
     try:
         os.kill(pid, DUMP_SIGNAL)
     except OSError:
         return False
-    deadline = time.monotonic() + timeout
-    grown = False
-    while time.monotonic() < deadline:
+    start = time.monotonic()
+    grown_at = None
+    while time.monotonic() - start < timeout:
         time.sleep(0.05)
         now = _size(log)
-        if grown and now == size:
+        if now != size:
+            size, grown_at = now, time.monotonic()
+        elif grown_at is not None and time.monotonic() - grown_at >= quiet:
             return True
-        grown, size = grown or now != size, now
-    return grown
+    return grown_at is not None
 
 
 def describe(pid: int, log: Path | None) -> str:
