@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from typing import Any
 
+from maglev_tools.run.ending import STOP_TIMEOUT
 from maglev_tools.run.env import can_realtime, node_env, realtime_env
 from maglev_tools.run.plan import RunPlan
-from maglev_tools.run.supervisor import STOP_TIMEOUT
 
 
 def node_actions(plan: RunPlan, network: bool = False, priority: bool = True,

@@ -5,7 +5,7 @@ the modules `maglev run` uses: the options (runargs), the run folder, the graph 
 the lock (runplan.guarded_prepare), the nodes and their environment (launch_plan), the
 readiness order (the plant side starts once the recorder is ready, as
 graph.plant_waits_for_recorder says),
-the stop order and the summary (bringup.finish_run). What is launch's own here:
+the stop order and the summary (ending.finish_run). What is launch's own here:
 
 * the plant side's exit ends the run: the other nodes get SIGINT, then the recorder once
   they are gone, then a board emulator; whatever has not stopped STOP_TIMEOUT s after its
@@ -46,6 +46,7 @@ from launch_ros.actions import Node
 
 from maglev_msgs_py.node.progress import read_progress
 from maglev_tools.run import hang
+from maglev_tools.run.ending import FAIL_GRACE, STOP_TIMEOUT, ProgressWatch, finish_run
 from maglev_tools.run.env import RT_PRIORITY, can_realtime, node_env
 from maglev_tools.run.graph import (
     DRIVER_READY,
@@ -59,7 +60,6 @@ from maglev_tools.run.graph import (
 from maglev_tools.run.launch_plan import node_actions
 from maglev_tools.run.options import ARGUMENTS, from_launch
 from maglev_tools.run.plan import driver_bound, emulator_command, guarded_prepare, lifecycle_command
-from maglev_tools.run.supervisor import FAIL_GRACE, STOP_TIMEOUT, ProgressWatch, finish_run
 
 
 class RunFailed(RuntimeError):

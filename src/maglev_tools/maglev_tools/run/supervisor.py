@@ -1,9 +1,9 @@
 """`maglev run` (also `ros2 run maglev_tools rig`): the whole graph as separate processes.
 
-The supervisor: with the run folder prepared (runplan.py) and each process's environment
-(runenv.py), it starts every node of graph.describe() where `ros2 run` would find it, waits
+The supervisor: with the run folder prepared (plan.py) and each process's environment
+(env.py), it starts every node of graph.describe() where `ros2 run` would find it, waits
 for the plant to finish (or Ctrl-C), stops the rest in order (recorder last, so it drains),
-and prints the summary.
+and prints the summary (ending.py, shared with the launch file).
 """
 from __future__ import annotations
 
@@ -15,10 +15,9 @@ from pathlib import Path
 
 import yaml
 
-from maglev_msgs_py.exitcodes import describe_exit
 from maglev_msgs_py.node.progress import read_progress
-from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 from maglev_tools.run import hang
+from maglev_tools.run.ending import FAIL_GRACE, STOP_TIMEOUT, ProgressWatch, finish_run
 from maglev_tools.run.env import RT_PRIORITY, can_realtime, child_env, fifo_preexec, realtime_env
 from maglev_tools.run.graph import (
     DRIVER_READY,
@@ -40,12 +39,6 @@ from maglev_tools.run.plan import (
     guarded_prepare,
     lifecycle_command,
 )
-
-FAIL_GRACE = 2.0   # s the rest keeps running after a node died: the plant's watchdog trips
-                   # and its safe state is on record before everything stops
-STOP_TIMEOUT = 20.0  # s a node has to stop after SIGINT before it is killed: its drain
-                     # (maglev_msgs_py.node.runtime.STOP_DRAIN_S, 5 s) and its DDS teardown;
-                     # with 10 s an injector was killed on a busy machine (tenth session)
 
 
 class Graph:
@@ -238,86 +231,6 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False,
               f'answered nothing', file=sys.stderr)
     why = {**graph.hung, **({plant: silent} if silent else {})}
     return finish_run(plan, codes, graph.logs, why)
-
-
-def finish_run(plan: RunPlan, codes: dict[str, int | None], logs: dict[str, Path],
-               why: dict[str, str] | None = None) -> int:
-    """After every process of the run has exited: name the nodes that failed (with the
-    end of their logs, and ``why``: what the supervisor saw of a node that hung or went
-    silent), recover a bag left without metadata, print the summary and plot.
-    Returns the run's exit code: 0 complete, 1 a node failed, EXIT_INCOMPLETE."""
-    why = why or {}
-    failed = [n for n, c in codes.items() if c not in (0, None)] + list(why)
-    for n in dict.fromkeys(failed):
-        reason = '; '.join(r for r in (describe_exit(codes[n]) if codes.get(n) else '',
-                                       why.get(n, '')) if r)
-        print(f'\nnode {n} failed ({reason}); last lines of {logs.get(n)}:\n'
-              f'{tail(logs.get(n))}', file=sys.stderr)
-    bag = plan.run_dir / 'bag'
-    print(f'\nbag: {bag}')
-    _recover(bag)
-    complete = False
-    if (bag / 'metadata.yaml').exists():
-        from maglev_tools.analysis.metrics import format_summary
-        from maglev_tools.analysis.pipeline import analyze_bag
-        from maglev_tools.analysis.plots import figure4
-        try:
-            res = analyze_bag(bag, decode='fast')
-            complete = res.metrics['record']['complete']
-            print(format_summary(res.metrics))
-            print(f'plot: {figure4(res, plan.run_dir / "figure4.png")}')
-        except ValueError as exc:
-            print(f'analysis: {exc}', file=sys.stderr)
-    if failed:
-        return 1
-    if not complete:
-        print('the bag is not a complete record of the run (see "record" above): exit code '
-              f'{EXIT_INCOMPLETE}', file=sys.stderr)
-        return EXIT_INCOMPLETE
-    return 0
-
-
-def tail(log: Path | None, lines: int = 15) -> str:
-    """The last ``lines`` lines of a node's log ('' if there is none)."""
-    try:
-        return '\n'.join(log.read_text(errors='replace').splitlines()[-lines:])
-    except (OSError, AttributeError):
-        return ''
-
-
-class ProgressWatch:
-    """Notices a plant side that stopped producing samples while its process lives (a
-    driver whose board went silent, a simulator stuck): no new sample for ``quiet_s``
-    once it has started, or for ``start_s`` before its first second of samples."""
-
-    def __init__(self, quiet_s: float = 15.0, start_s: float = 120.0) -> None:
-        self.quiet_s, self.start_s = quiet_s, start_s
-        self.sample, self.since = 0, None
-
-    def silent(self, sample: int, now: float) -> str:
-        """'' while it produces, else why it is considered stopped."""
-        if self.since is None or sample != self.sample:
-            self.sample, self.since = sample, now
-            return ''
-        limit = self.quiet_s if sample else self.start_s
-        if now - self.since <= limit:
-            return ''
-        return (f'published no sample for {now - self.since:.0f} s (the newest: {sample})'
-                if sample else f'published no second of samples within {limit:.0f} s')
-
-
-def _recover(bag: Path) -> None:
-    """A bag left without metadata (recorder killed): rebuild it from what was flushed."""
-    from maglev_tools.bag.reindex import needs_reindex, reindex
-    if not needs_reindex(bag):
-        return
-    print('the recorder did not finalize the bag: recovering what it flushed',
-          file=sys.stderr)
-    try:
-        print(reindex(bag).summary(), file=sys.stderr)
-    except (ValueError, OSError) as exc:
-        print(f'recovery failed ({exc}); try `maglev bag reindex {bag}` later',
-              file=sys.stderr)
 
 
 def add_parser(sub) -> None:
