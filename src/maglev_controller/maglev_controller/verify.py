@@ -1,14 +1,25 @@
 """Verification of a design: the closed loop, the separation principle and per-loop stability
-margins. Imports nothing of :mod:`.design` at run time (it verifies what design made)."""
+margins. Imports nothing of :mod:`.design` (it verifies what design made: anything with the
+attributes of :class:`Design`)."""
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from .design import Design
+
+class Design(Protocol):
+    """What the checks read of a design (:class:`maglev_controller.design.Design`)."""
+
+    model: Any              # the discrete model (design.DiscreteModel)
+    K: np.ndarray           # (2, 10) state feedback
+    L: np.ndarray           # (4, 2) observer gain
+
+    @property
+    def period(self) -> float: ...
+
+    def requested_z(self) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 def pole_distance(requested: Sequence[complex], achieved: Sequence[complex]) -> float:
