@@ -25,28 +25,15 @@ def _modules() -> dict[str, Path]:
     return out
 
 
-def _under_type_checking(tree: ast.Module) -> set[int]:
-    """Line numbers of the imports under ``if TYPE_CHECKING:`` (not run)."""
-    lines = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.If) and getattr(node.test, 'id', '') == 'TYPE_CHECKING':
-            for sub in node.body:
-                lines.update(range(sub.lineno, sub.end_lineno + 1))
-    return lines
-
-
 def import_graph() -> dict[str, set[str]]:
-    """Module -> the project modules it imports anywhere (also inside functions), except
-    imports for type checkers only."""
+    """Module -> the project modules it imports anywhere (also inside functions and under
+    ``if TYPE_CHECKING:``: a circle of type hints is a circle of concepts too)."""
     mods = _modules()
     graph = {m: set() for m in mods}
     for name, path in mods.items():
         tree = ast.parse(path.read_text())
-        skip = _under_type_checking(tree)
         package = name if path.name == '__init__.py' else name.rpartition('.')[0]
         for node in ast.walk(tree):
-            if getattr(node, 'lineno', None) in skip:
-                continue
             if isinstance(node, ast.Import):
                 graph[name].update(a.name for a in node.names if a.name in mods)
             elif isinstance(node, ast.ImportFrom):
