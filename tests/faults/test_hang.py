@@ -8,6 +8,7 @@ import time
 
 import pytest
 
+from maglev_msgs_py.node.stop import DUMP_SIGNAL
 from maglev_tools.run import hang
 from maglev_tools.run.supervisor import stop_processes
 
@@ -53,6 +54,7 @@ def start(tmp_path, code: str, name: str):
 def test_describe_names_the_main_thread_and_dumps_the_python_stack(tmp_path):
     proc, log = start(tmp_path, STUCK, 'controller')
     try:
+        assert hang.catches(proc.pid, DUMP_SIGNAL)     # stop.install() registered it
         where = hang.describe(proc.pid, log)
     finally:
         proc.kill()
@@ -74,6 +76,21 @@ def test_a_node_that_ignores_sigint_is_killed_and_named(tmp_path):
     assert list(hung) == ['controller']
     assert hung['controller'].startswith('it did not stop within 5 s of SIGINT; main thread')
     assert 'stuck_in_teardown' in hung_log.read_text()
+
+
+def test_a_process_without_the_dump_handler_is_not_sent_it(tmp_path):
+    """The board emulator and the lifecycle helper do not install the handler: SIGUSR1's
+    default action would end them, and the summary would blame the wrong signal."""
+    proc, log = start(tmp_path, "print('ready', flush=True)\nimport time\ntime.sleep(60)",
+                      'board_emulator')
+    try:
+        assert not hang.catches(proc.pid, DUMP_SIGNAL)
+        where = hang.describe(proc.pid, log)
+        assert proc.poll() is None                 # still alive: nothing was sent
+        assert where.endswith('it wrote no Python stack'), where
+    finally:
+        proc.kill()
+        proc.wait()
 
 
 @pytest.mark.parametrize('pid', [0x7FFFFFF0])

@@ -52,10 +52,26 @@ def threads(pid: int, proc: Path = Path('/proc')) -> list[ThreadState]:
     return out
 
 
+def catches(pid: int, signum: int, proc: Path = Path('/proc')) -> bool:
+    """True if process ``pid`` has a handler for signal ``signum`` (``SigCgt`` in its
+    /proc status): sending it then does not end the process by the default action."""
+    try:
+        for line in (proc / str(pid) / 'status').read_text().splitlines():
+            if line.startswith('SigCgt:'):
+                return bool(int(line.split()[1], 16) >> (signum - 1) & 1)
+    except (OSError, ValueError, IndexError):
+        pass
+    return False
+
+
 def dump_stacks(pid: int, log: Path | None, timeout: float = 5.0, quiet: float = 0.3) -> bool:
     """Ask process ``pid`` to write its Python stacks to its ``log`` and wait (up to
     ``timeout`` [s]) until the log has grown and then not changed for ``quiet`` [s] (a
-    busy machine can pause the writer between lines); True if it grew."""
+    busy machine can pause the writer between lines); True if it grew. Nothing is sent to
+    a process without a handler (the board emulator, the lifecycle helper): the signal's
+    default action would end it."""
+    if not catches(pid, DUMP_SIGNAL):
+        return False
     size = _size(log)
     try:
         os.kill(pid, DUMP_SIGNAL)
