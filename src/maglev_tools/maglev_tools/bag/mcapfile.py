@@ -56,11 +56,6 @@ class ChannelMessages:
                    np.frombuffer(b''.join(raws), np.uint8))
 
 
-def _string(buf: bytes, off: int) -> tuple[str, int]:
-    (n,) = struct.unpack_from('<I', buf, off)
-    return buf[off + 4:off + 4 + n].decode(), off + 4 + n
-
-
 def channels(path: Path) -> dict[int, str] | None:
     """Channel id -> topic from the summary section; None if the file has none."""
     with open(path, 'rb') as fh:
@@ -81,7 +76,7 @@ def channels(path: Path) -> dict[int, str] | None:
         op, n = summary[off], struct.unpack_from('<Q', summary, off + 1)[0]
         if op == OP_CHANNEL:
             (cid,) = struct.unpack_from('<H', summary, off + 9)
-            topic, _ = _string(summary, off + 9 + 4)
+            topic = _Cursor(summary, off + 9 + 4).string()
             out[cid] = topic
         off += 9 + n
     return out

@@ -97,7 +97,7 @@ class TopicDecoder:
                         diagnostics.append({'receive_ns': int(cm.log_ns[i]),
                                             'stamp_ns': got[0], **s})
             return None
-        if n and self.template is not None and not isinstance(self.template, wire.ClockWire):
+        if n and self.template is not None:
             self._adopt_frame(cm.raw(0))
         if self.template is None:
             return self._rest(cm, np.zeros(n, bool), np.zeros(n, np.int64),
@@ -143,7 +143,7 @@ class TopicDecoder:
         """A batch whose first message carries another frame id than the contract's (a bag
         of another recorder, an older rig): the same template with that frame id (the
         values are the same either way; only the speed differs)."""
-        if self.template.decode(first) is not None:
+        if self.template.decode(first) is not None:     # (every valid clock message)
             return
         frame = wire.frame_id(first)
         other = None if frame is None else wire.for_topic(self.key, frame)
