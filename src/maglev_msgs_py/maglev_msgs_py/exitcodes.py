@@ -28,8 +28,24 @@ REASONS = {
 }
 
 
+# a node whose work ended well and was delivered, but whose DDS teardown did not return:
+# its own deadline ended it (maglev_msgs_py.node.teardown). Not a failure of the run
+TEARDOWN_SIGNAL = signal.SIGALRM
+TEARDOWN_HUNG = -TEARDOWN_SIGNAL
+
+
+def failed(code: int | None) -> bool:
+    """True for an exit code that says the node failed (not for a process still running,
+    ``None``, nor for :data:`TEARDOWN_HUNG`: that node's work was done)."""
+    return code not in (None, 0, TEARDOWN_HUNG)
+
+
 def describe_exit(code: int) -> str:
     """'exit code 4: watchdog tripped ...' or 'killed by SIGKILL'."""
+    if code == TEARDOWN_HUNG:
+        return ('its work was done and delivered, but its DDS teardown did not return: '
+                f'its teardown deadline ended it ({TEARDOWN_SIGNAL.name}; the Python stacks '
+                'are at the end of its log)')
     if code < 0:
         try:
             return f'killed by {signal.Signals(-code).name}'

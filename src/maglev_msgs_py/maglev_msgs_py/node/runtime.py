@@ -22,6 +22,7 @@ from .. import contract
 from ..exitcodes import NodeExit
 from ..qos import profile
 from . import stop as stop_request
+from . import teardown
 from .looplog import LoopLog
 from .params import parameter_help, wants_help
 from .parent import die_with_parent
@@ -165,24 +166,28 @@ def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
     factories = [factory] if callable(factory) else list(factory)
     nodes: list[Node] = []
     code = 0
+    delivered = False
     try:
         for make in factories:
             nodes.append(make())
         with _profiled(nodes[0].get_name()):
             spin(nodes, stop=stop_request.asked)
         drain([p for n in nodes for p in n.publishers], total=STOP_DRAIN_S)
+        delivered = True
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except StopNode as stop:
         code = stop.code
+        delivered = code == 0               # a node ends its run itself after its drain
     except (ValueError, OSError, rclpy.exceptions.ParameterException) as exc:
         print(f'[FATAL] {exc}', file=sys.stderr, flush=True)
         code = NodeExit.START_UP
     finally:
         leave_realtime()
-        for node in reversed(nodes):
-            node.destroy_node()
-        rclpy.try_shutdown()
+        with teardown.deadline(armed=delivered and code == 0):
+            for node in reversed(nodes):
+                node.destroy_node()
+            rclpy.try_shutdown()
     return code
 
 
@@ -224,7 +229,9 @@ def _profiled(name: str):
 
 
 class StopNode(Exception):
-    """Raised from a callback to end the node with an exit code (e.g. a finished run)."""
+    """Raised from a callback to end the node with an exit code (e.g. a finished run).
+    ``StopNode(0)`` says the node's work is done and what it sent delivered (drained): its
+    DDS teardown then has a deadline (:mod:`.teardown`)."""
 
     def __init__(self, code: int = 0) -> None:
         super().__init__(code)

@@ -22,6 +22,7 @@ from rclpy.signals import SignalHandlerOptions
 from maglev_msgs_py import contract as c
 from maglev_msgs_py.exitcodes import NodeExit
 from maglev_msgs_py.node import stop as stop_request
+from maglev_msgs_py.node import teardown
 from maglev_msgs_py.node.diagnostics import OK, WARN, Diagnostics
 from maglev_msgs_py.node.params import declare, wants_help
 from maglev_msgs_py.node.parent import die_with_parent
@@ -212,6 +213,8 @@ def main(args=None) -> int:
                            f'what was flushed with `maglev bag reindex {node.bag.path}`')
             if node.failure:
                 code = NodeExit.RECORDING_FAILED
-            node.destroy_node()
-        rclpy.try_shutdown()
+        with teardown.deadline(armed=node is not None and code == 0):   # the bag is closed
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return code

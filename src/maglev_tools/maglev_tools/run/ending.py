@@ -7,18 +7,17 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from maglev_msgs_py.exitcodes import describe_exit
+from maglev_msgs_py.exitcodes import TEARDOWN_HUNG, describe_exit, failed
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 from maglev_tools.run.plan import RunPlan
 
 FAIL_GRACE = 2.0   # s the rest keeps running after a node died: the plant's watchdog trips
                    # and its safe state is on record before everything stops
-
-
-                   # and its safe state is on record before everything stops
 STOP_TIMEOUT = 20.0  # s a node has to stop after SIGINT before it is killed: its drain
-                     # (maglev_msgs_py.node.runtime.STOP_DRAIN_S, 5 s) and its DDS teardown;
-                     # with 10 s an injector was killed on a busy machine (tenth session)
+                     # (maglev_msgs_py.node.runtime.STOP_DRAIN_S, 5 s) and its DDS teardown
+                     # (bounded at maglev_msgs_py.node.teardown.TEARDOWN_S, 10 s, once its
+                     # work ended well); with 10 s an injector was killed on a busy machine
+                     # (tenth session)
 
 
 def finish_run(plan: RunPlan, codes: dict[str, int | None], logs: dict[str, Path],
@@ -28,12 +27,15 @@ def finish_run(plan: RunPlan, codes: dict[str, int | None], logs: dict[str, Path
     silent), recover a bag left without metadata, print the summary and plot.
     Returns the run's exit code: 0 complete, 1 a node failed, EXIT_INCOMPLETE."""
     why = why or {}
-    failed = [n for n, c in codes.items() if c not in (0, None)] + list(why)
-    for n in dict.fromkeys(failed):
+    failures = [n for n, c in codes.items() if failed(c)] + list(why)
+    for n in dict.fromkeys(failures):
         reason = '; '.join(r for r in (describe_exit(codes[n]) if codes.get(n) else '',
                                        why.get(n, '')) if r)
         print(f'\nnode {n} failed ({reason}); last lines of {logs.get(n)}:\n'
               f'{tail(logs.get(n))}', file=sys.stderr)
+    for n in (n for n, c in codes.items() if c == TEARDOWN_HUNG and n not in why):
+        print(f'\nnote: node {n}: {describe_exit(TEARDOWN_HUNG)}: {logs.get(n)}',
+              file=sys.stderr)
     bag = plan.run_dir / 'bag'
     print(f'\nbag: {bag}')
     _recover(bag)
@@ -49,7 +51,7 @@ def finish_run(plan: RunPlan, codes: dict[str, int | None], logs: dict[str, Path
             print(f'plot: {figure4(res, plan.run_dir / "figure4.png")}')
         except ValueError as exc:
             print(f'analysis: {exc}', file=sys.stderr)
-    if failed:
+    if failures:
         return 1
     if not complete:
         print('the bag is not a complete record of the run (see "record" above): exit code '

@@ -103,6 +103,12 @@ def describe(pid: int, log: Path | None) -> str:
     return '; '.join(parts)
 
 
+def why_killed(pid: int, log: Path | None, timeout: float) -> str:
+    """The summary's reason for a node about to be killed: it did not stop within
+    ``timeout`` [s] of our SIGINT, and where it hung (:func:`describe`)."""
+    return f'it did not stop within {timeout:g} s of SIGINT; {describe(pid, log)}'
+
+
 def _size(log: Path | None) -> int:
     try:
         return log.stat().st_size if log is not None else 0

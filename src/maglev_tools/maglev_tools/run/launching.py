@@ -44,6 +44,7 @@ from launch.events.process import SignalProcess
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from maglev_msgs_py.exitcodes import failed
 from maglev_msgs_py.node.progress import read_progress
 from maglev_tools.run import hang
 from maglev_tools.run.ending import FAIL_GRACE, STOP_TIMEOUT, ProgressWatch, finish_run
@@ -134,7 +135,7 @@ class LaunchedRun:
         self.codes[name] = event.returncode
         if self.stopping or name == self.plant:     # the plant's exit ends the run
             return self.stop_next(context)
-        if event.returncode not in (0, None):
+        if failed(event.returncode):
             # the plant's watchdog trips meanwhile, and its safe state is on record
             context.asyncio_loop.call_later(FAIL_GRACE, self.stop_next, context)
         return None
@@ -179,9 +180,7 @@ class LaunchedRun:
         if self.running(name):
             pid = (self.actions[name].process_details or {}).get('pid')
             if pid:
-                where = hang.describe(pid, self.logs.get(name))
-                self.silent[name] = (f'it did not stop within {STOP_TIMEOUT:g} s of SIGINT; '
-                                     f'{where}')
+                self.silent[name] = hang.why_killed(pid, self.logs.get(name), STOP_TIMEOUT)
             self._signal(context, name, 'SIGKILL')
 
     def finish(self, context):

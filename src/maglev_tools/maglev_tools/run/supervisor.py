@@ -15,6 +15,7 @@ from pathlib import Path
 
 import yaml
 
+from maglev_msgs_py.exitcodes import failed
 from maglev_msgs_py.node.progress import read_progress
 from maglev_tools.run import hang
 from maglev_tools.run.ending import FAIL_GRACE, STOP_TIMEOUT, ProgressWatch, finish_run
@@ -120,7 +121,7 @@ class Graph:
             time.sleep(0.05)
 
     def failed(self) -> list[str]:
-        return [n for n, p in self.procs.items() if p.poll() not in (None, 0)]
+        return [n for n, p in self.procs.items() if failed(p.poll())]
 
     def write_pids(self) -> None:
         """run_dir/pids.yaml: which process is which node (for users and fault tests)."""
@@ -164,8 +165,7 @@ def stop_processes(procs: dict[str, subprocess.Popen], logs: dict[str, Path],
             try:
                 procs[n].wait(timeout)
             except subprocess.TimeoutExpired:
-                where = hang.describe(procs[n].pid, logs.get(n))
-                hung[n] = f'it did not stop within {timeout:g} s of SIGINT; {where}'
+                hung[n] = hang.why_killed(procs[n].pid, logs.get(n), timeout)
                 procs[n].kill()
                 procs[n].wait()
     # a node still importing when our SIGINT came dies of it (Python's default
@@ -214,7 +214,7 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False,
                 while time.monotonic() < deadline and graph.procs[plant].poll() is None:
                     time.sleep(0.05)     # the plant trips its watchdog meanwhile
                 break
-            if graph.procs[plant].poll() == 0:
+            if graph.procs[plant].poll() is not None:   # it ended well: the run is over
                 break
             if bar is not None:
                 bar.n = min(plan.duration, graph.progress() / plan.rate)
