@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from maglev_plant.rig import Rig
+
 from .design import Design
 
 
@@ -55,4 +57,38 @@ def format_report(d: Design) -> str:
                   f'{r["offset_per_newton_m"] * 1e6:.4f} um per N of centred lateral load '
                   f'({r["offset_per_newton_m"] * 100e3:.3f} mm at 100 N), '
                   f'{r["yaw_per_newton_metre_rad"] * 1e6:.3f} urad per N*m of yaw moment']
+    lines += ['', 'zero-power rest, linear model vs the nonlinear plant (coils\' 1/g² pull, '
+                  'magnets\' heave coupling, roll):'] + offset_rows(d.rig)
     return '\n'.join(lines)
+
+
+def design_loads(rig: Rig) -> list[tuple[float, float]]:
+    """The loads the report predicts for [N, N·m]: the paper's 100 N, the rig's largest
+    lateral load, half and all of its largest yaw moment (each once, within its limits)."""
+    lim = rig.limits
+    loads = [(min(100.0, lim.max_force), 0.0), (lim.max_force, 0.0),
+             (0.0, 0.5 * lim.max_torque), (0.0, lim.max_torque)]
+    return [w for w in dict.fromkeys(loads) if any(w)]
+
+
+def offset_rows(rig: Rig) -> list[str]:
+    """One line per :func:`design_loads` load: the linear and the nonlinear zero-power
+    rest (:mod:`maglev_plant.statics`) and how far apart they are."""
+    from maglev_plant.linear import to_platform, zero_power_offset
+    from maglev_plant.model import PlantModel
+    from maglev_plant.statics import NoEquilibrium, zero_power_rest
+    model = PlantModel(rig, compiled=False)
+    rows = []
+    for f, m in design_loads(rig):
+        ly, lpsi = to_platform(rig, *zero_power_offset(rig, f, m))
+        what = (f'  F_y = {f:6.1f} N:    y', ly * 1e3, 'mm') if f else \
+            (f'  M_z = {m:6.1f} N*m:  psi', lpsi * 1e6, 'urad')
+        try:
+            rest = zero_power_rest(rig, f, m, model=model)
+        except NoEquilibrium as exc:
+            rows.append(f'{what[0]} linear {what[1]:+.4f} {what[2]}, nonlinear: {exc}')
+            continue
+        nl = rest.y * 1e3 if f else rest.psi * 1e6
+        rows.append(f'{what[0]} linear {what[1]:+.4f} {what[2]}, nonlinear {nl:+.4f} '
+                    f'{what[2]} (the linear {100 * (what[1] / nl - 1):+.2f} % off)')
+    return rows

@@ -20,7 +20,6 @@ from types import MappingProxyType
 
 import numpy as np
 
-from . import kernel
 from .rig import GRAVITY, Rig
 
 STATE_NAMES: tuple[str, ...] = (
@@ -46,6 +45,13 @@ def _bilinear(m, v: float, w: float) -> tuple[float, float]:
         out.append((1 - a) * ((1 - b) * t[i][j] + b * t[i][j + 1])
                    + a * ((1 - b) * t[i + 1][j] + b * t[i + 1][j + 1]))
     return out[0], out[1]
+
+
+def _compiled():
+    """The compiled kernels (:mod:`.kernel`), imported on first use: numba's import takes
+    seconds, and the model's Python path (the static rest, the analysis) does not need it."""
+    from . import kernel
+    return kernel
 
 
 class PlantModel:
@@ -83,8 +89,11 @@ class PlantModel:
             Vs=rig.amplifier.supply_voltage, Kcm=rig.amplifier.common_mode_gain,
             stop=rig.stops.lateral, kst=rig.stops.stiffness, cst=rig.stops.damping,
         )
-        self._kernel = (kernel.pack(self._c, self._mh_inv, self._pts)
-                        if compiled and kernel.available and self._map is None else None)
+        self._kernel = None
+        if compiled and self._map is None:      # numba is imported only for it (seconds)
+            kernel = _compiled()
+            if kernel.available:
+                self._kernel = kernel.pack(self._c, self._mh_inv, self._pts)
 
     @property
     def constants(self) -> Mapping[str, float]:
@@ -208,8 +217,10 @@ class PlantModel:
 
     def sensor_positions(self, x) -> tuple[float, float]:
         """True lateral positions y_a, y_b [m] at the two sensor/actuator points."""
-        ya, yb = kernel.sensor_positions(np.asarray(x, dtype=float), self._c['a2'],
-                                         self._c['hem'])
+        x = np.asarray(x, dtype=float)
+        a2, hem = self._c['a2'], self._c['hem']      # as kernel.sensor_positions
+        ya = x[0] + a2 * x[4] - hem * x[2]
+        yb = x[0] - a2 * x[4] - hem * x[2]
         return (float(ya), float(yb)) if np.ndim(ya) == 0 else (ya, yb)
 
     def touching(self, x) -> bool:
@@ -243,7 +254,7 @@ class Sensors:
         (:func:`.kernel.sensor_counts`)."""
         c = self.model.constants
         out = np.empty(6)
-        kernel.sensor_counts(np.asarray(x, dtype=float), c['a2'], c['hem'], self.gains,
+        _compiled().sensor_counts(np.asarray(x, dtype=float), c['a2'], c['hem'], self.gains,
                              self.noise, np.asarray(z, dtype=float), self.lsb,
                              float(self.cmax), out)
         return out.astype(np.int64)

@@ -14,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from maglev_plant.linear import to_platform, zero_power_offset
+from maglev_plant.linear import to_platform
 from maglev_plant.rig import Rig
+from maglev_plant.statics import RestPredictor
 
 ZERO_POWER_FRACTION = 0.01   # of the bias current
 OFFSET_TOLERANCE = 0.02      # relative to the predicted zero-power offset
@@ -87,6 +88,7 @@ class Summary:
         self.run_initial: dict[str, float] | None = None
         self.run_t0 = 0.0
         self.pass2 = False
+        self.predict = RestPredictor(rig)   # the zero-power rest per load (nonlinear)
 
     # ---------------------------------------------------------------- both passes
     def _rows(self, s: Series) -> np.ndarray:
@@ -156,12 +158,15 @@ class Summary:
         tail = ext[i:j]
         rig = self.rig
         w = self.run_load
-        pred = zero_power_offset(rig, float(w[0]), float(w[1]))
-        pred_y, pred_psi = to_platform(rig, pred[0], pred[1])
+        pred = self.predict(float(w[0]), float(w[1]))
+        lin = self.predict.linear(float(w[0]), float(w[1]))
         seg: dict[str, Any] = {'start_s': self.run_t0, 'end_s': float(ext_t[j - 1] + self.T),
                                'force_y_n': float(w[0]), 'torque_z_nm': float(w[1]),
-                               'predicted_y_m': float(pred_y), 'predicted_psi_rad': float(pred_psi),
-                               '_a': a, '_b': b}
+                               'predicted_y_m': pred.y, 'predicted_psi_rad': pred.psi,
+                               'prediction': pred.model, 'linear_y_m': lin.y,
+                               'linear_psi_rad': lin.psi, '_a': a, '_b': b}
+        if pred.note:
+            seg['prediction_note'] = pred.note
         for col, k in enumerate(('a', 'b', 'y', 'psi')):
             seg[f'{k}_steady'] = float(np.mean(tail[:, col]))
             seg[f'_{k}_initial'] = self.run_initial[k]
@@ -252,13 +257,11 @@ class Summary:
                                             else g['_t_after'][f'di_{k}'] - g['start_s'])
             seg['zero_power'] = all(seg[f'di_{k}_steady_fraction'] < ZERO_POWER_FRACTION
                                     for k in 'ab')
-            pred_y, pred_psi = seg['predicted_y_m'], seg['predicted_psi_rad']
-            if abs(pred_y) > 1e-7 or abs(pred_psi) > 1e-7:
-                ey = abs(seg['y_steady'] - pred_y) / max(abs(pred_y), 1e-12) \
-                    if abs(pred_y) > 1e-7 else 0.0
-                ep = abs(seg['psi_steady'] - pred_psi) / max(abs(pred_psi), 1e-12) \
-                    if abs(pred_psi) > 1e-7 else 0.0
-                seg['offset_error'] = float(max(ey, ep))
+            err = _relative_error(seg, seg['predicted_y_m'], seg['predicted_psi_rad'])
+            if err is not None:
+                seg['offset_error'] = err
+                seg['linear_offset_error'] = _relative_error(seg, seg['linear_y_m'],
+                                                             seg['linear_psi_rad'])
             else:
                 seg['offset_error'] = float(max(abs(seg['y_steady']), abs(seg['a_steady'])))
                 seg['offset_error_is_absolute_m'] = True
@@ -279,6 +282,14 @@ class Summary:
         return out
 
 
+def _relative_error(seg: dict[str, Any], pred_y: float, pred_psi: float) -> float | None:
+    """The larger relative error of the settled y and ψ against a prediction (each only
+    where its prediction is not ~0); None if both are ~0 (no load)."""
+    errs = [abs(seg[k] - p) / abs(p) for k, p in (('y_steady', pred_y), ('psi_steady', pred_psi))
+            if abs(p) > 1e-7]
+    return float(max(errs)) if errs else None
+
+
 def summarize(s: Series, rig: Rig, settle_window: float = 0.5) -> dict[str, Any]:
     """Metrics per axis, per load segment and a verdict table (a JSON-able dict) of a whole
     series at once (:class:`Summary` in one block)."""
@@ -287,6 +298,20 @@ def summarize(s: Series, rig: Rig, settle_window: float = 0.5) -> dict[str, Any]
     acc.start_pass2()
     acc.feed(s)
     return acc.result()
+
+
+def _prediction_note(g: dict[str, Any]) -> str:
+    """A segment's second line on its prediction: the linear model's rest beside the
+    nonlinear one the verdict uses, or why the linear one is used."""
+    if g.get('prediction') == 'nonlinear' and g.get('linear_offset_error') is not None:
+        parts = [f'y {g["linear_y_m"] * 1e3:+.4f} mm' if abs(g['linear_y_m']) > 1e-7 else '',
+                 f'psi {g["linear_psi_rad"] * 1e6:+.1f} urad'
+                 if abs(g['linear_psi_rad']) > 1e-7 else '']
+        return (f'\n    predicted: the nonlinear rest; the linear model: '
+                f'{", ".join(p for p in parts if p)} ({100 * g["linear_offset_error"]:.2f} % off)')
+    if g.get('prediction') == 'linear' and g.get('prediction_note'):
+        return f'\n    predicted: the linear model ({g["prediction_note"]})'
+    return ''
 
 
 def format_summary(m: dict[str, Any]) -> str:
@@ -311,7 +336,8 @@ def format_summary(m: dict[str, Any]) -> str:
         lines.append(f'    y = {g["y_steady"] * 1e3:+.4f} mm (predicted '
                      f'{g["predicted_y_m"] * 1e3:+.4f} mm), '
                      f'psi = {g["psi_steady"] * 1e6:+.1f} urad '
-                     f'(predicted {g["predicted_psi_rad"] * 1e6:+.1f} urad)')
+                     f'(predicted {g["predicted_psi_rad"] * 1e6:+.1f} urad)'
+                     + _prediction_note(g))
         lines.append(f'    Δi_a = {g["di_a_steady_a"] * 1e3:+.2f} mA, Δi_b = '
                      f'{g["di_b_steady_a"] * 1e3:+.2f} mA; settling (2 %) y: '
                      + ('no step' if abs(g['y_step']) < 1e-6 else

@@ -21,22 +21,27 @@ def figure4(res: Analysis, path: str | Path) -> Path:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    from maglev_plant.linear import zero_power_offset
+    from maglev_plant.statics import RestPredictor
     s, rig, extra = res.series, res.rig, res.plot_extras
     has_truth = len(extra.get('est_t', ())) > 0
     rows = 4 if has_truth else 3
     fig, ax = plt.subplots(rows, 2, figsize=(12, 2.6 * rows + 0.8), sharex='col',
                            squeeze=False)
     loads, inv = np.unique(s.load, axis=0, return_inverse=True)   # few distinct loads
-    pred = np.array([zero_power_offset(rig, f, m) for f, m in loads]).reshape(-1, 2)[
-        inv.ravel()] if len(s.load) else np.zeros((0, 2))
+    predict = RestPredictor(rig)
+    rests = [(predict(f, m), predict.linear(f, m)) for f, m in loads]
+    pred = np.array([[(r.y_a, r.y_b), (lin.y_a, lin.y_b)] for r, lin in rests]).reshape(
+        -1, 2, 2)[inv.ravel()] if len(s.load) else np.zeros((0, 2, 2))
     i0 = rig.electromagnets.bias_current
     for j, (name, y, di) in enumerate((('a', s.y_a, s.di_a), ('b', s.y_b, s.di_b))):
         ax[0, j].plot(s.t, s.u[:, j], lw=0.8, color='C0')
         ax[0, j].set_ylabel(f'Δv_{name} [V]')
         ax[0, j].set_title(f'axis {name}: command, position, current')
         ax[1, j].plot(s.t, y * 1e3, lw=0.8, color='C1', label=f'y_{name} measured')
-        ax[1, j].plot(s.t, pred[:, j] * 1e3, 'k--', lw=1.0, label='zero-power prediction')
+        ax[1, j].plot(s.t, pred[:, 0, j] * 1e3, 'k--', lw=1.0,
+                      label='zero-power rest (nonlinear plant)')
+        ax[1, j].plot(s.t, pred[:, 1, j] * 1e3, ':', color='0.5', lw=1.0,
+                      label='linear model')
         ax[1, j].set_ylabel(f'y_{name} [mm]')
         tw = ax[1, j].twinx()
         tw.fill_between(s.t, s.load[:, 0], step='post', alpha=0.07, color='C3', zorder=0)
@@ -54,7 +59,13 @@ def figure4(res: Analysis, path: str | Path) -> Path:
         tw.plot(t_est, err[:, 1] * 1e3, lw=0.6, color='C5', alpha=0.7)
         tw.set_ylabel('vy_a est − true [mm/s]', color='C5')
         ax[3, 0].set_title('observer error (position, velocity)')
-        if len(extra['lat_t']):
+        if res.context.get('mode') == 'lockstep':
+            # the plant waits for each command, and the recorder, behind, takes each
+            # topic's backlog in turn: its receive times are no loop timing (±1 s apart)
+            ax[3, 1].set_title('loop timing: none in lockstep (the plant waits for each '
+                               'command)', fontsize=9)
+            ax[3, 1].set_axis_off()
+        elif len(extra['lat_t']):
             ax[3, 1].plot(extra['lat_t'], extra['lat_s'] * 1e3, '.', ms=1.5, color='C7')
             ax[3, 1].axhline(rig.period * 1e3, color='C3', lw=0.8, ls='--', label='one period')
             ax[3, 1].set_ylabel('sensor→command [ms]')
