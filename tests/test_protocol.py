@@ -24,9 +24,9 @@ from maglev_plant.protocol import (
 
 @given(seq=st.integers(0, 2**32 - 1), t=st.integers(0, 2**64 - 1),
        counts=st.lists(st.integers(-32768, 32767), min_size=6, max_size=6),
-       status=st.integers(0, 31))
-def test_measurement_round_trip(seq, t, counts, status):
-    f = MeasurementFrame(seq, t, tuple(counts), status)
+       status=st.integers(0, 31), applied=st.integers(0, 4))
+def test_measurement_round_trip(seq, t, counts, status, applied):
+    f = MeasurementFrame(seq, t, tuple(counts), status, applied)
     data = encode_measurement(f)
     assert len(data) == MEAS_SIZE == 36
     assert decode_measurement(data) == f
@@ -81,6 +81,11 @@ def test_each_bad_frame_is_named(mutate, kind):
     with pytest.raises(ProtocolError) as exc:
         decode_measurement(mutate(good))
     assert exc.value.kind == kind
+
+
+def test_an_applied_code_beyond_the_kinds_is_refused():
+    with pytest.raises(ProtocolError, match='value: applied = 5'):
+        decode_measurement(encode_measurement(MeasurementFrame(1, 2, (0,) * 6, 0, 5)))
 
 
 def test_nan_voltage_is_refused():
@@ -225,3 +230,29 @@ def test_a_forged_frame_a_little_ahead_costs_at_most_the_resync():
     got = [s.accept(n) for n in range(101, 111)]          # the real stream, now "older"
     assert got[:2] == [False, False] and all(got[2:])    # back on it after 3 in a row
     assert s.k == 140 + 1 + 7 and s.resyncs == 1          # on by one, then 104..110
+
+
+def test_every_frame_says_what_the_board_applied_at_the_sample_before(rig):
+    """The board's frame k + 1 reports tick k (1 + watchdog code): zero while it holds the
+    platform centred, on time while answered, the horizon, then zero in the safe state."""
+    from maglev_plant.watchdog import HORIZON, ON_TIME, ZERO
+    b = Board(rig, hold_periods=5)
+    got = [b.sample().applied]                  # frame 0: no tick before it
+    b.advance()
+    for k in range(1, 20):
+        got.append(b.sample().applied)
+        _enabled(b, k, (0.0, 0.0))
+        b.advance()
+    last = b.sim.k - 1
+    b.receive(encode_command(CommandFrame(last + 2, last, 0.0, 0.0, True, last,
+                                          ((1, 0.0, 0.0), (2, 0.0, 0.0)))))
+    for _ in range(12):                         # silent: the horizon, held, then safe
+        got.append(b.sample().applied)
+        b.advance()
+    got.append(b.sample().applied)
+    codes = [g - 1 for g in got[1:]]             # codes[k]: tick k
+    assert got[0] == 0                           # frame 0: no tick before it
+    assert codes[0:2] == [ZERO] * 2              # clamped; then no answer to sample 0 sent
+    assert codes[2:21] == [ON_TIME] * 19         # the answers to samples 1..19
+    assert codes[21:23] == [HORIZON] * 2         # the two horizon points
+    assert codes[-1] == ZERO and b.safe          # held 5 ticks, then the safe state

@@ -18,7 +18,7 @@ import yaml
 from rigprocs import fresh_env, wait_for
 
 from maglev_msgs_py import contract as c
-from maglev_plant.appliedlog import APPLIED_FILE, applied_counts, read_applied
+from maglev_plant.appliedlog import APPLIED_FILE, read_applied
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 from maglev_tools.analysis.pipeline import analyze_bag
 from maglev_tools.bag.read import read_bag
@@ -90,7 +90,7 @@ def test_a_100_ms_stop_of_the_observer_or_controller_is_ridden_through(tmp_path,
     unanswered = last - first + 1
     assert int(v['horizon_longest_run']) >= unanswered - 2
     # tick by tick (the plant's record): the commands due for them came from the horizon
-    did = applied_counts(read_applied(out / APPLIED_FILE), first + 1, last + 1)
+    did = read_applied(out / APPLIED_FILE).counts(first + 1, last + 1)
     assert did['horizon'] >= unanswered - 2 and did['zero'] == 0, (first, last, did)
     # the observer came back to a backlog of that many measurements and used the newest
     skipped = int(_final(out / 'bag', node)['skipped_stale'])

@@ -5,6 +5,7 @@ import socket
 import pytest
 from rigprocs import fresh_env, maglev, start_driver, stop, wait_for
 
+from maglev_plant.appliedlog import APPLIED_FILE, read_applied
 from maglev_plant.protocol import MeasurementFrame, encode_measurement
 from maglev_tools.analysis.pipeline import analyze_bag
 
@@ -74,6 +75,15 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
     drv = [d for d in hw.data.diagnostics if d['name'] == 'maglev/hardware_driver']
     # the driver's own count: one command frame per answer of the controller
     assert drv and int(drv[-1]['values']['commands_sent']) > 0.6 * counts['measurement']
+    # what the board applied, tick by tick, as its frames reported it (the driver's record)
+    rec = read_applied(out / APPLIED_FILE)
+    assert hw.metrics['timing']['applied'] == rec.totals()
+    assert HW_SECONDS * 1000 - 2 <= len(rec.codes) <= HW_SECONDS * 1000
+    n = rec.totals()
+    assert n['on_time'] > 0.6 * len(rec.codes)
+    assert n['zero'] >= 300                         # held centred through the warm-up
+    assert n['not_reported'] <= int(drv[-1]['values']['lost'])   # only a lost frame's tick
+    assert 'what the plant applied, tick by tick' in res.stdout
     lat = hw.metrics['timing']['sensor_to_command_latency_at_plant_s']   # the driver's
     assert lat['n'] > 0.6 * counts['measurement'] and 0 < lat['p50'] <= lat['p99'] <= lat['max']
     log = (out / 'logs' / 'board_emulator.log').read_text()

@@ -28,6 +28,7 @@ import numpy as np
 
 from .protocol import (
     AMP_FAULT,
+    APPLIED_NOT_REPORTED,
     ENABLED,
     SAFE_STATE,
     CommandFrame,
@@ -39,6 +40,7 @@ from .protocol import (
 )
 from .rig import load_rig
 from .simulator import Simulator
+from .watchdog import ZERO, CommandHold
 
 
 @dataclass
@@ -59,7 +61,6 @@ class Board:
 
     def __init__(self, rig, seed: int = 0, hold_periods: int = 100, faults: Faults | None = None,
                  scenario=None) -> None:
-        from .watchdog import CommandHold
         self.faults = faults or Faults()
         self.sim = Simulator(rig, seed, sensor_faults=self.faults.sensor)
         self.hold = CommandHold(self.sim.period_ns, hold_periods)
@@ -69,6 +70,7 @@ class Board:
         self.clamped = True
         self.scenario = scenario
         self._stuck: int | None = None
+        self.applied: int | None = None     # the code of the newest tick (watchdog.APPLIED_KINDS)
         if scenario is not None:
             from .scenario import ScenarioPlayer
             self.player = ScenarioPlayer(scenario, rig)
@@ -94,7 +96,8 @@ class Board:
             counts[f.stuck_channel] = self._stuck
         status = (SAFE_STATE if self.safe else 0) | (ENABLED if self.enabled else 0) | \
             (AMP_FAULT if self._amp_fault() else 0)
-        return MeasurementFrame(self.sim.k, self.sim.stamp_ns, tuple(counts), status)
+        applied = APPLIED_NOT_REPORTED if self.applied is None else 1 + self.applied
+        return MeasurementFrame(self.sim.k, self.sim.stamp_ns, tuple(counts), status, applied)
 
     def receive(self, data: bytes) -> None:
         try:
@@ -119,8 +122,10 @@ class Board:
     def advance(self) -> None:
         k = self.sim.k
         dv = self.hold.applied(k) if not self.clamped else np.zeros(2)
+        self.applied = self.hold.source if not self.clamped else ZERO
         if self.safe:
             dv = np.zeros(2)
+            self.applied = ZERO
         if self.clamped:       # held centred: time runs, the platform does not move
             self.sim.k += 1
             return

@@ -55,6 +55,7 @@ from maglev_msgs_py.node.runtime import (
 from maglev_msgs_py.node.spinloop import add_reader, drain, remove_reader
 from maglev_msgs_py.types import Measurement
 
+from .appliedlog import AppliedLog
 from .latency import LoopLatency
 from .model import PlantModel, Sensors
 from .protocol import (
@@ -68,6 +69,7 @@ from .protocol import (
     encode_command,
 )
 from .rig import load_rig
+from .watchdog import NOT_REPORTED
 
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 
@@ -105,6 +107,10 @@ class HardwareDriverNode(LifecycleNode):
                                      'bag has the first sample)')
         self.progress_file = declare(self, 'progress_file', '', 'write the newest sample here '
                                      'once a second of samples (`maglev run` watches it)')
+        applied_file = declare(self, 'applied_file', '', 'write what the board reports it '
+                               'applied at every tick here (maglev_plant.appliedlog; empty: '
+                               'off; `maglev run`: the run folder\'s applied.bin)')
+        self.applied_log = AppliedLog(applied_file) if applied_file else None
         self.period_ns = int(round(rig.period * 1e9))
         self.n_samples = int(round(duration / rig.period)) if duration else 0
         self.sensors = Sensors(rig, PlantModel(rig))
@@ -253,6 +259,8 @@ class HardwareDriverNode(LifecycleNode):
             if not self.seq.accept(f.seq):        # wrap-around, forged jumps: protocol.py
                 continue
             k = self.seq.k                          # the sample, unwrapped
+            if self.applied_log is not None and k >= 1:   # what the board did at tick k - 1
+                self.applied_log.put(k - 1, f.applied - 1 if f.applied else NOT_REPORTED)
             if self.answered > self.warmup:   # after the warm-up; the board applies from k+1
                 if self.last_answered >= k - 1:
                     self.on_time += 1
@@ -355,6 +363,8 @@ class HardwareDriverNode(LifecycleNode):
     def destroy_node(self) -> None:
         self.active = False
         self._close()
+        if self.applied_log is not None:      # also after Ctrl-C: the last block
+            self.applied_log.flush()
         super().destroy_node()
 
 

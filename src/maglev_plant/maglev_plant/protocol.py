@@ -34,12 +34,19 @@ class ProtocolError(ValueError):
         self.kind = kind
 
 
+# what the board applied during the sample before a frame's (its ``applied`` field): 0 not
+# reported (a board that does not say: the field was reserved, 0), else 1 + the code of
+# maglev_plant.watchdog.APPLIED_KINDS (1 on time, 2 horizon, 3 held, 4 zero)
+APPLIED_NOT_REPORTED, APPLIED_MAX = 0, 4
+
+
 @dataclass(frozen=True)
 class MeasurementFrame:
     seq: int                       # board sample number
     board_time_ns: int             # board clock at the sample
     counts: tuple[int, ...]        # 6 signed converter counts
     status: int = 0
+    applied: int = APPLIED_NOT_REPORTED   # what sample seq - 1 applied: 1 + its code
 
 
 @dataclass(frozen=True)
@@ -59,7 +66,7 @@ def _crc(body: bytes) -> bytes:
 
 def encode_measurement(f: MeasurementFrame) -> bytes:
     body = _MEAS.pack(MAGIC, VERSION, T_MEASUREMENT, f.seq & 0xFFFFFFFF, f.board_time_ns,
-                      *f.counts, f.status, 0)
+                      *f.counts, f.status, f.applied)
     return body + _crc(body)
 
 
@@ -96,7 +103,9 @@ def _check(data: bytes, size: int, ftype: int, step: int = 0) -> None:
 def decode_measurement(data: bytes) -> MeasurementFrame:
     _check(data, MEAS_SIZE, T_MEASUREMENT)
     v = _MEAS.unpack_from(data)
-    return MeasurementFrame(v[3], v[4], tuple(v[5:11]), v[11])
+    if v[12] > APPLIED_MAX:
+        raise ProtocolError('value', f'applied = {v[12]}, at most {APPLIED_MAX}')
+    return MeasurementFrame(v[3], v[4], tuple(v[5:11]), v[11], v[12])
 
 
 def decode_command(data: bytes) -> CommandFrame:

@@ -22,9 +22,10 @@ from collections import deque
 import numpy as np
 
 # what a tick applied (``CommandHold.source``; the per-tick record, maglev_plant.appliedlog)
-ON_TIME, HORIZON, HELD, ZERO = 0, 1, 2, 3
-APPLIED_KINDS = ('on_time', 'horizon', 'held', 'zero')   # by code: held = an older command
-#   or a horizon's last point; zero = no command yet, or the watchdog's safe state
+ON_TIME, HORIZON, HELD, ZERO, NOT_REPORTED = 0, 1, 2, 3, 4
+APPLIED_KINDS = ('on_time', 'horizon', 'held', 'zero', 'not_reported')   # by code: held =
+#   an older command or a horizon's last point; zero = no command yet, or the safe state;
+#   not_reported = a board tick whose frame was lost, or a board that does not report it
 STALE_SAMPLES = 20  # a command answering a sample this much older than the tick is dropped
 KEEP_HORIZONS = 8   # the newest horizons kept: the one a tick needs may not be the newest
 HORIZON_LAG = 2     # a horizon this many samples older than the newest command still covers

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from maglev_plant.appliedlog import applied_counts
+from maglev_plant.appliedlog import AppliedRecord
 
 THRESHOLD_MS = 3.0   # as the plant's stall detector (plant_sim.stall_threshold)
 KEEP = 50            # episodes listed in the result (the longest ones); all are counted
@@ -236,11 +236,11 @@ def format_applied(r: dict[str, Any]) -> str | None:
             f'applied {did or "nothing recorded"}')
 
 
-def add_applied(metrics: dict[str, Any], codes: np.ndarray) -> None:
+def add_applied(metrics: dict[str, Any], record: AppliedRecord) -> None:
     """Totals of the plant's per-tick record (``timing.applied``), and for each loop stall
     what the ticks that needed its samples' commands applied (``episode['applied']``: the
     command answering sample k is due at tick k + 1)."""
-    metrics['timing']['applied'] = applied_counts(codes, 0, len(codes) - 1)
+    metrics['timing']['applied'] = record.totals()
     for e in (metrics.get('loop_stalls') or {}).get('episodes', []):
         if e.get('first_sample', -1) >= 0:
-            e['applied'] = applied_counts(codes, e['first_sample'] + 1, e['last_sample'] + 1)
+            e['applied'] = record.counts(e['first_sample'] + 1, e['last_sample'] + 1)

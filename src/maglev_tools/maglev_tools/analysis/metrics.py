@@ -386,7 +386,8 @@ def format_summary(m: dict[str, Any]) -> str:
             lines.append(line)
     if tm.get('applied'):
         lines.append('  what the plant applied, tick by tick (applied.bin): '
-                     + ', '.join(f'{k.replace("_", " ")} {n}' for k, n in tm['applied'].items()))
+                     + ', '.join(f'{k.replace("_", " ")} {n}' for k, n in tm['applied'].items()
+                                 if n or k != 'not_reported'))
     f = m.get('faults') or {}
     if f.get('sensor_fault_at_s') is not None:
         lines.append(f'  sensor fault declared at {f["sensor_fault_at_s"]:.3f} s '

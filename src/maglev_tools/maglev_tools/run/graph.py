@@ -143,7 +143,8 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
             **common, 'duration': float(duration),
             **(emulator_addresses() if o.emulator else {}),
             'ready_file': str(run_dir / DRIVER_READY), 'wait_recorder': True,
-            'progress_file': str(run_dir / PROGRESS_FILE)}),
+            'progress_file': str(run_dir / PROGRESS_FILE),
+            'applied_file': str(run_dir / APPLIED_FILE)}),
     ]
     names = [spec.name for spec in nodes]
     unknown = set(o.overrides) - set(names)
