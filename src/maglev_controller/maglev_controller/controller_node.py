@@ -13,6 +13,7 @@ from maglev_msgs_py.convert import (
     sensor_status_from_msg,
     state_from_wire,
 )
+from maglev_msgs_py.node import jit
 from maglev_msgs_py.node.diagnostics import ERROR, OK, WARN, Diagnostics
 from maglev_msgs_py.node.params import Tunable, declare, tunable
 from maglev_msgs_py.node.runtime import accept, publisher, refuse, run, subscribe
@@ -156,4 +157,4 @@ class ControllerNode(Node):
 
 
 def main(args=None) -> int:
-    return run(ControllerNode, args)
+    return run(ControllerNode, args, warm=jit.warm)     # its kernels run in its constructor

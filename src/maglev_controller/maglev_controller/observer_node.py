@@ -11,6 +11,7 @@ from maglev_msgs_py.convert import (
     sensor_status_to_msg,
     state_to_wire,
 )
+from maglev_msgs_py.node import jit
 from maglev_msgs_py.node.diagnostics import ERROR, OK, WARN, Diagnostics
 from maglev_msgs_py.node.params import Tunable, declare, tunable
 from maglev_msgs_py.node.runtime import accept, publisher, refuse, run, subscribe
@@ -132,4 +133,4 @@ class ObserverNode(Node):
 
 
 def main(args=None) -> int:
-    return run(ObserverNode, args)
+    return run(ObserverNode, args, warm=jit.warm)     # its kernels run in its constructor

@@ -113,7 +113,7 @@ class HardwareDriverNode(LifecycleNode):
         self.applied_log = AppliedLog(applied_file) if applied_file else None
         self.period_ns = int(round(rig.period * 1e9))
         self.n_samples = int(round(duration / rig.period)) if duration else 0
-        self.sensors = Sensors(rig, PlantModel(rig))
+        self.sensors = Sensors(rig, PlantModel(rig, compiled=False))   # calibration only
         self.io = rig.io
         self.pub_meas = publisher(self, JointState, c.MEASUREMENT)
         self.pub_clock = publisher(self, Clock, c.CLOCK)

@@ -37,6 +37,7 @@ from maglev_msgs_py.convert import (
     truth_to_wire,
 )
 from maglev_msgs_py.exitcodes import NodeExit
+from maglev_msgs_py.node import jit
 from maglev_msgs_py.node.diagnostics import ERROR, OK, WARN, Diagnostics
 from maglev_msgs_py.node.looplog import LoopLog
 from maglev_msgs_py.node.params import declare
@@ -448,4 +449,4 @@ class PlantSimNode(Node):
 
 
 def main(args=None) -> int:
-    return run(PlantSimNode, args)
+    return run(PlantSimNode, args, warm=jit.warm)     # its kernels run in its constructor

@@ -21,8 +21,8 @@ from rclpy.signals import SignalHandlerOptions
 from .. import contract
 from ..exitcodes import NodeExit
 from ..qos import profile
+from . import gate, teardown
 from . import stop as stop_request
-from . import teardown
 from .looplog import LoopLog
 from .params import parameter_help, wants_help
 from .parent import die_with_parent
@@ -147,12 +147,13 @@ STOP_DRAIN_S = 5.0
 
 
 def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
-        args: list[str] | None = None) -> int:
+        args: list[str] | None = None, warm: Callable[[], None] | None = None) -> int:
     """The Jazzy node ``main()``: init, spin in ``try``, clean shutdown on Ctrl-C/SIGTERM.
 
     ``factory`` may be several node classes: they are composed in this one process (one
-    context, one spin loop; see :func:`spin`). A start-up error (bad parameter, bad file)
-    is logged and gives exit code 2.
+    context, one spin loop; see :func:`spin`). ``warm()`` runs before the node joins the
+    domain, while it waits at its start gate (e.g. :func:`.jit.warm`). A start-up error
+    (bad parameter, bad file) is logged and gives exit code 2.
     """
     localhost_default()
     if wants_help(sys.argv[1:] if args is None else args):
@@ -162,6 +163,10 @@ def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
     # (rclpy's own handler would shut the context down at once, and a lagging reader, the
     # recorder, would lose the samples still in the writers' history)
     stop_request.install()     # (the entry point did already: maglev_msgs_py.node.stop)
+    if warm is not None:
+        warm()
+    if (ended := pass_gate()) is not None:
+        return ended
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     factories = [factory] if callable(factory) else list(factory)
     nodes: list[Node] = []
@@ -189,6 +194,17 @@ def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
                 node.destroy_node()
             rclpy.try_shutdown()
     return code
+
+
+def pass_gate() -> int | None:
+    """Before the node joins the domain: wait at its start gate, if its bring-up set one
+    (:mod:`.gate`). None to go on, else the exit code to end with (0: stopped before the
+    run began)."""
+    try:
+        return None if gate.wait(stop_request.asked) else NodeExit.OK
+    except gate.GateTimeout as exc:
+        print(f'[FATAL] {exc}', file=sys.stderr, flush=True)
+        return NodeExit.NO_GRAPH
 
 
 def print_help(factory, args) -> int:

@@ -27,7 +27,7 @@ from maglev_msgs_py.node.diagnostics import OK, WARN, Diagnostics
 from maglev_msgs_py.node.params import declare, wants_help
 from maglev_msgs_py.node.parent import die_with_parent
 from maglev_msgs_py.node.pinning import UNVERIFIED, Pins
-from maglev_msgs_py.node.runtime import localhost_default, print_help, subscribe
+from maglev_msgs_py.node.runtime import localhost_default, pass_gate, print_help, subscribe
 from maglev_msgs_py.node.spinloop import leave_realtime, spin
 from maglev_tools.bag.write import FOREIGN_SUFFIX, BagWriter
 
@@ -189,6 +189,8 @@ def main(args=None) -> int:
         return print_help(lambda: RecorderNode(declare_only=True), args)
     die_with_parent()
     stop_request.install()
+    if (ended := pass_gate()) is not None:
+        return ended
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0

@@ -17,6 +17,7 @@ import importlib
 import sys
 
 from maglev_msgs_py.exitcodes import NodeExit
+from maglev_msgs_py.node import jit
 from maglev_msgs_py.node.runtime import run
 from maglev_tools.run.graph import COMPOSABLE
 
@@ -43,7 +44,7 @@ def main(args: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f'[FATAL] {exc}', file=sys.stderr, flush=True)
         return NodeExit.START_UP
-    return run(classes, args)
+    return run(classes, args, warm=jit.warm)
 
 
 if __name__ == '__main__':

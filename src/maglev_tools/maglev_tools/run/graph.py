@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from maglev_msgs_py.contract import DEFAULT_NAMESPACE, check_namespace
+from maglev_msgs_py.node import gate
 from maglev_msgs_py.node.stall import STALLS_FILE
 from maglev_plant.appliedlog import APPLIED_FILE
 
@@ -18,9 +19,12 @@ PLANTS = {'sim': ('maglev_plant', 'plant_sim'), 'hardware': ('maglev_plant', 'ha
 MODES = ('lockstep', 'realtime')
 PROGRESS_FILE = 'progress'      # the plant side's newest sample (maglev_msgs_py.node.progress)
 # the recorder writes this file once it has matched every other publisher: then the plant
-# side is started (`maglev run`, the launch file; see plant_waits_for_recorder)
+# side joins the graph (`maglev run`, the launch file; see plant_waits_for_recorder)
 RECORDER_READY = 'recorder.ready'
 DRIVER_READY = 'driver.ready'   # the driver matched the graph: the board emulator may start
+# the bring-up writes this file once the graph check passed: the processes it started
+# while the check ran join the domain (maglev_msgs_py.node.gate)
+START_GATE = 'start.gate'
 
 
 @dataclass
@@ -105,10 +109,18 @@ def driver_transitions(o: RunOptions) -> tuple[str, ...]:
 
 
 def plant_waits_for_recorder(nodes: list[NodeSpec]) -> bool:
-    """True if the last process (the plant side) starts only once the recorder is ready.
-    Not when it is composed with nodes whose topics the recorder waits for: there the
-    plant's own wait for the recorder's subscriptions (``wait_recorder``) is the guard."""
+    """True if the last process (the plant side) joins the graph only once the recorder is
+    ready. Not when it is composed with nodes whose topics the recorder waits for: there
+    the plant's own wait for the recorder's subscriptions (``wait_recorder``) is the guard."""
     return not nodes[-1].members
+
+
+def gate_env(run_dir: Path, spec: NodeSpec, nodes: list[NodeSpec]) -> dict[str, str]:
+    """The start gate of ``spec``'s process (maglev_msgs_py.node.gate): the plant side's is
+    the recorder's ready file (:func:`plant_waits_for_recorder`), every other's the run
+    folder's :data:`START_GATE`. Every process starts at once and waits there."""
+    plant = spec is nodes[-1] and plant_waits_for_recorder(nodes)
+    return {gate.ENV: str(run_dir / (RECORDER_READY if plant else START_GATE))}
 
 
 def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,

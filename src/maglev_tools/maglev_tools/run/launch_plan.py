@@ -7,6 +7,7 @@ from typing import Any
 
 from maglev_tools.run.ending import STOP_TIMEOUT
 from maglev_tools.run.env import can_realtime, node_env, realtime_env
+from maglev_tools.run.graph import gate_env
 from maglev_tools.run.plan import RunPlan
 
 
@@ -20,6 +21,7 @@ def node_actions(plan: RunPlan, network: bool = False, priority: bool = True,
     return [dict(package=s.package, executable=s.executable, arguments=list(s.arguments),
                  name=None if s.members else s.name, exec_name=s.name,
                  namespace=plan.namespace, parameters=[str(s.params_file)],
-                 additional_env={**env, **realtime_env(s.node_names, fifo)},
+                 additional_env={**env, **realtime_env(s.node_names, fifo),
+                                 **gate_env(plan.run_dir, s, plan.nodes)},
                  output='screen', sigterm_timeout=str(STOP_TIMEOUT), sigkill_timeout='5')
             for s in plan.nodes]

@@ -2,10 +2,10 @@
 
 Needs launch and launch_ros (a full ROS install). Everything a run is made of comes from
 the modules `maglev run` uses: the options (runargs), the run folder, the graph check and
-the lock (runplan.guarded_prepare), the nodes and their environment (launch_plan), the
-readiness order (the plant side starts once the recorder is ready, as
-graph.plant_waits_for_recorder says),
-the stop order and the summary (ending.finish_run). What is launch's own here:
+the lock (runplan.guarded_prepare), the nodes and their environment with their start
+gates (launch_plan; the plant side joins once the recorder is ready, as
+graph.plant_waits_for_recorder says), the stop order and the summary (ending.finish_run).
+What is launch's own here:
 
 * the plant side's exit ends the run: the other nodes get SIGINT, then the recorder once
   they are gone, then a board emulator; whatever has not stopped STOP_TIMEOUT s after its
@@ -54,8 +54,7 @@ from maglev_tools.run.graph import (
     EMULATOR,
     LIFECYCLE,
     PROGRESS_FILE,
-    RECORDER_READY,
-    plant_waits_for_recorder,
+    START_GATE,
     stop_order,
 )
 from maglev_tools.run.launch_plan import node_actions
@@ -199,21 +198,19 @@ class LaunchedRun:
         return [EmitEvent(event=Shutdown(reason='the run ended'))]
 
     # ------------------------------------------------------------------ watches
-    async def watch(self, context, plant_waits: bool) -> None:
-        """Start the plant side once the recorder is ready, the board emulator once the
-        driver matched the graph (--emulator), and end a run whose plant side stopped
-        producing samples while its process lives."""
+    async def watch(self, context) -> None:
+        """Start the driver's transitions and the board emulator once the driver matched
+        the graph (--emulator), and end a run whose plant side stopped producing samples
+        while its process lives."""
         progress = ProgressWatch()
         run_dir = self.plan.run_dir
-        # what starts when: the plant once the recorder is ready; the driver's transitions
-        # once it matched the graph; the emulator once configure has bound the socket
+        # what starts when: the driver's transitions once it matched the graph; the
+        # emulator once configure has bound the socket (the plant side is started with
+        # the others and waits at its start gate, the recorder's ready file)
         due = {what: when for what, when, wanted in (
-            ('plant', lambda: (run_dir / RECORDER_READY).exists(), plant_waits),
             (LIFECYCLE, lambda: (run_dir / DRIVER_READY).exists(), bool(self.plan.transitions)),
             (EMULATOR, lambda: LIFECYCLE in self.started and driver_bound(self.plan),
              self.emulator)) if wanted}
-        if not plant_waits:
-            await context.emit_event(Due('plant'))
         loop = asyncio.get_running_loop()
         while not self.stopping:
             for what, when in list(due.items()):
@@ -244,9 +241,9 @@ def _start(context, *args, **kwargs):
         RegisterEventHandler(OnProcessExit(on_exit=run.on_exit)),
         RegisterEventHandler(OnShutdown(on_shutdown=run.on_shutdown)),
     ]
+    (plan.run_dir / START_GATE).touch()     # the graph check passed (launch starts after it)
     for spec, kwargs in zip(plan.nodes, node_actions(plan, choice.network, choice.priority)):
-        action = run.add(spec.name, Node(**kwargs))
-        entities.append(_on_due('plant', action) if spec is plan.nodes[-1] else action)
+        entities.append(run.add(spec.name, Node(**kwargs)))    # each held at its start gate
     if o.emulator:
         emulator = run.add(EMULATOR, ExecuteProcess(
             cmd=emulator_command(plan), name=EMULATOR, output='screen',
@@ -259,8 +256,7 @@ def _start(context, *args, **kwargs):
             additional_env=node_env(choice.network)))))
     # a task of our own, not an OpaqueCoroutine: launch cancels those at shutdown, and a
     # cancelled one ends the launch at once ("run task was canceled"), nodes still running
-    run.watcher = context.asyncio_loop.create_task(
-        run.watch(context, plant_waits_for_recorder(plan.nodes)))
+    run.watcher = context.asyncio_loop.create_task(run.watch(context))
     return entities
 
 

@@ -9,6 +9,7 @@ import os
 import shutil
 import subprocess
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -178,13 +179,18 @@ def lifecycle_command(plan: RunPlan) -> list[str]:
             f'{plan.namespace.rstrip("/")}/hardware_driver', *plan.transitions]
 
 
-def guarded_prepare(o: RunOptions, env: dict[str, str], root: Path | None = None):
+def guarded_prepare(o: RunOptions, env: dict[str, str], root: Path | None = None,
+                    while_checking: Callable[[RunPlan], None] | None = None):
     """The run folder, prepared while the graph check looks for another graph on this
-    domain and namespace; then this run's lock. Returns (plan, lock): hold the lock for
-    as long as the run lives. Raises :class:`OccupiedError` (another run) or RunError."""
+    domain and namespace; then this run's lock. ``while_checking(plan)`` runs once the
+    folder is ready, before the check's answer (`maglev run` starts its processes there,
+    each held at its start gate). Returns (plan, lock): hold the lock for as long as the
+    run lives. Raises :class:`OccupiedError` (another run) or RunError."""
     check = start_occupancy_check(env, o.namespace)
     try:
         plan = prepare_run(o, root=root)
+        if while_checking is not None:
+            while_checking(plan)
     except BaseException:
         check.kill()
         check.wait()

@@ -25,9 +25,9 @@ from maglev_tools.run.graph import (
     EMULATOR,
     LIFECYCLE,
     PROGRESS_FILE,
-    RECORDER_READY,
+    START_GATE,
     RunOptions,
-    plant_waits_for_recorder,
+    gate_env,
     stop_order,
 )
 from maglev_tools.run.options import add_arguments, choose
@@ -94,31 +94,28 @@ class Graph:
         self._start_process(EMULATOR, emulator_command(self.plan),
                             preexec_fn=fifo_preexec(RT_PRIORITY) if self.priority else None)
 
-    def start(self, ready_timeout: float = 60.0) -> None:
-        """Start the nodes; the plant (last) only once the recorder has matched every
-        other publisher (graph.plant_waits_for_recorder), so the bag misses nothing from
-        the first sample on."""
+    def start(self) -> None:
+        """Start every process at once, each held at its start gate before it joins the
+        domain (graph.gate_env): the plant side until the recorder has matched every
+        other publisher (so the bag misses nothing from the first sample on), the others
+        until :meth:`open_gate`. Their imports overlap the graph check."""
         for spec in self.plan.nodes:
-            if spec is self.plan.nodes[-1] and plant_waits_for_recorder(self.plan.nodes):
-                self._wait_recorder(ready_timeout)
             exe = find_executable(spec.package, spec.executable)
             log = self.plan.run_dir / 'logs' / f'{spec.name}.log'
             self.logs[spec.name] = log
             rename = [] if spec.members else ['-r', f'__node:={spec.name}']  # composed: own names
             cmd = [str(exe), *spec.arguments, '--ros-args', *rename,
                    '-r', f'__ns:={self.plan.namespace}', '--params-file', str(spec.params_file)]
-            env = {**self.env, **realtime_env(spec.node_names, self.priority)}
+            env = {**self.env, **realtime_env(spec.node_names, self.priority),
+                   **gate_env(self.plan.run_dir, spec, self.plan.nodes)}
             with open(log, 'wb') as fh:
                 self.procs[spec.name] = subprocess.Popen(
                     cmd, stdout=fh, stderr=subprocess.STDOUT, env=env,
                     start_new_session=True)   # Ctrl-C reaches us only; we stop them in order
 
-    def _wait_recorder(self, timeout: float) -> None:
-        deadline = time.monotonic() + timeout
-        while not (self.plan.run_dir / RECORDER_READY).exists():
-            if self.failed() or time.monotonic() > deadline:
-                return   # the run loop reports the failed node / the plant's start timeout
-            time.sleep(0.05)
+    def open_gate(self) -> None:
+        """The graph check passed: the processes held at the start gate join the domain."""
+        (self.plan.run_dir / START_GATE).touch()
 
     def failed(self) -> list[str]:
         return [n for n, p in self.procs.items() if failed(p.poll())]
@@ -177,8 +174,20 @@ def stop_processes(procs: dict[str, subprocess.Popen], logs: dict[str, Path],
 
 def run(o: RunOptions, network: bool = False, quiet: bool = False,
         priority: bool = True) -> int:
-    plan, lock = guarded_prepare(o, child_env(network), root=Path.cwd())  # noqa: F841 (held)
-    graph = Graph(plan, network, priority)
+    early: list[Graph] = []
+
+    def start_early(plan: RunPlan) -> None:      # while the graph check runs: at the gates
+        early.append(Graph(plan, network, priority))
+        early[0].start()
+
+    try:
+        plan, lock = guarded_prepare(o, child_env(network), root=Path.cwd(),  # noqa: F841
+                                     while_checking=start_early)             # (lock: held)
+    except BaseException:
+        for g in early:          # another graph, or Ctrl-C: they never joined; all exit 0
+            g.stop()
+        raise
+    graph = early[0]
     interrupted = {'flag': False}
     old = signal.signal(signal.SIGINT, lambda *a: interrupted.__setitem__('flag', True))
     old_term = signal.signal(signal.SIGTERM, lambda *a: interrupted.__setitem__('flag', True))
@@ -193,7 +202,7 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False,
     hung: list[str] = []
     silent = ''
     try:
-        graph.start()
+        graph.open_gate()
         if plan.transitions:
             graph.bring_up_driver(o.emulator)
         graph.write_pids()
