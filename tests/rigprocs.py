@@ -39,6 +39,19 @@ def start(cmd: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
                             start_new_session=True)
 
 
+def start_script(log: Path, code: str, env: dict[str, str] | None = None,
+                 timeout: float = 60.0) -> subprocess.Popen:
+    """``python -c code`` in a session of its own, output to ``log``, once it has printed
+    'ready' (its handlers are installed by then)."""
+    with open(log, 'wb') as fh:
+        proc = subprocess.Popen([sys.executable, '-c', code], stdout=fh,
+                                stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    wait_for(lambda: 'ready' in log.read_text() or proc.poll() is not None, timeout,
+             interval=0.02, what=f'{log.name}: ready')
+    assert proc.poll() is None, log.read_text()
+    return proc
+
+
 def wait_for(predicate, timeout: float, interval: float = 0.1, what: str = 'condition'):
     """Poll ``predicate`` until it returns a truthy value (no fixed sleeps)."""
     deadline = time.monotonic() + timeout

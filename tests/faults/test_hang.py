@@ -2,11 +2,8 @@
 Python stack in its log, its threads' states (maglev_tools.run.hang)."""
 from __future__ import annotations
 
-import subprocess
-import sys
-import time
-
 import pytest
+from rigprocs import start_script
 
 from maglev_msgs_py.node.stop import DUMP_SIGNAL
 from maglev_tools.run import hang
@@ -41,14 +38,7 @@ while not stop.asked():
 
 def start(tmp_path, code: str, name: str):
     log = tmp_path / f'{name}.log'
-    with open(log, 'wb') as fh:
-        proc = subprocess.Popen([sys.executable, '-c', code], stdout=fh,
-                                stderr=subprocess.STDOUT, start_new_session=True)
-    deadline = time.monotonic() + 30
-    while 'ready' not in log.read_text():
-        assert proc.poll() is None and time.monotonic() < deadline, log.read_text()
-        time.sleep(0.02)
-    return proc, log
+    return start_script(log, code), log
 
 
 def test_describe_names_the_main_thread_and_dumps_the_python_stack(tmp_path):

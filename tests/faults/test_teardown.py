@@ -6,12 +6,10 @@ from __future__ import annotations
 
 import signal
 import subprocess
-import sys
-import time
 from types import SimpleNamespace
 
 import pytest
-from rigprocs import fresh_env
+from rigprocs import fresh_env, start_script
 
 from maglev_msgs_py.exitcodes import TEARDOWN_HUNG, NodeExit, describe_exit, failed
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
@@ -51,15 +49,7 @@ sys.exit(run(Stuck))
 def start(tmp_path, fail: bool):
     log = tmp_path / 'stuck.log'
     code = STUCK_NODE.format(deadline=DEADLINE_S, fail=fail)
-    with open(log, 'wb') as fh:
-        proc = subprocess.Popen([sys.executable, '-c', code], stdout=fh,
-                                stderr=subprocess.STDOUT, env=fresh_env(),
-                                start_new_session=True)
-    deadline = time.monotonic() + 60
-    while 'ready' not in log.read_text():
-        assert proc.poll() is None and time.monotonic() < deadline, log.read_text()
-        time.sleep(0.02)
-    return proc, log
+    return start_script(log, code, env=fresh_env()), log
 
 
 def test_a_teardown_that_does_not_return_ends_by_its_deadline_with_the_stacks(tmp_path):
