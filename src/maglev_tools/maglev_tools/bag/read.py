@@ -219,10 +219,10 @@ def read_bag(path: str | Path, decode: str = 'fast', progress: bool = False,
     """The rig topics of a bag as columns, in one streaming pass (``decode``, ``source``:
     see :func:`iter_columns`). Every rig topic in the bag gets Columns, empty if it has no
     messages; the diagnostics are in :attr:`BagData.diagnostics`."""
-    data, batches = iter_columns(path, progress, decode=decode, source=source)
-    keys = set(_open_keys(data))
+    opened = _open(bag_folder(path), decode, None, source)
+    data, keys = opened.data, set(opened.keys.values())
     parts: dict[str, list[Columns]] = {k: [] for k in keys if k != c.DIAGNOSTICS.name}
-    for cols in batches:
+    for cols in _batches(opened, decode == 'fast', progress):
         for k, col in cols.items():
             parts[k].append(col)
     for k, p in parts.items():
@@ -231,7 +231,3 @@ def read_bag(path: str | Path, decode: str = 'fast', progress: bool = False,
         data.columns[c.DIAGNOSTICS.name] = None   # read into data.diagnostics
     return data
 
-
-def _open_keys(data: BagData) -> list[str]:
-    """The contract keys of the rig topics in ``data.counts``."""
-    return [k for k in (_topic_key(t) for t in data.counts) if k is not None]
