@@ -111,10 +111,7 @@ def loop_margins(d: Design, channel: int, n_freq: int = 4000) -> dict[str, Any]:
     out['gain_margin_upper'] = _edge(A, bc, 1.0, hi, True) if hi < 1e4 else float('inf')
     T = d.period
     w = np.linspace(1e-3, np.pi / T * 0.999, n_freq)
-    z = np.exp(1j * w * T)
-    n = A.shape[0]
-    G = np.array([c @ np.linalg.solve(zi * np.eye(n) - A, b) for zi in z])
-    Lw = -G  # negative-feedback loop transfer
+    Lw = _loop(A, b, c, np.exp(1j * w * T))
     mag = np.abs(Lw)
     cross = np.where(np.diff(np.sign(mag - 1.0)) != 0)[0]
     pms, dms = [], []
@@ -131,6 +128,20 @@ def loop_margins(d: Design, channel: int, n_freq: int = 4000) -> dict[str, Any]:
         out['delay_margin_s'] = float(min(dms))
     out['stable'] = True
     return out
+
+
+def loop_response(d: Design, channel: int, freq_hz) -> np.ndarray:
+    """The designed loop transfer at plant input ``channel`` (the other loop closed) at the
+    frequencies ``freq_hz`` [Hz]: ``L(e^{jωT})``, with ``u_own = −L·u_applied`` (what a probe
+    at the plant input measures, :mod:`maglev_tools.analysis.response`)."""
+    A, b, c = closed_loop(d, channel)
+    return _loop(A, b, c, np.exp(2j * np.pi * np.asarray(freq_hz, dtype=float) * d.period))
+
+
+def _loop(A: np.ndarray, b: np.ndarray, c: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """−c·(zI − A)⁻¹·b at each z (the negative-feedback loop transfer)."""
+    n = A.shape[0]
+    return -np.array([c @ np.linalg.solve(zi * np.eye(n) - A, b) for zi in np.atleast_1d(z)])
 
 
 def margins(d: Design) -> list[dict[str, Any]]:

@@ -45,6 +45,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument('--json', action='store_true', help='print the summary as JSON')
     s.add_argument('--sensor-fault', action='append', default=[], metavar='SPEC',
                    help='inject a sensor fault, KIND:CHANNEL:START:DURATION[:MAGNITUDE]')
+    s.add_argument('--probe', metavar='AXIS:VOLTS',
+                   help='add a multisine of peak VOLTS to the command of AXIS (a or b) at the '
+                        'plant input and print the measured loop beside the design '
+                        '(docs/analysis.md, "Loop frequency response")')
+    s.add_argument('--probe-periods', type=int, default=12,
+                   help='probe periods of 2 s averaged (after 2 left out; default 12)')
+    s.add_argument('--response-plot', metavar='PNG', help='with --probe: a Bode plot here')
     s.set_defaults(func=_sim)
     from maglev_tools.analysis import cli as analysis_cli
     from maglev_tools.bag import cli as bag_cli

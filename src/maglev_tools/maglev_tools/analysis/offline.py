@@ -18,6 +18,7 @@ from maglev_controller import kernel as ck
 from maglev_controller.gains import Gains
 from maglev_controller.law import ZeroPowerLaw
 from maglev_controller.observer import StateObserver
+from maglev_controller.probe import Probe
 from maglev_controller.sensor_check import SensorLimits
 from maglev_msgs_py.types import Measurement
 from maglev_plant import kernel as pk
@@ -44,13 +45,16 @@ class SimResult:
     on_horizon: np.ndarray | None = None   # (N,) bool: tick k ran on a horizon point
     touching: np.ndarray | None = None     # (N,) bool: on a stop after tick k
     tripped_at: int | None = None          # tick of the watchdog trip (None: no trip)
+    # with a probe only: the probe added to u[k] at the plant input (applied with it)
+    probe: np.ndarray | None = None        # (N, 2) V
 
 
 def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
              duration: float | None = None, progress: bool = False,
              sensor_faults: tuple[str, ...] = (), limits: SensorLimits | None = None,
              compiled: bool = True, command_drops: tuple[tuple[float, float], ...] = (),
-             horizon: int = 0, watchdog_periods: int = 100) -> SimResult:
+             horizon: int = 0, watchdog_periods: int = 100,
+             probe: Probe | None = None) -> SimResult:
     """Run the closed loop for ``duration`` [s] (default: the scenario's), optionally with
     sensor faults (:mod:`maglev_plant.sensor_faults`). A missing sample gets no command:
     the previous one is held, as the plant does in the graph. ``compiled=False`` forces
@@ -60,7 +64,11 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
     (and its command horizons) never reach the plant, as in a stall of the computer side;
     the plant side then runs as in the graph: the plant's :class:`CommandHold` with its
     watchdog (``watchdog_periods``) and the controller's horizon of ``horizon`` samples
-    (0: plain hold), :mod:`maglev_controller.horizon`."""
+    (0: plain hold), :mod:`maglev_controller.horizon`.
+
+    ``probe``: a multisine added to one axis's command at the plant input, unknown to the
+    controller (:mod:`maglev_controller.probe`); ``SimResult.probe`` holds it, ``u`` stays
+    the controller's own command (the Python loop: ~50x real time)."""
     T = gains.period
     n = int(round((scenario.duration if duration is None else duration) / T))
     plant = PlantModel(rig)
@@ -74,9 +82,15 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
                     np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n, bool),
                     np.zeros((n, 2), bool), np.zeros(n, bool))
     if command_drops:
+        if probe is not None:
+            raise ValueError('simulate: a probe and command_drops cannot be combined; run '
+                             'them one at a time')
         return _simulate_plant_side(plant, sensors, obs, law, player, x, out, T, rig, gains,
                                     command_drops, horizon, watchdog_periods)
-    if compiled and not faults.faults and plant.kernel_params is not None:
+    if probe is not None:
+        out.probe = np.zeros((n, 2))
+        out.probe[:, probe.channel] = np.resize(probe.signal.values(), n)
+    if compiled and not faults.faults and plant.kernel_params is not None and probe is None:
         loads = np.array([player.load(k) for k in range(n)]).reshape(n, 2)
         noise = sensors.rng.standard_normal((n, 6))   # the same stream as per-sample draws
         c, mon = plant.constants, obs.monitor
@@ -111,7 +125,7 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
         out.saturated[k] = law.saturated
         out.fault[k] = obs.monitor.fault
         x = plant.step(x, T, applied[0], applied[1], w[0], w[1])
-        applied = u
+        applied = u if out.probe is None else u + out.probe[k]
     return out
 
 

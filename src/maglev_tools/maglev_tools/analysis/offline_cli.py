@@ -8,6 +8,7 @@ import numpy as np
 
 from maglev_controller.design import design, load_poles
 from maglev_controller.gains import gains_of, load_gains
+from maglev_controller.probe import Multisine, Probe, ProbeError
 from maglev_msgs_py import contract as c
 from maglev_plant.model import PlantModel
 from maglev_plant.rig import load_rig
@@ -29,13 +30,36 @@ def series_of(res: SimResult, rig=None) -> Series:
                   np.column_stack(PlantModel(rig).sensor_positions(res.truth.T)))
 
 
+PROBE_PERIOD_S = 2.0     # s per multisine period: 0.5 Hz apart
+PROBE_SKIP = 2           # periods left out: the start and a load step's settling
+
+
+def probe_of(spec: str, rate_period: float, seed: int = 0) -> Probe:
+    """``AXIS:VOLTS`` (e.g. ``a:5``): a multisine of ~40 log-spaced frequencies from 0.5 Hz
+    to 0.9 times the Nyquist frequency, peak VOLTS, on that axis."""
+    axis, _, volts = spec.partition(':')
+    try:
+        amplitude = float(volts)
+    except ValueError:
+        raise ProbeError(f'--probe {spec!r}: write AXIS:VOLTS, e.g. a:5') from None
+    n = int(round(PROBE_PERIOD_S / rate_period))
+    return Probe(axis, Multisine.log_spaced(n, 40, 0.5, 0.45 / rate_period, rate_period,
+                                            amplitude, seed))
+
+
 def run_offline(args: argparse.Namespace) -> int:
     rig = load_rig(args.rig)
-    gains = (load_gains(args.gains, rig) if args.gains
-             else gains_of(design(rig, load_poles(args.poles))))
+    d = None if args.gains else design(rig, load_poles(args.poles))
+    gains = load_gains(args.gains, rig) if args.gains else gains_of(d)
     sc = load_scenario(args.scenario, rig)
-    res = simulate(rig, gains, sc, seed=args.seed, duration=args.duration, progress=True,
-                   sensor_faults=tuple(getattr(args, 'sensor_fault', ())))
+    probe = probe_of(args.probe, gains.period, args.seed) if args.probe else None
+    duration = args.duration
+    if probe is not None and duration is None:
+        duration = (PROBE_SKIP + args.probe_periods) * PROBE_PERIOD_S
+    res = simulate(rig, gains, sc, seed=args.seed, duration=duration, progress=True,
+                   sensor_faults=tuple(getattr(args, 'sensor_fault', ())), probe=probe)
+    if probe is not None:
+        print(_response(res, probe, d, gains.period, args.response_plot))
     m = summarize(series_of(res, rig), rig)
     hit = np.flatnonzero(res.fault)
     m['faults'] = {'sensor_fault_at_s': float(res.t[hit[0]]) if hit.size else None,
@@ -43,3 +67,18 @@ def run_offline(args: argparse.Namespace) -> int:
     print(json.dumps(m, indent=2) if args.json else
           f'offline simulation of {sc.name!r} on rig {rig.name!r}\n' + format_summary(m))
     return 0 if m['verdict']['levitated'] else 1
+
+
+def _response(res: SimResult, probe: Probe, d, period: float, plot: str | None) -> str:
+    """The probe run's loop response, beside the design's where it was designed here."""
+    from maglev_controller.verify import loop_margins, loop_response
+    from maglev_tools.analysis.response import format_response, measure
+    ch = probe.channel
+    r = measure(res.u[:, ch], res.probe[:, ch], probe.signal, period, skip=PROBE_SKIP)
+    predicted = loop_response(d, ch, r.freq_hz) if d is not None else None
+    text = format_response(r, probe.axis, predicted,
+                           loop_margins(d, ch) if d is not None else None)
+    if plot:
+        from maglev_tools.analysis.plots import bode
+        text += f'\nresponse plot: {bode(r, probe.axis, predicted, plot)}'
+    return text

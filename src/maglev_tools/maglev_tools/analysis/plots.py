@@ -8,6 +8,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from maglev_tools.analysis.pipeline import Analysis
+    from maglev_tools.analysis.response import LoopResponse
 
 
 class OutputError(ValueError):
@@ -84,6 +85,45 @@ def figure4(res: Analysis, path: str | Path) -> Path:
     except OSError as exc:
         raise OutputError(f'cannot write the plot to {path}: {exc.strerror or exc}; choose '
                           f'another --plot path') from None
+    finally:
+        plt.close(fig)
+    return path
+
+
+def bode(r: LoopResponse, axis: str, predicted: np.ndarray | None, path: str | Path) -> Path:
+    """The measured loop (magnitude, phase, coherence over frequency), with the design's
+    prediction where there is one."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True,
+                           gridspec_kw={'height_ratios': [3, 3, 1]})
+    f = r.freq_hz
+    ax[0].semilogx(f, 20 * np.log10(np.abs(r.loop)), 'o-', ms=3, label='measured')
+    ax[1].semilogx(f, np.degrees(np.unwrap(np.angle(r.loop))), 'o-', ms=3, label='measured')
+    if predicted is not None:
+        ax[0].semilogx(f, 20 * np.log10(np.abs(predicted)), 'k--', label='design')
+        ax[1].semilogx(f, np.degrees(np.unwrap(np.angle(predicted))), 'k--', label='design')
+    ax[0].axhline(0.0, color='0.6', lw=0.8)
+    for edge in (-180.0, 180.0):                 # where the phase margin is read
+        ax[1].axhline(edge, color='0.6', lw=0.8)
+    ax[0].set_ylabel('|L| [dB]')
+    ax[1].set_ylabel('phase of L [deg]')
+    ax[2].semilogx(f, r.coherence, '.-', color='C2')
+    ax[2].set_ylim(0, 1.05)
+    ax[2].set_ylabel('coherence')
+    ax[2].set_xlabel('frequency [Hz]')
+    ax[0].set_title(f'loop at the plant input of axis {axis} (the other closed)')
+    for a in ax[:2]:
+        a.legend(fontsize=8)
+        a.grid(True, which='both', alpha=0.3)
+    fig.tight_layout()
+    path = Path(path)
+    try:
+        fig.savefig(path, dpi=110)
+    except OSError as exc:
+        raise OutputError(f'cannot write the plot to {path}: {exc.strerror or exc}; choose '
+                          f'another --response-plot path') from None
     finally:
         plt.close(fig)
     return path

@@ -1,0 +1,85 @@
+"""The loop measured with a probe at the plant input (offline): the multisine, the margins
+read from a loop known at its bins, and the measured loop of the nonlinear plant beside
+the design's prediction."""
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from maglev_controller.probe import Multisine, Probe, ProbeError
+from maglev_controller.verify import loop_margins, loop_response
+from maglev_plant.scenario import scenario_from_dict
+from maglev_tools.analysis.offline import simulate
+from maglev_tools.analysis.response import ResponseError, margins, measure
+
+T = 1e-3
+
+
+def test_the_multisine_is_periodic_bounded_and_excites_only_its_bins():
+    s = Multisine(1000, (3, 10, 40), amplitude=2.0, seed=4)
+    one = s.values()
+    assert abs(np.max(np.abs(one)) - 2.0) < 1e-12
+    assert s.at(7) == s.at(1007) == one[7]
+    spectrum = np.abs(np.fft.rfft(one))
+    assert set(np.flatnonzero(spectrum > 1e-9 * spectrum.max())) == {3, 10, 40}
+    assert_allclose(s.frequencies_hz(T), [3.0, 10.0, 40.0])
+
+
+@pytest.mark.parametrize('make, match', [
+    (lambda: Multisine(1000, (0, 5), 1.0), 'bins'),
+    (lambda: Multisine(1000, (5, 500), 1.0), 'Nyquist'),
+    (lambda: Multisine(1000, (9, 5), 1.0), 'ascending'),
+    (lambda: Multisine(1000, (5,), float('nan')), 'amplitude'),
+    (lambda: Probe('c', Multisine(1000, (5,), 1.0)), "axis: 'c'"),
+])
+def test_a_probe_that_cannot_be_made_says_why(make, match):
+    with pytest.raises(ProbeError, match=match):
+        make()
+
+
+@pytest.mark.parametrize('channel', [0, 1])
+def test_margins_read_at_the_bins_are_the_designs(default_design, channel):
+    """The reader of margins, on the design's own loop at a probe's bins, gives what the
+    design's eigenvalue and dense-frequency checks give."""
+    sig = Multisine.log_spaced(2000, 40, 0.5, 450.0, T, 5.0)
+    got = margins(sig.frequencies_hz(T), loop_response(default_design, channel,
+                                                       sig.frequencies_hz(T)))
+    want = loop_margins(default_design, channel)
+    assert got['phase_margin_deg'] == pytest.approx(want['phase_margin_deg'], abs=0.5)
+    assert got['crossover_hz'] * 2 * np.pi == pytest.approx(want['crossover_rad_s'], rel=0.02)
+    assert got['gain_margin_lower'] == pytest.approx(want['gain_margin_lower'], rel=0.02)
+    assert got['gain_margin_upper'] == pytest.approx(want['gain_margin_upper'], rel=0.02)
+
+
+@pytest.mark.parametrize('axis', ['a', 'b'])
+def test_the_measured_loop_of_the_nonlinear_plant_is_near_the_design(rig, default_design,
+                                                                      default_gains, axis):
+    """12 periods of a 5 V multisine on one axis of the offline loop. Measured here (the
+    nonlinear plant against the linear design model): within 1.5 dB everywhere up to
+    160 Hz but at the passive roll mode near 5 Hz (not in the design model), the phase
+    within 8 deg up to 30 Hz and 16 deg up to 160 Hz (lagging); over 8 noise seeds the
+    phase margin 0-6.5 deg below the design's, the lower gain margin within 1 dB, the
+    upper 0.9-2.6 dB below (docs/analysis.md, "Loop frequency response")."""
+    sig = Multisine.log_spaced(2000, 40, 0.5, 450.0, T, 5.0, seed=1)
+    sc = scenario_from_dict({'duration': 14 * 2.0, 'segments': []})
+    res = simulate(rig, default_gains, sc, seed=3, probe=Probe(axis, sig))
+    ch = 'ab'.index(axis)
+    assert np.array_equal(res.probe[:, 1 - ch], np.zeros(len(res.t)))
+    r = measure(res.u[:, ch], res.probe[:, ch], sig, T, skip=2)
+    assert r.periods == 12 and r.coherence.min() > 0.93
+    pred = loop_response(default_design, ch, r.freq_hz)
+    err_db = 20 * np.log10(np.abs(r.loop / pred))
+    err_deg = np.degrees(np.angle(r.loop / pred))
+    roll = (r.freq_hz > 3.5) & (r.freq_hz < 6.5)
+    low, mid = (r.freq_hz <= 30) & ~roll, (r.freq_hz > 30) & (r.freq_hz <= 160)
+    assert np.max(np.abs(err_db[low])) < 1.5 and np.max(np.abs(err_deg[low])) < 8.0
+    assert np.max(np.abs(err_db[mid])) < 1.5 and np.max(np.abs(err_deg[mid])) < 16.0
+    got, want = margins(r.freq_hz, r.loop), loop_margins(default_design, ch)
+    assert -8.0 < got['phase_margin_deg'] - want['phase_margin_deg'] < 2.0
+    assert abs(20 * np.log10(got['gain_margin_lower'] / want['gain_margin_lower'])) < 1.0
+    assert -3.0 < 20 * np.log10(got['gain_margin_upper'] / want['gain_margin_upper']) < 0.0
+
+
+def test_too_few_periods_are_refused():
+    sig = Multisine(100, (1, 2), 1.0)
+    with pytest.raises(ResponseError, match='at least 3'):
+        measure(np.zeros(250), np.zeros(250), sig, T)
