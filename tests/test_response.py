@@ -1,6 +1,6 @@
 """The loop measured with a probe at the plant input (offline): the multisine, the margins
 read from a loop known at its bins, and the measured loop of the nonlinear plant beside
-the design's prediction."""
+the design's prediction (with the probe in the law's delay state, and without)."""
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -51,14 +51,14 @@ def test_margins_read_at_the_bins_are_the_designs(default_design, channel):
 
 
 @pytest.mark.parametrize('axis', ['a', 'b'])
-def test_the_measured_loop_of_the_nonlinear_plant_is_near_the_design(rig, default_design,
-                                                                      default_gains, axis):
-    """12 periods of a 5 V multisine on one axis of the offline loop. Measured here (the
-    nonlinear plant against the linear design model): within 1.5 dB everywhere up to
+def test_the_measured_loop_of_the_nonlinear_plant_is_the_design(rig, default_design,
+                                                                default_gains, axis):
+    """12 periods of a 5 V multisine on one axis of the offline loop, the probe in the
+    law's delay state (ZeroPowerLaw.add_probe). Measured over 5 noise seeds (the nonlinear
+    plant against the linear design model): |L| within 1.3 dB up to 30 Hz and 1.8 dB up to
     160 Hz but at the passive roll mode near 5 Hz (not in the design model), the phase
-    within 8 deg up to 30 Hz and 16 deg up to 160 Hz (lagging); over 8 noise seeds the
-    phase margin 0-6.5 deg below the design's, the lower gain margin within 1 dB, the
-    upper 0.9-2.6 dB below (docs/analysis.md, "Loop frequency response")."""
+    within 7 deg there; the phase margin within 5 deg of the design's, the gain margins
+    within 0.7 dB (docs/analysis.md, "Loop frequency response")."""
     sig = Multisine.log_spaced(2000, 40, 0.5, 450.0, T, 5.0, seed=1)
     sc = scenario_from_dict({'duration': 14 * 2.0, 'segments': []})
     res = simulate(rig, default_gains, sc, seed=3, probe=Probe(axis, sig))
@@ -72,11 +72,26 @@ def test_the_measured_loop_of_the_nonlinear_plant_is_near_the_design(rig, defaul
     roll = (r.freq_hz > 3.5) & (r.freq_hz < 6.5)
     low, mid = (r.freq_hz <= 30) & ~roll, (r.freq_hz > 30) & (r.freq_hz <= 160)
     assert np.max(np.abs(err_db[low])) < 1.5 and np.max(np.abs(err_deg[low])) < 8.0
-    assert np.max(np.abs(err_db[mid])) < 1.5 and np.max(np.abs(err_deg[mid])) < 16.0
+    assert np.max(np.abs(err_db[mid])) < 2.0 and np.max(np.abs(err_deg[mid])) < 8.0
     got, want = margins(r.freq_hz, r.loop), loop_margins(default_design, ch)
-    assert -8.0 < got['phase_margin_deg'] - want['phase_margin_deg'] < 2.0
-    assert abs(20 * np.log10(got['gain_margin_lower'] / want['gain_margin_lower'])) < 1.0
-    assert -3.0 < 20 * np.log10(got['gain_margin_upper'] / want['gain_margin_upper']) < 0.0
+    assert got['phase_margin_deg'] == pytest.approx(want['phase_margin_deg'], abs=6.0)
+    for key in ('gain_margin_lower', 'gain_margin_upper'):
+        assert abs(20 * np.log10(got[key] / want[key])) < 1.0, key
+
+
+def test_without_the_probe_in_the_delay_state_the_loop_is_not_the_designs(
+        rig, default_design, default_gains, monkeypatch):
+    """The probe added behind the law's back (its delay state the output without it): the
+    upper gain margin then comes out ~1.5-2.5 dB low, as measured before add_probe."""
+    from maglev_controller.law import ZeroPowerLaw
+    sig = Multisine.log_spaced(2000, 40, 0.5, 450.0, T, 5.0, seed=1)
+    sc = scenario_from_dict({'duration': 14 * 2.0, 'segments': []})
+    # the plant gets u + r, the law keeps u
+    monkeypatch.setattr(ZeroPowerLaw, 'add_probe', lambda self, r: self.d + r)
+    res = simulate(rig, default_gains, sc, seed=3, probe=Probe('a', sig))
+    r = measure(res.u[:, 0], res.probe[:, 0], sig, T, skip=2)
+    got, want = margins(r.freq_hz, r.loop), loop_margins(default_design, 0)
+    assert 20 * np.log10(got['gain_margin_upper'] / want['gain_margin_upper']) < -1.0
 
 
 def test_too_few_periods_are_refused():

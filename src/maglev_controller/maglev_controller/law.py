@@ -83,6 +83,14 @@ class ZeroPowerLaw:
         self.ls[_LAST_Q] = z[4:6]
         self.g, self._K, self.limit = gains, K_new, float(gains.dv_limit)
 
+    def add_probe(self, r: np.ndarray) -> np.ndarray:
+        """A probe ``r`` [V] is added to the output just computed (at the plant input): the
+        command applied from the next sample is the output plus ``r``, and so is the
+        law's ``d``, the design's delay state (maglev_controller.probe). Returns that
+        command. Without this, the loop broken at the plant input is not the design's."""
+        self.ls[_D] += np.asarray(r, dtype=float)
+        return self.ls[_D].copy()
+
     def update(self, z_hat: np.ndarray) -> np.ndarray:
         """Command [V] for the 8-state estimate ``z_hat``; applied from the next sample."""
         u = np.empty(2)

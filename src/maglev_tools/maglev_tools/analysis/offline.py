@@ -125,7 +125,7 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
         out.saturated[k] = law.saturated
         out.fault[k] = obs.monitor.fault
         x = plant.step(x, T, applied[0], applied[1], w[0], w[1])
-        applied = u if out.probe is None else u + out.probe[k]
+        applied = u if out.probe is None or counts is None else law.add_probe(out.probe[k])
     return out
 
 
