@@ -13,12 +13,12 @@ from maglev_msgs_py.convert import (
     sensor_status_from_msg,
     state_from_wire,
 )
-from maglev_msgs_py.node import jit
 from maglev_msgs_py.node.diagnostics import ERROR, OK, WARN, Diagnostics
 from maglev_msgs_py.node.params import Tunable, declare, tunable
 from maglev_msgs_py.node.runtime import accept, publisher, refuse, run, subscribe
 from maglev_msgs_py.stamps import AheadLimit
 from maglev_msgs_py.types import Command, CommandHorizon
+from maglev_plant import jit
 from maglev_plant.rig import load_rig
 
 from .horizon import DEFAULT_SAMPLES, CommandPredictor

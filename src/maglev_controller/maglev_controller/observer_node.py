@@ -11,12 +11,12 @@ from maglev_msgs_py.convert import (
     sensor_status_to_msg,
     state_to_wire,
 )
-from maglev_msgs_py.node import jit
 from maglev_msgs_py.node.diagnostics import ERROR, OK, WARN, Diagnostics
 from maglev_msgs_py.node.params import Tunable, declare, tunable
 from maglev_msgs_py.node.runtime import accept, publisher, refuse, run, subscribe
 from maglev_msgs_py.stamps import AheadLimit
 from maglev_msgs_py.types import Innovation, SensorStatus, StateEstimate
+from maglev_plant import jit
 from maglev_plant.rig import load_rig
 
 from .loading import gains_for

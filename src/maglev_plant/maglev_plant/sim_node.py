@@ -37,7 +37,6 @@ from maglev_msgs_py.convert import (
     truth_to_wire,
 )
 from maglev_msgs_py.exitcodes import NodeExit
-from maglev_msgs_py.node import jit
 from maglev_msgs_py.node.diagnostics import ERROR, OK, WARN, Diagnostics
 from maglev_msgs_py.node.looplog import LoopLog
 from maglev_msgs_py.node.params import declare
@@ -55,6 +54,7 @@ from maglev_msgs_py.node.runtime import (
 from maglev_msgs_py.node.spinloop import Ticker, drain, serve_now, set_ticker
 from maglev_msgs_py.types import Measurement, Truth
 
+from . import jit
 from .appliedlog import AppliedLog
 from .latency import LoopLatency
 from .pacing import PlantPacer

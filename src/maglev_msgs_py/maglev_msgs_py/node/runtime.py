@@ -152,7 +152,7 @@ def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
 
     ``factory`` may be several node classes: they are composed in this one process (one
     context, one spin loop; see :func:`spin`). ``warm()`` runs before the node joins the
-    domain, while it waits at its start gate (e.g. :func:`.jit.warm`). A start-up error
+    domain, while it waits at its start gate (e.g. :func:`maglev_plant.jit.warm`). A start-up error
     (bad parameter, bad file) is logged and gives exit code 2.
     """
     localhost_default()

@@ -17,8 +17,8 @@ import importlib
 import sys
 
 from maglev_msgs_py.exitcodes import NodeExit
-from maglev_msgs_py.node import jit
 from maglev_msgs_py.node.runtime import run
+from maglev_plant import jit
 from maglev_tools.run.graph import COMPOSABLE
 
 
