@@ -244,6 +244,7 @@ class Sensors:
         self.cmax = 2 ** (s.adc_bits - 1) - 1
         self.gains = np.array([s.position_gain] * 2 + [s.current_gain] * 4)  # V per SI unit
         self.noise = np.array([s.position_noise] * 2 + [s.current_noise] * 4)
+        self._sensor_counts = None   # the compiled kernel, looked up once (per tick after)
 
     def counts(self, x) -> np.ndarray:
         """Raw signed converter counts for the six channels (noise drawn from the seed)."""
@@ -254,7 +255,9 @@ class Sensors:
         (:func:`.kernel.sensor_counts`)."""
         c = self.model.constants
         out = np.empty(6)
-        _compiled().sensor_counts(np.asarray(x, dtype=float), c['a2'], c['hem'], self.gains,
+        if self._sensor_counts is None:
+            self._sensor_counts = _compiled().sensor_counts
+        self._sensor_counts(np.asarray(x, dtype=float), c['a2'], c['hem'], self.gains,
                              self.noise, np.asarray(z, dtype=float), self.lsb,
                              float(self.cmax), out)
         return out.astype(np.int64)

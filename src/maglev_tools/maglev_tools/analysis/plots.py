@@ -78,16 +78,7 @@ def figure4(res: Analysis, path: str | Path) -> Path:
     fig.suptitle(f'{ctx.get("scenario_name", "run")} on {ctx.get("rig_name", "rig")} '
                  f'({ctx.get("mode", "?")}): the position settles against the load, '
                  f'the current returns to zero')
-    fig.tight_layout()
-    path = Path(path)
-    try:
-        fig.savefig(path, dpi=110)
-    except OSError as exc:
-        raise OutputError(f'cannot write the plot to {path}: {exc.strerror or exc}; choose '
-                          f'another --plot path') from None
-    finally:
-        plt.close(fig)
-    return path
+    return _save(fig, path, '--plot')
 
 
 def bode(r: LoopResponse, axis: str, predicted: np.ndarray | None, path: str | Path) -> Path:
@@ -117,13 +108,20 @@ def bode(r: LoopResponse, axis: str, predicted: np.ndarray | None, path: str | P
     for a in ax[:2]:
         a.legend(fontsize=8)
         a.grid(True, which='both', alpha=0.3)
+    return _save(fig, path, '--response-plot')
+
+
+def _save(fig, path: str | Path, option: str) -> Path:
+    """Write ``fig`` to ``path`` (PNG at 110 dpi) and close it; OutputError naming
+    ``option`` if it cannot be written."""
+    import matplotlib.pyplot as plt
     fig.tight_layout()
     path = Path(path)
     try:
         fig.savefig(path, dpi=110)
     except OSError as exc:
         raise OutputError(f'cannot write the plot to {path}: {exc.strerror or exc}; choose '
-                          f'another --response-plot path') from None
+                          f'another {option} path') from None
     finally:
         plt.close(fig)
     return path
