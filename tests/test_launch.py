@@ -133,25 +133,29 @@ def test_the_domain_is_the_one_rcl_reads(tmp_path):
         assert (domain, found) == (want, []), text
 
 
-@pytest.mark.parametrize('priority', [True, False])
-def test_launch_sets_the_loop_priorities_as_maglev_run(monkeypatch, tmp_path, priority):
+@pytest.mark.parametrize('priority, mode', [(True, 'lockstep'), (True, 'realtime'),
+                                            (False, 'lockstep')])
+def test_launch_sets_the_loop_priorities_as_maglev_run(monkeypatch, tmp_path, priority, mode):
+    """The loop at 50; the recorder below it in realtime (the loop has deadlines) and at
+    the loop's priority in lockstep (nothing has, and the plant does not wait for it)."""
     import maglev_tools.run.launch_plan as launch_plan
     monkeypatch.setattr(launch_plan, 'can_realtime', lambda: True)
-    plan = prepare_run(RunOptions(out=str(tmp_path / 'run')))
+    plan = prepare_run(RunOptions(out=str(tmp_path / 'run'), mode=mode))
     got = {a['name']: a['additional_env'].get('MAGLEV_RT_PRIORITY')
            for a in node_actions(plan, priority=priority)}
     assert all(a.get('prefix') is None for a in node_actions(plan))   # no chrt of the process
     if not priority:
         assert set(got.values()) == {None}
         return
-    assert got == {'recorder': '10', 'observer': '50', 'controller': '50', 'injector': '50',
-                   'plant_sim': '50'}
+    assert got == {'recorder': '10' if mode == 'realtime' else '50', 'observer': '50',
+                   'controller': '50', 'injector': '50', 'plant_sim': '50'}
 
 
 def test_composed_processes_get_the_loop_priority():
     from maglev_tools.run.env import RECORDER_PRIORITY, RT_PRIORITY, fifo_priority
     assert fifo_priority(('observer', 'controller')) == RT_PRIORITY
     assert fifo_priority(('recorder',)) == RECORDER_PRIORITY
+    assert fifo_priority(('recorder',), 'lockstep') == RT_PRIORITY
     assert fifo_priority(('something_else',)) is None
 
 

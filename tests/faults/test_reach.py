@@ -12,7 +12,7 @@ from rigprocs import fresh_env, start, wait_for
 
 from maglev_plant.scenario import LoadLimiter
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
-from maglev_tools.run.env import RECORDER_PRIORITY, RT_PRIORITY, can_realtime, child_env
+from maglev_tools.run.env import RT_PRIORITY, can_realtime, child_env
 from maglev_tools.run.plan import find_executable
 
 
@@ -36,8 +36,8 @@ def _other_threads(pid: int) -> dict[str, tuple[int, int]]:
 def test_children_run_localhost_only_in_the_run_domain(tmp_path):
     """Even when the user's shell says SUBNET, every node of a run gets LOCALHOST (no
     --network), and the domain id of the shell. Where permitted, the loop's processes run
-    their spin threads at SCHED_FIFO RT_PRIORITY, the recorder below them (lockstep too),
-    and leave DDS's discovery threads at normal priority."""
+    their spin threads at SCHED_FIFO RT_PRIORITY, the recorder too in lockstep (below them
+    in realtime: env.fifo_priority), and leave DDS's discovery threads at normal priority."""
     env = fresh_env()
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'    # the bring-up itself opens no DDS
     out = tmp_path / 'run'
@@ -49,7 +49,7 @@ def test_children_run_localhost_only_in_the_run_domain(tmp_path):
                         and yaml.safe_load((out / 'pids.yaml').read_text()), 120,
                         what='the nodes')
         seen = {name: _environ(pid) for name, pid in pids.items()}
-        want = ({'recorder': (os.SCHED_FIFO, RECORDER_PRIORITY),
+        want = ({'recorder': (os.SCHED_FIFO, RT_PRIORITY),      # lockstep: the loop's
                  **{n: (os.SCHED_FIFO, RT_PRIORITY) for n in
                     ('observer', 'controller', 'injector', 'plant_sim')}}
                 if can_realtime() else {})

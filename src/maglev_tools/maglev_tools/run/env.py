@@ -33,7 +33,7 @@ def child_env(network: bool = False) -> dict[str, str]:
 RT_PRIORITY = 50        # SCHED_FIFO priority of the loop's processes
 
 
-RECORDER_PRIORITY = 10  # below the loop, above everything else
+RECORDER_PRIORITY = 10  # realtime: below the loop, above everything else
 
 
 # the processes of the loop. In lockstep the plant waits for the injector's load too, so it
@@ -53,20 +53,30 @@ def fifo_preexec(priority: int):
     return set_priority
 
 
-def realtime_env(names: tuple[str, ...], priority: bool = True) -> dict[str, str]:
-    """Environment of the ROS process that runs the nodes ``names``: MAGLEV_RT_PRIORITY for
-    the loop's processes and the recorder. The node then puts only its spin thread and its
-    DDS data threads at SCHED_FIFO once it is built (:mod:`maglev_msgs_py.node.rtsched`), not
-    the whole process: a busy-waiting DDS thread at SCHED_FIFO starved this 2-core machine."""
-    prio = fifo_priority(names) if priority else None
+def realtime_env(names: tuple[str, ...], priority: bool = True,
+                 mode: str = 'realtime') -> dict[str, str]:
+    """Environment of the ROS process that runs the nodes ``names`` in a run of ``mode``:
+    MAGLEV_RT_PRIORITY for the loop's processes and the recorder. The node then puts only
+    its spin thread and its DDS data threads at SCHED_FIFO once it is built
+    (:mod:`maglev_msgs_py.node.rtsched`), not the whole process: a busy-waiting DDS thread
+    at SCHED_FIFO starved this 2-core machine."""
+    prio = fifo_priority(names, mode) if priority else None
     return {rtsched.ENV: str(prio)} if prio else {}
 
 
-def fifo_priority(names: tuple[str, ...]) -> int | None:
-    """SCHED_FIFO priority of the process that runs the nodes ``names`` (None: normal)."""
+def fifo_priority(names: tuple[str, ...], mode: str = 'realtime') -> int | None:
+    """SCHED_FIFO priority of the process that runs the nodes ``names`` (None: normal).
+
+    In realtime the recorder runs below the loop: the loop has deadlines, the recorder
+    catches up from the writers' history. In lockstep nothing has a deadline and the plant
+    does not wait for the recorder, so the recorder runs at the loop's priority: below it, a
+    loop busy on both cores of a loaded machine left the recorder 5.5 s behind, past the
+    writers' history (contract.SAMPLE_HISTORY), and the record lost samples."""
     if set(names) & LOOP_NODES:
         return RT_PRIORITY
-    return RECORDER_PRIORITY if 'recorder' in names else None
+    if 'recorder' not in names:
+        return None
+    return RT_PRIORITY if mode == 'lockstep' else RECORDER_PRIORITY
 
 
 def can_realtime() -> bool:

@@ -21,7 +21,7 @@ def node_actions(plan: RunPlan, network: bool = False, priority: bool = True,
     return [dict(package=s.package, executable=s.executable, arguments=list(s.arguments),
                  name=None if s.members else s.name, exec_name=s.name,
                  namespace=plan.namespace, parameters=[str(s.params_file)],
-                 additional_env={**env, **realtime_env(s.node_names, fifo),
+                 additional_env={**env, **realtime_env(s.node_names, fifo, plan.mode),
                                  **gate_env(plan.run_dir, s, plan.nodes)},
                  output='screen', sigterm_timeout=str(STOP_TIMEOUT), sigkill_timeout='5')
             for s in plan.nodes]

@@ -63,8 +63,8 @@ ARGUMENTS: tuple[Argument, ...] = (
              'enable)', kind='switch'),
     Argument('network', 'allow DDS discovery beyond this machine (README: the risk)',
              kind='switch'),
-    Argument('priority', 'real-time scheduling (the loop at SCHED_FIFO 50, the recorder at 10, '
-             'where permitted)', kind='setting',
+    Argument('priority', 'real-time scheduling (the loop at SCHED_FIFO 50, the recorder at '
+             '10 in realtime and at 50 in lockstep, where permitted)', kind='setting',
              flag='--no-realtime-priority'),
 )
 

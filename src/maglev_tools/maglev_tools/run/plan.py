@@ -54,6 +54,7 @@ class RunPlan:
     duration: float
     transitions: tuple[str, ...] = ()     # of the hardware driver, once it matched the graph
     rate: float = 1000.0                  # Hz, the run's loop rate (its rig file's)
+    mode: str = 'lockstep'                # graph.MODES
 
 
 def _check_writable(folder: Path) -> None:
@@ -127,7 +128,7 @@ def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
         spec.params_file = run_dir / 'params' / f'{spec.name}.yaml'
         spec.params_file.write_text(yaml.safe_dump(spec.params_document(), sort_keys=False))
     return RunPlan(run_dir, o.namespace, nodes, duration, driver_transitions(o),
-                   rate=rig.loop.rate)
+                   rate=rig.loop.rate, mode=o.mode)
 
 
 def _version() -> str:

@@ -106,7 +106,7 @@ class Graph:
             rename = [] if spec.members else ['-r', f'__node:={spec.name}']  # composed: own names
             cmd = [str(exe), *spec.arguments, '--ros-args', *rename,
                    '-r', f'__ns:={self.plan.namespace}', '--params-file', str(spec.params_file)]
-            env = {**self.env, **realtime_env(spec.node_names, self.priority),
+            env = {**self.env, **realtime_env(spec.node_names, self.priority, self.plan.mode),
                    **gate_env(self.plan.run_dir, spec, self.plan.nodes)}
             with open(log, 'wb') as fh:
                 self.procs[spec.name] = subprocess.Popen(
