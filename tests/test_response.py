@@ -9,7 +9,13 @@ from maglev_controller.probe import Multisine, Probe, ProbeError
 from maglev_controller.verify import loop_margins, loop_response
 from maglev_plant.scenario import scenario_from_dict
 from maglev_tools.analysis.offline import simulate
-from maglev_tools.analysis.response import ResponseError, margins, measure
+from maglev_tools.analysis.response import (
+    ResponseError,
+    excitation,
+    margins,
+    measure,
+    measure_record,
+)
 
 T = 1e-3
 
@@ -29,7 +35,11 @@ def test_the_multisine_is_periodic_bounded_and_excites_only_its_bins():
     (lambda: Multisine(1000, (5, 500), 1.0), 'Nyquist'),
     (lambda: Multisine(1000, (9, 5), 1.0), 'ascending'),
     (lambda: Multisine(1000, (5,), float('nan')), 'amplitude'),
-    (lambda: Probe('c', Multisine(1000, (5,), 1.0)), "axis: 'c'"),
+    (lambda: Probe({'c': Multisine(1000, (5,), 1.0)}), "axes: \\['c'\\]"),
+    (lambda: Probe.make('c', 1.0, T), "axes: 'c'"),
+    (lambda: Probe.make('a', 60.0, T, limit=102.0), 'more than half the actuator limit'),
+    (lambda: Probe({'a': Multisine(1000, (5,), 1.0), 'b': Multisine(500, (5,), 1.0)}),
+     'one period'),
 ])
 def test_a_probe_that_cannot_be_made_says_why(make, match):
     with pytest.raises(ProbeError, match=match):
@@ -61,7 +71,7 @@ def test_the_measured_loop_of_the_nonlinear_plant_is_the_design(rig, default_des
     within 0.7 dB (docs/analysis.md, "Loop frequency response")."""
     sig = Multisine.log_spaced(2000, 40, 0.5, 450.0, T, 5.0, seed=1)
     sc = scenario_from_dict({'duration': 14 * 2.0, 'segments': []})
-    res = simulate(rig, default_gains, sc, seed=3, probe=Probe(axis, sig))
+    res = simulate(rig, default_gains, sc, seed=3, probe=Probe({axis: sig}))
     ch = 'ab'.index(axis)
     assert np.array_equal(res.probe[:, 1 - ch], np.zeros(len(res.t)))
     r = measure(res.u[:, ch], res.probe[:, ch], sig, T, skip=2)
@@ -88,7 +98,7 @@ def test_without_the_probe_in_the_delay_state_the_loop_is_not_the_designs(
     sc = scenario_from_dict({'duration': 14 * 2.0, 'segments': []})
     # the plant gets u + r, the law keeps u
     monkeypatch.setattr(ZeroPowerLaw, 'add_probe', lambda self, r: self.d + r)
-    res = simulate(rig, default_gains, sc, seed=3, probe=Probe('a', sig))
+    res = simulate(rig, default_gains, sc, seed=3, probe=Probe({'a': sig}))
     r = measure(res.u[:, 0], res.probe[:, 0], sig, T, skip=2)
     got, want = margins(r.freq_hz, r.loop), loop_margins(default_design, 0)
     assert 20 * np.log10(got['gain_margin_upper'] / want['gain_margin_upper']) < -1.0
@@ -98,3 +108,44 @@ def test_too_few_periods_are_refused():
     sig = Multisine(100, (1, 2), 1.0)
     with pytest.raises(ResponseError, match='at least 3'):
         measure(np.zeros(250), np.zeros(250), sig, T)
+
+
+def test_two_axes_probed_at_once_get_disjoint_bins_and_each_its_loop(rig, default_design,
+                                                                     default_gains):
+    """Both axes at once (alternate frequencies of one log-spaced set; ~31 each, the low
+    bins coincide): read back from the record alone (start, period, bins), each loop's
+    margins are the design's within the one-axis tolerances."""
+    probe = Probe.make('ab', 5.0, T, start=500, seed=1)
+    a, b = probe.signals['a'], probe.signals['b']
+    assert not set(a.bins) & set(b.bins) and len(a.bins) >= 30 and len(b.bins) >= 30
+    sc = scenario_from_dict({'duration': 0.5 + 14 * 2.0, 'segments': []})
+    res = simulate(rig, default_gains, sc, seed=3, probe=probe)
+    assert np.array_equal(res.probe[:500], np.zeros((500, 2)))
+    ex = excitation(res.probe)
+    assert (ex.start, ex.period, ex.bins_of) == (500, 2000, {'a': a.bins, 'b': b.bins})
+    got = measure_record(res.u, res.probe, T, skip=2)
+    for axis in 'ab':
+        r = got[axis]
+        assert r.periods == 12 and r.coherence.min() > 0.9
+        m, want = margins(r.freq_hz, r.loop), loop_margins(default_design, 'ab'.index(axis))
+        assert m['phase_margin_deg'] == pytest.approx(want['phase_margin_deg'], abs=6.0)
+        for key in ('gain_margin_lower', 'gain_margin_upper'):
+            assert abs(20 * np.log10(m[key] / want[key])) < 1.0, key
+
+
+def test_the_excitation_is_read_from_a_record_with_gaps():
+    """Rows missing from the record (NaN: no probe message) are left out of the period
+    check and filled from the other periods; a probe that does not repeat is refused."""
+    sig = Multisine(100, (1, 3, 7), 2.0, seed=2)
+    probe = np.zeros((1000, 2))
+    probe[200:, 1] = np.resize(sig.values(), 800)
+    holed = probe.copy()
+    holed[[250, 420, 999]] = np.nan
+    ex = excitation(holed)
+    assert (ex.start, ex.period, ex.bins_of) == (200, 100, {'b': (1, 3, 7)})
+    assert_allclose(ex.fill(holed), probe, atol=1e-15)
+    rng = np.random.default_rng(0)
+    with pytest.raises(ResponseError, match='does not repeat'):
+        excitation(rng.standard_normal((1000, 2)))
+    with pytest.raises(ResponseError, match='zero throughout'):
+        excitation(np.zeros((1000, 2)))

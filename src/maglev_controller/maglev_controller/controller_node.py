@@ -10,6 +10,7 @@ from maglev_msgs_py import contract as c
 from maglev_msgs_py.convert import (
     command_horizon_to_wire,
     command_to_wire,
+    probe_to_wire,
     sensor_status_from_msg,
     state_from_wire,
 )
@@ -24,6 +25,7 @@ from maglev_plant.rig import load_rig
 from .horizon import DEFAULT_SAMPLES, CommandPredictor
 from .law import ZeroPowerLaw
 from .loading import gains_for
+from .probe import AXES_CHOICES, FREQUENCIES, PERIOD_S, Probe
 
 
 class ControllerNode(Node):
@@ -45,14 +47,18 @@ class ControllerNode(Node):
                                '(docs/design.md, "Command horizon")', lo=0, hi=5000,
                                why='the plant side\'s watchdog is sized with it')
         self.core = ZeroPowerLaw(gains, int(round(alarm * gains.rate_hz)))
+        self.probe = _declare_probe(self, gains)
         self.predictor = CommandPredictor(rig, gains, self.horizon)
         self.last_z = None                # the newest estimate answered (a gains switch)
         self._next_gains = None
         tunable(self, {'gains_file': Tunable(self._check_gains, self._switch_gains),
                        'saturation_alarm': Tunable(lambda v: None, self._set_alarm)})
-        self._horizon_ns = self.predictor.offsets * int(round(gains.period * 1e9))
+        self.period_ns = int(round(gains.period * 1e9))
+        self._horizon_ns = self.predictor.offsets * self.period_ns
         self.pub = publisher(self, JointState, c.COMMAND)
         self.pub_horizon = publisher(self, JointTrajectory, c.COMMAND_HORIZON)
+        self.pub_probe = publisher(self, JointState, c.PROBE)
+        self.last_probe: bytes | None = None
         subscribe(self, JointState, c.STATE, self._on_states, raw=True, batch=True)
         subscribe(self, JointState, c.SENSOR_STATUS, self._on_status)
         self.fault_reason = ''
@@ -64,6 +70,8 @@ class ControllerNode(Node):
         self.count = self.rejected = self.duplicates = self.skipped_stale = 0
         self.get_logger().info(f'controller: gains for rig {gains.rig_name!r} at '
                                f'{gains.rate_hz:g} Hz, limit +-{gains.dv_limit:g} V')
+        if self.probe is not None:
+            self.get_logger().info(self.probe.describe(gains.period))
 
     def _check_gains(self, path) -> str | None:
         """Load the new gains (kept for :meth:`_switch_gains`), or say why not."""
@@ -110,11 +118,17 @@ class ControllerNode(Node):
             if s.stamp_ns == self.last_stamp and self.last_msg is not None:
                 self.pub.publish(self.last_msg)
                 self.pub_horizon.publish(self.last_horizon)
+                if self.last_probe is not None:
+                    self.pub_probe.publish(self.last_probe)
             return
         self.last_stamp = s.stamp_ns
         alarms = self.core.alarms
         applied = self.core.d
-        u = self.core.update(s.z)
+        u = own = self.core.update(s.z)
+        if self.probe is not None:
+            k = s.stamp_ns // self.period_ns
+            if k >= self.probe.start:
+                u = self.core.add_probe(self.probe.at(k))
         self.last_z = s.z
         if self.core.alarms != alarms:
             self.get_logger().error(f'actuator saturated for {self.core.alarm_samples} samples '
@@ -122,6 +136,9 @@ class ControllerNode(Node):
             self._diag()
         self.last_msg = command_to_wire(Command(s.stamp_ns, u))
         self.pub.publish(self.last_msg)          # the command first: the plant waits for it
+        if u is not own:                         # what the probe added, within the limit
+            self.last_probe = probe_to_wire(Command(s.stamp_ns, u - own))
+            self.pub_probe.publish(self.last_probe)
         self.predictor.observe(s.z)
         self.last_horizon = command_horizon_to_wire(CommandHorizon(
             s.stamp_ns, self._horizon_ns, self.predictor.predict(s.z, applied, self.core)))
@@ -154,6 +171,35 @@ class ControllerNode(Node):
                           load_estimate=f'{self.predictor.load[0]:.1f} N, '
                                         f'{self.predictor.load[1]:.1f} N*m',
                           duplicates=self.duplicates, skipped_stale=self.skipped_stale)
+
+
+def _declare_probe(node: Node, gains) -> Probe | None:
+    """The probe parameters (issue 18: excitation for the loop's frequency response and
+    for identification); None when ``probe_axes`` is empty (the default)."""
+    why = 'the analysis reads the probe from its record; one probe per run'
+    axes = declare(node, 'probe_axes', '', 'add a multisine probe to the output of these axes '
+                   '(a, b or ab; empty: none), recorded on the probe topic',
+                   choices=('',) + AXES_CHOICES, why=why)
+    amplitude = declare(node, 'probe_amplitude', 5.0, 'probe peak per axis [V] (at most half '
+                        'the actuator limit)', lo=1e-3, hi=1e4, why=why)
+    start = declare(node, 'probe_start', 1.0, 'sample time the probe starts at [s]', lo=0.0,
+                    hi=1e6, why=why)
+    period = declare(node, 'probe_period', PERIOD_S, 'probe period [s]: the excited '
+                     'frequencies are multiples of its inverse', lo=0.01, hi=600.0, why=why)
+    count = declare(node, 'probe_frequencies', FREQUENCIES, 'excited frequencies per axis, '
+                    'log-spaced', lo=1, hi=1000, why=why)
+    band = declare(node, 'probe_band', [0.0, 0.0], 'lowest and highest excited frequency '
+                   '[Hz] ([0, 0]: from 1/probe_period to 0.45 of the rate)', why=why)
+    seed = declare(node, 'probe_seed', 0, 'seed of the multisines\' phases', lo=0, hi=2**31 - 1,
+                   why=why)
+    if not axes:
+        return None
+    band = [float(f) for f in band]
+    if len(band) != 2:
+        raise ValueError(f'parameter probe_band = {band}: two frequencies [Hz], lowest first')
+    return Probe.make(axes, amplitude, gains.period, period,
+                      None if band == [0.0, 0.0] else (band[0], band[1]), count,
+                      int(round(start * gains.rate_hz)), seed, gains.dv_limit)
 
 
 def main(args=None) -> int:

@@ -85,10 +85,11 @@ class ZeroPowerLaw:
 
     def add_probe(self, r: np.ndarray) -> np.ndarray:
         """A probe ``r`` [V] is added to the output just computed (at the plant input): the
-        command applied from the next sample is the output plus ``r``, and so is the
-        law's ``d``, the design's delay state (maglev_controller.probe). Returns that
-        command. Without this, the loop broken at the plant input is not the design's."""
-        self.ls[_D] += np.asarray(r, dtype=float)
+        command applied from the next sample is the output plus ``r`` (within the limit),
+        and so is the law's ``d``, the design's delay state (maglev_controller.probe).
+        Returns that command; what was added is it minus the output. Without this, the
+        loop broken at the plant input is not the design's."""
+        self.ls[_D] = np.clip(self.ls[_D] + np.asarray(r, dtype=float), -self.limit, self.limit)
         return self.ls[_D].copy()
 
     def update(self, z_hat: np.ndarray) -> np.ndarray:

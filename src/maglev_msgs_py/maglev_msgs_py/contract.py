@@ -76,6 +76,10 @@ COMMAND_HORIZON = Topic('command_horizon', 'trajectory_msgs/msg/JointTrajectory'
                         'came: joint_names dv_a, dv_b; point j = the answer to the sample '
                         'at stamp + time_from_start (positions only); one per command, after '
                         'it, stamp = the measurement answered (empty points: horizon off)')
+PROBE = Topic('probe', 'sensor_msgs/msg/JointState', COMMAND_CHANNELS, ('V', 'V'),
+              CONTROL_QOS, 'the probing signal the controller added to each command (its '
+              'part of dv_a, dv_b; maglev_controller.probe), one per command while a probe '
+              'is on, after it, stamp = the measurement answered')
 LOAD = Topic('load', 'geometry_msgs/msg/WrenchStamped', ('force_y', 'torque_z'),
              ('N', 'N*m'), CONTROL_QOS, 'applied load, equivalent wrench at the centre of '
              'gravity, stamp = the sample it applies from')
@@ -91,7 +95,7 @@ PARAMETER_EVENTS = Topic('/parameter_events', 'rcl_interfaces/msg/ParameterEvent
                          QosSpec(depth=1000), 'parameter changes of every node')
 
 RIG_TOPICS = (MEASUREMENT, STATE, INNOVATION, COMMAND, COMMAND_HORIZON, LOAD, TRUTH,
-              SENSOR_STATUS)
+              SENSOR_STATUS, PROBE)
 
 # A per-sample stream's stamps never jump further ahead than this [s]: a message stamped
 # beyond is refused (an observer would otherwise predict through years of samples)
@@ -104,7 +108,8 @@ PLANT_NODES = ('plant_sim', 'hardware_driver')
 OWNERS = {MEASUREMENT.name: PLANT_NODES, CLOCK.name: PLANT_NODES, TRUTH.name: ('plant_sim',),
           STATE.name: ('observer',), INNOVATION.name: ('observer',),
           SENSOR_STATUS.name: ('observer',), COMMAND.name: ('controller',),
-          COMMAND_HORIZON.name: ('controller',), LOAD.name: ('injector',)}
+          COMMAND_HORIZON.name: ('controller',), PROBE.name: ('controller',),
+          LOAD.name: ('injector',)}
 ALL_TOPICS = RIG_TOPICS + (DIAGNOSTICS, CLOCK, PARAMETER_EVENTS)
 
 

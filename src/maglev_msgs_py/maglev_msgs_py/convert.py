@@ -87,7 +87,7 @@ def _deserialize(raw: bytes, msg_type, what: str):
 
 
 _JOINT_WIRE = {t.name: wire.joint_state(t.channels, c.FRAME_ID)
-               for t in (c.MEASUREMENT, c.STATE, c.INNOVATION, c.COMMAND, c.TRUTH)}
+               for t in (c.MEASUREMENT, c.STATE, c.INNOVATION, c.COMMAND, c.TRUTH, c.PROBE)}
 _LOAD_WIRE = wire.wrench_stamped(c.LOAD_FRAME_ID)
 _CLOCK_WIRE = wire.ClockWire()
 
@@ -131,6 +131,11 @@ def command_to_wire(cmd: Command) -> bytes:
 
 def command_from_wire(raw: bytes) -> Command:
     return Command(*_from_wire(c.COMMAND, raw))
+
+
+def probe_to_wire(probe: Command) -> bytes:
+    """The probe's part of a command (contract.PROBE): the same fields as a command."""
+    return _to_wire(c.PROBE, probe.stamp_ns, probe.dv)
 
 
 MAX_HORIZON_POINTS = 10_000

@@ -81,6 +81,16 @@ class AppliedRecord:
         n = np.bincount(self.codes[lo:hi], minlength=len(APPLIED_KINDS))
         return {kind: int(n[i]) for i, kind in enumerate(APPLIED_KINDS)}
 
+    def answered_on_time(self, n: int) -> np.ndarray:
+        """(n,) bool: whether the answer to sample ``j`` (applied at tick ``j + 1``) was
+        applied on time, for samples 0..n-1; False where the record has no tick."""
+        out = np.zeros(n, bool)
+        j = np.arange(n)
+        idx = j + 1 - self.first
+        ok = (idx >= 0) & (idx < len(self.codes))
+        out[ok] = self.codes[idx[ok]] == APPLIED_KINDS.index('on_time')
+        return out
+
     def totals(self) -> dict[str, int]:
         """How many ticks of the whole record applied each kind."""
         return self.counts(self.first, self.first + len(self.codes) - 1)

@@ -45,8 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument('--json', action='store_true', help='print the summary as JSON')
     s.add_argument('--sensor-fault', action='append', default=[], metavar='SPEC',
                    help='inject a sensor fault, KIND:CHANNEL:START:DURATION[:MAGNITUDE]')
-    s.add_argument('--probe', metavar='AXIS:VOLTS',
-                   help='add a multisine of peak VOLTS to the command of AXIS (a or b) at the '
+    s.add_argument('--probe', metavar='AXES:VOLTS',
+                   help='add multisines of peak VOLTS to the commands of AXES (a, b or ab) at the '
                         'plant input and print the measured loop beside the design '
                         '(docs/analysis.md, "Loop frequency response")')
     s.add_argument('--probe-periods', type=int, default=12,

@@ -175,3 +175,5 @@ def add_parsers(sub) -> None:
     c.add_argument('bags', nargs='+')
     c.add_argument('--json', action='store_true')
     c.set_defaults(func=_compare)
+    from maglev_tools.analysis import response_cli
+    response_cli.add_parser(sub)

@@ -66,7 +66,7 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
     watchdog (``watchdog_periods``) and the controller's horizon of ``horizon`` samples
     (0: plain hold), :mod:`maglev_controller.horizon`.
 
-    ``probe``: a multisine added to one axis's command at the plant input, unknown to the
+    ``probe``: multisines added to the commands at the plant input, unknown to the
     controller (:mod:`maglev_controller.probe`); ``SimResult.probe`` holds it, ``u`` stays
     the controller's own command (the Python loop: ~50x real time)."""
     T = gains.period
@@ -88,8 +88,7 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
         return _simulate_plant_side(plant, sensors, obs, law, player, x, out, T, rig, gains,
                                     command_drops, horizon, watchdog_periods)
     if probe is not None:
-        out.probe = np.zeros((n, 2))
-        out.probe[:, probe.channel] = np.resize(probe.signal.values(), n)
+        out.probe = probe.series(n)
     if compiled and not faults.faults and plant.kernel_params is not None and probe is None:
         loads = np.array([player.load(k) for k in range(n)]).reshape(n, 2)
         noise = sensors.rng.standard_normal((n, 6))   # the same stream as per-sample draws
@@ -125,7 +124,11 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
         out.saturated[k] = law.saturated
         out.fault[k] = obs.monitor.fault
         x = plant.step(x, T, applied[0], applied[1], w[0], w[1])
-        applied = u if out.probe is None or counts is None else law.add_probe(out.probe[k])
+        applied = u
+        if out.probe is not None:       # what was added (within the limit; none: no answer)
+            if counts is not None:
+                applied = law.add_probe(out.probe[k])
+            out.probe[k] = applied - u
     return out
 
 

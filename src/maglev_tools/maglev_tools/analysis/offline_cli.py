@@ -8,7 +8,7 @@ import numpy as np
 
 from maglev_controller.design import design, load_poles
 from maglev_controller.gains import gains_of, load_gains
-from maglev_controller.probe import Multisine, Probe, ProbeError
+from maglev_controller.probe import Probe, ProbeError
 from maglev_msgs_py import contract as c
 from maglev_plant.model import PlantModel
 from maglev_plant.rig import load_rig
@@ -34,17 +34,16 @@ PROBE_PERIOD_S = 2.0     # s per multisine period: 0.5 Hz apart
 PROBE_SKIP = 2           # periods left out: the start and a load step's settling
 
 
-def probe_of(spec: str, rate_period: float, seed: int = 0) -> Probe:
-    """``AXIS:VOLTS`` (e.g. ``a:5``): a multisine of ~40 log-spaced frequencies from 0.5 Hz
-    to 0.9 times the Nyquist frequency, peak VOLTS, on that axis."""
-    axis, _, volts = spec.partition(':')
+def probe_of(spec: str, rate_period: float, seed: int = 0, limit: float | None = None
+             ) -> Probe:
+    """``AXES:VOLTS`` (e.g. ``a:5``, ``ab:5``): multisines of ~40 log-spaced frequencies per
+    axis from 0.5 Hz to 0.9 times the Nyquist frequency, peak VOLTS, on those axes."""
+    axes, _, volts = spec.partition(':')
     try:
         amplitude = float(volts)
     except ValueError:
-        raise ProbeError(f'--probe {spec!r}: write AXIS:VOLTS, e.g. a:5') from None
-    n = int(round(PROBE_PERIOD_S / rate_period))
-    return Probe(axis, Multisine.log_spaced(n, 40, 0.5, 0.45 / rate_period, rate_period,
-                                            amplitude, seed))
+        raise ProbeError(f'--probe {spec!r}: write AXES:VOLTS, e.g. a:5') from None
+    return Probe.make(axes, amplitude, rate_period, PROBE_PERIOD_S, seed=seed, limit=limit)
 
 
 def run_offline(args: argparse.Namespace) -> int:
@@ -52,14 +51,14 @@ def run_offline(args: argparse.Namespace) -> int:
     d = None if args.gains else design(rig, load_poles(args.poles))
     gains = load_gains(args.gains, rig) if args.gains else gains_of(d)
     sc = load_scenario(args.scenario, rig)
-    probe = probe_of(args.probe, gains.period, args.seed) if args.probe else None
+    probe = probe_of(args.probe, gains.period, args.seed, gains.dv_limit) if args.probe else None
     duration = args.duration
     if probe is not None and duration is None:
         duration = (PROBE_SKIP + args.probe_periods) * PROBE_PERIOD_S
     res = simulate(rig, gains, sc, seed=args.seed, duration=duration, progress=True,
                    sensor_faults=tuple(getattr(args, 'sensor_fault', ())), probe=probe)
     if probe is not None:
-        print(_response(res, probe, d, gains.period, args.response_plot))
+        print(_response(res, d, gains.period, args.response_plot))
     m = summarize(series_of(res, rig), rig)
     hit = np.flatnonzero(res.fault)
     m['faults'] = {'sensor_fault_at_s': float(res.t[hit[0]]) if hit.size else None,
@@ -69,16 +68,19 @@ def run_offline(args: argparse.Namespace) -> int:
     return 0 if m['verdict']['levitated'] else 1
 
 
-def _response(res: SimResult, probe: Probe, d, period: float, plot: str | None) -> str:
+def _response(res: SimResult, d, period: float, plot: str | None) -> str:
     """The probe run's loop response, beside the design's where it was designed here."""
     from maglev_controller.verify import loop_margins, loop_response
-    from maglev_tools.analysis.response import format_response, measure
-    ch = probe.channel
-    r = measure(res.u[:, ch], res.probe[:, ch], probe.signal, period, skip=PROBE_SKIP)
-    predicted = loop_response(d, ch, r.freq_hz) if d is not None else None
-    text = format_response(r, probe.axis, predicted,
-                           loop_margins(d, ch) if d is not None else None)
+    from maglev_tools.analysis.response import format_response, measure_record
+    measured = measure_record(res.u, res.probe, period, skip=PROBE_SKIP)
+    texts, plotted = [], {}
+    for axis, r in measured.items():
+        ch = 'ab'.index(axis)
+        predicted = loop_response(d, ch, r.freq_hz) if d is not None else None
+        texts.append(format_response(r, axis, predicted,
+                                     loop_margins(d, ch) if d is not None else None))
+        plotted[axis] = (r, predicted)
     if plot:
         from maglev_tools.analysis.plots import bode
-        text += f'\nresponse plot: {bode(r, probe.axis, predicted, plot)}'
-    return text
+        texts.append(f'response plot: {bode(plotted, plot)}')
+    return '\n'.join(texts)

@@ -81,34 +81,47 @@ def figure4(res: Analysis, path: str | Path) -> Path:
     return _save(fig, path, '--plot')
 
 
-def bode(r: LoopResponse, axis: str, predicted: np.ndarray | None, path: str | Path) -> Path:
-    """The measured loop (magnitude, phase, coherence over frequency), with the design's
-    prediction where there is one."""
+def bode(axes: dict[str, tuple[LoopResponse, np.ndarray | None]], path: str | Path,
+         option: str = '--response-plot') -> Path:
+    """The measured loop of each probed axis (a column each): |L| and its phase, the input
+    sensitivity |S| and its complement |T|, and the coherence over frequency, with the
+    design's prediction (dashed) where there is one (``axes``: axis -> (measured loop,
+    the design's L at its frequencies or None))."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True,
-                           gridspec_kw={'height_ratios': [3, 3, 1]})
-    f = r.freq_hz
-    ax[0].semilogx(f, 20 * np.log10(np.abs(r.loop)), 'o-', ms=3, label='measured')
-    ax[1].semilogx(f, np.degrees(np.unwrap(np.angle(r.loop))), 'o-', ms=3, label='measured')
-    if predicted is not None:
-        ax[0].semilogx(f, 20 * np.log10(np.abs(predicted)), 'k--', label='design')
-        ax[1].semilogx(f, np.degrees(np.unwrap(np.angle(predicted))), 'k--', label='design')
-    ax[0].axhline(0.0, color='0.6', lw=0.8)
-    for edge in (-180.0, 180.0):                 # where the phase margin is read
-        ax[1].axhline(edge, color='0.6', lw=0.8)
-    ax[0].set_ylabel('|L| [dB]')
-    ax[1].set_ylabel('phase of L [deg]')
-    ax[2].semilogx(f, r.coherence, '.-', color='C2')
-    ax[2].set_ylim(0, 1.05)
-    ax[2].set_ylabel('coherence')
-    ax[2].set_xlabel('frequency [Hz]')
-    ax[0].set_title(f'loop at the plant input of axis {axis} (the other closed)')
-    for a in ax[:2]:
-        a.legend(fontsize=8)
-        a.grid(True, which='both', alpha=0.3)
-    return _save(fig, path, '--response-plot')
+    fig, ax = plt.subplots(4, len(axes), figsize=(6.5 * len(axes), 10), sharex='col',
+                           squeeze=False, gridspec_kw={'height_ratios': [3, 3, 3, 1]})
+
+    def db(v):
+        return 20 * np.log10(np.abs(v))
+    for j, (axis, (r, pred)) in enumerate(axes.items()):
+        f, col = r.freq_hz, ax[:, j]
+        col[0].semilogx(f, db(r.loop), 'o-', ms=3, label='measured')
+        col[1].semilogx(f, np.degrees(np.unwrap(np.angle(r.loop))), 'o-', ms=3,
+                        label='measured')
+        col[2].semilogx(f, db(r.sensitivity), 'o-', ms=3, color='C0', label='|S| measured')
+        col[2].semilogx(f, db(r.complementary), 's-', ms=3, color='C1', label='|T| measured')
+        if pred is not None:
+            col[0].semilogx(f, db(pred), 'k--', label='design')
+            col[1].semilogx(f, np.degrees(np.unwrap(np.angle(pred))), 'k--', label='design')
+            col[2].semilogx(f, db(1 / (1 + pred)), '--', color='C0', label='|S| design')
+            col[2].semilogx(f, db(pred / (1 + pred)), '--', color='C1', label='|T| design')
+        col[0].axhline(0.0, color='0.6', lw=0.8)
+        for edge in (-180.0, 180.0):                 # where the phase margin is read
+            col[1].axhline(edge, color='0.6', lw=0.8)
+        col[0].set_ylabel('|L| [dB]')
+        col[1].set_ylabel('phase of L [deg]')
+        col[2].set_ylabel('|S|, |T| [dB]')
+        col[3].semilogx(f, r.coherence, '.-', color='C2')
+        col[3].set_ylim(0, 1.05)
+        col[3].set_ylabel('coherence')
+        col[3].set_xlabel('frequency [Hz]')
+        col[0].set_title(f'loop at the plant input of axis {axis} (the other closed)')
+        for a in col[:3]:
+            a.legend(fontsize=8)
+            a.grid(True, which='both', alpha=0.3)
+    return _save(fig, path, option)
 
 
 def _save(fig, path: str | Path, option: str) -> Path:
