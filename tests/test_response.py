@@ -135,7 +135,9 @@ def test_two_axes_probed_at_once_get_disjoint_bins_and_each_its_loop(rig, defaul
 
 def test_the_excitation_is_read_from_a_record_with_gaps():
     """Rows missing from the record (NaN: no probe message) are left out of the period
-    check and filled from the other periods; a probe that does not repeat is refused."""
+    check and filled from the other periods; a few samples clipped at the limit are found
+    and named (their periods are then left out); a probe that does not repeat is
+    refused."""
     sig = Multisine(100, (1, 3, 7), 2.0, seed=2)
     probe = np.zeros((1000, 2))
     probe[200:, 1] = np.resize(sig.values(), 800)
@@ -144,6 +146,11 @@ def test_the_excitation_is_read_from_a_record_with_gaps():
     ex = excitation(holed)
     assert (ex.start, ex.period, ex.bins_of) == (200, 100, {'b': (1, 3, 7)})
     assert_allclose(ex.fill(holed), probe, atol=1e-15)
+    clipped = holed.copy()                  # less added at the actuator limit: 3 samples
+    clipped[[300, 555, 777], 1] *= 0.5
+    ex = excitation(clipped)
+    assert (ex.start, ex.period) == (200, 100)
+    assert set(np.flatnonzero(ex.deviant(clipped))) == {300, 555, 777}
     rng = np.random.default_rng(0)
     with pytest.raises(ResponseError, match='does not repeat'):
         excitation(rng.standard_normal((1000, 2)))

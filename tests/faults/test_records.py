@@ -32,7 +32,9 @@ def _fault_mid_run(out, samples: int, inject, *extra: str) -> tuple[subprocess.P
     """Start a run, call ``inject()`` once the plant passed ``samples``, wait for the end."""
     proc = _start_run(out, *extra)
     try:
-        wait_for(lambda: _progress(out, samples), 120, what=f'{samples} samples')
+        # 300 s: a cold start beside two busy processes and another graph at real-time
+        # priority once took more than 120 s to 3000 samples (the fourteenth session)
+        wait_for(lambda: _progress(out, samples), 300, what=f'{samples} samples')
         inject()
         stdout, stderr = proc.communicate(timeout=60)
     finally:

@@ -59,6 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
     supervisor.add_parser(sub)
     analysis_cli.add_parsers(sub)
     bag_cli.add_parser(sub)
+    from maglev_tools.identify import cli as identify_cli
+    identify_cli.add_parser(sub)
     return p
 
 

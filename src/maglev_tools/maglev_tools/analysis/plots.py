@@ -78,7 +78,7 @@ def figure4(res: Analysis, path: str | Path) -> Path:
     fig.suptitle(f'{ctx.get("scenario_name", "run")} on {ctx.get("rig_name", "rig")} '
                  f'({ctx.get("mode", "?")}): the position settles against the load, '
                  f'the current returns to zero')
-    return _save(fig, path, '--plot')
+    return save_figure(fig, path, '--plot')
 
 
 def bode(axes: dict[str, tuple[LoopResponse, np.ndarray | None]], path: str | Path,
@@ -121,10 +121,10 @@ def bode(axes: dict[str, tuple[LoopResponse, np.ndarray | None]], path: str | Pa
         for a in col[:3]:
             a.legend(fontsize=8)
             a.grid(True, which='both', alpha=0.3)
-    return _save(fig, path, option)
+    return save_figure(fig, path, option)
 
 
-def _save(fig, path: str | Path, option: str) -> Path:
+def save_figure(fig, path: str | Path, option: str) -> Path:
     """Write ``fig`` to ``path`` (PNG at 110 dpi) and close it; OutputError naming
     ``option`` if it cannot be written."""
     import matplotlib.pyplot as plt

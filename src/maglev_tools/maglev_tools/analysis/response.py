@@ -16,6 +16,7 @@ start, period and bins per axis are read from the recorded probe itself
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -55,6 +56,18 @@ class Excitation:
     bins_of: dict[str, tuple[int, ...]]
     one: np.ndarray | None = None     # (period, 2) one period of the probe [V]
 
+    def deviant(self, probe: np.ndarray) -> np.ndarray:
+        """(N,) bool: the samples from ``start`` on whose recorded probe is not the period's
+        (less was added at the actuator limit); NaN rows are not."""
+        x = np.asarray(probe, dtype=float)
+        k = np.arange(len(x))
+        out = np.zeros(len(x), bool)
+        late = k >= self.start
+        ref = self.one[(k[late] - self.start) % self.period]
+        tol = 1e-9 * np.abs(self.one).max()
+        out[late] = np.any(np.abs(x[late] - ref) > tol, axis=1)
+        return out
+
     def fill(self, probe: np.ndarray) -> np.ndarray:
         """``probe`` (N, 2) with its NaN rows from sample ``start`` on filled from
         ``one`` (the probe repeats exactly), zero before."""
@@ -79,33 +92,40 @@ class Excitation:
         return np.asarray(self.bins, dtype=float) / (self.period * sample_s)
 
 
+MAX_DEVIANT = 0.01    # share of a recorded probe's samples that may differ from its period
+
+
 def excitation(probe: np.ndarray, min_periods: int = 2) -> Excitation:
     """Start, period and bins of a recorded probe (``probe``: (N, 2) [V] per sample, zero
     where none was added, NaN where none was recorded): the first nonzero sample, the
-    shortest shift under which the rest repeats (to 1e-9 of its peak; NaN rows left out),
-    and per axis the bins of one period above 1e-6 of the largest."""
+    shortest shift under which the rest repeats (to 1e-9 of its peak, NaN rows left out,
+    all but :data:`MAX_DEVIANT` of the samples: the controller records the probe as it
+    was added, and at the actuator limit less was), one period (the median over the
+    periods), and per axis the bins of that period above 1e-6 of the largest."""
     probe = np.asarray(probe, dtype=float)
     on = np.flatnonzero(np.any(np.nan_to_num(probe) != 0.0, axis=1))
     if not on.size:
         raise ResponseError('the probe is zero throughout: no probing run (run with the '
-                            'controller\'s probe_axes set, e.g. maglev run --probe a)')
+                            'controller\'s probe_axes set, e.g. --param '
+                            'controller.probe_axes=a)')
     x = probe[on[0]:]
     tol = 1e-9 * np.nanmax(np.abs(x))
 
     def repeats(d: np.ndarray) -> bool:
-        return bool(np.all((np.abs(d) <= tol) | np.isnan(d)))
+        bad = np.any(np.abs(d) > tol, axis=1)          # NaN compares False: left out
+        return bool(bad.sum() <= MAX_DEVIANT * len(d))
     for n in range(8, len(x) // min_periods + 1):
-        head = min(len(x) - n, 64)
+        head = min(len(x) - n, 400)
         if repeats(x[n:n + head] - x[:head]) and repeats(x[n:] - x[:-n]):
             break
     else:
         raise ResponseError(f'the probe does not repeat within {len(x) // min_periods} samples '
                             f'({len(x)} recorded from its start): {min_periods} whole periods '
                             'are needed')
-    one = x[:n].copy()
-    for j in range(1, len(x) // n):           # a period's missing rows from the others
-        gap = np.isnan(one)
-        one[gap] = x[j * n:(j + 1) * n][gap]
+    whole = len(x) // n
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)       # an all-NaN phase: below
+        one = np.nanmedian(x[:whole * n].reshape(whole, n, -1), axis=0)
     if np.isnan(one).any():
         raise ResponseError('the probe is missing at the same place in every period')
     spectrum = np.abs(np.fft.rfft(one, axis=0))

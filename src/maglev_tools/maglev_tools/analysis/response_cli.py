@@ -12,74 +12,15 @@ from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from maglev_msgs_py import contract as c
-from maglev_plant.appliedlog import APPLIED_FILE, read_applied
-from maglev_tools.analysis.response import (
-    LoopResponse,
-    ResponseError,
-    excitation,
-    margins,
-    measure_record,
-)
+from maglev_tools.analysis.probe_record import ProbeRecord, probe_record
+from maglev_tools.analysis.response import LoopResponse, margins, measure_record
 from maglev_tools.bag.read import BagData, bag_folder, read_bag
 
 SKIP = 1            # probe periods left out at its start (the transient)
-
-
-@dataclass
-class ProbeRecord:
-    """A probing run's signals per sample from stamp 0: the controller's own command and
-    the probe, (N, 2) [V] (NaN: no command recorded); the sample period [s]; whether each
-    sample's answer was applied on time (N,), and where that came from."""
-
-    own: np.ndarray
-    probe: np.ndarray
-    sample_s: float
-    applied: np.ndarray
-    source: str
-    warnings: list[str] = field(default_factory=list)
-
-
-def _per_sample(col, period_ns: int, n: int) -> np.ndarray:
-    out = np.full((n, col.values.shape[1]), np.nan)
-    k = np.rint(col.stamp_ns / period_ns).astype(np.int64)
-    ok = (k >= 0) & (k < n)
-    out[k[ok]] = col.values[ok]          # a re-sent duplicate: the same values
-    return out
-
-
-def probe_record(bag: BagData) -> ProbeRecord:
-    """The command and probe of ``bag`` per sample (:class:`ProbeRecord`); what the plant
-    applied on time from the run folder's applied.bin where it lies beside the bag (both
-    plants write it), else every sample with a recorded command counts as applied."""
-    if c.PROBE.name not in bag.columns or not len(bag.columns[c.PROBE.name].stamp_ns):
-        raise ResponseError(f'{bag.path}: no probe messages; record a probing run, e.g. '
-                            '`maglev run --duration 30 --param controller.probe_axes=a`')
-    if c.COMMAND.name not in bag.columns:
-        raise ResponseError(f'{bag.path}: no command messages')
-    try:
-        rate = float(bag.context['rate_hz'])
-    except (KeyError, ValueError):
-        raise ResponseError(f'{bag.path}: the bag context has no rate_hz (not a maglev run '
-                            'bag?)') from None
-    period_ns = int(round(1e9 / rate))
-    cmd, probe = bag.columns[c.COMMAND.name], bag.columns[c.PROBE.name]
-    n = int(np.rint(cmd.stamp_ns.max() / period_ns)) + 1
-    u, r = _per_sample(cmd, period_ns, n), _per_sample(probe, period_ns, n)
-    r = excitation(r).fill(r)
-    applied = ~np.isnan(u).any(axis=1)
-    path = Path(bag.path).parent / APPLIED_FILE
-    source = 'the recorded commands (no applied.bin beside the bag)'
-    if path.exists():
-        applied &= read_applied(path).answered_on_time(n)
-        source = f'{path}'
-    return ProbeRecord(u - r, r, 1.0 / rate, applied, source)
 
 
 def design_of(bag: BagData, warnings: list[str]):

@@ -32,5 +32,14 @@ class Columns:
         return Columns(self.topic, self.names, self.receive_ns[mask], self.stamp_ns[mask],
                        self.values[mask], None if self.send_ns is None else self.send_ns[mask])
 
+    def per_sample(self, period_ns: int, n: int) -> np.ndarray:
+        """The values by sample index (stamp / ``period_ns``) 0..n-1, (n, channels); NaN
+        where no message was recorded (a re-sent duplicate has the same values)."""
+        out = np.full((n, self.values.shape[1]), np.nan)
+        k = np.rint(self.stamp_ns / period_ns).astype(np.int64)
+        ok = (k >= 0) & (k < n)
+        out[k[ok]] = self.values[ok]
+        return out
+
     def col(self, name: str) -> np.ndarray:
         return self.values[:, self.names.index(name)]

@@ -270,6 +270,25 @@ def machine() -> dict:
             'date': dt.date.today().isoformat()}
 
 
+def identify(root: Path, env: dict, seconds: float, repeats: int) -> dict:
+    """Issue 18: `maglev identify` on the bag of a ``seconds`` lockstep identification run
+    (the shipped scenario, the probe on both axes), the command's wall time, from a cold
+    start of the process as a user runs it."""
+    out = root / 'identify-run'
+    _run(['--scenario', 'identify', '--duration', str(seconds), '--param',
+          'controller.probe_axes=ab'], out, env)
+    walls = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        res = subprocess.run([sys.executable, '-m', 'maglev_tools.cli', 'identify', str(out)],
+                             env=env, capture_output=True, text=True)
+        walls.append(time.perf_counter() - t)
+        if res.returncode:
+            raise RuntimeError(f'maglev identify failed: {res.stderr[-1000:]}')
+    return {'identify_wall_s': statistics.median(walls), 'runs': walls,
+            'bag_duration_s': seconds, 'target_s': 10.0}
+
+
 def startup(root: Path, env: dict, seconds: float, repeats: int) -> dict:
     """Issue 16 item 8: a lockstep `maglev run` of ``seconds``, from the command to its
     first sample (the plant's send time of measurement 0) and from its last sample to the
@@ -314,6 +333,7 @@ def main(argv: list[str] | None = None) -> int:
         ('offline', lambda: offline(seconds=2.0 if q else 10.0)),
         ('lockstep', lambda: lockstep(root, env, 5.0 if q else 60.0, 1 if q else a.repeats)),
         ('startup', lambda: startup(root, env, 5.0 if q else 30.0, 1 if q else a.repeats)),
+        ('identify', lambda: identify(root, env, 10.0 if q else 60.0, 1 if q else 3)),
         ('realtime', lambda: realtime_repeated(root, env, 5.0 if q else 60.0, 1000.0, 'rt1000',
                                                repeats=1 if q else a.repeats,
                                                targets=QUIET)),

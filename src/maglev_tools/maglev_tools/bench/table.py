@@ -108,6 +108,15 @@ def rows(res: dict[str, Any]) -> list[Row]:
                         _verdict(v <= st['target_first_s'])))
         else:
             out.append(('start-up', f'error: {st.get("error", "?")[:80]}', '<= 3 s', 'MISSED'))
+    if 'identify' in res:
+        idn = res['identify']
+        if 'identify_wall_s' in idn:
+            v = idn['identify_wall_s']
+            out.append((f'maglev identify, {idn["bag_duration_s"]:g} s bag', f'{v:.1f} s',
+                        f'< {idn["target_s"]:g} s', _verdict(v < idn['target_s'])))
+        else:
+            out.append(('maglev identify', f'error: {idn.get("error", "?")[:80]}', '< 10 s',
+                        'MISSED'))
     for key in [k for k in res if k.startswith('realtime')]:
         name = 'realtime 1 kHz' + key[len('realtime'):].replace('_composed_', ', composed ') \
             .replace('_loaded', ', loaded').replace('_hardware', ', hardware driver + emulator')

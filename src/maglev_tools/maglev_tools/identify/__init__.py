@@ -1,0 +1,1 @@
+"""Identification of the rig from the bags of its own runs (docs/identification.md)."""

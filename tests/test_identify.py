@@ -1,0 +1,88 @@
+"""Identification from periodic records (offline, no ROS): the sampled linearised plant
+against the simulator, the recovery of a rig whose values differ from the input's, and the
+records it refuses."""
+import numpy as np
+import pytest
+import yaml
+from numpy.testing import assert_allclose
+
+from maglev_controller.probe import Probe
+from maglev_plant.linear import linear_model
+from maglev_plant.paths import share_path
+from maglev_plant.scenario import scenario_from_dict
+from maglev_tools.analysis.offline import simulate
+from maglev_tools.analysis.response import excitation
+from maglev_tools.identify.fit import fit
+from maglev_tools.identify.model import NAMES, linearised, rig_with, values_of
+from maglev_tools.identify.record import Signals, spectra
+from maglev_tools.identify.spectra import IdentifyError, averaged
+
+T = 1e-3
+# up to ±20 %, several at once (mass, J_z, K_y, C_y, Γ, gap, R)
+CHANGE = np.array([1.15, 0.85, 1.2, 0.8, 1.1, 0.9, 1.2])
+
+
+def _signals(true, gains, scenario, probe, seed=3) -> Signals:
+    """An offline run of ``true`` with the gains of another rig, as a bag would give it."""
+    res = simulate(true, gains, scenario, seed=seed, probe=probe)
+    m = res.meas
+    outputs = np.column_stack([m[:, 2] - m[:, 3], m[:, 4] - m[:, 5], m[:, 0], m[:, 1]])
+    ex = excitation(res.probe)
+    bins = np.unique(np.concatenate([np.asarray(b) for b in ex.bins_of.values()]))
+    return Signals(np.column_stack([res.u + res.probe, res.load]), outputs,
+                   np.ones(len(outputs), bool), ex.start, ex.period, T, bins)
+
+
+@pytest.fixture(scope='module')
+def true_run(rig, default_gains):
+    true = rig_with(rig, values_of(rig) * CHANGE, 'true')
+    doc = yaml.safe_load(open(share_path('maglev_plant', 'scenarios', 'identify.yaml')))
+    sc = scenario_from_dict({**doc, 'duration': 30.0})     # the shipped one is 60 s
+    return true, _signals(true, default_gains, sc, Probe.make('ab', 5.0, T, start=1000, seed=1))
+
+
+def test_the_linearised_plant_holds_the_design_models_lateral_modes(rig):
+    """The 14-state linearisation of the simulator's plant has the 8-state design model's
+    unstable lateral and yaw poles (within 3 %: roll, left out of the design model,
+    shifts them a little) and the passive roll mode near 5 Hz besides."""
+    A, B, C = linearised(rig)
+    ev = np.linalg.eigvals(A)
+    unstable = np.sort(ev[ev.real > 1].real)
+    design = np.sort([p.real for p in linear_model(rig).open_loop_poles() if p.real > 1])
+    assert_allclose(unstable, design, rtol=0.03)
+    roll = np.sqrt(4 * rig.permanent_magnets.K_z * rig.platform.b ** 2 / rig.platform.J_x)
+    assert np.min(np.abs(np.abs(ev) - roll)) < 0.05 * roll
+
+
+def test_a_rig_20_percent_off_is_recovered(rig, true_run):
+    """30 s (13 periods used) of the identification scenario and a 5 V probe on both axes,
+    the loop running the input rig's gains on a plant whose seven values differ by up to
+    20 %: each value within 1 % (the damping C_y within its confidence interval, about
+    ±15 %: the loop's own damping dominates the lateral modes), every true value inside
+    its 95 % interval but C_y's within 1.5 of it."""
+    true, s = true_run
+    est = fit(rig, spectra(s), T)
+    truth = values_of(true)
+    err = est.values / truth - 1.0
+    for name, e, h, v in zip(NAMES, err, est.half_width, truth):
+        if name == 'C_y':
+            assert abs(e * v) < 1.5 * h and h < 0.25 * abs(v), (name, e, h)
+        else:
+            assert abs(e) < 0.01, (name, e)
+    assert est.chi2_reduced < 2.0
+
+
+def test_a_load_that_does_not_repeat_is_refused(rig, true_run):
+    _, s = true_run
+    noisy = s.inputs.copy()
+    noisy[:, 2] += np.random.default_rng(0).normal(0, 1.0, len(noisy))
+    with pytest.raises(IdentifyError, match='does not repeat'):
+        spectra(Signals(noisy, s.outputs, s.ok, s.start, s.period, T, s.probe_bins))
+
+
+def test_too_few_periods_applied_on_time_are_refused(true_run):
+    _, s = true_run
+    ok = s.ok.copy()
+    ok[s.start + 2000 * np.arange(13) + 500] = False   # a late answer in every period
+    with pytest.raises(IdentifyError, match='at least 4'):
+        averaged(s.inputs, s.outputs, ok, s.start, s.period, s.probe_bins, T)
