@@ -156,3 +156,17 @@ def test_the_excitation_is_read_from_a_record_with_gaps():
         excitation(rng.standard_normal((1000, 2)))
     with pytest.raises(ResponseError, match='zero throughout'):
         excitation(np.zeros((1000, 2)))
+
+
+def test_the_probe_stays_within_the_limit_and_out_of_the_safe_state(default_gains):
+    """What the law applies with a probe: the sum clipped at the actuator limit, and zero
+    once the safe state is latched (a probe never drives a platform that is let down)."""
+    from maglev_controller.law import ZeroPowerLaw
+    law = ZeroPowerLaw(default_gains)
+    own = law.update(np.zeros(8))
+    lim = default_gains.dv_limit
+    assert_allclose(law.add_probe(np.array([2.0, -3.0])), own + [2.0, -3.0])
+    assert_allclose(law.add_probe(np.array([10 * lim, -10 * lim])), [lim, -lim])
+    law.enter_safe_state()
+    assert_allclose(law.update(np.zeros(8)), [0.0, 0.0])
+    assert_allclose(law.add_probe(np.array([5.0, 5.0])), [0.0, 0.0])

@@ -126,7 +126,7 @@ class ControllerNode(Node):
         applied = self.core.d
         u = own = self.core.update(s.z)
         if self.probe is not None:
-            k = s.stamp_ns // self.period_ns
+            k = (s.stamp_ns + self.period_ns // 2) // self.period_ns
             if k >= self.probe.start:
                 u = self.core.add_probe(self.probe.at(k))
         self.last_z = s.z

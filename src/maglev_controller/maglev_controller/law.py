@@ -88,7 +88,10 @@ class ZeroPowerLaw:
         command applied from the next sample is the output plus ``r`` (within the limit),
         and so is the law's ``d``, the design's delay state (maglev_controller.probe).
         Returns that command; what was added is it minus the output. Without this, the
-        loop broken at the plant input is not the design's."""
+        loop broken at the plant input is not the design's. In the safe state nothing is
+        added: the command stays zero."""
+        if self.safe:
+            return self.ls[_D].copy()
         self.ls[_D] = np.clip(self.ls[_D] + np.asarray(r, dtype=float), -self.limit, self.limit)
         return self.ls[_D].copy()
 
