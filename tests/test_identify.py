@@ -86,3 +86,28 @@ def test_too_few_periods_applied_on_time_are_refused(true_run):
     ok[s.start + 2000 * np.arange(13) + 500] = False   # a late answer in every period
     with pytest.raises(IdentifyError, match='at least 4'):
         averaged(s.inputs, s.outputs, ok, s.start, s.period, s.probe_bins, T)
+
+
+def test_several_records_are_fitted_together(rig, true_run):
+    """Two records of the same rig (here the two halves of one, 7 periods each, the first
+    two of each left out) identify as one: the values within 1.5 % (C_y within 1.5 times
+    its interval), the intervals about the whole record's (10 periods against 12)."""
+    from maglev_tools.identify.spectra import Spectra
+    true, s = true_run
+    half = s.start + 7 * s.period
+    first = Signals(s.inputs[:half], s.outputs[:half], s.ok[:half], s.start, s.period, T,
+                    s.probe_bins)
+    shift = slice(half - s.start, None)        # the second half from its own first period
+    second = Signals(s.inputs[shift], s.outputs[shift], s.ok[shift], s.start, s.period, T,
+                     s.probe_bins)
+    both = Spectra.combine([spectra(first), spectra(second)])
+    assert both.periods == 10
+    est = fit(rig, both, T)
+    whole = fit(rig, spectra(s), T)
+    for name, v, h, want, hw in zip(NAMES, est.values, est.half_width, values_of(true),
+                                    whole.half_width):
+        if name == 'C_y':
+            assert abs(v - want) < 1.5 * h, (name, v, h)
+        else:
+            assert abs(v / want - 1.0) < 0.015, (name, v / want - 1.0)
+        assert 0.7 * hw < h < 2.0 * hw, name
