@@ -97,3 +97,12 @@ def test_a_design_from_the_identified_rig_has_its_margins_on_the_true_rig(cycle)
     assert abs(a['measured']['phase_margin_deg'] - want['phase_margin_deg']) < 5.0
     for key in ('gain_margin_lower', 'gain_margin_upper'):
         assert abs(20 * np.log10(a['measured'][key] / want[key])) < 1.0, key
+
+
+def test_a_bag_without_the_excitation_is_refused_with_the_fix(lockstep_run, tmp_path):
+    res = maglev('identify', str(lockstep_run[0]), env=fresh_env())
+    assert res.returncode == 2
+    assert 'no probe messages' in res.stderr and 'identification needs the probe' in res.stderr
+    res = maglev('identify', str(lockstep_run[0]), '--out', str(tmp_path / 'no' / 'rig.yaml'),
+                 env=fresh_env())
+    assert res.returncode == 2 and 'Traceback' not in res.stderr
