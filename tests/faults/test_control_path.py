@@ -20,6 +20,8 @@ from maglev_tools.bag.read import read_bag
 PERIODS = 200     # longer than the stalls of a busy machine (tens of ms)
 HORIZON = 100     # shorter than the watchdog: it decides when the trip comes
 
+pytestmark = pytest.mark.realtime     # tests/conftest.py: skipped on a slow host
+
 
 def _realtime_run(out) -> subprocess.Popen:
     return subprocess.Popen(

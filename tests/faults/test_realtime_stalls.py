@@ -23,6 +23,8 @@ from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 from maglev_tools.analysis.pipeline import analyze_bag
 from maglev_tools.bag.read import read_bag
 
+pytestmark = pytest.mark.realtime     # tests/conftest.py: skipped on a slow host
+
 
 def _run(out, *extra: str, duration: str = '7') -> subprocess.Popen:
     return subprocess.Popen(

@@ -49,6 +49,7 @@ HW_SECONDS = 8
                     'the sixth session on what the bag lacked (fixed since: the 5 s history, '
                     'issue 15) and passed in every full local run of the seventh; runs '
                     'locally')
+@pytest.mark.realtime
 def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
     """The full graph with driver + emulator over UDP on 127.0.0.1 levitates and reaches
     zero power after the 100 N step; its steady offset agrees with the simulator's lockstep

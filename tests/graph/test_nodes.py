@@ -87,6 +87,7 @@ def test_set_parameters_is_refused_with_a_reason(tmp_path):
         assert stop(proc) == 0
 
 
+@pytest.mark.realtime
 def test_realtime_short_run_levitates_and_reports_late_commands(tmp_path):
     out = tmp_path / 'rt'
     res = maglev('run', '--mode', 'realtime', '--duration', '3', '--out', str(out), '--quiet',
