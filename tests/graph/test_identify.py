@@ -1,6 +1,7 @@
 """Issue 18's cycle through the graph: identify a simulated rig whose values differ from
 the rig file's, design from what was identified, and measure the new loop on that rig."""
 import json
+import os
 
 import numpy as np
 import pytest
@@ -106,3 +107,33 @@ def test_a_bag_without_the_excitation_is_refused_with_the_fix(lockstep_run, tmp_
     res = maglev('identify', str(lockstep_run[0]), '--out', str(tmp_path / 'no' / 'rig.yaml'),
                  env=fresh_env())
     assert res.returncode == 2 and 'Traceback' not in res.stderr
+
+
+@pytest.mark.realtime     # on this session's slow host: a 98 ms stall, one touchdown
+@pytest.mark.skipif(os.environ.get('CI') == 'true', reason='the hardware path is realtime '
+                    'only and CPU-bound on the 2-core CI machine (as test_hardware.py)')
+def test_a_hardware_driver_bag_identifies_as_a_simulator_bag(tmp_path):
+    """The identification scenario through the hardware driver and the board emulator
+    (realtime, UDP on 127.0.0.1, 250 Hz: see test_probe.py), the board playing the load
+    itself: the emulated plant is the rig file's, and it comes back within issue 18's 3 %
+    (C_y within 1.5 times its interval) from the driver's bag, no /truth. The stalls of a
+    slow host leave 6-16 of the 27 periods clean; with 6, K_y came out 2.4 % off (its bias
+    of ~1 % and the noise of few periods), the rest within 0.3 %."""
+    d = load_rig().to_file_dict()
+    d['loop']['rate'] = 250.0
+    rig_file = str(tmp_path / 'rig250.yaml')
+    (tmp_path / 'rig250.yaml').write_text(yaml.safe_dump(d))
+    out = tmp_path / 'hw'
+    res = maglev('run', '--plant', 'hardware', '--mode', 'realtime', '--emulator', '--rig',
+                 rig_file, '--scenario', 'identify', '--out', str(out), '--quiet', '--param',
+                 'controller.probe_axes=ab', env=fresh_env(), timeout=600)
+    assert 'levitated ......... yes' in res.stdout, res.stdout + res.stderr
+    got = maglev('identify', str(out), '--report', str(tmp_path / 'report'), env=fresh_env())
+    assert got.returncode == 0, got.stderr
+    report = json.loads((tmp_path / 'report' / 'identification.json').read_text())
+    for name, want in zip(NAMES, values_of(load_rig(rig_file))):
+        p = report['parameters'][name]
+        if name == 'C_y':
+            assert abs(p['value'] - want) < 1.5 * p['ci95'], (name, p)
+        else:
+            assert abs(p['value'] / want - 1.0) < 0.03, (name, p)

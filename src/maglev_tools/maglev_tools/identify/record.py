@@ -21,7 +21,8 @@ SKIP = 2        # probe periods left out at its start: the loop's and the magnet
 class Signals:
     """Per sample from stamp 0: ``inputs`` (N, 4) [dv_a, dv_b [V], F_y [N], M_z [N*m]],
     ``outputs`` (N, 4) [Δi_a, Δi_b [A], y_a, y_b [m]], ``ok`` (N,) the answer applied on
-    time; the probe's start and period [samples]; the sample period [s]."""
+    time and both sensor points clear of the stops (within 90 % of their travel); the
+    probe's start and period [samples]; the sample period [s]."""
 
     inputs: np.ndarray
     outputs: np.ndarray
@@ -43,6 +44,27 @@ def _held(col, period_ns: int, n: int) -> np.ndarray:
     return out
 
 
+def _applied_load(bag: BagData, period_ns: int, n: int) -> np.ndarray:
+    """The load the plant applied at each sample: on the hardware the board plays the
+    scenario itself on its own clock (docs/architecture.md), so it is the scenario's
+    limited profile per tick (the recorded /load is the injector's copy, published at a
+    tenth of the rate in realtime: a staircase the board never applied); in the simulator
+    the newest load received, held (what the plant does)."""
+    text = bag.context.get('scenario')
+    if bag.context.get('plant') == 'hardware' and text:
+        import yaml
+
+        from maglev_plant.scenario import ScenarioPlayer, scenario_from_dict
+        from maglev_tools.analysis.pipeline import rig_of
+        rig = rig_of(bag)
+        sc = scenario_from_dict(yaml.safe_load(text), 'the bag\'s scenario', text)
+        player = ScenarioPlayer(sc, rig, period_ns / 1e9)
+        return np.array([player.load(k) for k in range(n)], dtype=float).reshape(n, 2)
+    if c.LOAD.name in bag.columns:
+        return _held(bag.columns[c.LOAD.name], period_ns, n)
+    return np.zeros((n, 2))
+
+
 def signals(bag: BagData) -> Signals:
     """The identification signals of ``bag`` (:class:`Signals`)."""
     try:
@@ -55,13 +77,15 @@ def signals(bag: BagData) -> Signals:
         raise IdentifyError(f'{bag.path}: no measurement messages')
     m = bag.columns[c.MEASUREMENT.name].per_sample(pns, n)
     outputs = np.column_stack([m[:, 2] - m[:, 3], m[:, 4] - m[:, 5], m[:, 0], m[:, 1]])
-    load = (_held(bag.columns[c.LOAD.name], pns, n) if c.LOAD.name in bag.columns
-            else np.zeros((n, 2)))
+    load = _applied_load(bag, pns, n)
     ex = rec.excitation
     bins = np.unique(np.concatenate([np.asarray(b) for b in ex.bins_of.values()]))
+    from maglev_tools.analysis.pipeline import rig_of
+    near = 0.9 * rig_of(bag).stops.lateral          # at a stop the plant is not the model
+    free = np.all(np.abs(np.nan_to_num(outputs[:, 2:])) < near, axis=1)
     return Signals(np.column_stack([rec.command, load]), outputs,
-                   rec.applied & np.isfinite(outputs).all(axis=1), ex.start, ex.period,
-                   rec.sample_s, bins)
+                   rec.applied & np.isfinite(outputs).all(axis=1) & free, ex.start,
+                   ex.period, rec.sample_s, bins)
 
 
 def spectra(s: Signals, skip: int = SKIP) -> Spectra:
