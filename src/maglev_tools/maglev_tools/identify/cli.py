@@ -42,7 +42,7 @@ def identify(paths: list[str], skip: int = SKIP) -> tuple[Rig, Estimate, Spectra
                                 f'first bag with {rig.name!r} ({rig.digest()[:12]}); identify '
                                 'runs of one rig file together')
         rig = r
-        s = signals(bag)
+        s = signals(bag, r)
         sp = spectra(s, skip)
         parts.append(sp)
         sources.append({'bag': str(Path(bag.path).resolve()), 'sha256': digest(bag),

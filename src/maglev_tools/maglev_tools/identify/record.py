@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from maglev_msgs_py import contract as c
+from maglev_plant.rig import Rig
 from maglev_tools.analysis.probe_record import probe_record
 from maglev_tools.analysis.response import ResponseError
 from maglev_tools.bag.read import BagData
@@ -44,7 +45,7 @@ def _held(col, period_ns: int, n: int) -> np.ndarray:
     return out
 
 
-def _applied_load(bag: BagData, period_ns: int, n: int) -> np.ndarray:
+def _applied_load(bag: BagData, rig: Rig, period_ns: int, n: int) -> np.ndarray:
     """The load the plant applied at each sample: on the hardware the board plays the
     scenario itself on its own clock (docs/architecture.md), so it is the scenario's
     limited profile per tick (the recorded /load is the injector's copy, published at a
@@ -55,8 +56,6 @@ def _applied_load(bag: BagData, period_ns: int, n: int) -> np.ndarray:
         import yaml
 
         from maglev_plant.scenario import ScenarioPlayer, scenario_from_dict
-        from maglev_tools.analysis.pipeline import rig_of
-        rig = rig_of(bag)
         sc = scenario_from_dict(yaml.safe_load(text), 'the bag\'s scenario', text)
         player = ScenarioPlayer(sc, rig, period_ns / 1e9)
         return np.array([player.load(k) for k in range(n)], dtype=float).reshape(n, 2)
@@ -65,8 +64,8 @@ def _applied_load(bag: BagData, period_ns: int, n: int) -> np.ndarray:
     return np.zeros((n, 2))
 
 
-def signals(bag: BagData) -> Signals:
-    """The identification signals of ``bag`` (:class:`Signals`)."""
+def signals(bag: BagData, rig: Rig) -> Signals:
+    """The identification signals of ``bag``, recorded with ``rig`` (:class:`Signals`)."""
     try:
         rec = probe_record(bag)
     except ResponseError as exc:
@@ -77,11 +76,10 @@ def signals(bag: BagData) -> Signals:
         raise IdentifyError(f'{bag.path}: no measurement messages')
     m = bag.columns[c.MEASUREMENT.name].per_sample(pns, n)
     outputs = np.column_stack([m[:, 2] - m[:, 3], m[:, 4] - m[:, 5], m[:, 0], m[:, 1]])
-    load = _applied_load(bag, pns, n)
+    load = _applied_load(bag, rig, pns, n)
     ex = rec.excitation
     bins = np.unique(np.concatenate([np.asarray(b) for b in ex.bins_of.values()]))
-    from maglev_tools.analysis.pipeline import rig_of
-    near = 0.9 * rig_of(bag).stops.lateral          # at a stop the plant is not the model
+    near = 0.9 * rig.stops.lateral          # at a stop the plant is not the model
     free = np.all(np.abs(np.nan_to_num(outputs[:, 2:])) < near, axis=1)
     return Signals(np.column_stack([rec.command, load]), outputs,
                    rec.applied & np.isfinite(outputs).all(axis=1) & free, ex.start,
