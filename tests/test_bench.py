@@ -102,3 +102,16 @@ def test_the_startup_row_judges_command_to_first_sample(first, verdict):
     assert row[2] == 'first sample <= 3 s' and row[3] == verdict
     failed = {r[0]: r for r in rows({'startup': {'error': 'no plant'}})}['start-up']
     assert failed[3] == 'MISSED'
+
+
+def test_the_realtime_row_states_the_loops_cpu_against_the_kernels_budget():
+    from maglev_tools.bench.table import _realtime
+    run = {'on_time_fraction': 0.92, 'latency_p99_ms': 3.0, 'recorder_lost': 0,
+           'levitated': True, 'touchdowns': 0, 'cpu_realtime_percent': 184.0,
+           'cpu_budget_percent': 190.0, 'cpu_at_limit': True}
+    quiet = {**run, 'cpu_realtime_percent': 120.0, 'cpu_at_limit': False}
+    measured = _realtime('x', {**run, 'runs': [run, quiet], 'targets': bench.QUIET})[1]
+    assert 'CPU of the realtime processes up to 184 % of 190 %' in measured
+    assert "at the kernel's realtime budget in 1 of 2" in measured
+    from maglev_tools.bench.runs import _cpu_figures
+    assert _cpu_figures(None) == {'cpu_realtime_percent': None}      # an older bag

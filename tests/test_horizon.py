@@ -209,3 +209,41 @@ def test_off_contract_horizons_are_refused_on_both_paths(spoil, match):
                          (command_horizon_from_wire, serialize_message(msg))):
         with pytest.raises(InterfaceError, match=match):
             decode(data)
+
+
+def test_every_fixed_byte_of_the_horizon_template_is_checked():
+    """The template path reads only messages of its exact layout: a change of any byte
+    outside the stamp and the positions is refused (None: the generic path reads it)."""
+    from maglev_msgs_py import contract as c
+    from maglev_msgs_py.wire import TrajectoryWire
+    h = _horizon()
+    w = TrajectoryWire(c.COMMAND_CHANNELS, c.FRAME_ID, h.offsets_ns)
+    raw = w.encode(h.stamp_ns, h.dv)
+    variable = set(range(4, 12))
+    for off in w.offsets:
+        variable.update(range(off, off + 16))
+    for i in range(len(raw)):
+        spoilt = bytearray(raw)
+        spoilt[i] ^= 0x40
+        got = w.decode(bytes(spoilt))
+        if i in variable:
+            assert got is not None, i
+            assert got[0] != h.stamp_ns or not np.array_equal(got[1], h.dv), i
+        else:
+            assert got is None, i
+    assert w.decode(raw[:-1]) is None and w.decode(raw + b'\0') is None
+
+
+def test_a_horizon_layout_with_times_out_of_order_is_refused_on_the_template_path():
+    from maglev_msgs_py.convert import (
+        InterfaceError,
+        command_horizon_from_wire,
+        command_horizon_to_wire,
+    )
+    from maglev_msgs_py.types import CommandHorizon
+    bad = CommandHorizon(NS, np.array([2, 1]) * NS, np.zeros((2, 2)))
+    raw = command_horizon_to_wire(bad)        # the sender's layout becomes the template
+    with pytest.raises(InterfaceError, match='increase'):
+        command_horizon_from_wire(raw)
+    good = _horizon()
+    assert_allclose(command_horizon_from_wire(command_horizon_to_wire(good)).dv, good.dv)

@@ -95,6 +95,10 @@ def test_json_output_follows_the_documented_schema(lockstep_run):
                                    'control_energy_j', 'saturation_time_s'}
     assert m['observer']['rms']['y_a'] < 2e-5          # estimate within ~10 um of the truth
     assert m['timing']['lost_messages']['measurement'] == 0
+    cpu = m['cpu']           # every node's own CPU report, from /diagnostics in the bag
+    assert set(cpu['nodes']) >= {'plant_sim', 'observer', 'controller', 'recorder'}
+    assert all(0 < n['median_percent'] <= 100 * cpu['cpus'] for n in cpu['nodes'].values())
+    assert cpu['at_limit'] is None            # lockstep: busy by design, no verdict
 
 
 def test_plot_and_csv(lockstep_run, tmp_path):

@@ -55,6 +55,7 @@ class ControllerNode(Node):
                        'saturation_alarm': Tunable(lambda v: None, self._set_alarm)})
         self.period_ns = int(round(gains.period * 1e9))
         self._horizon_ns = self.predictor.offsets * self.period_ns
+        self._horizon_ns.flags.writeable = False     # one array: its wire layout by identity
         self.pub = publisher(self, JointState, c.COMMAND)
         self.pub_horizon = publisher(self, JointTrajectory, c.COMMAND_HORIZON)
         self.pub_probe = publisher(self, JointState, c.PROBE)

@@ -65,9 +65,13 @@ def _values(msg: JointState, names: tuple[str, ...], what: str) -> np.ndarray:
 
 
 def _finite(v: np.ndarray, names: tuple[str, ...], what: str) -> np.ndarray:
-    if not np.all(np.isfinite(v)):
-        bad = [n for n, x in zip(names, v) if not math.isfinite(x)]
-        raise InterfaceError(f'{what}: non-finite value in {bad}')
+    # a NaN or an infinity makes the sum non-finite; only then look value by value (a sum
+    # that overflows from finite values passes there). A Python sum over the few values is
+    # ~10x quicker than numpy's reductions on this size (1 kHz, every hop).
+    if not math.isfinite(sum(v.tolist())):
+        bad = [n for n, x in zip(names, v.tolist()) if not math.isfinite(x)]
+        if bad:
+            raise InterfaceError(f'{what}: non-finite value in {bad}')
     return v
 
 
@@ -143,13 +147,18 @@ MAX_HORIZON_POINTS = 10_000
 
 class _HorizonWires:
     """Templates of the command horizon, one per set of point times (the publisher's
-    configuration; a receiver learns it from the first message of a layout)."""
+    configuration; a receiver learns it from the first message of a layout). A sender
+    that passes the same times array every time (the controller) finds its template
+    by identity."""
 
     def __init__(self) -> None:
         self.by_times: dict[tuple[int, ...], wire.TrajectoryWire] = {}
         self.last: wire.TrajectoryWire | None = None
+        self._last_times: object = None
 
     def get(self, times_ns) -> wire.TrajectoryWire:
+        if times_ns is self._last_times and self.last is not None:
+            return self.last
         key = tuple(int(t) for t in times_ns)
         w = self.by_times.get(key)
         if w is None:
@@ -157,6 +166,9 @@ class _HorizonWires:
                 self.by_times.clear()
             w = self.by_times[key] = wire.TrajectoryWire(c.COMMAND_CHANNELS, c.FRAME_ID, key)
         self.last = w
+        # identity is safe only for an array nobody changes in place (the controller's own)
+        self._last_times = times_ns if getattr(times_ns, 'flags', None) is not None \
+            and not times_ns.flags.writeable else None
         return w
 
 
@@ -175,7 +187,12 @@ def command_horizon_from_wire(raw: bytes) -> CommandHorizon:
         h = command_horizon_from_msg(_deserialize(raw, JointTrajectory, 'command_horizon'))
         _HORIZON_WIRES.get(h.offsets_ns)      # the layout of this publisher, for next time
         return h
-    return _horizon(got[0], np.array(w.times_ns, dtype=np.int64), got[1])
+    what = 'command_horizon'
+    if not math.isfinite(sum(got[1].ravel().tolist())) and not np.isfinite(got[1]).all():
+        raise InterfaceError(f'{what}: non-finite value in the points')
+    if w.n and not w.times_increase:            # the layout's times, checked once
+        raise InterfaceError(f'{what}: {_TIMES_RULE}')
+    return CommandHorizon(got[0], w.times_array, got[1])
 
 
 def command_horizon_to_msg(h: CommandHorizon):
@@ -217,9 +234,11 @@ def _horizon(stamp_ns: int, times_ns: np.ndarray, dv: np.ndarray) -> CommandHori
     if not np.all(np.isfinite(dv)):
         raise InterfaceError(f'{what}: non-finite value in the points')
     if len(times_ns) and (times_ns[0] <= 0 or np.any(np.diff(times_ns) <= 0)):
-        raise InterfaceError(f'{what}: time_from_start must be positive and increase from '
-                             f'point to point')
+        raise InterfaceError(f'{what}: {_TIMES_RULE}')
     return CommandHorizon(stamp_ns, times_ns, dv)
+
+
+_TIMES_RULE = 'time_from_start must be positive and increase from point to point'
 
 
 def truth_to_wire(t: Truth) -> bytes:

@@ -172,7 +172,15 @@ class ClockWire:
 class TrajectoryWire:
     """trajectory_msgs/JointTrajectory with these joint names, frame id and point times
     (``time_from_start`` [ns]); each point has ``len(names)`` positions and empty
-    velocities, accelerations and efforts. Only the stamp and the positions change."""
+    velocities, accelerations and efforts. Only the stamp and the positions change.
+
+    Every point has the same size, so the positions of all points are one strided numpy
+    view over the bytes: written in one assignment, read in one copy, and the rest of the
+    message (positions zeroed, stamp zeroed) compared with the template: a few us for 38
+    points, where numpy's fancy indexing took 40-80 us on the project machine.
+    ``times_increase`` says whether the point times rise from a positive first one, as the
+    contract asks (checked once, here, not per message).
+    """
 
     def __init__(self, names: tuple[str, ...], frame_id: str, times_ns) -> None:
         b = _Builder()
@@ -191,37 +199,48 @@ class TrajectoryWire:
             b.buf += struct.pack('<iI', sec, nsec)
         self.template = bytes(b.buf)
         self.times_ns = tuple(times)
+        self.times_array = np.array(times, dtype=np.int64)
+        self.times_array.flags.writeable = False
+        self.times_increase = bool(times) and times[0] > 0 and all(
+            a < b for a, b in zip(times, times[1:]))
         self.n, self.m = len(times), len(names)
-        mask = np.ones(len(self.template), dtype=bool)
-        mask[4:12] = False
-        for off in self.offsets:
-            mask[off:off + 8 * self.m] = False
-        self._fixed = np.flatnonzero(mask)
-        self._ref = np.frombuffer(self.template, np.uint8)[self._fixed]
-        self._pos = (np.array(self.offsets, dtype=np.int64)[:, None]
-                     + 8 * np.arange(self.m)[None, :])
+        # every point has the same size (8 m + 24 bytes, CDR-aligned), so the positions of
+        # all points are one strided (n, m) array over the message's bytes
+        self._first = self.offsets[0] if self.offsets else len(self.template)
+        self._stride = 8 * self.m + 24
+        if any(b - a != self._stride for a, b in zip(self.offsets, self.offsets[1:])):
+            raise AssertionError('JointTrajectory points of unequal size')  # pragma: no cover
+
+    def _view(self, buf) -> np.ndarray:
+        return np.ndarray((self.n, self.m), '<f8', buffer=buf, offset=self._first,
+                          strides=(self._stride, 8))
 
     def encode(self, stamp_ns: int, values) -> bytes:
         """The message with ``stamp_ns`` [ns] and positions ``values`` (n, m)."""
-        v = np.asarray(values, dtype='<f8')
+        v = np.asarray(values, dtype=float)
         if v.shape != (self.n, self.m):
             raise ValueError(f'expected ({self.n}, {self.m}) values, got shape {v.shape}')
         buf = bytearray(self.template)
         _STAMP.pack_into(buf, 4, *_stamp(stamp_ns))
-        view = np.frombuffer(buf, np.uint8)
-        view[self._pos.ravel()[:, None] + np.arange(8)] = v.reshape(-1, 1).view(np.uint8)
+        if self.n:
+            self._view(buf)[...] = v
         return bytes(buf)
 
     def decode(self, raw: bytes) -> tuple[int, np.ndarray] | None:
         """(stamp [ns], positions (n, m)) if ``raw`` has this layout, else None."""
-        if len(raw) != len(self.template) or raw[:2] != CDR_LE[:2]:
+        if len(raw) != len(self.template) or raw[:4] != self.template[:4]:
             return None
-        arr = np.frombuffer(raw, np.uint8)
-        if not np.array_equal(arr[self._fixed], self._ref):
+        buf = bytearray(raw)
+        pos = np.zeros((0, self.m))
+        if self.n:
+            view = self._view(buf)
+            pos = view.copy()
+            view[...] = 0.0          # what is left must be the template, but for the stamp
+        buf[4:12] = _ZERO8
+        if buf != self.template:
             return None
         sec, nsec = _STAMP.unpack_from(raw, 4)
-        pos = arr[self._pos.ravel()[:, None] + np.arange(8)].copy().view('<f8')
-        return sec * _NS + nsec, pos.reshape(self.n, self.m)
+        return sec * _NS + nsec, pos
 
 
 def frame_id(raw: bytes) -> str | None:

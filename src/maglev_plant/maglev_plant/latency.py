@@ -3,7 +3,8 @@
 From the moment the plant (or the hardware driver) publishes the measurement of sample k
 to the moment the command answering sample k arrives, on the plant's monotonic clock
 [ns]. Kept as a histogram (10 µs bins up to 100 ms, one overflow bin) so a long run costs
-no memory; the maximum is exact.
+no memory; the maximum is exact. The per-sample bookkeeping is plain Python lists (numpy's
+scalar indexing costs several us per call at 1 kHz); numpy only for the quantiles.
 """
 from __future__ import annotations
 
@@ -15,9 +16,9 @@ N_BINS = 10_000            # 100 ms; later answers go to the overflow bin
 
 class LoopLatency:
     def __init__(self, keep: int = 4096) -> None:
-        self._k = np.full(keep, -1, dtype=np.int64)     # sample whose send time is kept
-        self._t = np.zeros(keep, dtype=np.int64)
-        self.hist = np.zeros(N_BINS + 1, dtype=np.int64)
+        self._k = [-1] * keep              # sample whose send time is kept
+        self._t = [0] * keep
+        self._hist = [0] * (N_BINS + 1)
         self.max_ns = 0
         self.n = 0
 
@@ -34,10 +35,15 @@ class LoopLatency:
             return None
         self._k[j] = -1
         lat = max(0, int(t_ns - self._t[j]))
-        self.hist[min(lat // BIN_NS, N_BINS)] += 1
+        self._hist[min(lat // BIN_NS, N_BINS)] += 1
         self.max_ns = max(self.max_ns, lat)
         self.n += 1
         return lat
+
+    @property
+    def hist(self) -> np.ndarray:
+        """Answers per 10 µs bin (the last bin: 100 ms and later)."""
+        return np.array(self._hist, dtype=np.int64)
 
     def quantile(self, q: float) -> float:
         """Upper edge of the bin holding quantile ``q`` [s] (NaN before any answer)."""

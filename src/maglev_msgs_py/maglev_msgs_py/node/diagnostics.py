@@ -1,5 +1,5 @@
-"""The node's own status on /diagnostics (rclpy): one DiagnosticStatus per report, with the
-endpoint pinning's counts added when it rejected anything."""
+"""The node's own status on /diagnostics (rclpy): one DiagnosticStatus per report, with its
+process's CPU use (:mod:`.cpu`) and the endpoint pinning's counts when it rejected anything."""
 from __future__ import annotations
 
 import time
@@ -9,6 +9,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 from .. import contract
+from .cpu import CpuUse
 from .runtime import publisher
 from .spinloop import hot_group_of
 
@@ -26,6 +27,7 @@ class Diagnostics:
         self.pub = publisher(node, DiagnosticArray, contract.DIAGNOSTICS)
         self._t_last = time.monotonic()
         self._n_last = 0
+        self._cpu = CpuUse()
 
     def rate(self, count: int) -> float:
         """Wall-clock rate [Hz] of ``count`` since the previous call."""
@@ -47,7 +49,8 @@ class Diagnostics:
                 level = WARN
         st = DiagnosticStatus(level=level, name=self.name, message=message,
                               hardware_id=self.hardware_id,
-                              values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+                              values=[KeyValue(key=k, value=str(v)) for k, v in
+                                      {**values, **self._cpu.report()}.items()])
         arr = DiagnosticArray()
         arr.header.stamp = self.node.get_clock().now().to_msg()
         arr.status = [st]

@@ -2,7 +2,9 @@
 where every thread of the process is (its Python stack), so a stall of our own can be
 found instead of guessed.
 
-A small daemon thread polls the tick's deadline every millisecond. It needs the GIL to
+A small daemon thread looks at the tick's deadline when it would be over the threshold (a
+tick due at t is looked at t + threshold + 1 ms; every millisecond while none is due), so
+it wakes ~4 times less often than a 1 ms poll at 1 kHz. It needs the GIL to
 look, so it sees a stall where the spin thread waits in native code (a blocking call that
 released the GIL) or runs Python; a native call that holds the GIL for the whole stall
 shows as the stack it was called from, once the thread gets the GIL back. Reports go to
@@ -25,6 +27,7 @@ THREAD_NAME = 'maglev.stalls'
 
 
 STALLS_FILE = 'stalls.jsonl'   # its name in a run folder (beside the bag)
+POLL_S = 0.001                 # the poll while no deadline is pending or one was reported
 # the spin loop's wait, as its source line reads (spinloop._lean_loop's select; before the
 # ninth session a WaitSet's wait, still in older run folders)
 WAIT_CALLS = ('select.select(', '.wait(')
@@ -54,7 +57,9 @@ class StallDetector:
         # named so that rtsched promotes it with the spin thread: at normal priority,
         # preempted while it holds the GIL, it would hold up the loop it watches
         rtsched.name_this_thread(THREAD_NAME)
-        while not self._stop.wait(0.001):
+        wait_s = POLL_S
+        while not self._stop.wait(wait_s):
+            wait_s = POLL_S
             due = self.deadline()
             if due is None or due == self._seen:
                 continue
@@ -62,6 +67,8 @@ class StallDetector:
             if late > self.threshold_ns:
                 self._seen = due
                 self._report(late)
+            else:        # nothing to see before this deadline is over the threshold
+                wait_s = max(POLL_S, (self.threshold_ns - late) * 1e-9 + POLL_S)
 
     def _report(self, late_ns: int) -> None:
         if self.count >= self.limit:

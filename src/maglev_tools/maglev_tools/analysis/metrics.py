@@ -384,6 +384,9 @@ def format_summary(m: dict[str, Any]) -> str:
         lines.append(format_line(m['loop_stalls']))
         if (line := format_applied(m['loop_stalls'])) is not None:
             lines.append(line)
+    if m.get('cpu') is not None:
+        from maglev_tools.analysis.cpu import format_cpu
+        lines.append(format_cpu(m['cpu']))
     if tm.get('applied'):
         lines.append('  what the plant applied, tick by tick (applied.bin): '
                      + ', '.join(f'{k.replace("_", " ")} {n}' for k, n in tm['applied'].items()

@@ -129,6 +129,7 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
     passes: memory does not grow with the length of the run on the fast path (the
     recorder's MCAP files); ``decode='generic'`` reads the whole bag through rosbags."""
     from maglev_tools.analysis.completeness import check_record
+    from maglev_tools.analysis.cpu import cpu_use
     from maglev_tools.analysis.loopstalls import LoopStalls, add_applied
     from maglev_tools.analysis.metrics import Summary
     from maglev_tools.analysis.quality import Faults, ObserverQuality, Timing
@@ -168,6 +169,8 @@ def analyze_bag(path: str | Path, decode: str = 'fast', progress: bool = False
     metrics['observer'] = quality.result()
     metrics['timing'] = timing.result(bag.diagnostics)
     metrics['faults'] = faults.result(bag.diagnostics, joiner.t0)
+    metrics['cpu'] = cpu_use(bag.diagnostics,
+                             realtime_run=bag.context.get('mode', 'realtime') != 'lockstep')
     if bag.context.get('recorder_lost'):      # the recorder's own count (sequence numbers)
         metrics['timing']['recorder'] = recorder_losses(bag.context['recorder_lost'])
     metrics['record'] = check_record(bag.context, bag.counts, metrics['timing'].get('recorder'),

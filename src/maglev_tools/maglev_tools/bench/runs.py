@@ -203,7 +203,18 @@ def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str,
             'on_horizon': (tm.get('commands') or {}).get('on_horizon'),
             'horizon_longest_run': tm.get('horizon_longest_run'),
             'simulator_overruns': tm.get('simulator_overruns', 0),
-            **steal.figures(), **probe.figures()}
+            **_cpu_figures(res.metrics.get('cpu')), **steal.figures(), **probe.figures()}
+
+
+def _cpu_figures(cpu: dict | None) -> dict:
+    """The graph's CPU from its nodes' own reports (analysis.cpu): the realtime processes'
+    share against the kernel's realtime budget."""
+    if not cpu:
+        return {'cpu_realtime_percent': None}
+    return {'cpu_realtime_percent': cpu['realtime_percent'],
+            'cpu_budget_percent': cpu.get('realtime_budget_percent'),
+            'cpu_at_limit': cpu.get('at_limit'),
+            'cpu_by_node': {k: v['median_percent'] for k, v in cpu['nodes'].items()}}
 
 
 def realtime_repeated(root: Path, env: dict, seconds: float, rate: float, tag: str,
@@ -238,7 +249,9 @@ def realtime_repeated(root: Path, env: dict, seconds: float, rate: float, tag: s
                                             'on_horizon', 'horizon_longest_run',
                                             'simulator_overruns', 'steal_total_ms',
                                             'steal_max_200ms_window_ms', 'probe_max_ms',
-                                            'probe_within_period_fraction', 'probe_skipped')}
+                                            'probe_within_period_fraction', 'probe_skipped',
+                                            'cpu_realtime_percent', 'cpu_budget_percent',
+                                            'cpu_at_limit')}
                      for r in runs],
             'targets': targets or {'on_time_fraction': 0.99, 'latency_p99_ms': 1.0,
                                    'recorder_lost': 0}}

@@ -50,6 +50,15 @@ def _realtime(name: str, r: dict) -> Row:
                      f'probe\'s)')
     elif runs and runs[0].get('probe_skipped'):
         measured += f'; probe skipped: {runs[0]["probe_skipped"][:60]}'
+    cpu = [(x['cpu_realtime_percent'], x.get('cpu_budget_percent')) for x in runs
+           if x.get('cpu_realtime_percent') is not None]
+    if cpu:                  # the loop's CPU against the kernel's realtime budget
+        top = max(cpu)
+        measured += f'; CPU of the realtime processes up to {top[0]:.0f} %' + (
+            f' of {top[1]:.0f} %' if top[1] else '')
+        at = sum(1 for x in runs if x.get('cpu_at_limit'))
+        if at:
+            measured += f' (at the kernel\'s realtime budget in {at} of {len(runs)})'
     return (name, measured, _targets(tg),
             'met' if not missed else 'MISSED: ' + ', '.join(missed))
 
