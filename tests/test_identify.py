@@ -18,13 +18,14 @@ from maglev_tools.identify.record import Signals, spectra
 from maglev_tools.identify.spectra import IdentifyError, averaged
 
 T = 1e-3
-# up to ±20 %, several at once (mass, J_z, K_y, C_y, Γ, gap, R)
-CHANGE = np.array([1.15, 0.85, 1.2, 0.8, 1.1, 0.9, 1.2])
+# up to ±20 %, several at once (mass, J_z, K_y, C_y, Γ, gap, R, the position sensors' gain)
+CHANGE = np.array([1.15, 0.85, 1.2, 0.8, 1.1, 0.9, 1.2, 1.08])
 
 
-def _signals(true, gains, scenario, probe, seed=3) -> Signals:
-    """An offline run of ``true`` with the gains of another rig, as a bag would give it."""
-    res = simulate(true, gains, scenario, seed=seed, probe=probe)
+def _signals(true, gains, scenario, probe, seed=3, calibration=None) -> Signals:
+    """An offline run of ``true`` with the gains of another rig, as a bag would give it
+    (the counts converted with ``calibration``'s sensor gains: the rig file's)."""
+    res = simulate(true, gains, scenario, seed=seed, probe=probe, calibration=calibration)
     m = res.meas
     outputs = np.column_stack([m[:, 2] - m[:, 3], m[:, 4] - m[:, 5], m[:, 0], m[:, 1]])
     ex = excitation(res.probe)
@@ -38,7 +39,8 @@ def true_run(rig, default_gains):
     true = rig_with(rig, values_of(rig) * CHANGE, 'true')
     doc = yaml.safe_load(open(share_path('maglev_plant', 'scenarios', 'identify.yaml')))
     sc = scenario_from_dict({**doc, 'duration': 30.0})     # the shipped one is 60 s
-    return true, _signals(true, default_gains, sc, Probe.make('ab', 5.0, T, start=1000, seed=1))
+    return true, _signals(true, default_gains, sc, Probe.make('ab', 5.0, T, start=1000, seed=1),
+                          calibration=rig)
 
 
 def test_the_linearised_plant_holds_the_design_models_lateral_modes(rig):
@@ -111,3 +113,28 @@ def test_several_records_are_fitted_together(rig, true_run):
         else:
             assert abs(v / want - 1.0) < 0.015, (name, v / want - 1.0)
         assert 0.7 * hw < h < 2.0 * hw, name
+
+
+def test_the_position_gain_is_fixed_against_the_currents_but_one_common_scale_hardly_is(rig):
+    """Why the current sensors are the reference (docs/identification.md). With the
+    currents calibrated, a 5 % position-gain error changes the measured signals by 5 %
+    (k_i enters both the force and the back-EMF), as much as the other values do. One
+    common 5 % factor on Γ, R, mass, J_z, K_y, C_y and both sensor gains changes them by
+    about a quarter of that (only through the roll coupling and gravity, whose values are
+    kept from the input rig): with the current gain free as well, the fit would lean on
+    values it does not identify."""
+    from maglev_tools.identify.model import response
+    f = np.array([0.5, 2.0, 7.5, 31.0, 120.0])
+    cal = rig.sensors.position_gain
+    G = response(rig, f, T, cal)
+    size = np.abs(G).max(axis=0)
+
+    def change(scale, current_gain=1.0):
+        G2 = response(rig_with(rig, values_of(rig) * scale), f, T, cal)
+        G2[:, :2] *= current_gain                 # current sensors reading more
+        return np.max(np.abs(G2 - G) / size)
+    lam = 1.05
+    common = change(np.array([lam] * 5 + [1.0, lam, lam]), lam)      # the gap stays
+    position = change(np.r_[np.ones(7), lam])
+    assert_allclose(position, 0.05, rtol=0.05)
+    assert common < 0.3 * position

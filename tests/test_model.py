@@ -132,6 +132,24 @@ def test_sensors_quantise_and_are_seeded(rig):
     assert noise.std() == pytest.approx(rig.sensors.position_noise, rel=0.15)
 
 
+def test_a_sensor_converted_with_another_gain_reads_scaled(rig):
+    """The counts come from the sensors' true gains, the SI values from the calibration's
+    (the rig file the software was given): a position sensor 8 % more sensitive than its
+    calibration reads 8 % more; the currents, calibrated, read true."""
+    d = rig.to_dict()
+    d['sensors']['position_gain'] *= 1.08
+    true = rig_from_dict(d, 'true')
+    pm = PlantModel(true)
+    x = pm.equilibrium()
+    x[0] = 1e-3                                       # 1 mm to the side
+    exact = {**d['sensors'], 'position_noise': 0.0, 'current_noise': 0.0}
+    true = rig_from_dict({**d, 'sensors': exact}, 'true')
+    read = Sensors(true, pm, calibration=rig).to_si(Sensors(true, pm).counts(x))
+    right = Sensors(true, pm).to_si(Sensors(true, pm).counts(x))
+    assert_allclose(read[:2], 1.08 * right[:2], rtol=2e-3)
+    assert_allclose(read[2:], right[2:], rtol=0, atol=0)
+
+
 def _write_map(tmp_path, rig, scale_y=1.0):
     """A tabulated map equal to the analytic law (per unit length), optionally scaled."""
     import yaml

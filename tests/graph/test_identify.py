@@ -15,8 +15,8 @@ from maglev_plant.rig import load_rig
 from maglev_plant.statics import zero_power_rest
 from maglev_tools.identify.model import NAMES, rig_with, values_of
 
-# up to ±20 %, several at once (mass, J_z, K_y, C_y, Γ, gap, R)
-CHANGE = np.array([1.15, 0.85, 1.2, 0.8, 1.1, 0.9, 1.2])
+# up to ±20 %, several at once (mass, J_z, K_y, C_y, Γ, gap, R, the position sensors' gain)
+CHANGE = np.array([1.15, 0.85, 1.2, 0.8, 1.1, 0.9, 1.2, 1.08])
 
 
 def _scenario(folder, seconds: float, segments: bool = True) -> str:
@@ -29,18 +29,23 @@ def _scenario(folder, seconds: float, segments: bool = True) -> str:
 
 @pytest.fixture(scope='module')
 def cycle(tmp_path_factory):
-    """The rig file says the default; the simulated plant is ``true`` (plant_sim.rig_file).
-    A 30 s identification run (the scenario's sines and a probe on both axes), then
-    `maglev identify`: (true rig, identified rig file, the report, the folder)."""
+    """The rig file says the default; the simulated plant is ``true`` (plant_sim.rig_file),
+    its position sensors 8 % more sensitive than the rig file says, and their counts are
+    converted with the rig file's gain (plant_sim.calibration_file), as the hardware
+    driver would. A 30 s identification run (the scenario's sines and a probe on both
+    axes), then `maglev identify`: (true rig, identified rig file, the report, the
+    folder)."""
     folder = tmp_path_factory.mktemp('identify')
     rig = load_rig()
     true = rig_with(rig, values_of(rig) * CHANGE, 'true')
-    true_file = folder / 'true.yaml'
+    true_file, rig_file = folder / 'true.yaml', folder / 'rig.yaml'
     true_file.write_text(yaml.safe_dump(true.to_file_dict()))
+    rig_file.write_text(yaml.safe_dump(rig.to_file_dict()))
     run = folder / 'id'
     res = maglev('run', '--scenario', _scenario(folder, 30), '--out', str(run), '--quiet',
                  '--param', 'controller.probe_axes=ab', '--param',
-                 f'plant_sim.rig_file={true_file}', env=fresh_env(), timeout=900)
+                 f'plant_sim.rig_file={true_file}', '--param',
+                 f'plant_sim.calibration_file={rig_file}', env=fresh_env(), timeout=900)
     assert res.returncode == 0, res.stdout + res.stderr
     identified = folder / 'identified.yaml'
     res = maglev('identify', str(run), '--out', str(identified), '--report',
@@ -81,14 +86,16 @@ def test_the_identified_rig_predicts_the_true_zero_power_offset(cycle):
 
 
 def test_a_design_from_the_identified_rig_has_its_margins_on_the_true_rig(cycle):
-    """The loop designed for the identified rig, run on the true plant with a probe: its
-    measured margins are that design's within 1 dB and 5 deg (issue 18)."""
+    """The loop designed for the identified rig, run on the true plant with a probe (its
+    counts converted with the identified rig file's position gain, now the true one):
+    its measured margins are that design's within 1 dB and 5 deg (issue 18)."""
     true, identified, _, folder = cycle
     out = folder / 'probe'
     res = maglev('run', '--rig', str(identified), '--scenario',
                  _scenario(folder, 28, segments=False), '--out', str(out), '--quiet',
                  '--param', 'controller.probe_axes=a', '--param',
-                 f'plant_sim.rig_file={folder / "true.yaml"}', env=fresh_env(), timeout=900)
+                 f'plant_sim.rig_file={folder / "true.yaml"}', '--param',
+                 f'plant_sim.calibration_file={identified}', env=fresh_env(), timeout=900)
     assert res.returncode == 0, res.stdout + res.stderr
     got = maglev('response', str(out), '--json', env=fresh_env())
     assert got.returncode == 0, got.stderr

@@ -233,17 +233,23 @@ class Sensors:
     """Sensor chain: gain, seeded Gaussian noise, ADC quantisation and calibration back to SI.
 
     ``counts(x)`` gives raw converter counts (what an I/O board sends) for
-    ``(y_a, y_b, i1, i2, i3, i4)``; ``to_si(counts)`` applies the calibration.
+    ``(y_a, y_b, i1, i2, i3, i4)`` with the sensors' true gains (``rig``);
+    ``to_si(counts)`` applies the calibration: the gains of ``calibration`` (the rig file
+    the software was given, as the hardware driver converts a board's counts), by default
+    the true ones. A calibration that differs is a miscalibrated sensor.
     """
 
-    def __init__(self, rig: Rig, model: PlantModel, seed: int = 0) -> None:
+    def __init__(self, rig: Rig, model: PlantModel, seed: int = 0,
+                 calibration: Rig | None = None) -> None:
         s = rig.sensors
+        cal = (calibration or rig).sensors
         self.model = model
         self.rng = np.random.default_rng(seed)
         self.lsb = 2.0 * s.adc_range / 2 ** s.adc_bits  # V per count
         self.cmax = 2 ** (s.adc_bits - 1) - 1
         self.gains = np.array([s.position_gain] * 2 + [s.current_gain] * 4)  # V per SI unit
         self.noise = np.array([s.position_noise] * 2 + [s.current_noise] * 4)
+        self.calibration = np.array([cal.position_gain] * 2 + [cal.current_gain] * 4)
         self._sensor_counts = None   # the compiled kernel, looked up once (per tick after)
 
     def counts(self, x) -> np.ndarray:
@@ -264,4 +270,4 @@ class Sensors:
 
     def to_si(self, counts) -> np.ndarray:
         """Calibrate counts back to SI units (m, m, A, A, A, A)."""
-        return np.asarray(counts, dtype=float) * self.lsb / self.gains
+        return np.asarray(counts, dtype=float) * self.lsb / self.calibration

@@ -108,7 +108,12 @@ class PlantSimNode(Node):
                                        'this many periods behind the wall clock pauses '
                                        'instead of catching up (a simulator overrun, '
                                        'reported; not a late command)', lo=1, hi=100000)
-        self.sim = Simulator(self.rig, seed, rate or None, [f for f in faults if f])
+        cal_file = declare(self, 'calibration_file', '', 'rig file whose sensor gains '
+                           'convert the converter counts to SI, as the hardware driver\'s rig '
+                           'file does (empty: this plant\'s own: calibrated sensors)')
+        calibration = load_rig(cal_file) if cal_file else None
+        self.sim = Simulator(self.rig, seed, rate or None, [f for f in faults if f],
+                             calibration)
         self.n_ticks = int(round(self.duration / self.sim.period)) if self.duration else 0
         self.pacer = PlantPacer(        # the pacing rules (ROS-free, maglev_plant.pacing)
             self.sim.period_ns, self.mode, CommandHold(self.sim.period_ns, wd), self.n_ticks,

@@ -14,10 +14,10 @@ from .sensor_faults import SensorFaults
 
 class Simulator:
     def __init__(self, rig: Rig, seed: int = 0, rate: float | None = None,
-                 sensor_faults: list[str] = ()) -> None:
+                 sensor_faults: list[str] = (), calibration: Rig | None = None) -> None:
         self.rig = rig
         self.model = PlantModel(rig)
-        self.sensors = Sensors(rig, self.model, seed)
+        self.sensors = Sensors(rig, self.model, seed, calibration)
         self.period = 1.0 / (rate or rig.loop.rate)
         self.period_ns = int(round(self.period * 1e9))
         self.faults = SensorFaults.from_specs(sensor_faults, self.sensors, seed)

@@ -54,7 +54,7 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
              sensor_faults: tuple[str, ...] = (), limits: SensorLimits | None = None,
              compiled: bool = True, command_drops: tuple[tuple[float, float], ...] = (),
              horizon: int = 0, watchdog_periods: int = 100,
-             probe: Probe | None = None) -> SimResult:
+             probe: Probe | None = None, calibration: Rig | None = None) -> SimResult:
     """Run the closed loop for ``duration`` [s] (default: the scenario's), optionally with
     sensor faults (:mod:`maglev_plant.sensor_faults`). A missing sample gets no command:
     the previous one is held, as the plant does in the graph. ``compiled=False`` forces
@@ -68,11 +68,14 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
 
     ``probe``: multisines added to the commands at the plant input, unknown to the
     controller (:mod:`maglev_controller.probe`); ``SimResult.probe`` holds it, ``u`` stays
-    the controller's own command (the Python loop: ~50x real time)."""
+    the controller's own command (the Python loop: ~50x real time).
+
+    ``calibration``: the rig whose sensor gains convert the counts (default ``rig``'s: a
+    calibrated sensor; :class:`maglev_plant.model.Sensors`)."""
     T = gains.period
     n = int(round((scenario.duration if duration is None else duration) / T))
     plant = PlantModel(rig)
-    sensors = Sensors(rig, plant, seed)
+    sensors = Sensors(rig, plant, seed, calibration)
     faults = SensorFaults.from_specs(sensor_faults, sensors, seed)
     obs = StateObserver(gains, limits or SensorLimits.for_rig(rig))
     law = ZeroPowerLaw(gains)

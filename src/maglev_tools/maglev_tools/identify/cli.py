@@ -118,7 +118,7 @@ def _plot(rig: Rig, est: Estimate, sp: Spectra, path: Path) -> Path:
 
     from maglev_tools.analysis.plots import save_figure
     from maglev_tools.identify.model import response
-    G = response(rig_with(rig, est.values), sp.freq_hz, rig.period)
+    G = response(rig_with(rig, est.values), sp.freq_hz, rig.period, rig.sensors.position_gain)
     model = np.einsum('mij,mj->mi', G, sp.inputs)
     fig, ax = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     for k, (name, a) in enumerate(zip(('Δi_a [A]', 'Δi_b [A]', 'y_a [m]', 'y_b [m]'),

@@ -45,12 +45,12 @@ class Estimate:
 
 def _model(rig: Rig, x: np.ndarray, sp: Spectra, period: float) -> np.ndarray:
     values = values_of(rig) * np.exp(x)
-    G = response(rig_with(rig, values), sp.freq_hz, period)
+    G = response(rig_with(rig, values), sp.freq_hz, period, rig.sensors.position_gain)
     return np.einsum('mij,mj->mi', G, sp.inputs)
 
 
 def fit(rig: Rig, sp: Spectra, period: float) -> Estimate:
-    """The seven values of :data:`.model.PARAMETERS` that make the sampled model of
+    """The values of :data:`.model.PARAMETERS` that make the sampled model of
     ``rig`` (its other values kept) reproduce ``sp``."""
     from scipy.optimize import least_squares
     w = 1.0 / np.sqrt(sp.variance)

@@ -2,10 +2,12 @@
 make (no ROS).
 
 The lateral signals (coil current differences, the sensor points' positions) are fixed
-mostly by seven rig values: the platform's mass and
+mostly by eight rig values: the platform's mass and
 yaw inertia, the magnets' lateral stiffness and damping per line, the coils' Γ = μ0·N²·A/2
 and nominal gap (with the bias current i0, which the amplifier holds, they give L = Γ/d,
-k_i = L·i0/d and k_b = k_i·i0/d) and the coil resistance. :func:`response` is the simulator's plant
+k_i = L·i0/d and k_b = k_i·i0/d), the coil resistance, and the position sensors' gain
+(k_i enters both the force and the back-EMF, so the positions' scale is fixed against the
+currents'; the current sensors are the reference). :func:`response` is the simulator's plant
 linearised at rest (:func:`linearised`, the other rig values kept) and sampled as the loop
 runs it: the load of sample k acts from t_k, the command answering
 sample k from t_(k+1) (the computation delay), both held for one period (exact ZOH), so
@@ -41,6 +43,7 @@ PARAMETERS = (
     Parameter('gamma', 'electromagnets', 'gamma', 'H*m'),
     Parameter('gap', 'electromagnets', 'gap', 'm'),
     Parameter('resistance', 'electromagnets', 'resistance', 'ohm'),
+    Parameter('position_gain', 'sensors', 'position_gain', 'V/m'),
 )
 NAMES = tuple(p.name for p in PARAMETERS)
 
@@ -51,21 +54,27 @@ NOT_IDENTIFIED = {
     'electromagnets.turns, area': 'only Γ = μ0·N²·A/2 enters (area is written from it, '
                                   'turns kept)',
     'electromagnets.bias_current': 'held by the amplifier; it sets the scale of k_i and k_b',
-    'sensors.*': 'the positions and currents are taken as calibrated (a gain error would '
-                 'scale the estimates; not separable without a reference)',
+    'sensors.current_gain, shunt': 'the current sensors are the scale reference: one '
+                                   'common factor on both sensor gains, Γ, R, mass, J_z, '
+                                   'K_y and C_y changes the signals only through the roll '
+                                   'coupling and gravity (a quarter as much as one value '
+                                   'alone), whose values are kept, not identified',
+    'sensors.noise, adc': 'the converter and the noise are not in the transfer',
     'platform.a1, a2, b': 'geometry, measured with a ruler',
 }
 
 
 def values_of(rig: Rig) -> np.ndarray:
-    """The seven values of ``rig`` in :data:`PARAMETERS` order (SI)."""
+    """The values of ``rig`` in :data:`PARAMETERS` order (SI)."""
     em = rig.electromagnets
     return np.array([rig.platform.mass, rig.platform.J_z, rig.permanent_magnets.K_y,
-                     rig.permanent_magnets.C_y, rig.gamma, em.gap, em.resistance])
+                     rig.permanent_magnets.C_y, rig.gamma, em.gap, em.resistance,
+                     rig.sensors.position_gain])
 
 
 def rig_with(rig: Rig, values: np.ndarray, name: str | None = None) -> Rig:
-    """``rig`` with the seven ``values`` (Γ is written as the area for its turns)."""
+    """``rig`` with the ``values`` of :data:`PARAMETERS` (Γ is written as the area for
+    its turns)."""
     d = rig.to_file_dict()
     d.get('permanent_magnets', {}).pop('map_file', None)
     for p, v in zip(PARAMETERS, values):
@@ -114,12 +123,19 @@ def linearised(rig: Rig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return A, B, C
 
 
-def response(rig: Rig, freq_hz: np.ndarray, period: float) -> np.ndarray:
+def response(rig: Rig, freq_hz: np.ndarray, period: float,
+             calibration: float | None = None) -> np.ndarray:
     """The sampled plant at ``freq_hz``: (M, 4, 4) complex, from [the command answering a
     sample: dv_a, dv_b [V]; that sample's load: F_y [N], M_z [N*m]] to the samples'
-    [Δi_a, Δi_b [A], y_a, y_b [m]]."""
+    measured [Δi_a, Δi_b [A], y_a, y_b [m]]. The positions are converted with the
+    ``calibration`` gain [V/m] (the rig file's that recorded them; default ``rig``'s own),
+    so a sensor whose true gain (``rig.sensors.position_gain``) differs reads
+    true/calibration times the position."""
     from scipy.linalg import expm
     A, B, C = linearised(rig)
+    if calibration is not None:
+        C = C.copy()
+        C[2:] *= rig.sensors.position_gain / calibration
     n = A.shape[0]
     blk = np.zeros((n + 4, n + 4))
     blk[:n, :n], blk[:n, n:] = A, B
