@@ -26,6 +26,7 @@ for pkg in ('maglev_plant', 'maglev_controller', 'maglev_msgs_py', 'maglev_tools
 # tests marked `realtime` skip there, saying what was measured; lockstep tests all run.
 REFERENCE_STEP_US = 3.4
 REALTIME_SLOWDOWN_LIMIT = 2.0
+FORCE = 'MAGLEV_FORCE_REALTIME_TESTS'      # =1: run them whatever the host (by hand)
 
 
 @functools.lru_cache(maxsize=1)
@@ -56,13 +57,14 @@ def pytest_configure(config):
 
 @pytest.fixture(autouse=True)
 def _realtime_host(request):
-    if request.node.get_closest_marker('realtime') is None:
+    if request.node.get_closest_marker('realtime') is None or os.environ.get(FORCE) == '1':
         return
     us = host_step_us()
     if us > REALTIME_SLOWDOWN_LIMIT * REFERENCE_STEP_US:
         pytest.skip(f'this host steps the plant in {us:.1f} us, {us / REFERENCE_STEP_US:.1f}x '
                     f'the {REFERENCE_STEP_US} us of the host the 1 kHz realtime path was '
-                    f'built on (more than {REALTIME_SLOWDOWN_LIMIT:g}x): it does not hold here')
+                    f'built on (more than {REALTIME_SLOWDOWN_LIMIT:g}x): it does not hold here; '
+                    f'{FORCE}=1 runs it anyway')
 
 
 @pytest.fixture(scope='session')
