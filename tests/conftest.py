@@ -33,21 +33,8 @@ FORCE = 'MAGLEV_FORCE_REALTIME_TESTS'      # =1: run them whatever the host (by 
 def host_step_us() -> float:
     """The fastest of 7 blocks of 2000 compiled plant steps [us per step]: the CPU's speed
     when it runs us (other processes make some blocks slower, not the fastest)."""
-    import time
-
-    from maglev_plant.model import PlantModel
-    from maglev_plant.rig import load_rig
-    rig = load_rig()
-    pm = PlantModel(rig)
-    x = pm.equilibrium()
-    pm.step(x, rig.period, 1.0, -1.0, 50.0, 0.0)          # compile or load the cache first
-    best = float('inf')
-    for _ in range(7):
-        t = time.perf_counter()
-        for _ in range(2000):
-            pm.step(x, rig.period, 1.0, -1.0, 50.0, 0.0)
-        best = min(best, (time.perf_counter() - t) / 2000)
-    return best * 1e6
+    from maglev_tools.bench.timing import plant_step_us
+    return plant_step_us(blocks=7, stat=min)
 
 
 def pytest_configure(config):

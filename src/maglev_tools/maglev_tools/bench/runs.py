@@ -33,19 +33,16 @@ def model_step(repeats: int = 5) -> dict:
     from maglev_controller.gains import gains_of
     from maglev_controller.law import ZeroPowerLaw
     from maglev_controller.observer import StateObserver
-    from maglev_plant.model import PlantModel
     from maglev_plant.rig import load_rig
+    from maglev_tools.bench.timing import plant_step_us
     rig = load_rig()
-    pm = PlantModel(rig)
-    x = pm.equilibrium()
     n = 2000
-    step = median_time(lambda: [pm.step(x, rig.period, 1.0, -1.0, 50.0, 0.0)
-                                 for _ in range(n)], repeats) / n
+    step_us = plant_step_us(repeats, n)
     g = gains_of(design(rig, load_poles()))
     obs, law = StateObserver(g), ZeroPowerLaw(g)
     meas = np.array([0.01, -0.01, 1e-5, -1e-5])
     ctl = median_time(lambda: [law.update(obs.update(meas)[0]) for _ in range(n)], repeats) / n
-    return {'model_step_us': step * 1e6, 'substeps': rig.simulation.substeps,
+    return {'model_step_us': step_us, 'substeps': rig.simulation.substeps,
             'observer_controller_us': ctl * 1e6}
 
 
