@@ -64,14 +64,18 @@ def _values(msg: JointState, names: tuple[str, ...], what: str) -> np.ndarray:
     return _finite(np.array(msg.position, dtype=float), names, what)
 
 
+def _all_finite(v: np.ndarray) -> bool:
+    """No NaN or infinity in ``v``. A NaN or an infinity makes the sum non-finite; only
+    then look value by value (a sum that overflows from finite values passes there). A
+    Python sum over a few values is ~10x quicker than numpy's reductions (1 kHz, every hop)."""
+    vals = v.ravel().tolist()
+    return math.isfinite(sum(vals)) or all(math.isfinite(x) for x in vals)
+
+
 def _finite(v: np.ndarray, names: tuple[str, ...], what: str) -> np.ndarray:
-    # a NaN or an infinity makes the sum non-finite; only then look value by value (a sum
-    # that overflows from finite values passes there). A Python sum over the few values is
-    # ~10x quicker than numpy's reductions on this size (1 kHz, every hop).
-    if not math.isfinite(sum(v.tolist())):
+    if not _all_finite(v):
         bad = [n for n, x in zip(names, v.tolist()) if not math.isfinite(x)]
-        if bad:
-            raise InterfaceError(f'{what}: non-finite value in {bad}')
+        raise InterfaceError(f'{what}: non-finite value in {bad}')
     return v
 
 
@@ -188,7 +192,7 @@ def command_horizon_from_wire(raw: bytes) -> CommandHorizon:
         _HORIZON_WIRES.get(h.offsets_ns)      # the layout of this publisher, for next time
         return h
     what = 'command_horizon'
-    if not math.isfinite(sum(got[1].ravel().tolist())) and not np.isfinite(got[1]).all():
+    if not _all_finite(got[1]):
         raise InterfaceError(f'{what}: non-finite value in the points')
     if w.n and not w.times_increase:            # the layout's times, checked once
         raise InterfaceError(f'{what}: {_TIMES_RULE}')
@@ -231,7 +235,7 @@ def command_horizon_from_msg(msg) -> CommandHorizon:
 
 def _horizon(stamp_ns: int, times_ns: np.ndarray, dv: np.ndarray) -> CommandHorizon:
     what = 'command_horizon'
-    if not np.all(np.isfinite(dv)):
+    if not _all_finite(dv):
         raise InterfaceError(f'{what}: non-finite value in the points')
     if len(times_ns) and (times_ns[0] <= 0 or np.any(np.diff(times_ns) <= 0)):
         raise InterfaceError(f'{what}: {_TIMES_RULE}')
