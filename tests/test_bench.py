@@ -115,3 +115,15 @@ def test_the_realtime_row_states_the_loops_cpu_against_the_kernels_budget():
     assert "at the kernel's realtime budget in 1 of 2" in measured
     from maglev_tools.bench.runs import _cpu_figures
     assert _cpu_figures(None) == {'cpu_realtime_percent': None}      # an older bag
+
+
+def test_the_sweep_rows_state_the_scaling_and_judge_the_memory():
+    from maglev_tools.bench.table import rows
+    sw = {'cases': 200, 'duration_s': 5.0, 'cases_per_s_1_worker': 4.0,
+          'cases_per_s_2_workers': 7.0, 'scaling': 1.75, 'peak_rss_mib': 200.0,
+          'peak_rss_mib_4x_cases': 205.0, 'cases_4x': 801}
+    speed, memory = [r for r in rows({'sweep': sw}) if r[0].startswith('maglev sweep')]
+    assert '4.00 cases/s (1 worker)' in speed[1] and '1.75x' in speed[1]
+    assert memory[3] == 'met'
+    grown = dict(sw, peak_rss_mib_4x_cases=300.0)
+    assert [r for r in rows({'sweep': grown}) if 'memory' in r[0]][0][3] == 'MISSED'

@@ -69,3 +69,18 @@ def test_sensor_noise_drawn_in_one_block_is_the_per_sample_stream(rig):
     z = block.rng.standard_normal((50, 6))
     assert np.array_equal(np.array([one.counts(x) for _ in range(50)]),
                           np.array([block.counts_for(x, zk) for zk in z]))
+
+
+def test_compiled_loop_converts_with_the_calibration_as_the_python_loop(rig, default_gains):
+    """A position sensor 30 % more sensitive than the rig file says: both loops convert the
+    counts with the file's gain (the compiled one once used the true gain)."""
+    from maglev_plant.rig import perturbed
+    from maglev_plant.scenario import load_scenario
+    hot = perturbed(rig, {'sensors.position_gain': 1.3 * rig.sensors.position_gain})
+    sc = load_scenario('step100', rig)
+    a = simulate(hot, default_gains, sc, seed=3, duration=1.5, compiled=False, calibration=rig)
+    b = simulate(hot, default_gains, sc, seed=3, duration=1.5, calibration=rig)
+    for field in ('truth', 'meas', 'z_hat', 'u'):
+        assert np.array_equal(getattr(a, field), getattr(b, field)), field
+    calibrated = simulate(hot, default_gains, sc, seed=3, duration=1.5)
+    assert not np.array_equal(b.meas, calibrated.meas)

@@ -128,3 +128,36 @@ def test_a_player_is_replaced_and_paused_while_it_plays(rig):
     assert np.max(np.abs(np.diff([g[0] for g in got]))) <= limit + 1e-9
     assert_late = [np.allclose(g, w) for g, w in zip(got[1000:], want[1000:])]
     assert all(assert_late)                        # settled onto the new scenario
+
+
+@pytest.mark.parametrize('name', ['step100', 'mixed', 'yaw20', 'identify'])
+def test_the_loads_at_once_are_the_loads_tick_by_tick(rig, name):
+    """ScenarioPlayer.loads(n) (the offline loop's) gives the same numbers, bit for bit,
+    as load(k) for every tick, and leaves the limiter where the ticks would."""
+    from maglev_plant.scenario import ScenarioPlayer, load_scenario
+    sc = load_scenario(name, rig)
+    n = int(round(min(sc.duration, 12.0) / rig.period))
+    one, all_ = ScenarioPlayer(sc, rig), ScenarioPlayer(sc, rig)
+    want = np.array([one.load(k) for k in range(n)])
+    got = all_.loads(n)
+    assert np.array_equal(got, want)
+    assert all_.limiter.clamped == one.limiter.clamped
+    assert np.array_equal(all_.load(n), one.load(n))
+    with pytest.raises(ValueError, match='already played'):
+        all_.loads(3)
+
+
+def test_every_shape_at_once_is_the_shape_tick_by_tick(rig):
+    from maglev_plant.scenario import ScenarioPlayer
+    sc = scenario_from_dict({'duration': 3.0, 'segments': [
+        {'start': 0.1, 'force_y': 150.0},
+        {'start': 0.2, 'end': 1.5, 'force_y': -80.0, 'shape': 'ramp', 'rise': 0.3},
+        {'start': 0.5, 'end': 2.5, 'torque_z': 12.0, 'shape': 'sine', 'frequency': 3.0},
+        {'start': 1.0, 'end': 2.0, 'force_y': 30.0, 'x': 0.2, 'shape': 'chirp', 'f0': 1.0,
+         'f1': 20.0},
+        {'start': 1.5, 'force_y': 20.0, 'torque_z': -5.0, 'shape': 'noise',
+         'bandwidth': 40.0, 'seed': 4}]})
+    n = 3000
+    one = ScenarioPlayer(sc, rig)
+    assert np.array_equal(ScenarioPlayer(sc, rig).loads(n),
+                          np.array([one.load(k) for k in range(n)]))

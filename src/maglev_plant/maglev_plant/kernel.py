@@ -40,6 +40,15 @@ def _clip(v, lo, hi):
 
 @njit(cache=True)
 def derivative(x, dva, dvb, fy, mz, p, mi, pts):  # pragma: no cover - compiled
+    """dx/dt (14,) of state ``x`` with the inputs held (a new array)."""
+    out = np.empty(14)
+    derivative_into(x, dva, dvb, fy, mz, p, mi, pts, out)
+    return out
+
+
+@njit(cache=True)
+def derivative_into(x, dva, dvb, fy, mz, p, mi, pts, out):  # pragma: no cover - compiled
+    """:func:`derivative` written into ``out`` (14,): no allocation per call."""
     m, Jy, h, mgh, a2, hem = p[0], p[1], p[2], p[3], p[4], p[5]
     ky, kz, kyz, cy, cz, vlin = p[6], p[7], p[8], p[9], p[10], p[11]
     gam, d, i0, r, vs, kcm = p[12], p[13], p[14], p[15], p[16], p[17]
@@ -73,7 +82,6 @@ def derivative(x, dva, dvb, fy, mz, p, mi, pts):  # pragma: no cover - compiled
     volts = (_clip(vca + 0.5 * dva, -vs, vs), _clip(vca - 0.5 * dva, -vs, vs),
              _clip(vcb + 0.5 * dvb, -vs, vs), _clip(vcb - 0.5 * dvb, -vs, vs))
     gmin = d - stop
-    out = np.empty(14)
     for ax in range(2):
         xs = a2 if ax == 0 else -a2
         ip = i1 if ax == 0 else i3
@@ -103,24 +111,38 @@ def derivative(x, dva, dvb, fy, mz, p, mi, pts):  # pragma: no cover - compiled
     out[7] = mi[1, 0] * qy + mi[1, 1] * qphi + mi[1, 2] * qpsi
     out[8] = qth / Jy
     out[9] = mi[2, 0] * qy + mi[2, 1] * qphi + mi[2, 2] * qpsi
-    return out
 
 
 @njit(cache=True)
 def step(x, dt, n, dva, dvb, fy, mz, p, mi, pts):  # pragma: no cover - compiled
     """``n`` classic RK4 substeps over ``dt``; currents clamped at zero after each."""
-    hh = dt / n
     s = x.copy()
-    for _ in range(n):
-        k1 = derivative(s, dva, dvb, fy, mz, p, mi, pts)
-        k2 = derivative(s + 0.5 * hh * k1, dva, dvb, fy, mz, p, mi, pts)
-        k3 = derivative(s + 0.5 * hh * k2, dva, dvb, fy, mz, p, mi, pts)
-        k4 = derivative(s + hh * k3, dva, dvb, fy, mz, p, mi, pts)
-        s = s + hh / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    step_into(s, dt, n, dva, dvb, fy, mz, p, mi, pts, np.empty((5, 14)))
+    return s
+
+
+@njit(cache=True)
+def step_into(s, dt, n, dva, dvb, fy, mz, p, mi, pts, w):  # pragma: no cover - compiled
+    """:func:`step` in place: ``s`` (14,) is advanced; ``w`` (5, 14) is scratch."""
+    hh = dt / n
+    half, sixth = 0.5 * hh, hh / 6.0
+    k1, k2, k3, k4, t = w[0], w[1], w[2], w[3], w[4]
+    for _ in range(n):               # the same operations, in the same order, element-wise
+        derivative_into(s, dva, dvb, fy, mz, p, mi, pts, k1)
+        for j in range(14):
+            t[j] = s[j] + half * k1[j]
+        derivative_into(t, dva, dvb, fy, mz, p, mi, pts, k2)
+        for j in range(14):
+            t[j] = s[j] + half * k2[j]
+        derivative_into(t, dva, dvb, fy, mz, p, mi, pts, k3)
+        for j in range(14):
+            t[j] = s[j] + hh * k3[j]
+        derivative_into(t, dva, dvb, fy, mz, p, mi, pts, k4)
+        for j in range(14):
+            s[j] = s[j] + sixth * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
         for j in range(10, 14):
             if s[j] < 0.0:
                 s[j] = 0.0
-    return s
 
 
 @njit(cache=True)

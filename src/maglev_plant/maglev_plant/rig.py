@@ -2,6 +2,10 @@
 
 Every other module takes a :class:`Rig` (never a raw dict). Derived electromagnet and
 stiffness constants (Γ, L, k_i, k_b, d̄², ...) are computed here once, as properties.
+
+Why one module: the schema table, the unit conversion and the range and cross-field checks
+serve both ways a rig comes to be, a file (:func:`rig_from_dict`) and a perturbed copy
+(:func:`perturbed`, for sweeps); split, the checks would have to leave the schema's module.
 """
 from __future__ import annotations
 
@@ -9,7 +13,7 @@ import hashlib
 import json
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -383,6 +387,44 @@ def _check_cross(rig: Rig, source: str) -> None:
     if roll <= 0:
         raise RigConfigError(f'{source}: roll stiffness 4*K_z*b^2 - m*g*h = {roll:g} N*m/rad '
                              f'is not positive; the platform would capsize (lower h or raise b)')
+
+
+def field_unit(name: str) -> str:
+    """The SI unit of the rig field ``name`` (``section.key``, e.g. ``platform.mass``).
+
+    Raises
+    ------
+    RigConfigError
+        For a name that is not a field of the schema (listing the sections' fields).
+    """
+    sec, _, key = name.partition('.')
+    if sec not in _SCHEMA or key not in _SCHEMA[sec]:
+        known = sec if sec in _SCHEMA else None
+        hint = (f'{sec} has {", ".join(_SCHEMA[sec])}' if known else
+                f'sections: {", ".join(_SCHEMA)}')
+        raise RigConfigError(f'rig field {name!r} does not exist; write section.key ({hint})')
+    return _SCHEMA[sec][key][0]
+
+
+def perturbed(rig: Rig, values: Mapping[str, float], name: str | None = None) -> Rig:
+    """``rig`` with some fields replaced: ``values`` maps ``section.key`` to a value in SI
+    units, checked as a rig file's would be (ranges and the constraints between fields).
+    The PM map and the I/O wiring are kept."""
+    where = name or f'{rig.name} (perturbed)'
+    changes: dict[str, dict[str, float]] = {}
+    for field_name, value in values.items():
+        field_unit(field_name)
+        sec, _, key = field_name.partition('.')
+        spec = _SCHEMA[sec][key]
+        v = _to_si(f'{where}: {field_name}', float(value), spec[0], False)
+        if spec[4]:
+            v = int(round(v))
+        _check_range(f'{where}: {field_name}', v, spec)
+        changes.setdefault(sec, {})[key] = v
+    out = replace(rig, name=name or rig.name,
+                  **{sec: replace(getattr(rig, sec), **kv) for sec, kv in changes.items()})
+    _check_cross(out, where)
+    return out
 
 
 def load_rig(path: str | Path | None = None) -> Rig:

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from maglev_plant.kernel import njit
 from maglev_plant.rig import Rig
 
 SHAPES = ('step', 'ramp', 'sine', 'chirp', 'noise')
@@ -55,6 +56,18 @@ class Segment:
         freqs, phases, amp = p['_freqs'], p['_phases'], p['_amp']
         return float(amp * np.sum(np.sin(2 * math.pi * freqs * tau + phases)))
 
+    def units(self, t: np.ndarray) -> np.ndarray:
+        """:meth:`unit` at every time of ``t`` [s]: the same values (steps and ramps by
+        array arithmetic, the periodic shapes sample by sample)."""
+        if self.shape not in ('step', 'ramp'):
+            return np.array([self.unit(float(v)) for v in t])
+        active = t >= self.start
+        if self.end is not None:
+            active &= t < self.end
+        if self.shape == 'step' or self.params['rise'] <= 0:
+            return np.where(active, 1.0, 0.0)
+        return np.where(active, np.minimum(1.0, (t - self.start) / self.params['rise']), 0.0)
+
 
 @dataclass(frozen=True)
 class Scenario:
@@ -71,6 +84,15 @@ class Scenario:
             fy += s.force_y * u
             mz += (s.torque_z + s.x * s.force_y) * u
         return fy, mz
+
+    def wrenches(self, t: np.ndarray) -> np.ndarray:
+        """:meth:`wrench` at every time of ``t`` [s], (n, 2): the same values."""
+        fy, mz = np.zeros(len(t)), np.zeros(len(t))
+        for s in self.segments:
+            u = s.units(t)
+            fy = fy + s.force_y * u
+            mz = mz + (s.torque_z + s.x * s.force_y) * u
+        return np.column_stack([fy, mz])
 
     def peak(self, period: float = 1e-3) -> tuple[float, float]:
         """Largest |F_y| and |M_z| requested over the duration (sampled at ``period``)."""
@@ -188,6 +210,27 @@ def check_limits(sc: Scenario, rig: Rig, source: str = 'scenario') -> None:
                             f'limits.max_torque = {lim.max_torque:g} N*m')
 
 
+@njit(cache=True)
+def _limit(requested, value, top, step, out):  # pragma: no cover - compiled
+    """The limiter's ticks over the rows of ``requested``: each value moves towards the
+    request (NaN as 0, clipped to ±top) by at most ``step``; ``value`` (2,) is updated, the
+    loads go to ``out``; returns the ticks where a value differs from its request."""
+    clamped = 0
+    for k in range(requested.shape[0]):
+        hit = False
+        for j in range(2):
+            r = requested[k, j]
+            q = 0.0 if math.isnan(r) else r          # NaN -> 0, +-Inf -> the limit
+            q = min(max(q, -top[j]), top[j])
+            v = value[j]
+            v = v + min(max(q - v, -step[j]), step[j])
+            hit |= not (abs(v - r) <= 1e-12)
+            value[j] = v
+            out[k, j] = v
+        clamped += int(hit)
+    return clamped
+
+
 class LoadLimiter:
     """Enforces the rig's maximum load and rate of change, whatever is requested."""
 
@@ -197,21 +240,21 @@ class LoadLimiter:
         self.step = (lim.max_force_rate * period, lim.max_torque_rate * period)
         self.value = np.zeros(2)
         self.clamped = 0
+        self._max, self._step = np.array(self.max), np.array(self.step)
 
     def __call__(self, requested) -> np.ndarray:
-        out = []                      # two scalars: plain floats beat numpy calls here
-        clamped = False
-        for j in range(2):
-            r = float(requested[j])
-            q = 0.0 if math.isnan(r) else r          # NaN -> 0, +-Inf -> the limit
-            q = min(max(q, -self.max[j]), self.max[j])
-            v = float(self.value[j])
-            v = v + min(max(q - v, -self.step[j]), self.step[j])
-            clamped |= not (abs(v - r) <= 1e-12)
-            out.append(v)
-        self.clamped += int(clamped)
-        self.value = np.array(out)
-        return self.value.copy()
+        """The limited load after one tick that asked for ``requested`` (F_y, M_z)."""
+        return self.run(np.asarray(requested, dtype=float).reshape(1, 2))[0]
+
+    def run(self, requested: np.ndarray) -> np.ndarray:
+        """The limited loads (n, 2) of ``n`` ticks in order, each asking for one row of
+        ``requested`` (n, 2)."""
+        out = np.empty((len(requested), 2))
+        value = self.value.copy()
+        self.clamped += int(_limit(np.ascontiguousarray(requested, dtype=float), value,
+                                   self._max, self._step, out))
+        self.value = value
+        return out
 
 
 class ScenarioPlayer:
@@ -254,6 +297,16 @@ class ScenarioPlayer:
         if self._paused_since is not None:
             self._paused_ticks += self._next - self._paused_since
             self._paused_since = None
+
+    def loads(self, n: int) -> np.ndarray:
+        """The loads of ticks 0 .. n-1 (n, 2) of a player that has played nothing yet: the
+        values :meth:`load` gives tick by tick, computed at once."""
+        if self._next != 0 or self._origin != 0 or self.paused:
+            raise ValueError('ScenarioPlayer.loads: the player has already played; use '
+                             'load(k) tick by tick')
+        out = self.limiter.run(self.sc.wrenches(np.arange(n) * self.period))
+        self._next = n
+        return out
 
     def load(self, k: int) -> np.ndarray:
         """Load for tick k; ticks must be asked in order (the limiter is stateful)."""

@@ -61,6 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
     bag_cli.add_parser(sub)
     from maglev_tools.identify import cli as identify_cli
     identify_cli.add_parser(sub)
+    from maglev_tools.sweep import cli as sweep_cli
+    sweep_cli.add_parser(sub)
     return p
 
 

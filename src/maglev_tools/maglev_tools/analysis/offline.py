@@ -93,12 +93,12 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
     if probe is not None:
         out.probe = probe.series(n)
     if compiled and not faults.faults and plant.kernel_params is not None and probe is None:
-        loads = np.array([player.load(k) for k in range(n)]).reshape(n, 2)
+        loads = player.loads(n)
         noise = sensors.rng.standard_normal((n, 6))   # the same stream as per-sample draws
         c, mon = plant.constants, obs.monitor
         _loop(x, _PlantArgs(T, plant.rig.simulation.substeps, *plant.kernel_params),
               _SensorArgs(c['a2'], c['hem'], sensors.gains, sensors.noise,
-                          float(sensors.lsb), float(sensors.cmax)),
+                          float(sensors.lsb), float(sensors.cmax), sensors.calibration),
               _ObserverArgs(obs.s, *obs.matrices, mon.mi, mon.mf, mon.win, mon.lim),
               _LawArgs(law.ls, law.gain_matrix, law.limit, float(law.alarm_samples)),
               noise, loads, _Series(out.truth, out.meas, out.z_hat, out.u, out.load,
@@ -197,6 +197,7 @@ class _SensorArgs(NamedTuple):
     noise_sd: np.ndarray     # (6,) noise standard deviation, SI
     lsb: float               # V per count
     cmax: float              # the ADC's largest count
+    calibration: np.ndarray  # (6,) V per SI unit the counts are converted with
 
 
 class _ObserverArgs(NamedTuple):
@@ -243,6 +244,9 @@ def _loop(x, plant, sens, obs, law, noise, loads, out):  # pragma: no cover
     and ``out`` are the named tuples above; ``noise`` (N, 6) the sensor draws, ``loads``
     (N, 2) the scenario."""
     counts = np.empty(6)
+    m = np.empty(6)
+    work = np.empty((5, 14))
+    x = x.copy()
     v = np.empty(4)
     z = np.empty(8)
     innov = np.empty(2)
@@ -252,7 +256,8 @@ def _loop(x, plant, sens, obs, law, noise, loads, out):  # pragma: no cover
     for k in range(loads.shape[0]):
         pk.sensor_counts(x, sens.a2, sens.hem, sens.gain, sens.noise_sd, noise[k], sens.lsb,
                          sens.cmax, counts)
-        m = counts * sens.lsb / sens.gain
+        for j in range(6):
+            m[j] = counts[j] * sens.lsb / sens.calibration[j]
         v[0], v[1], v[2], v[3] = m[2] - m[3], m[4] - m[5], m[0], m[1]
         ck.observer_update(obs.s, obs.Phi, obs.G0, obs.G1, obs.C, obs.L, plant.T, v, obs.mi,
                            obs.mf, obs.win, obs.lim, z, innov, ok)
@@ -267,6 +272,6 @@ def _loop(x, plant, sens, obs, law, noise, loads, out):  # pragma: no cover
         out.load[k] = loads[k]
         out.saturated[k] = law.ls[ck.LAW_SATURATED] != 0.0
         out.fault[k] = obs.mi[ck.MON_FAULT] != 0
-        x = pk.step(x, plant.T, plant.nsub, applied0, applied1, loads[k, 0], loads[k, 1],
-                    plant.p, plant.mh, plant.pts)
+        pk.step_into(x, plant.T, plant.nsub, applied0, applied1, loads[k, 0], loads[k, 1],
+                     plant.p, plant.mh, plant.pts, work)
         applied0, applied1 = u[0], u[1]

@@ -21,9 +21,10 @@ def series_of(res: SimResult, rig=None) -> Series:
     """Metrics input from an offline result (measured signals, like a bag); a missing
     sample (sensor fault) holds the previous one."""
     m = res.meas.copy()
-    for k in range(1, len(m)):
-        if not np.isfinite(m[k]).all():
-            m[k] = m[k - 1]
+    if not np.isfinite(m).all():
+        for k in range(1, len(m)):
+            if not np.isfinite(m[k]).all():
+                m[k] = m[k - 1]
     m = dict(zip(c.MEASUREMENT_CHANNELS, m.T))
     return Series(res.t, m['y_a'], m['y_b'], m['i_1'] - m['i_2'], m['i_3'] - m['i_4'], res.u,
                   res.load, touch_y=None if rig is None else

@@ -22,6 +22,7 @@ import numpy as np
 
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 from maglev_tools.bench.bags import analysis_scaling, decoding
+from maglev_tools.bench.sweep import sweep_scaling
 from maglev_tools.bench.timing import median_time
 
 if TYPE_CHECKING:
@@ -60,7 +61,7 @@ def offline(repeats: int = 3, seconds: float = 10.0) -> dict:
     python = median_time(lambda: simulate(rig, g, sc, duration=seconds, compiled=False),
                           repeats)
     return {'offline_sim_s_per_wall_s': seconds / wall,
-            'python_loop_sim_s_per_wall_s': seconds / python, 'target': 50, 'aim': 200}
+            'python_loop_sim_s_per_wall_s': seconds / python, 'target': 50, 'aim': 500}
 
 
 def _run(args: list[str], out: Path, env: dict) -> tuple[float, Analysis]:
@@ -360,6 +361,7 @@ def main(argv: list[str] | None = None) -> int:
         ('rate_limit', lambda: rate_limit(root, env, 5.0 if q else 15.0)),
         ('rate_limit_composed_loop', lambda: rate_limit(
             root, env, 5.0 if q else 15.0, ('--compose', COMPOSED['loop']), 'rate-loop')),
+        ('sweep', lambda: sweep_scaling(root, env, 20 if q else 200, 2.0 if q else 5.0)),
         ('decoding', lambda: decoding(root, 1.0 if q else 10.0, 3)),
         ('analysis', lambda: analysis_scaling(root, env, a.hour)),
     ]

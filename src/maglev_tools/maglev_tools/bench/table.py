@@ -136,6 +136,21 @@ def rows(res: dict[str, Any]) -> list[Row]:
         name = 'rate limit' + (f' ({r["compose"]})' if r.get('compose') else '')
         out.append((name, f'{best:g} Hz' if best else 'none of the rates', 'report',
                     'report'))
+    if 'sweep' in res:
+        sw = res['sweep']
+        if 'cases_per_s_1_worker' in sw:
+            out.append((f'maglev sweep, {sw["cases"]} cases of {sw["duration_s"]:g} s',
+                        f'{sw["cases_per_s_1_worker"]:.2f} cases/s (1 worker), '
+                        f'{sw["cases_per_s_2_workers"]:.2f} (2 workers: '
+                        f'{sw["scaling"]:.2f}x)', 'report (scaling)', 'report'))
+            flat = sw['peak_rss_mib_4x_cases'] <= 1.1 * sw['peak_rss_mib']
+            out.append(('maglev sweep memory', f'peak {sw["peak_rss_mib"]:.0f} MiB for '
+                        f'{sw["cases"]} cases, {sw["peak_rss_mib_4x_cases"]:.0f} MiB for '
+                        f'{sw["cases_4x"]}', 'flat in the cases (within 10 %)',
+                        _verdict(flat)))
+        else:
+            out.append(('maglev sweep', f'error: {sw.get("error", "?")[:80]}', 'report',
+                        'MISSED'))
     if 'decoding' in res:
         d = res['decoding']
         out.append(('bag decoding', f'{d["speedup"]:.1f}x faster than rosbags '

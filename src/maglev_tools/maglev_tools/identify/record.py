@@ -58,7 +58,7 @@ def _applied_load(bag: BagData, rig: Rig, period_ns: int, n: int) -> np.ndarray:
         from maglev_plant.scenario import ScenarioPlayer, scenario_from_dict
         sc = scenario_from_dict(yaml.safe_load(text), 'the bag\'s scenario', text)
         player = ScenarioPlayer(sc, rig, period_ns / 1e9)
-        return np.array([player.load(k) for k in range(n)], dtype=float).reshape(n, 2)
+        return player.loads(n)
     if c.LOAD.name in bag.columns:
         return _held(bag.columns[c.LOAD.name], period_ns, n)
     return np.zeros((n, 2))

@@ -1,0 +1,155 @@
+"""What a sweep found, for a designer: pass rates, the region that passes, the spread of
+the judged figures and the worst cases, each with the command that reruns it as a recorded
+graph run (the case's rig as the plant, the nominal rig for the controller)."""
+from __future__ import annotations
+
+import math
+import shlex
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import yaml
+
+from .spec import CRITERIA, SweepSpec
+
+SPREAD = ('delay_margin_s', 'phase_margin_deg', 'gain_margin_upper', 'zero_power_after_s',
+          'offset_error', 'peak_command_v', 'peak_current_a', 'spectral_radius')
+QUANTILES = (0.0, 0.05, 0.5, 0.95, 1.0)
+
+
+def _col(table: pa.Table, name: str) -> np.ndarray:
+    return np.array([math.nan if v is None else v for v in table.column(name).to_pylist()],
+                    dtype=float if name not in ('passed', 'stable') else object)
+
+
+def unit_coordinates(spec: SweepSpec, table: pa.Table) -> np.ndarray:
+    """(n, d) values as offsets from the nominal in half-widths of the intervals (±1 is the
+    edge of the interval on that side)."""
+    out = np.empty((table.num_rows, len(spec.parameters)))
+    for j, p in enumerate(spec.parameters):
+        v = np.asarray(table.column(p.name).to_pylist(), dtype=float)
+        half = np.where(v >= p.nominal, p.high - p.nominal, p.nominal - p.low)
+        out[:, j] = (v - p.nominal) / np.where(half > 0, half, 1.0)
+    return out
+
+
+def summary(spec: SweepSpec, table: pa.Table) -> dict[str, Any]:
+    """The report as a JSON-able dict."""
+    n = table.num_rows
+    passed = np.array(table.column('passed').to_pylist(), dtype=bool)
+    stable = np.array([bool(v) for v in table.column('stable').to_pylist()])
+    nominal = np.array(table.column('nominal').to_pylist(), dtype=bool)
+    failed = table.column('failed').to_pylist()
+    errors = [e for e in table.column('error').to_pylist() if e]
+    missed = {c: sum(c in (f or '').split(',') for f in failed)
+              for c in (*CRITERIA, 'peak_command', 'delay_margin', 'error')}
+    u = unit_coordinates(spec, table)
+    region = {}
+    for p in spec.parameters:
+        v = np.asarray(table.column(p.name).to_pylist(), dtype=float)
+        region[p.name] = {'interval': [p.low, p.high], 'nominal': p.nominal,
+                          'passed_range': [float(v[passed].min()), float(v[passed].max())]
+                          if passed.any() else None,
+                          'stable_range': [float(v[stable].min()), float(v[stable].max())]
+                          if stable.any() else None}
+    # the largest box about the nominal (in half-widths) that holds no failing case
+    dist = np.abs(u).max(axis=1)
+    radius = float(dist[~passed].min()) if (~passed).any() else None
+    spread = {}
+    for name in SPREAD:
+        v = _col(table, name)
+        v = v[np.isfinite(v)]
+        spread[name] = ({f'p{int(100 * q)}': float(np.quantile(v, q)) for q in QUANTILES}
+                        if v.size else None)
+    return {'name': spec.name, 'cases': n, 'passed': int(passed.sum()),
+            'stable': int(stable.sum()), 'errors': len(errors),
+            'nominal_passed': bool(passed[nominal].all()) if nominal.any() else None,
+            'missed': {k: v for k, v in missed.items() if v},
+            'pass_radius': radius, 'region': region, 'spread': spread,
+            'first_errors': sorted(set(errors))[:3]}
+
+
+def worst(spec: SweepSpec, table: pa.Table, k: int | None = None) -> list[dict[str, Any]]:
+    """The ``k`` worst cases: failing ones first (unstable before the rest), then by the
+    smallest delay margin."""
+    k = spec.worst if k is None else k
+    rows = table.to_pylist()
+
+    def badness(r):
+        dm = r.get('delay_margin_s')
+        return (bool(r['passed']), bool(r.get('stable')),
+                math.inf if dm is None or math.isnan(dm) else dm)
+    return sorted(rows, key=badness)[:k]
+
+
+def rerun(spec: SweepSpec, row: dict[str, Any], folder: Path) -> str:
+    """Write the case's rig file into ``folder/cases`` and return the command that runs the
+    case as a recorded graph run (lockstep)."""
+    from maglev_plant.rig import default_rig_path, load_rig, perturbed
+    nominal_path = spec.rig or str(default_rig_path())
+    values = {p.name: row[p.name] for p in spec.parameters}
+    rig = perturbed(load_rig(spec.rig), values, name=f'{spec.name}-case-{row["case"]}')
+    cases = folder / 'cases'
+    cases.mkdir(parents=True, exist_ok=True)
+    path = cases / f'case-{row["case"]:06d}.rig.yaml'
+    path.write_text(f'# case {row["case"]} of sweep {spec.name!r}: {values}\n'
+                    + yaml.safe_dump(rig.to_file_dict(), sort_keys=False))
+    cmd = ['maglev', 'run', '--mode', 'lockstep', '--duration', f'{spec.duration:g}',
+           '--seed', str(row['seed'] % 2 ** 31)]
+    scenario = row.get('scenario')
+    if scenario and scenario != 'default':
+        cmd += ['--scenario', scenario]
+    poles = row.get('poles')
+    if poles and poles != 'default':
+        cmd += ['--poles', poles]
+    if spec.controller == 'fixed':      # the plant is the case; the controller knows the file
+        cmd += ['--rig', nominal_path, '--param', f'plant_sim.rig_file={path}',
+                '--param', f'plant_sim.calibration_file={nominal_path}']
+    else:
+        cmd += ['--rig', str(path)]
+    faults = row.get('sensor_faults')
+    if faults and faults not in ('default', 'none'):
+        cmd += ['--param', f'plant_sim.sensor_faults={faults}']
+    return shlex.join(cmd)
+
+
+def format_report(doc: dict[str, Any], spec: SweepSpec) -> str:
+    """The report as text."""
+    lines = [f'sweep {doc["name"]!r}: {doc["cases"]} cases, {doc["passed"]} passed, '
+             f'{doc["stable"]} stable (linear), {doc["errors"]} errors; the nominal rig: '
+             f'{"passed" if doc["nominal_passed"] else "FAILED"}']
+    if doc['missed']:
+        lines.append('  missed: ' + ', '.join(f'{k} {v}' for k, v in doc['missed'].items()))
+    r = doc['pass_radius']
+    lines.append('  every case passed' if r is None else
+                 f'  every case within {100 * r:.0f} % of the intervals\' half-widths about '
+                 f'the nominal passed (the nearest failing case is there)')
+    lines.append(f'  {"parameter":<28} {"interval":>25} {"passed over":>25}')
+    for name, g in doc['region'].items():
+        lo, hi = g['interval']
+        got = g['passed_range']
+        lines.append(f'  {name:<28} {lo:>12.5g}..{hi:<12.5g} '
+                     + (f'{got[0]:>12.5g}..{got[1]:<12.5g}' if got else f'{"none":>25}'))
+    lines.append(f'  {"figure":<22}' + ''.join(f'{q:>11}' for q in
+                                              ('min', 'p5', 'median', 'p95', 'max')))
+    for name, q in doc['spread'].items():
+        if q:
+            lines.append(f'  {name:<22}' + ''.join(f'{v:>11.4g}' for v in q.values()))
+    for e in doc['first_errors']:
+        lines.append(f'  error: {e}')
+    return '\n'.join(lines)
+
+
+def format_worst(rows: list[dict[str, Any]], commands: list[str], spec: SweepSpec) -> str:
+    lines = ['worst cases (rerun each as a recorded graph run):']
+    for row, cmd in zip(rows, commands):
+        vals = ', '.join(f'{p.name.split(".")[-1]} {row[p.name]:.5g}' for p in spec.parameters)
+        dm = row.get('delay_margin_s')
+        verdict = 'passed' if row['passed'] else f'FAILED ({row["failed"]})'
+        lines.append(f'  case {row["case"]}: {vals}: {verdict}'
+                     + (f', delay margin {1e3 * dm:.2f} ms' if dm is not None and
+                        not math.isnan(dm) else ''))
+        lines.append(f'    {cmd}')
+    return '\n'.join(lines)

@@ -1,0 +1,249 @@
+"""`maglev sweep`: specs, cases, one case's judgement, the engines, the resumable store and
+the report (docs/sweeps.md)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+from numpy.testing import assert_allclose
+
+from maglev_controller.verify import closed_loop, loop_margins
+from maglev_plant.rig import RigConfigError, load_rig, perturbed
+from maglev_tools.sweep.case import linear_check, run_case
+from maglev_tools.sweep.cases import cases, count, unit_samples
+from maglev_tools.sweep.cli import run_sweep, write_report
+from maglev_tools.sweep.spec import SweepSpecError, load_spec, spec_from_dict
+from maglev_tools.sweep.store import ResultStore, SweepStoreError, read_results
+
+THREE = {'permanent_magnets.K_y': {'scale': [0.8, 1.2]}, 'platform.J_z': {'scale': [0.8, 1.2]},
+         'platform.mass': {'scale': [0.8, 1.2]}}
+
+
+def _spec(tmp_path, **over):
+    data = {'name': 'test', 'duration': 2.0, 'seed': 7,
+            'sampling': {'method': 'lhs', 'cases': 5}, 'parameters': THREE, **over}
+    path = tmp_path / 'spec.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return load_spec(path)
+
+
+@pytest.mark.parametrize('over, words', [
+    ({'parameters': {'platform.weight': {'scale': [0.9, 1.1]}}}, ['platform.weight',
+                                                                  'mass']),
+    ({'parameters': {'platform.mass': {'scale': [1.1, 1.1]}}}, ['LOW must be below']),
+    ({'parameters': {'platform.mass': {'spread': 3}}}, ['scale: [LOW, HIGH]']),
+    ({'parameters': {'loop.rate': {'scale': [0.5, 1.0]}}}, ['redesign']),
+    ({'sampling': {'method': 'sobol'}}, ['sobol', 'grid, lhs, montecarlo']),
+    ({'judge': {'require': ['happy']}}, ['happy', 'stable']),
+    ({'report': {'map': ['platform.mass', 'platform.J_x']}}, ['report.map', 'J_x']),
+    ({'parameters': {}}, ['nothing varies']),
+    ({'controller': 'adaptive'}, ['adaptive', 'redesign']),
+])
+def test_a_bad_spec_is_refused_naming_the_field(tmp_path, over, words):
+    data = {'sampling': {'method': 'lhs', 'cases': 5}, 'parameters': THREE, **over}
+    with pytest.raises(SweepSpecError) as err:
+        spec_from_dict(data, 'spec.yaml', tmp_path)
+    for w in words:
+        assert w in str(err.value)
+
+
+def test_the_cases_are_the_same_for_the_same_seed_and_cover_the_intervals(tmp_path):
+    spec = _spec(tmp_path, sampling={'method': 'lhs', 'cases': 50})
+    a, b = list(cases(spec)), list(cases(spec))
+    assert a == b and len(a) == count(spec) == 51
+    assert a[0].nominal and not any(c.nominal for c in a[1:])
+    assert len({c.seed for c in a}) == len(a)
+    u = unit_samples(spec)                 # Latin hypercube: one sample per stratum
+    for j in range(u.shape[1]):
+        assert sorted(np.floor(u[:, j] * 50).astype(int)) == list(range(50))
+    v = np.array([c.values for c in a[1:]])
+    for j, p in enumerate(spec.parameters):
+        assert p.low <= v[:, j].min() and v[:, j].max() <= p.high
+        assert_allclose([p.low, p.high], sorted([0.8 * p.nominal, 1.2 * p.nominal]))
+    other = _spec(tmp_path, seed=8, sampling={'method': 'lhs', 'cases': 50})
+    assert [c.values for c in cases(other)][1:] != [c.values for c in a][1:]
+
+
+def test_a_grid_holds_every_corner_and_normal_draws_have_the_interval_as_95_percent(tmp_path):
+    grid = _spec(tmp_path, sampling={'method': 'grid', 'points': 3})
+    vals = np.array([c.values for c in cases(grid)][1:])
+    assert len(vals) == 27
+    for corner in np.array(np.meshgrid(*[[p.low, p.high] for p in grid.parameters])
+                           ).reshape(3, -1).T:
+        assert np.any(np.all(np.isclose(vals, corner), axis=1))
+    mc = _spec(tmp_path, sampling={'method': 'montecarlo', 'cases': 4000},
+               parameters={'platform.mass': {'scale': [0.9, 1.1], 'distribution': 'normal'}})
+    m = np.array([c.values[0] for c in cases(mc)][1:])
+    nominal = mc.parameters[0].nominal
+    assert_allclose(m.mean(), nominal, rtol=2e-3)
+    assert_allclose(np.mean(np.abs(m - nominal) <= 0.1 * nominal), 0.95, atol=0.015)
+
+
+def test_a_perturbed_rig_has_the_values_and_refuses_impossible_ones(rig):
+    r = perturbed(rig, {'platform.mass': 250.0, 'permanent_magnets.K_y': -1e4})
+    assert r.platform.mass == 250.0 and r.permanent_magnets.K_y == -1e4
+    assert r.platform.J_z == rig.platform.J_z and r.pm_map == rig.pm_map
+    with pytest.raises(RigConfigError, match='permanent_magnets.K_y'):
+        perturbed(rig, {'permanent_magnets.K_y': 5.0})
+    with pytest.raises(RigConfigError, match='coils touch the rails'):
+        perturbed(rig, {'electromagnets.gap': 0.5 * rig.electromagnets.gap})
+    with pytest.raises(RigConfigError, match='does not exist'):
+        perturbed(rig, {'platform.massive': 1.0})
+
+
+def test_the_loop_on_its_own_plant_is_the_designed_loop(default_design, rig):
+    """The mismatch path of the linear check, given the design's own model, is the design's
+    closed loop: the same eigenvalues and margins."""
+    own = closed_loop(default_design)
+    via = closed_loop(default_design, None, default_design.model, (1.0, 1.0))
+    assert_allclose(via, own)
+    twin = perturbed(rig, {})            # an equal rig that is not the design's object
+    got = linear_check(default_design, twin, rig)
+    want = [loop_margins(default_design, ch, 1000) for ch in (0, 1)]
+    assert got['stable']
+    assert_allclose(got['spectral_radius'], np.max(np.abs(np.linalg.eigvals(own))),
+                    rtol=1e-9)
+    assert_allclose(got['delay_margin_s'], min(m['delay_margin_s'] for m in want),
+                    rtol=1e-6)
+    assert_allclose(got['gain_margin_upper'], min(m['gain_margin_upper'] for m in want),
+                    rtol=1e-5)             # 20 bisections against the design's 40
+    assert_allclose(got['gain_margin_lower'], max(m['gain_margin_lower'] for m in want),
+                    rtol=1e-5)
+
+
+def test_the_linear_check_and_the_simulation_agree_on_a_miscalibrated_sensor(tmp_path):
+    """Position sensors 0.4 or 3 times as sensitive as the rig file says: the loop on that
+    plant is unstable in the linear check (spectral radius > 1), and the simulated loop
+    never reaches zero power; at 1.7 times both say stable and zero power."""
+    spec = _spec(tmp_path, duration=3.0, sampling={'method': 'grid', 'points': 3},
+                 parameters={'sensors.position_gain': {'scale': [0.4, 3.0]}})
+    rows = {round(c.values[0] / spec.parameters[0].nominal, 2): run_case(spec, c)
+            for c in cases(spec)}
+    assert set(rows) == {1.0, 0.4, 1.7, 3.0}
+    for scale in (0.4, 3.0):
+        r = rows[scale]
+        assert not r['stable'] and r['spectral_radius'] > 1.0
+        assert not r['zero_power'] and not r['passed'], scale
+    for scale in (1.0, 1.7):
+        r = rows[scale]
+        assert r['stable'] and r['zero_power'] and r['levitated'], scale
+
+
+def test_a_known_unstable_corner_is_reported_unstable_and_the_nominal_stable(tmp_path):
+    """A 2-point grid over the gap (1-2.2x: the coil force falls as 1/gap², k_i with it)
+    and J_z (0.25-1x): the corner of the widest gap and the nominal J_z is unstable in the
+    linear check and drops in the simulation; the nominal passes."""
+    spec = _spec(tmp_path, sampling={'method': 'grid', 'points': 2},
+                 parameters={'electromagnets.gap': {'scale': [1.0, 2.2]},
+                             'platform.J_z': {'scale': [0.25, 1.0]}})
+    out = tmp_path / 'sweep'
+    assert run_sweep(spec, out, workers=1, progress=False) == 5
+    table = read_results(out).to_pylist()
+    rows = {(round(r['electromagnets.gap'], 6), round(r['platform.J_z'], 6)): r
+            for r in table if not r['nominal']}
+    rig = load_rig()
+    g, j = rig.electromagnets.gap, rig.platform.J_z
+    nominal, = (r for r in table if r['nominal'])
+    assert nominal['passed'] and nominal['stable'] and nominal['levitated']
+    corner = rows[(round(2.2 * g, 6), round(j, 6))]
+    assert not corner['stable'] and not corner['passed']
+    assert 'stable' in corner['failed'].split(',')
+    assert not corner['zero_power']
+    doc, text = write_report(spec, out)
+    assert doc['cases'] == 5 and doc['nominal_passed']
+    assert doc['passed'] < 5 and doc['pass_radius'] is not None
+    assert 'unstable' not in text or 'FAILED' in text
+    assert (out / 'pass_map.png').stat().st_size > 0
+    assert (out / 'figures.png').stat().st_size > 0
+
+
+def test_an_interrupted_sweep_resumes_without_rerunning_a_finished_case(tmp_path):
+    spec = _spec(tmp_path, sampling={'method': 'lhs', 'cases': 6}, duration=1.0)
+    out = tmp_path / 'sweep'
+    assert run_sweep(spec, out, workers=1, progress=False, limit=3) == 3
+    first = read_results(out).to_pylist()
+    (out / 'results' / 'part-000099.tmp').write_bytes(b'cut short')
+    assert run_sweep(spec, out, workers=2, progress=False) == count(spec) - 3
+    rows = read_results(out).to_pylist()
+    assert sorted(r['case'] for r in rows) == list(range(count(spec)))
+    assert [r for r in rows if r['case'] in {f['case'] for f in first}] == first
+    assert not list((out / 'results').glob('*.tmp'))
+    assert run_sweep(spec, out, workers=1, progress=False) == 0
+    with pytest.raises(SweepStoreError, match='another sweep'):
+        ResultStore(out, _spec(tmp_path, seed=99))
+
+
+def test_the_same_seed_gives_the_same_rows_locally_and_on_a_dask_cluster(tmp_path):
+    pytest.importorskip('distributed')
+    spec = _spec(tmp_path, sampling={'method': 'montecarlo', 'cases': 5}, duration=1.0)
+    run_sweep(spec, tmp_path / 'local', workers=2, progress=False)
+    run_sweep(spec, tmp_path / 'dask', workers=2, scheduler='local', progress=False)
+    a = read_results(tmp_path / 'local').drop_columns(['runtime_s'])
+    b = read_results(tmp_path / 'dask').drop_columns(['runtime_s'])
+    assert a.num_rows == count(spec) and a.equals(b)
+
+
+def test_one_case_is_judged_from_its_own_run(tmp_path):
+    spec = _spec(tmp_path, judge={'max_peak_command_v': 1.0})
+    row = run_case(spec, next(iter(cases(spec))))
+    assert row['nominal'] and row['stable'] and row['levitated'] and row['zero_power']
+    assert row['peak_command_v'] > 1.0 and not row['passed']
+    assert row['failed'] == 'peak_command'
+
+
+def test_an_identified_rig_sweeps_its_confidence_intervals(tmp_path, rig):
+    from maglev_tools.identify.model import PARAMETERS, values_of
+    values = values_of(rig)
+    doc = {'parameters': {p.name: {'value': float(v), 'ci95': 0.02 * abs(float(v)),
+                                   'input': float(v), 'unit': p.unit}
+                          for p, v in zip(PARAMETERS, values)}}
+    (tmp_path / 'identification.json').write_text(json.dumps(doc))
+    spec = _spec(tmp_path, identified='identification.json', parameters={})
+    by = {p.name: p for p in spec.parameters}
+    assert set(by) == {'platform.mass', 'platform.J_z', 'permanent_magnets.K_y',
+                       'permanent_magnets.C_y', 'electromagnets.area', 'electromagnets.gap',
+                       'electromagnets.resistance', 'sensors.position_gain'}
+    assert all(p.distribution == 'normal' for p in spec.parameters)
+    assert_allclose([by['platform.mass'].low, by['platform.mass'].high],
+                    [0.98 * rig.platform.mass, 1.02 * rig.platform.mass])
+    area = rig.electromagnets.area           # Γ ∝ area with the turns kept
+    assert_allclose([by['electromagnets.area'].low, by['electromagnets.area'].high],
+                    [0.98 * area, 1.02 * area])
+    doc['parameters']['mass']['value'] *= 1.1
+    (tmp_path / 'identification.json').write_text(json.dumps(doc))
+    with pytest.raises(SweepSpecError, match='mass'):
+        _spec(tmp_path, identified='identification.json', parameters={})
+
+
+def test_the_worst_case_rerun_command_names_a_rig_file_with_its_values(tmp_path):
+    from maglev_tools.sweep.report import rerun
+    spec = _spec(tmp_path)
+    row = {'case': 3, 'seed': 12345, 'scenario': 'step100', 'platform.mass': 210.0,
+           'platform.J_z': 26.0, 'permanent_magnets.K_y': -31000.0}
+    cmd = rerun(spec, row, tmp_path)
+    path = tmp_path / 'cases' / 'case-000003.rig.yaml'
+    assert f'plant_sim.rig_file={path}' in cmd and '--mode lockstep' in cmd
+    assert 'plant_sim.calibration_file=' in cmd
+    got = load_rig(path)
+    assert (got.platform.mass, got.platform.J_z, got.permanent_magnets.K_y) == (
+        210.0, 26.0, -31000.0)
+
+
+def test_the_nominal_design_from_the_gain_cache_is_the_design(tmp_path, monkeypatch, rig,
+                                                              default_design):
+    """Cold (designed and cached) and warm (read from the cache): the gains, the observer
+    model and the margins of the design itself, bit for bit."""
+    from maglev_controller.gains import gains_of
+    from maglev_tools.sweep.case import nominal_design
+    monkeypatch.setenv('MAGLEV_GAIN_CACHE', str(tmp_path / 'cache'))
+    want = gains_of(default_design)
+    for _ in ('cold', 'warm'):
+        d, g = nominal_design(rig, None)
+        assert np.array_equal(d.K, default_design.K) and np.array_equal(d.L, default_design.L)
+        for name in ('Phi', 'G0', 'G1', 'C', 'L', 'K'):
+            assert np.array_equal(getattr(g, name), getattr(want, name)), name
+        for name in ('Phi_p', 'Gam_p', 'Phi_m', 'G0_m', 'G1_m', 'C_m'):
+            assert np.array_equal(getattr(d.model, name), getattr(default_design.model, name))
+    assert list((tmp_path / 'cache').glob('*.yaml'))
