@@ -188,6 +188,22 @@ def test_horizon_wire_bytes_are_the_message_rclpy_reads():
     assert command_horizon_from_wire(command_horizon_to_wire(_horizon(0))).dv.shape == (0, 2)
 
 
+def test_the_sample_offsets_of_one_layout_are_computed_once_and_shared():
+    """Every horizon decoded from one layout shares its times, so the plant and the driver
+    get one read-only offsets array per period; a horizon of writable times gets its own."""
+    from maglev_msgs_py.convert import command_horizon_from_wire, command_horizon_to_wire
+    from maglev_msgs_py.types import CommandHorizon
+    raw = command_horizon_to_wire(_horizon())
+    a, b = command_horizon_from_wire(raw), command_horizon_from_wire(raw)
+    oa, ob = a.offsets(NS), b.offsets(NS)
+    assert oa is ob and not oa.flags.writeable
+    assert np.array_equal(oa, horizon_offsets(150)[:len(oa)])
+    assert np.array_equal(a.offsets(2 * NS), np.rint(a.offsets_ns / (2 * NS)))
+    own = CommandHorizon(0, np.array(a.offsets_ns), a.dv)       # writable: not cached
+    got = own.offsets(NS)
+    assert got is not oa and np.array_equal(got, oa)
+
+
 @pytest.mark.parametrize('spoil, match', [
     (lambda m: setattr(m, 'joint_names', ['dv_b', 'dv_a']), 'joint_names'),
     (lambda m: setattr(m.points[3], 'positions', [1.0]), 'positions'),

@@ -40,6 +40,10 @@ def _spec(tmp_path, **over):
     ({'report': {'map': ['platform.mass', 'platform.J_x']}}, ['report.map', 'J_x']),
     ({'parameters': {}}, ['nothing varies']),
     ({'controller': 'adaptive'}, ['adaptive', 'redesign']),
+    ({'choices': {'command_drops': [[[1.0]]]}}, ['[START, DURATION]']),
+    ({'choices': {'command_drops': [[[1.0, 0.1]]], 'sensor_faults': [['stuck:y_a:1:0.1']]}},
+     ['cannot be combined']),
+    ({'choices': {'horizon': [-1]}}, ['horizon', '>= 0']),
 ])
 def test_a_bad_spec_is_refused_naming_the_field(tmp_path, over, words):
     data = {'sampling': {'method': 'lhs', 'cases': 5}, 'parameters': THREE, **over}
@@ -247,3 +251,20 @@ def test_the_nominal_design_from_the_gain_cache_is_the_design(tmp_path, monkeypa
         for name in ('Phi_p', 'Gam_p', 'Phi_m', 'G0_m', 'G1_m', 'C_m'):
             assert np.array_equal(getattr(d.model, name), getattr(default_design.model, name))
     assert list((tmp_path / 'cache').glob('*.yaml'))
+
+
+def test_a_lost_command_window_rides_through_on_the_horizon_and_not_on_plain_hold(tmp_path):
+    """The choices command_drops x horizon: 100 ms of lost commands under the 100 N load
+    touch down with plain hold (horizon 0) and not on the controller's default horizon;
+    the rerun command carries both."""
+    from maglev_tools.sweep.report import rerun
+    spec = _spec(tmp_path, duration=2.5, sampling={'method': 'montecarlo', 'cases': 1},
+                 parameters={'platform.mass': {'scale': [0.95, 1.05]}},
+                 choices={'command_drops': [[[1.7, 0.1]]], 'horizon': [0, 150]})
+    rows = {dict(c.choice)['horizon']: run_case(spec, c) for c in cases(spec) if c.nominal}
+    assert rows[150]['levitated'] and rows[150]['touchdowns'] == 0
+    assert not rows[0]['levitated'] and rows[0]['touchdowns'] > 0
+    assert rows[0]['command_drops'] == 'drop:1.7:0.1'
+    cmd = rerun(spec, rows[0], tmp_path)
+    assert 'plant_sim.command_faults=[drop:1.7:0.1]' in cmd
+    assert 'controller.horizon_samples=0' in cmd

@@ -42,8 +42,28 @@ class CommandHorizon:
     dv: np.ndarray            # (n, 2) V: dv_a, dv_b
 
     def offsets(self, period_ns: int) -> np.ndarray:
-        """The points' sample offsets (int, ascending, ≥ 1) at the loop period [ns]."""
-        return np.rint(self.offsets_ns / period_ns).astype(np.int64)
+        """The points' sample offsets (int, ascending, ≥ 1) at the loop period [ns].
+
+        A read-only ``offsets_ns`` is a layout's shared times (a decoded message's, from
+        its wire layout; a sender's own): its offsets are computed once per period and
+        shared, read-only, by every horizon of that layout."""
+        t = self.offsets_ns
+        if t.flags.writeable:
+            return np.rint(t / period_ns).astype(np.int64)
+        key = (id(t), int(period_ns))
+        hit = _LAYOUT_OFFSETS.get(key)
+        if hit is not None and hit[0] is t:
+            return hit[1]
+        out = np.rint(t / period_ns).astype(np.int64)
+        out.flags.writeable = False
+        if len(_LAYOUT_OFFSETS) >= 64:        # layouts are few; never let it grow
+            _LAYOUT_OFFSETS.clear()
+        _LAYOUT_OFFSETS[key] = (t, out)       # the array is kept: its id stays its own
+        return out
+
+
+# (id of a read-only offsets_ns, period) -> (that array, its sample offsets)
+_LAYOUT_OFFSETS: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
 
 
 @dataclass

@@ -165,7 +165,6 @@ class PlantSimNode(Node):
         self._missing_k = -1          # sample whose measurement was not delivered (fault)
         self._reported_trip = False
         self._reported_touch = False
-        self._horizon_times, self._horizon_offsets = None, None   # the last layout's offsets
         self._trip_wall: float | None = None
         self.tick_error = ''            # why the realtime tick thread failed (empty: it did not)
         self._run_started: float | None = None
@@ -242,11 +241,8 @@ class PlantSimNode(Node):
         if not 0 <= k <= self.sim.k:
             refuse(self, 'command_horizon', f'predicted at sample {k}, the newest is {self.sim.k}')
             return
-        if h.offsets_ns is not self._horizon_times:   # a sender's layout: one array each
-            self._horizon_times = h.offsets_ns
-            self._horizon_offsets = h.offsets(self.sim.period_ns)
         with self.lock:
-            self.pacer.horizon(h.stamp_ns, self._horizon_offsets, h.dv)
+            self.pacer.horizon(h.stamp_ns, h.offsets(self.sim.period_ns), h.dv)
             if self.paced:
                 self._try_advance()
 

@@ -85,6 +85,10 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
                     np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n, bool),
                     np.zeros((n, 2), bool), np.zeros(n, bool))
     if command_drops:
+        if sensor_faults:
+            raise ValueError('simulate: sensor faults and command_drops cannot be combined '
+                             '(the plant-side loop injects no sensor faults); run them one '
+                             'at a time')
         if probe is not None:
             raise ValueError('simulate: a probe and command_drops cannot be combined; run '
                              'them one at a time')

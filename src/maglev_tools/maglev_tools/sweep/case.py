@@ -80,7 +80,8 @@ class CaseRunner:
         out.update(closed_loop_run(rig, gains, self.scenarios[choice['scenario']],
                                    self.spec.duration, case.seed,
                                    tuple(choice.get('sensor_faults') or ()), limits,
-                                   calibration))
+                                   calibration, choice.get('command_drops') or (),
+                                   _horizon(choice.get('horizon'))))
         return judge(self.spec, out)
 
 
@@ -132,15 +133,23 @@ def linear_check(d, rig, calibration=None) -> dict[str, Any]:
     return out
 
 
-def closed_loop_run(rig, gains, scenario, duration, seed, faults, limits, calibration
-                    ) -> dict[str, Any]:
+def _horizon(option: int | None) -> int:
+    """The command horizon [samples]: the controller node's default unless chosen."""
+    from maglev_controller.horizon import DEFAULT_SAMPLES
+    return DEFAULT_SAMPLES if option is None else int(option)
+
+
+def closed_loop_run(rig, gains, scenario, duration, seed, faults, limits, calibration,
+                    drops=(), horizon=0) -> dict[str, Any]:
     """The offline closed loop (:func:`maglev_tools.analysis.offline.simulate`) and its
-    verdict (:func:`maglev_tools.analysis.metrics.summarize`)."""
+    verdict (:func:`maglev_tools.analysis.metrics.summarize`); ``drops``: windows [s] of
+    lost commands, ridden through on a ``horizon`` of that many samples as in the graph."""
     from maglev_tools.analysis.metrics import summarize
     from maglev_tools.analysis.offline import simulate
     from maglev_tools.analysis.offline_cli import series_of
     res = simulate(rig, gains, scenario, seed=seed, duration=duration, sensor_faults=faults,
-                   limits=limits, calibration=calibration)
+                   limits=limits, calibration=calibration, command_drops=tuple(drops),
+                   horizon=horizon if drops else 0)
     if not (np.isfinite(res.truth).all() and np.isfinite(res.u).all()):
         return {'levitated': False, 'zero_power': False, 'offset_ok': False,
                 'unsaturated': False, 'error': 'the simulation diverged'}
@@ -185,7 +194,8 @@ def _label(option: Any) -> str:
     if option is None:
         return 'default'
     if isinstance(option, tuple):
-        return ';'.join(option) or 'none'
+        return ';'.join(f'drop:{w[0]:g}:{w[1]:g}' if isinstance(w, tuple) else w
+                        for w in option) or 'none'
     return str(option)
 
 

@@ -109,9 +109,13 @@ def rerun(spec: SweepSpec, row: dict[str, Any], folder: Path) -> str:
                 '--param', f'plant_sim.calibration_file={nominal_path}']
     else:
         cmd += ['--rig', str(path)]
-    faults = row.get('sensor_faults')
-    if faults and faults not in ('default', 'none'):
-        cmd += ['--param', f'plant_sim.sensor_faults={faults}']
+    for key, param in (('sensor_faults', 'plant_sim.sensor_faults'),
+                       ('command_drops', 'plant_sim.command_faults')):
+        value = row.get(key)
+        if value and value not in ('default', 'none'):
+            cmd += ['--param', f'{param}=[{", ".join(value.split(";"))}]']
+    if row.get('horizon') not in (None, 'default'):
+        cmd += ['--param', f'controller.horizon_samples={row["horizon"]}']
     return shlex.join(cmd)
 
 

@@ -18,7 +18,7 @@ METHODS = ('grid', 'lhs', 'montecarlo')
 CONTROLLERS = ('fixed', 'redesign')
 DISTRIBUTIONS = ('uniform', 'normal')
 CRITERIA = ('stable', 'levitated', 'zero_power', 'offset_ok', 'unsaturated')
-CHOICE_KEYS = ('scenario', 'poles', 'sensor_faults')
+CHOICE_KEYS = ('scenario', 'poles', 'sensor_faults', 'command_drops', 'horizon')
 NORMAL_95 = 1.959963984540054     # half-width of a 95 % interval in standard deviations
 
 
@@ -186,9 +186,28 @@ def _choices(where: str, raw: Any, base: Path) -> tuple[tuple[str, tuple[Any, ..
                                      f'specs KIND:CHANNEL:START:DURATION[:MAGNITUDE] ([] for '
                                      f'none)')
             options = [tuple(o) for o in options]
+        elif key == 'command_drops':
+            options = [_drops(f'{where}.command_drops', o) for o in options]
+        elif key == 'horizon':
+            options = [_count(f'{where}.horizon', o, 0) for o in options]
         elif not all(isinstance(o, str) for o in options):
             raise SweepSpecError(f'{where}.{key}: each option is a name or a file')
         out.append((key, tuple(options)))
+    return tuple(out)
+
+
+def _drops(where: str, raw: Any) -> tuple[tuple[float, float], ...]:
+    """One option of ``command_drops``: a list of [START, DURATION] windows [s] in which
+    the controller's answers never reach the plant (``[]``: none)."""
+    if not isinstance(raw, list) or not all(isinstance(w, list) and len(w) == 2 for w in raw):
+        raise SweepSpecError(f'{where}: each option is a list of [START, DURATION] windows '
+                             f'in seconds ([] for none); got {raw!r}')
+    out = []
+    for a, d in raw:
+        a, d = _number(where, a), _number(where, d, positive=True)
+        if a < 0:
+            raise SweepSpecError(f'{where}: a window starts at {a:g} s; START must be >= 0')
+        out.append((a, d))
     return tuple(out)
 
 
@@ -246,6 +265,10 @@ def spec_from_dict(data: Any, source: str = '<dict>', base: Path | None = None) 
             if key in choices:
                 raise SweepSpecError(f'{source}: {key} is given both alone and in choices')
             choices[key] = _choices(source, {key: [data[key]]}, base)[0][1]
+    if any(choices.get('sensor_faults', ())) and any(choices.get('command_drops', ())):
+        raise SweepSpecError(f'{source}: choices: sensor_faults and command_drops cannot be '
+                             f'combined (the offline loop with lost commands injects no '
+                             f'sensor faults); sweep them one at a time')
     choices.setdefault('scenario', ('step100',))
     judge = _judge(f'{source}: judge', data.get('judge', {}))
     report = data.get('report', {}) or {}
