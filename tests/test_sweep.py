@@ -3,6 +3,7 @@ the report (docs/sweeps.md)."""
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -51,6 +52,13 @@ def test_a_bad_spec_is_refused_naming_the_field(tmp_path, over, words):
         spec_from_dict(data, 'spec.yaml', tmp_path)
     for w in words:
         assert w in str(err.value)
+
+
+def test_a_shipped_spec_is_found_by_name_and_an_unknown_name_lists_them():
+    assert load_spec('robust20').name == 'robust20'
+    assert count(load_spec('robust20')) == 1001
+    with pytest.raises(SweepSpecError, match='robust20'):
+        load_spec('robust99')
 
 
 def test_the_cases_are_the_same_for_the_same_seed_and_cover_the_intervals(tmp_path):
@@ -268,3 +276,44 @@ def test_a_lost_command_window_rides_through_on_the_horizon_and_not_on_plain_hol
     cmd = rerun(spec, rows[0], tmp_path)
     assert 'plant_sim.command_faults=[drop:1.7:0.1]' in cmd
     assert 'controller.horizon_samples=0' in cmd
+
+
+@pytest.mark.parametrize('to_group', [True, False], ids=['terminal', 'process'])
+def test_ctrl_c_keeps_the_finished_cases_and_the_same_command_resumes(tmp_path, to_group):
+    """A real interruption: SIGINT to a running `maglev sweep` once a part is written (as a
+    terminal's Ctrl-C, to the whole process group, or to the sweeping process alone); it
+    lets the running batches finish, exits 130 with whole parts only, and the same command
+    runs the rest, none twice."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    spec_path = tmp_path / 'spec.yaml'
+    spec_path.write_text(yaml.safe_dump({
+        'name': 'cut', 'duration': 1.0, 'seed': 5, 'sampling': {'method': 'lhs', 'cases': 60},
+        'parameters': THREE}))
+    out = tmp_path / 'sweep'
+    cmd = [sys.executable, '-m', 'maglev_tools.cli', 'sweep', str(spec_path), '--out', str(out),
+           '--workers', '1', '--quiet']
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not list((out / 'results').glob('part-*.parquet')):
+        assert proc.poll() is None, proc.stdout.read()
+        assert time.monotonic() < deadline, 'no part written in 120 s'
+        time.sleep(0.05)
+    if to_group:
+        os.killpg(proc.pid, signal.SIGINT)          # Ctrl-C reaches the whole group
+    else:
+        proc.send_signal(signal.SIGINT)
+    text, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130, text
+    assert 'resume' in text
+    assert not list((out / 'results').glob('*.tmp'))
+    first = read_results(out).to_pylist()
+    assert 0 < len(first) < 61
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    rows = read_results(out).to_pylist()
+    assert sorted(r['case'] for r in rows) == list(range(61))
+    assert [r for r in rows if r['case'] in {f['case'] for f in first}] == first

@@ -1,4 +1,4 @@
-"""Where the shipped data files (rig, poles, scenarios, launch) live.
+"""Where the shipped data files (rig, poles, scenarios, sweep specs, launch) live.
 
 Installed packages look in ``<prefix>/share/<package>/`` through the ament index (what ROS
 users expect); a source checkout falls back to the package folder next to the module.
@@ -23,3 +23,18 @@ def share_path(package: str, *parts: str) -> Path:
     if spec is None or spec.origin is None:
         raise FileNotFoundError(f'package {package!r} is not importable')
     return Path(spec.origin).resolve().parent.parent.joinpath(*parts)
+
+
+def shipped_yaml(name_or_path: str | Path, package: str, folder: str, what: str,
+                 error: type[Exception]) -> Path:
+    """A YAML file a package ships by its name (``step100`` in ``scenarios/``) or a path to
+    one; ``error`` names the shipped ones when it is neither."""
+    p = Path(name_or_path)
+    if p.suffix in ('.yaml', '.yml') or p.exists():
+        return p
+    where = share_path(package, folder)
+    shipped = where / f'{name_or_path}.yaml'
+    if shipped.exists():
+        return shipped
+    names = ', '.join(sorted(f.stem for f in where.glob('*.yaml')))
+    raise error(f'no {what} {str(name_or_path)!r}: give a YAML path or one of {names}')

@@ -175,16 +175,8 @@ def scenario_from_dict(data: Any, source: str = '<dict>', text: str = '') -> Sce
 
 def resolve_scenario_path(name_or_path: str | Path) -> Path:
     """A shipped scenario name (``step100``) or a path to a YAML file."""
-    p = Path(name_or_path)
-    if p.suffix in ('.yaml', '.yml') or p.exists():
-        return p
-    from maglev_plant.paths import share_path
-    folder = share_path('maglev_plant', 'scenarios')
-    shipped = folder / f'{name_or_path}.yaml'
-    if shipped.exists():
-        return shipped
-    names = ', '.join(sorted(f.stem for f in folder.glob('*.yaml')))
-    raise ScenarioError(f'no scenario {str(name_or_path)!r}: give a YAML path or one of {names}')
+    from maglev_plant.paths import shipped_yaml
+    return shipped_yaml(name_or_path, 'maglev_plant', 'scenarios', 'scenario', ScenarioError)
 
 
 def load_scenario(name_or_path: str | Path, rig: Rig | None = None) -> Scenario:

@@ -3,7 +3,10 @@ to Parquet (resumable), then the report (docs/sweeps.md)."""
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
+import signal
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -31,14 +34,15 @@ def run_sweep(spec: SweepSpec, folder: Path, workers: int | None = None,
         bar = tqdm(total=total, unit='case', desc=f'sweep {spec.name}',
                    initial=0, leave=False)
     ran = 0
+    stop = _Interrupt()
     try:
         if total <= 0:
             return 0
         runner = CaseRunner(spec)      # the rig, the scenarios and the nominal designs
-        with engine(workers, scheduler) as eng:
+        with engine(workers, scheduler) as eng, stop:
             if bar is not None:
                 bar.write(f'{total} of {count(spec)} cases to run on {eng.describe()}')
-            for row in eng.rows(runner, _take(todo, total)):
+            for row in eng.rows(runner, itertools.islice(todo, total), stop):
                 store.add(row)
                 ran += 1
                 if bar is not None:
@@ -47,14 +51,35 @@ def run_sweep(spec: SweepSpec, folder: Path, workers: int | None = None,
         store.flush()          # an interrupted sweep keeps every finished case
         if bar is not None:
             bar.close()
+    if stop():
+        raise KeyboardInterrupt
     return ran
 
 
-def _take(it, n: int):
-    for i, x in enumerate(it):
-        if i >= n:
-            return
-        yield x
+class _Interrupt:
+    """While a sweep runs, the first Ctrl-C (SIGINT) asks the engine to start no new batch
+    and finish the running ones (then :func:`run_sweep` raises KeyboardInterrupt); a second
+    one stops at once, as usual. Outside the main thread it does nothing."""
+
+    def __init__(self) -> None:
+        self.asked = False
+        self._old = None
+
+    def __call__(self) -> bool:
+        return self.asked
+
+    def _handle(self, signum, frame) -> None:
+        self.asked = True
+        signal.signal(signal.SIGINT, self._old or signal.default_int_handler)
+
+    def __enter__(self) -> _Interrupt:
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
 
 
 def write_report(spec: SweepSpec, folder: Path) -> tuple[dict[str, Any], str]:

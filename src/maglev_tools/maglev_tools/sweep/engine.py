@@ -10,7 +10,8 @@ from __future__ import annotations
 import itertools
 import multiprocessing
 import os
-from collections.abc import Iterable, Iterator
+import signal
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import AbstractContextManager
 from typing import Any
@@ -26,6 +27,16 @@ ONE_THREAD = {'OPENBLAS_NUM_THREADS': '1', 'OMP_NUM_THREADS': '1', 'MKL_NUM_THRE
 
 class SweepEngineError(ValueError):
     """An engine that cannot start (names the address or the count and the fix)."""
+
+
+def _ignore_sigint() -> None:
+    """A worker's start: a Ctrl-C at the terminal reaches the whole process group; only the
+    sweeping process decides (it lets the running batches finish)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _never() -> bool:
+    return False
 
 
 def batches(items: Iterable[Case], size: int = BATCH) -> Iterator[list[Case]]:
@@ -44,20 +55,26 @@ class LocalPool(AbstractContextManager):
         self.workers = n
         for k, v in ONE_THREAD.items():       # inherited by the workers spawned from here
             os.environ.setdefault(k, v)
-        self._pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context('spawn'))
+        self._pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context('spawn'),
+                                         initializer=_ignore_sigint)
 
     def describe(self) -> str:
         return f'{self.workers} local worker process(es)'
 
-    def rows(self, runner: CaseRunner, todo: Iterable[Case]) -> Iterator[dict[str, Any]]:
+    def rows(self, runner: CaseRunner, todo: Iterable[Case],
+             stop: Callable[[], bool] = _never) -> Iterator[dict[str, Any]]:
+        """Rows as batches finish; once ``stop()`` is true, no new batch starts and the
+        running ones are waited for (their rows are yielded: nothing done is lost)."""
         pending = set()
         work = batches(todo)
         for chunk in itertools.islice(work, 2 * self.workers):
             pending.add(self._pool.submit(run_batch, runner, chunk))
         while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            if stop():
+                pending = {f for f in pending if not f.cancel()}    # the queued ones go
             for f in finished:
-                chunk = next(work, None)
+                chunk = None if stop() else next(work, None)
                 if chunk is not None:
                     pending.add(self._pool.submit(run_batch, runner, chunk))
                 yield from f.result()
@@ -97,7 +114,9 @@ class DaskCluster(AbstractContextManager):
     def describe(self) -> str:
         return f'the Dask scheduler at {self.address} ({self.workers} worker thread(s))'
 
-    def rows(self, runner: CaseRunner, todo: Iterable[Case]) -> Iterator[dict[str, Any]]:
+    def rows(self, runner: CaseRunner, todo: Iterable[Case],
+             stop: Callable[[], bool] = _never) -> Iterator[dict[str, Any]]:
+        """As :meth:`LocalPool.rows`."""
         from distributed import as_completed
         shipped = self._client.scatter(runner, broadcast=True)   # once per worker
         work = batches(todo)
@@ -105,7 +124,7 @@ class DaskCluster(AbstractContextManager):
                  for chunk in itertools.islice(work, 2 * self.workers)]
         done = as_completed(first)
         for f in done:
-            chunk = next(work, None)
+            chunk = None if stop() else next(work, None)
             if chunk is not None:
                 done.add(self._client.submit(run_batch, shipped, chunk, pure=False))
             yield from f.result()

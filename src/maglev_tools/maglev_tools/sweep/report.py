@@ -20,8 +20,9 @@ QUANTILES = (0.0, 0.05, 0.5, 0.95, 1.0)
 
 
 def _col(table: pa.Table, name: str) -> np.ndarray:
+    """A numeric column as floats (a missing value as NaN)."""
     return np.array([math.nan if v is None else v for v in table.column(name).to_pylist()],
-                    dtype=float if name not in ('passed', 'stable') else object)
+                    dtype=float)
 
 
 def unit_coordinates(spec: SweepSpec, table: pa.Table) -> np.ndarray:

@@ -309,17 +309,8 @@ def _judge(where: str, raw: Any) -> Judge:
 
 def spec_path(name_or_path: str | Path) -> Path:
     """A shipped spec name (``robust20``) or a path to a YAML file."""
-    p = Path(name_or_path)
-    if p.suffix in ('.yaml', '.yml') or p.exists():
-        return p
-    from maglev_plant.paths import share_path
-    folder = share_path('maglev_tools', 'sweeps')
-    shipped = folder / f'{name_or_path}.yaml'
-    if shipped.exists():
-        return shipped
-    names = ', '.join(sorted(f.stem for f in folder.glob('*.yaml')))
-    raise SweepSpecError(f'no sweep spec {str(name_or_path)!r}: give a YAML path or one of '
-                         f'{names}')
+    from maglev_plant.paths import shipped_yaml
+    return shipped_yaml(name_or_path, 'maglev_tools', 'sweeps', 'sweep spec', SweepSpecError)
 
 
 def load_spec(path: str | Path) -> SweepSpec:
