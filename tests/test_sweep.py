@@ -317,3 +317,22 @@ def test_ctrl_c_keeps_the_finished_cases_and_the_same_command_resumes(tmp_path, 
     rows = read_results(out).to_pylist()
     assert sorted(r['case'] for r in rows) == list(range(61))
     assert [r for r in rows if r['case'] in {f['case'] for f in first}] == first
+
+
+def test_a_gains_file_is_the_fixed_controller_the_cases_are_tested_with(tmp_path,
+                                                                       default_design):
+    """`gains: FILE`: the file's controller on every case; on the nominal rig it gives the
+    row of the design it was written from, and the rerun command passes it on."""
+    from maglev_controller.gains import write_gains
+    from maglev_tools.sweep.report import rerun
+    write_gains(default_design, tmp_path / 'gains.yaml')
+    with_file = _spec(tmp_path, gains='gains.yaml', duration=1.0)
+    designed = _spec(tmp_path, duration=1.0)
+    a = run_case(with_file, next(iter(cases(with_file))))
+    b = run_case(designed, next(iter(cases(designed))))
+    for key in ('stable', 'spectral_radius', 'delay_margin_s', 'levitated', 'peak_command_v',
+                'peak_current_a', 'offset_error'):
+        assert a[key] == b[key], key
+    assert f'--gains {tmp_path / "gains.yaml"}' in rerun(with_file, a, tmp_path)
+    with pytest.raises(SweepSpecError, match='controller: fixed'):
+        _spec(tmp_path, gains='gains.yaml', controller='redesign')

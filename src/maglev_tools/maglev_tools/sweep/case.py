@@ -49,9 +49,14 @@ class CaseRunner:
         self.limits = SensorLimits.for_rig(self.rig)
         self.scenarios = {name: load_scenario(name, self.rig)
                           for name in spec.choice('scenario')}
-        self.designs = ({poles: nominal_design(self.rig, poles)
-                         for poles in spec.choice('poles')}
-                        if spec.controller == 'fixed' else {})
+        if spec.gains is not None:
+            from maglev_controller.gains import load_gains
+            self.designs = {None: design_of_gains(self.rig, load_gains(spec.gains, self.rig))}
+        elif spec.controller == 'fixed':
+            self.designs = {poles: nominal_design(self.rig, poles)
+                            for poles in spec.choice('poles')}
+        else:
+            self.designs = {}
 
     def run(self, case: Case) -> dict[str, Any]:
         """The case's row: its number, values, choices and judged figures."""
@@ -97,17 +102,24 @@ def nominal_design(rig, poles: str | None):
     """:func:`_design` through the gain cache (:mod:`maglev_controller.gaincache`): the same
     gains, in milliseconds when this rig and pole set were designed before (a design takes
     seconds). The design's matrices come from the gains and the rig's discrete model."""
-    from maglev_controller.design import Design, discretize, load_poles
+    from maglev_controller.design import load_poles
     from maglev_controller.gaincache import write_designed_gains
     from maglev_controller.gains import load_gains
-    from maglev_plant.linear import linear_model
     pole_set = load_poles(poles)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / 'gains.yaml'
         write_designed_gains(rig, pole_set, path)
-        gains = load_gains(path, rig)
+        return design_of_gains(rig, load_gains(path, rig), pole_set)
+
+
+def design_of_gains(rig, gains, poles=None):
+    """(design, gains) of a gains file made for ``rig``: its feedback and observer gains on
+    the rig's discrete model (what :func:`linear_check` reads)."""
+    from maglev_controller.design import Design, PoleSet, discretize
+    from maglev_plant.linear import linear_model
     model = discretize(linear_model(rig), 1.0 / gains.rate_hz)
-    return Design(rig=rig, poles=pole_set, model=model, K=gains.K, L=gains.L), gains
+    return Design(rig=rig, poles=poles or PoleSet((), (), ()), model=model, K=gains.K,
+                  L=gains.L), gains
 
 
 def linear_check(d, rig, calibration=None) -> dict[str, Any]:

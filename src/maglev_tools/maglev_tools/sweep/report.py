@@ -105,6 +105,8 @@ def rerun(spec: SweepSpec, row: dict[str, Any], folder: Path) -> str:
     poles = row.get('poles')
     if poles and poles != 'default':
         cmd += ['--poles', poles]
+    if spec.gains:
+        cmd += ['--gains', spec.gains]
     if spec.controller == 'fixed':      # the plant is the case; the controller knows the file
         cmd += ['--rig', nominal_path, '--param', f'plant_sim.rig_file={path}',
                 '--param', f'plant_sim.calibration_file={nominal_path}']

@@ -70,6 +70,7 @@ class SweepSpec:
     plot_map: tuple[str, str] | None = None
     worst: int = 5
     identified: str | None = None
+    gains: str | None = None   # a gains file: the fixed controller (instead of designing)
 
     def choice(self, key: str) -> tuple[Any, ...]:
         """The options of ``key`` (one: the default ``None``)."""
@@ -218,7 +219,7 @@ def spec_from_dict(data: Any, source: str = '<dict>', base: Path | None = None) 
     if not isinstance(data, Mapping):
         raise SweepSpecError(f'{source}: a sweep spec is a mapping; got {type(data).__name__}')
     known = {'name', 'rig', 'identified', 'controller', 'duration', 'seed', 'sampling',
-             'parameters', 'choices', 'scenario', 'poles', 'judge', 'report'}
+             'parameters', 'choices', 'scenario', 'poles', 'gains', 'judge', 'report'}
     unknown = set(data) - known
     if unknown:
         raise SweepSpecError(f'{source}: unknown key(s) {sorted(unknown)}; allowed: '
@@ -269,6 +270,10 @@ def spec_from_dict(data: Any, source: str = '<dict>', base: Path | None = None) 
         raise SweepSpecError(f'{source}: choices: sensor_faults and command_drops cannot be '
                              f'combined (the offline loop with lost commands injects no '
                              f'sensor faults); sweep them one at a time')
+    gains = _path(base, f'{source}: gains', data.get('gains'))
+    if gains is not None and (controller != 'fixed' or 'poles' in choices):
+        raise SweepSpecError(f'{source}: gains: a gains file is the fixed controller; give '
+                             f'it without poles and with controller: fixed')
     choices.setdefault('scenario', ('step100',))
     judge = _judge(f'{source}: judge', data.get('judge', {}))
     report = data.get('report', {}) or {}
@@ -288,7 +293,7 @@ def spec_from_dict(data: Any, source: str = '<dict>', base: Path | None = None) 
         parameters=tuple(varied.values()), choices=tuple(choices.items()), judge=judge,
         plot_map=tuple(plot_map) if plot_map else None,
         worst=_count(f'{source}: report.worst', report.get('worst', 5), 0),
-        identified=identified)
+        identified=identified, gains=gains)
     return spec
 
 
