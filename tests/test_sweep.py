@@ -336,3 +336,21 @@ def test_a_gains_file_is_the_fixed_controller_the_cases_are_tested_with(tmp_path
     assert f'--gains {tmp_path / "gains.yaml"}' in rerun(with_file, a, tmp_path)
     with pytest.raises(SweepSpecError, match='controller: fixed'):
         _spec(tmp_path, gains='gains.yaml', controller='redesign')
+
+
+def test_redesign_designs_each_case_for_its_own_rig_and_rate(tmp_path, rig):
+    """controller: redesign: each case's loop is designed for that case's rig (here the
+    loop rate varies), so its linear check is the design's own closed loop."""
+    from maglev_controller.design import design, load_poles
+    from maglev_controller.verify import closed_loop as loop
+    spec = _spec(tmp_path, controller='redesign', duration=1.0,
+                 sampling={'method': 'montecarlo', 'cases': 1},
+                 parameters={'loop.rate': {'scale': [0.8, 1.2]}})
+    case = list(cases(spec))[1]
+    row = run_case(spec, case)
+    own = design(perturbed(rig, case.value_map(spec)), load_poles())
+    assert row['stable'] and row['levitated'] and not row.get('error')
+    assert_allclose(row['spectral_radius'], np.max(np.abs(np.linalg.eigvals(loop(own)))),
+                    rtol=1e-12)
+    assert_allclose(row['delay_margin_s'], min(m['delay_margin_s']
+                                               for m in own.report['margins']), rtol=1e-3)
