@@ -235,3 +235,19 @@ def test_compiled_step_equals_the_python_model(rig):
             x[10] = 0.0                          # a coil at zero current
         args = (1e-3, *rng.uniform(-150, 150, 2), *rng.uniform(-200, 200, 2))
         assert_allclose(fast.step(x, *args), ref.step(x, *args), rtol=1e-12, atol=1e-15)
+
+
+def test_a_written_rig_file_with_a_pm_map_stands_alone(tmp_path, rig):
+    """write_rig_file (a run folder's rig.yaml, a sweep case's rig file) writes the map
+    beside the file; read back elsewhere, it is the same rig."""
+    from maglev_plant.files import write_rig_file
+    from maglev_plant.rig import load_rig
+    mapped = load_rig(_write_map(tmp_path, rig))
+    out = tmp_path / 'elsewhere'
+    out.mkdir()
+    path = write_rig_file(mapped, out / 'case.rig.yaml', '# a header\n',
+                          overrides={'loop': {'rate': 500.0}})
+    back = load_rig(path)
+    assert path.read_text().startswith('# a header\n')
+    assert back.loop.rate == 500.0 and back.pm_map is not None
+    assert back.pm_map.to_dict() == mapped.pm_map.to_dict()

@@ -76,6 +76,7 @@ def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
     from maglev_controller.design import load_poles
     from maglev_controller.gaincache import write_designed_gains
     from maglev_controller.gains import load_gains
+    from maglev_plant.files import write_rig_file
     from maglev_plant.rig import load_rig
     from maglev_plant.scenario import load_scenario, resolve_scenario_path
     rig = load_rig(o.rig or None)
@@ -93,13 +94,9 @@ def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
         (run_dir / stale).unlink(missing_ok=True)
     (run_dir / 'params').mkdir(exist_ok=True)
     (run_dir / 'logs').mkdir(exist_ok=True)
-    rig_file = run_dir / 'rig.yaml'          # the run's own, self-contained rig file
-    d = rig.to_file_dict()
-    if rig.pm_map is not None:
-        (run_dir / 'pm_map.yaml').write_text(yaml.safe_dump(rig.pm_map.to_dict()))
-    if o.rate is not None:
-        d['loop']['rate'] = float(o.rate)
-    rig_file.write_text(yaml.safe_dump(d, sort_keys=False))
+    rig_file = write_rig_file(                # the run's own, self-contained rig file
+        rig, run_dir / 'rig.yaml',
+        overrides={'loop': {'rate': float(o.rate)}} if o.rate is not None else None)
     rig = load_rig(rig_file)
     load_scenario(sc_path, rig)
     scenario_file = run_dir / 'scenario.yaml'

@@ -10,7 +10,6 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import yaml
 
 from .spec import CRITERIA, SweepSpec
 
@@ -88,15 +87,15 @@ def worst(spec: SweepSpec, table: pa.Table, k: int | None = None) -> list[dict[s
 def rerun(spec: SweepSpec, row: dict[str, Any], folder: Path) -> str:
     """Write the case's rig file into ``folder/cases`` and return the command that runs the
     case as a recorded graph run (lockstep)."""
+    from maglev_plant.files import write_rig_file
     from maglev_plant.rig import default_rig_path, load_rig, perturbed
     nominal_path = spec.rig or str(default_rig_path())
     values = {p.name: row[p.name] for p in spec.parameters}
     rig = perturbed(load_rig(spec.rig), values, name=f'{spec.name}-case-{row["case"]}')
     cases = folder / 'cases'
     cases.mkdir(parents=True, exist_ok=True)
-    path = cases / f'case-{row["case"]:06d}.rig.yaml'
-    path.write_text(f'# case {row["case"]} of sweep {spec.name!r}: {values}\n'
-                    + yaml.safe_dump(rig.to_file_dict(), sort_keys=False))
+    path = write_rig_file(rig, cases / f'case-{row["case"]:06d}.rig.yaml',
+                          f'# case {row["case"]} of sweep {spec.name!r}: {values}\n')
     cmd = ['maglev', 'run', '--mode', 'lockstep', '--duration', f'{spec.duration:g}',
            '--seed', str(row['seed'] % 2 ** 31)]
     scenario = row.get('scenario')
