@@ -354,3 +354,12 @@ def test_redesign_designs_each_case_for_its_own_rig_and_rate(tmp_path, rig):
                     rtol=1e-12)
     assert_allclose(row['delay_margin_s'], min(m['delay_margin_s']
                                                for m in own.report['margins']), rtol=1e-3)
+
+
+def test_the_spec_in_docs_sweeps_md_is_a_valid_spec():
+    import re
+    from pathlib import Path
+    text = (Path(__file__).resolve().parent.parent / 'docs' / 'sweeps.md').read_text()
+    block = re.search(r'```yaml\n(name: mine.*?)```', text, re.S).group(1)
+    spec = spec_from_dict(yaml.safe_load(block), 'docs/sweeps.md')
+    assert count(spec) == 8 * 1001 and spec.judge.min_delay_margin_s == 0.002
