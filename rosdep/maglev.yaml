@@ -8,3 +8,17 @@ python3-mcap-pip:
   ubuntu:
     pip:
       packages: [mcap]
+python3-pyarrow-pip:          # maglev sweep: the Parquet results (not in rosdistro 8468e88)
+  debian:
+    pip:
+      packages: [pyarrow]
+  ubuntu:
+    pip:
+      packages: [pyarrow]
+python3-distributed-pip:      # maglev sweep --scheduler: dask.distributed (not in rosdistro)
+  debian:
+    pip:
+      packages: [dask, distributed]
+  ubuntu:
+    pip:
+      packages: [dask, distributed]
