@@ -161,3 +161,20 @@ def test_every_shape_at_once_is_the_shape_tick_by_tick(rig):
     one = ScenarioPlayer(sc, rig)
     assert np.array_equal(ScenarioPlayer(sc, rig).loads(n),
                           np.array([one.load(k) for k in range(n)]))
+
+
+def test_playing_tick_by_tick_imports_no_numba():
+    """The injector plays the scenario tick by tick: that path must not import numba (its
+    import would add to every run's start-up); a whole run at once compiles the limiter."""
+    import subprocess
+    import sys
+    code = ('import sys\nfrom maglev_plant.rig import load_rig\n'
+            'from maglev_plant.scenario import ScenarioPlayer, load_scenario\n'
+            'rig = load_rig(); p = ScenarioPlayer(load_scenario("mixed", rig), rig)\n'
+            '[p.load(k) for k in range(300)]\n'
+            'assert "numba" not in sys.modules, "tick by tick imported numba"\n'
+            'ScenarioPlayer(load_scenario("mixed", rig), rig).loads(3000)\n'
+            'assert "numba" in sys.modules\n')
+    res = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]

@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 
-from maglev_plant.kernel import njit
 from maglev_plant.rig import Rig
 
 SHAPES = ('step', 'ramp', 'sine', 'chirp', 'noise')
@@ -202,11 +201,11 @@ def check_limits(sc: Scenario, rig: Rig, source: str = 'scenario') -> None:
                             f'limits.max_torque = {lim.max_torque:g} N*m')
 
 
-@njit(cache=True)
-def _limit(requested, value, top, step, out):  # pragma: no cover - compiled
+def _limit(requested, value, top, step, out) -> int:
     """The limiter's ticks over the rows of ``requested``: each value moves towards the
     request (NaN as 0, clipped to ±top) by at most ``step``; ``value`` (2,) is updated, the
-    loads go to ``out``; returns the ticks where a value differs from its request."""
+    loads go to ``out``; returns the ticks where a value differs from its request. Plain
+    Python for a tick; compiled, the same operations, for a whole run (:func:`_kernel`)."""
     clamped = 0
     for k in range(requested.shape[0]):
         hit = False
@@ -221,6 +220,23 @@ def _limit(requested, value, top, step, out):  # pragma: no cover - compiled
             out[k, j] = v
         clamped += int(hit)
     return clamped
+
+
+_COMPILED: list = []       # the compiled _limit, once a long run asked for it
+
+
+def _kernel(n: int):
+    """:func:`_limit` for ``n`` ticks: compiled for a long run (numba is imported only then,
+    so a process that plays tick by tick, the injector, never imports it)."""
+    if n < 256:
+        return _limit
+    if not _COMPILED:
+        try:
+            from numba import njit
+            _COMPILED.append(njit(cache=True)(_limit))
+        except ImportError:                      # pragma: no cover - numba is required
+            _COMPILED.append(_limit)
+    return _COMPILED[0]
 
 
 class LoadLimiter:
@@ -243,8 +259,8 @@ class LoadLimiter:
         ``requested`` (n, 2)."""
         out = np.empty((len(requested), 2))
         value = self.value.copy()
-        self.clamped += int(_limit(np.ascontiguousarray(requested, dtype=float), value,
-                                   self._max, self._step, out))
+        self.clamped += int(_kernel(len(requested))(
+            np.ascontiguousarray(requested, dtype=float), value, self._max, self._step, out))
         self.value = value
         return out
 
