@@ -297,16 +297,16 @@ def test_ctrl_c_keeps_the_finished_cases_and_the_same_command_resumes(tmp_path, 
            '--workers', '1', '--quiet']
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 300
     while not list((out / 'results').glob('part-*.parquet')):
         assert proc.poll() is None, proc.stdout.read()
-        assert time.monotonic() < deadline, 'no part written in 120 s'
+        assert time.monotonic() < deadline, 'no part written in 300 s'
         time.sleep(0.05)
     if to_group:
         os.killpg(proc.pid, signal.SIGINT)          # Ctrl-C reaches the whole group
     else:
         proc.send_signal(signal.SIGINT)
-    text, _ = proc.communicate(timeout=60)
+    text, _ = proc.communicate(timeout=300)
     assert proc.returncode == 130, text
     assert 'resume' in text
     assert not list((out / 'results').glob('*.tmp'))

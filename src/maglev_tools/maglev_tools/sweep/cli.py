@@ -8,11 +8,10 @@ import json
 import signal
 import threading
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from .cases import cases, count
-from .spec import SweepSpec, load_spec
-from .store import ResultStore, read_results
+if TYPE_CHECKING:                # the command's parser is built by every `maglev` command:
+    from .spec import SweepSpec  # numpy, pyarrow and the rest load when a sweep runs
 
 
 def run_sweep(spec: SweepSpec, folder: Path, workers: int | None = None,
@@ -21,7 +20,9 @@ def run_sweep(spec: SweepSpec, folder: Path, workers: int | None = None,
     """Run the cases that ``folder`` does not hold yet; returns how many ran. ``limit``:
     stop after that many (a partial sweep, resumed by the next call)."""
     from .case import CaseRunner
+    from .cases import cases, count
     from .engine import engine
+    from .store import ResultStore
     store = ResultStore(folder, spec)
     done = store.done()
     todo = (c for c in cases(spec) if c.case not in done)
@@ -87,6 +88,7 @@ def write_report(spec: SweepSpec, folder: Path) -> tuple[dict[str, Any], str]:
     in ``folder``; returns the report and its text."""
     from . import plots
     from .report import format_report, format_worst, rerun, summary, worst
+    from .store import read_results
     table = read_results(folder)
     doc = summary(spec, table)
     bad = worst(spec, table)
@@ -108,6 +110,8 @@ def write_report(spec: SweepSpec, folder: Path) -> tuple[dict[str, Any], str]:
 
 
 def run_sweep_cli(args: argparse.Namespace) -> int:
+    from .cases import count
+    from .spec import load_spec
     spec = load_spec(args.spec)
     folder = Path(args.out or Path('runs') / f'sweep-{spec.name}')
     try:
