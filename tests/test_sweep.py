@@ -290,8 +290,8 @@ def test_ctrl_c_keeps_the_finished_cases_and_the_same_command_resumes(tmp_path, 
     import time
     spec_path = tmp_path / 'spec.yaml'
     spec_path.write_text(yaml.safe_dump({
-        'name': 'cut', 'duration': 1.0, 'seed': 5, 'sampling': {'method': 'lhs', 'cases': 60},
-        'parameters': THREE}))
+        'name': 'cut', 'duration': 0.5, 'seed': 5, 'sampling': {'method': 'lhs', 'cases': 500},
+        'parameters': THREE}))      # parts of 64 rows: the first comes long before the end
     out = tmp_path / 'sweep'
     cmd = [sys.executable, '-m', 'maglev_tools.cli', 'sweep', str(spec_path), '--out', str(out),
            '--workers', '1', '--quiet']
@@ -311,11 +311,12 @@ def test_ctrl_c_keeps_the_finished_cases_and_the_same_command_resumes(tmp_path, 
     assert 'resume' in text
     assert not list((out / 'results').glob('*.tmp'))
     first = read_results(out).to_pylist()
-    assert 0 < len(first) < 61
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert 0 < len(first) < 501
+    res = subprocess.run([*cmd[:-2], '2', '--quiet'], capture_output=True, text=True,
+                         timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
     rows = read_results(out).to_pylist()
-    assert sorted(r['case'] for r in rows) == list(range(61))
+    assert sorted(r['case'] for r in rows) == list(range(501))
     assert [r for r in rows if r['case'] in {f['case'] for f in first}] == first
 
 
