@@ -22,3 +22,17 @@ python3-distributed-pip:      # maglev sweep --scheduler: dask.distributed (not 
   ubuntu:
     pip:
       packages: [dask, distributed]
+python3-foxglove-sdk-pip:     # the live viewer: Foxglove's WebSocket server (not in rosdistro)
+  debian:
+    pip:
+      packages: [foxglove-sdk]
+  ubuntu:
+    pip:
+      packages: [foxglove-sdk]
+python3-websockets-pip:       # a Foxglove WebSocket client (tests, make bench)
+  debian:
+    pip:
+      packages: [websockets]
+  ubuntu:
+    pip:
+      packages: [websockets]

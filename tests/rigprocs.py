@@ -97,17 +97,21 @@ def udp_socket_state(port: int) -> tuple[int, int] | None:
 
 def start_driver(log: Path, env: dict[str, str] | None = None, *params: str,
                  first_seq: int = 0, activate: bool = False):
-    """A running, configured hardware_driver on free ports: (process, board port, driver
-    port). Configured as `maglev run` does it (maglev_tools.run.lifecycle), with the board's
-    side of the handshake played here: one valid frame numbered ``first_seq`` once the
-    driver's socket is bound, which is then its first sample. ``params``: more
-    ``NAME:=VALUE`` parameters; ``activate``: also enable the amplifiers."""
+    """A running, configured hardware_driver on free ports: (process, the board's socket,
+    driver port). Configured as `maglev run` does it (maglev_tools.run.lifecycle), with the
+    board's side of the handshake played here: one valid frame numbered ``first_seq`` once
+    the driver's socket is bound, which is then its first sample. The board's socket stays
+    bound from before the driver starts until the caller closes it (bound again later, its
+    port was once taken in between: EADDRINUSE). ``params``: more ``NAME:=VALUE``
+    parameters; ``activate``: also enable the amplifiers."""
     import socket
 
     from maglev_plant.protocol import MeasurementFrame, encode_measurement
     from maglev_tools.run.plan import find_executable
     env = env or fresh_env()
-    board_port, local_port = free_udp_port(), free_udp_port()
+    board = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    board.bind(('127.0.0.1', 0))
+    board_port, local_port = board.getsockname()[1], free_udp_port()
     proc = start([str(find_executable('maglev_plant', 'hardware_driver')), '--ros-args',
                   '-p', f'local_address:=127.0.0.1:{local_port}',
                   '-p', f'board_address:=127.0.0.1:{board_port}',
@@ -119,14 +123,11 @@ def start_driver(log: Path, env: dict[str, str] | None = None, *params: str,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     wait_for(lambda: udp_socket_state(local_port) is not None or helper.poll() is not None,
              60, interval=0.01, what='the driver binding its socket (configure)')
-    board = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    board.bind(('127.0.0.1', board_port))
     board.sendto(encode_measurement(MeasurementFrame(first_seq, first_seq * 10**6, (0,) * 6)),
                  ('127.0.0.1', local_port))
     out, _ = helper.communicate(timeout=60)
-    board.close()
     assert helper.returncode == 0, out
-    return proc, board_port, local_port
+    return proc, board, local_port
 
 
 def ran_through(rc: int, stdout: str) -> bool:

@@ -127,3 +127,45 @@ def test_the_sweep_rows_state_the_scaling_and_judge_the_memory():
     assert memory[3] == 'met'
     grown = dict(sw, peak_rss_mib_4x_cases=300.0)
     assert [r for r in rows({'sweep': grown}) if 'memory' in r[0]][0][3] == 'MISSED'
+
+
+def test_the_viewer_row_compares_runs_with_a_client_against_the_runs_without(tmp_path,
+                                                                           monkeypatch):
+    """Pairs of runs, with and without the viewer; the verdict: each median with it within
+    the range of the runs without (canned runs; the client is given as connected)."""
+    from maglev_tools.bench import view
+
+    figures = iter([(0.995, 0.7), (0.996, 0.8), (0.999, 0.6), (0.998, 0.75), (0.997, 0.9),
+                    (0.9955, 0.65)])      # without, with, without, with, ...
+
+    def fake(root, env, seconds, rate, tag, extra=()):
+        assert rate == 1000.0
+        on, p99 = next(figures)
+        assert ('--view' in extra) == ('-with-' in tag)
+        return {'on_time_fraction': on, 'plant_latency_p99_ms': p99, 'latency_p99_ms': p99}
+
+    class Connected:
+        def __init__(self, run_dir, timeout=0):
+            self.received, self.error = 120, ''
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            pass
+    monkeypatch.setattr(view, 'WatchingClient', Connected)
+    r = view.viewed(fake, tmp_path, {}, 5.0, 3, rates=(1000.0,))['rates']['1000']
+    assert r['without_median_on_time_fraction'] == pytest.approx(0.997)
+    assert r['with_median_on_time_fraction'] == pytest.approx(0.996)
+    assert r['without_range_plant_latency_p99_ms'] == (0.6, 0.9)
+    [(name, measured, target, verdict)] = view.rows({'rates': {'1000': r}})
+    assert name == 'realtime 1000 Hz, viewer + Foxglove client'
+    assert verdict == 'met' and 'client received 120-120 messages' in measured
+    r['with_median_on_time_fraction'] = 0.994             # below every run without it
+    assert view._row(r)[3] == 'MISSED'
+    r['with_median_on_time_fraction'] = 0.996
+    r['with_median_plant_latency_p99_ms'] = 1.2           # above every run without it
+    assert view._row(r)[3] == 'MISSED'
+    r['with_median_plant_latency_p99_ms'] = 0.75
+    r['clients'] = [{'messages': 0, 'error': 'the viewer never listened'}]
+    assert view._row(r)[3] == 'MISSED'                      # no client: not measured

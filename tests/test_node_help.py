@@ -18,6 +18,7 @@ from maglev_tools.run.plan import find_executable
     ('maglev_controller', 'controller', (), 'horizon_samples (integer) = 150'),
     ('maglev_tools', 'injector', (), 'scenario'),
     ('maglev_tools', 'recorder', (), 'flush_interval (double) = 0.5, 0.01..60'),
+    ('maglev_tools', 'viewer', (), 'rate_hz (double) = 50.0, 1..1000'),
     ('maglev_tools', 'container', ('observer', 'controller'), 'controller: parameters'),
 ])
 def test_help_prints_the_parameters_and_exits(tmp_path, package, executable, args, expect):

@@ -20,7 +20,8 @@ PYTHON_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'pyth
                'matplotlib': 'python3-matplotlib', 'tqdm': 'python3-tqdm',
                'rosbags': 'python3-rosbags-pip', 'mcap': 'python3-mcap-pip',
                'numba': 'python3-numba', 'pyarrow': 'python3-pyarrow-pip',
-               'distributed': 'python3-distributed-pip'}
+               'distributed': 'python3-distributed-pip', 'foxglove': 'python3-foxglove-sdk-pip',
+               'websockets': 'python3-websockets-pip'}
 # the keys found in ros/rosdistro 8468e88 (2026-08-22): rosdep/python.yaml for the Python
 # ones, jazzy/distribution.yaml (released packages) for the ROS ones. With ROSDISTRO=DIR
 # (a checkout of ros/rosdistro) the test looks them up there again.

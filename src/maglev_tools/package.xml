@@ -25,6 +25,8 @@
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-pyarrow-pip</exec_depend>       <!-- maglev sweep: Parquet results -->
   <exec_depend>python3-distributed-pip</exec_depend>   <!-- maglev sweep: a Dask cluster -->
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>  <!-- the live viewer -->
+  <exec_depend>python3-websockets-pip</exec_depend>  <!-- a Foxglove client: tests, bench -->
   <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

@@ -13,6 +13,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/launch', sorted(glob('launch/*.launch.py'))),
         ('share/' + package_name + '/sweeps', sorted(glob('sweeps/*.yaml'))),
+        ('share/' + package_name + '/layouts', sorted(glob('layouts/*.json'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -26,6 +27,7 @@ setup(
             'injector = maglev_tools.entry:injector',
             'container = maglev_tools.entry:container',
             'recorder = maglev_tools.entry:recorder',
+            'viewer = maglev_tools.entry:viewer',
             'rig = maglev_tools.cli:rig_main',
             'maglev = maglev_tools.cli:main'
         ],

@@ -64,8 +64,12 @@ def drivers():
     def make(*args, **kwargs):
         got = start_driver(*args, **kwargs)
         procs.append(got[0])
+        boards.append(got[1])
         return got
+    boards = []
     yield make
+    for b in boards:
+        b.close()
     for p in procs:
         if p.poll() is None:
             p.kill()
@@ -74,12 +78,10 @@ def drivers():
 
 def test_driver_survives_a_fuzzed_stream_and_counts_every_rejection(tmp_path, drivers):
     log = tmp_path / 'driver.log'
-    proc, board_port, local_port = drivers(log)
+    proc, board, local_port = drivers(log)
     rng = random.Random(8)
     stream = _fuzz(rng, 600)
     expect, replays = Counter(), 0
-    board = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    board.bind(('127.0.0.1', board_port))
     other = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     other.bind(('127.0.0.1', 0))
     dest = ('127.0.0.1', local_port)
@@ -132,10 +134,8 @@ def test_driver_rejects_bad_commands_and_sends_the_board_nothing_for_them(tmp_pa
 
     from faults.rogue import N_PER_TOPIC
     log, env = tmp_path / 'driver.log', fresh_env()
-    proc, board_port, local_port = drivers(log, env, f'pin_publishers:={str(pinned).lower()}',
-                                           first_seq=999)
-    board = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    board.bind(('127.0.0.1', board_port))
+    proc, board, local_port = drivers(log, env, f'pin_publishers:={str(pinned).lower()}',
+                                      first_seq=999)
     board.settimeout(0.5)
     rogue = subprocess.run([sys.executable, str(Path(__file__).parent / 'rogue.py'), 'command',
                             '1'], env=env, capture_output=True, text=True, timeout=60)

@@ -12,7 +12,7 @@ from maglev_tools.analysis.pipeline import analyze_bag
 
 def test_frames_from_another_sender_are_ignored_and_counted(tmp_path):
     log = tmp_path / 'driver.log'
-    proc, board_port, local_port = start_driver(log, first_seq=999)
+    proc, board, local_port = start_driver(log, first_seq=999)
     try:
         intruder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         intruder.bind(('127.0.0.1', 0))           # another port: not the board
@@ -20,19 +20,18 @@ def test_frames_from_another_sender_are_ignored_and_counted(tmp_path):
             intruder.sendto(encode_measurement(MeasurementFrame(k, k * 10**6, (0,) * 6)),
                             ('127.0.0.1', local_port))
         intruder.close()
-        board = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        board.bind(('127.0.0.1', board_port))     # the real board: its frame 1000 is published
+        # the real board (its socket, bound all along): its frame 1000 is published
 
         def board_frame_seen():
             board.sendto(encode_measurement(MeasurementFrame(1000, 10**9, (0,) * 6)),
                          ('127.0.0.1', local_port))
             return 'progress 1000' in log.read_text()
         wait_for(board_frame_seen, 30, interval=0.2, what='the board frame')
-        board.close()
         line = [x for x in log.read_text().splitlines() if 'progress 1000' in x][0]
         assert "'foreign_sender': 100" in line, line   # every intruder frame ignored and counted
     finally:
         code = stop(proc)                           # no driver left behind when an assert fails
+        board.close()
     assert code == 0
     assert 'ENABLED' not in log.read_text()   # configured, never activated: amplifiers off
 

@@ -105,7 +105,7 @@ def _ros2(*args: str, env) -> subprocess.CompletedProcess:
 def test_ros2_lifecycle_drives_the_hardware_driver(tmp_path):
     from rigprocs import start_driver, stop
     env = fresh_env()
-    proc, _, _ = start_driver(tmp_path / 'driver.log', env)       # configured: inactive
+    proc, board, _ = start_driver(tmp_path / 'driver.log', env)   # configured: inactive
     try:
         got = _ros2('lifecycle', 'get', '/maglev/hardware_driver', env=env)
         assert got.stdout.startswith('inactive'), got.stdout + got.stderr
@@ -120,6 +120,7 @@ def test_ros2_lifecycle_drives_the_hardware_driver(tmp_path):
         assert 'Transitioning successful' not in bad.stdout          # not from inactive
         assert proc.poll() is None                                   # and it keeps running
     finally:
+        board.close()
         assert stop(proc) == 0
 
 

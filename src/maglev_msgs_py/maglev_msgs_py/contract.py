@@ -55,6 +55,10 @@ LOOP_BACKLOG = 1000
 CONTROL_QOS = QosSpec(reliable=True, transient_local=False, depth=SAMPLE_HISTORY,
                       reader_depth=LOOP_BACKLOG)
 
+# A watcher's reader (the live viewer, maglev_tools.view): best effort and shallow, so a
+# watcher that lags or stops never makes a writer re-send, and it sees the newest samples
+WATCHER_QOS = QosSpec(reliable=False, transient_local=False, depth=10)
+
 MEASUREMENT = Topic('measurement', 'sensor_msgs/msg/JointState', MEASUREMENT_CHANNELS,
                     ('m', 'm', 'A', 'A', 'A', 'A'), CONTROL_QOS,
                     'sensor positions and coil currents, one per sample, stamp = sample time')

@@ -13,3 +13,7 @@ def container() -> int:
 
 def recorder() -> int:
     return guarded('maglev_tools.nodes.recorder')
+
+
+def viewer() -> int:
+    return guarded('maglev_tools.nodes.viewer')

@@ -19,6 +19,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from .. import contract
+from ..contract import QosSpec
 from ..exitcodes import NodeExit
 from ..qos import profile
 from . import gate, teardown
@@ -46,7 +47,7 @@ def publisher(node: Node, msg_type, topic: contract.Topic):
 
 def subscribe(node: Node, msg_type, topic: contract.Topic, callback, raw: bool = False,
               name: str | None = None, hot: bool = True, batch: bool = False,
-              info: bool = False, full_history: bool = False):
+              info: bool = False, full_history: bool = False, qos: QosSpec | None = None):
     """A subscription on a contract topic with its QoS (see :func:`publisher`). ``hot``
     subscriptions (the per-sample data path) are served by the lean loop of :func:`spin`.
     ``batch`` (hot only): ``callback`` gets the list of every message queued at one wake-up
@@ -55,13 +56,15 @@ def subscribe(node: Node, msg_type, topic: contract.Topic, callback, raw: bool =
     message info: ``source_timestamp`` [ns, system clock], ``publication_sequence_number``
     and ``publisher_gid`` (16 bytes; rclpy's own take has no GID, so rcl is asked).
     The reader keeps the topic's ``reader_depth`` (a loop node: at most 1 s of backlog);
-    ``full_history``: the writers' whole history (the recorder).
+    ``full_history``: the writers' whole history (the recorder); ``qos``: another reader
+    QoS (a watcher's, ``contract.WATCHER_QOS``).
     A hot subscription to a topic with an owner in ``contract.OWNERS`` (not with ``info``)
     takes it only from that node's publishers in this node's namespace, unless the node's
     parameter ``pin_publishers`` is false (:mod:`maglev_msgs_py.node.pinning`)."""
     group = hot_group(node) if hot else None
     sub = node.create_subscription(
-        msg_type, name or topic.name, callback, profile(topic, reader=not full_history),
+        msg_type, name or topic.name, callback,
+        profile(qos) if qos is not None else profile(topic, reader=not full_history),
         raw=raw, callback_group=group,
         event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
     if batch:

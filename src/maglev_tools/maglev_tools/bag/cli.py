@@ -76,7 +76,7 @@ def format_info(info: BagInfo) -> str:
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser('bag', help='bag tools (info, reindex)')
+    p = sub.add_parser('bag', help='bag tools (info, reindex, view)')
     bsub = p.add_subparsers(dest='bag_command', required=True)
     i = bsub.add_parser('info', help='what `ros2 bag info` prints, and the run context')
     i.add_argument('bag', help='a bag folder, a run folder, or the bag\'s .mcap file')
@@ -105,3 +105,6 @@ def add_parser(sub) -> None:
             print(f'  {t}: {n}')
         return 0
     r.set_defaults(func=run)
+
+    from maglev_tools.view.replay import add_parser as add_view  # imports foxglove on use
+    add_view(bsub)

@@ -187,6 +187,21 @@ def iter_columns(path: str | Path, progress: bool = False, out: BagData | None =
     return opened.data, _batches(opened, decode == 'fast', progress)
 
 
+def iter_messages(path: str | Path) -> tuple[BagData, Iterator[tuple[str, str, int, bytes]]]:
+    """(BagData, iterator of (contract key, topic, receive time [ns], raw CDR)) for every
+    rig-topic message, batch by batch (each topic in receive order): for tools that pass
+    the messages on as recorded (the viewer's replay, maglev_tools.view.replay)."""
+    opened = _open(bag_folder(path), 'fast', None, 'auto')
+
+    def messages() -> Iterator[tuple[str, str, int, bytes]]:
+        for batch in opened.source.batches(set(opened.keys)):
+            for topic, cm in batch.items():
+                key = opened.keys[topic]
+                for i in range(len(cm.log_ns)):
+                    yield key, topic, int(cm.log_ns[i]), cm.raw(i)
+    return opened.data, messages()
+
+
 def _batches(opened: _Opened, vectorised: bool, progress: bool
              ) -> Iterator[dict[str, Columns]]:
     data = opened.data

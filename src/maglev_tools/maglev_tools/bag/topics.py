@@ -40,7 +40,7 @@ def _ns(t) -> int:
     return int(t.sec) * 1_000_000_000 + int(t.nanosec)
 
 
-def _deserializer(key: str, msgtype: str) -> Callable[[bytes], tuple[int, Any]]:
+def deserializer(key: str, msgtype: str) -> Callable[[bytes], tuple[int, Any]]:
     """``raw -> (stamp [ns], values)`` through rosbags for one topic; values: the
     channels' floats, None for other channels, the statuses for diagnostics."""
     des = STORE.deserialize_cdr
@@ -82,7 +82,7 @@ class TopicDecoder:
         self.key = key
         self.names = channels(key)
         self.template = wire.for_topic(key) if vectorised else None
-        self.deserialize = _deserializer(key, msgtype)
+        self.deserialize = deserializer(key, msgtype)
         self.skipped: Counter[str] = Counter()
 
     def batch(self, cm: ChannelMessages, diagnostics: list[dict]) -> Columns | None:

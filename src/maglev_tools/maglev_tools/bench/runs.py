@@ -24,6 +24,7 @@ from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 from maglev_tools.bench.bags import analysis_scaling, decoding
 from maglev_tools.bench.sweep import sweep_scaling
 from maglev_tools.bench.timing import median_time
+from maglev_tools.bench.view import viewed
 
 if TYPE_CHECKING:
     from maglev_tools.analysis.pipeline import Analysis
@@ -358,6 +359,8 @@ def main(argv: list[str] | None = None) -> int:
         *[(f'realtime_composed_{k}', lambda k=k: realtime_repeated(
             root, env, 5.0 if q else 60.0, 1000.0, f'rt1000-{k}', ('--compose', COMPOSED[k]),
             repeats=1 if q else 3)) for k in COMPOSED],
+        ('viewer', lambda: viewed(realtime, root, env, 5.0 if q else 30.0,
+                                  1 if q else a.repeats)),
         ('rate_limit', lambda: rate_limit(root, env, 5.0 if q else 15.0)),
         ('rate_limit_composed_loop', lambda: rate_limit(
             root, env, 5.0 if q else 15.0, ('--compose', COMPOSED['loop']), 'rate-loop')),

@@ -130,6 +130,9 @@ def rows(res: dict[str, Any]) -> list[Row]:
         name = 'realtime 1 kHz' + key[len('realtime'):].replace('_composed_', ', composed ') \
             .replace('_loaded', ', loaded').replace('_hardware', ', hardware driver + emulator')
         out.append(_realtime(name, res[key]))
+    if 'viewer' in res:
+        from maglev_tools.bench.view import rows as viewer_rows
+        out += viewer_rows(res['viewer'])
     for key in [k for k in res if k.startswith('rate_limit')]:
         r = res[key]
         best = r.get('highest_rate_99_on_time_hz')

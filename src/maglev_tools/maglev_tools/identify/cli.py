@@ -9,8 +9,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from maglev_plant.files import write_rig_file
 from maglev_plant.rig import Rig
 from maglev_tools.bag.read import BagData, bag_folder, read_bag
 from maglev_tools.identify.fit import Estimate, fit
@@ -100,9 +100,8 @@ def write_rig(rig: Rig, est: Estimate, doc: dict[str, Any], path: Path) -> Path:
         head.append(f'#   {name}: {p["value"]:.6g} +- {p["ci95"]:.2g} {p["unit"]} (95 %), '
                     f'measured; was {p["input"]:.6g}')
     head.append('# Everything else is the input rig\'s (not identifiable from these signals).')
-    try:
-        path.write_text('\n'.join(head) + '\n' + yaml.safe_dump(out.to_file_dict(),
-                                                                 sort_keys=False))
+    try:      # as every rig file written: one that stands alone (a PM map goes beside it)
+        write_rig_file(out, path, '\n'.join(head) + '\n')
     except OSError as exc:
         raise IdentifyError(f'cannot write the rig file {path}: {exc.strerror or exc}; choose '
                             'another --out') from None

@@ -25,6 +25,7 @@ DRIVER_READY = 'driver.ready'   # the driver matched the graph: the board emulat
 # the bring-up writes this file once the graph check passed: the processes it started
 # while the check ran join the domain (maglev_msgs_py.node.gate)
 START_GATE = 'start.gate'
+VIEW_ADDRESS = 'viewer.address'   # the viewer's ws:// address, once it listens
 
 
 @dataclass
@@ -47,6 +48,7 @@ class RunOptions:
     enable: bool = False       # hardware: drive the amplifiers (explicit)
     emulator: bool = False     # hardware: also start the board emulator on 127.0.0.1
     compose: tuple[str, ...] = ()   # nodes to run in one process (`maglev_tools container`)
+    view: str = ''             # HOST:PORT of the live viewer (maglev_tools viewer); '': none
     overrides: dict[str, dict[str, Any]] = field(default_factory=dict)  # node -> {param: v}
 
     def __post_init__(self) -> None:
@@ -60,6 +62,9 @@ class RunOptions:
                                  f'({"Hz" if name == "rate" else "s"}); leave it out for the '
                                  f'{"rig loop rate" if name == "rate" else "scenario duration"}')
         check_namespace(self.namespace)
+        if self.view:
+            from maglev_tools.view.address import parse_address
+            parse_address(self.view)        # ViewAddressError (a ValueError) names the fix
         if self.plant == 'hardware' and self.mode != 'realtime':
             raise ValueError('the hardware samples on its own clock: use --mode realtime '
                              'with --plant hardware')
@@ -86,6 +91,9 @@ class NodeSpec:
         return tuple(self.members) or (self.name,)
 
 
+# watchers: nodes that only look on (the live viewer). Their exit, whatever its code, never
+# ends a run or fails it: the summary notes it and the loop and the bag go on
+WATCHERS = ('viewer',)
 LIFECYCLE = 'lifecycle'    # the process that drives the hardware driver's transitions
 EMULATOR = 'board_emulator'   # the board's stand-in (not a ROS node), --emulator
 
@@ -158,6 +166,13 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
             'progress_file': str(run_dir / PROGRESS_FILE),
             'applied_file': str(run_dir / APPLIED_FILE)}),
     ]
+    if o.view:          # a watcher, before the plant (which starts the clock, last)
+        from maglev_tools.view.address import parse_address
+        host, port = parse_address(o.view)
+        nodes.insert(-1, NodeSpec('maglev_tools', 'viewer', 'viewer', {
+            **common, 'gains_file': str(gains_file),
+            'context_file': str(run_dir / 'context.yaml'), 'host': host, 'port': port,
+            'address_file': str(run_dir / VIEW_ADDRESS), **sim_time}))
     names = [spec.name for spec in nodes]
     unknown = set(o.overrides) - set(names)
     if unknown:

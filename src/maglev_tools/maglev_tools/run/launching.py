@@ -55,6 +55,7 @@ from maglev_tools.run.graph import (
     LIFECYCLE,
     PROGRESS_FILE,
     START_GATE,
+    WATCHERS,
     stop_order,
 )
 from maglev_tools.run.launch_plan import node_actions
@@ -134,7 +135,7 @@ class LaunchedRun:
         self.codes[name] = event.returncode
         if self.stopping or name == self.plant:     # the plant's exit ends the run
             return self.stop_next(context)
-        if failed(event.returncode):
+        if failed(event.returncode) and name not in WATCHERS:   # a watcher's ends nothing
             # the plant's watchdog trips meanwhile, and its safe state is on record
             context.asyncio_loop.call_later(FAIL_GRACE, self.stop_next, context)
         return None

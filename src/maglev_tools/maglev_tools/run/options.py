@@ -38,6 +38,8 @@ class Argument:
         return {'switch': 'false', 'setting': 'true'}.get(self.kind, self.default)
 
 
+VIEW_DEFAULT = '127.0.0.1:8765'   # the viewer's address: this machine, Foxglove's port
+
 ARGUMENTS: tuple[Argument, ...] = (
     Argument('plant', 'the plant side: sim (the simulator) or hardware (the I/O board driver)',
              'sim', choices=tuple(PLANTS)),
@@ -57,6 +59,9 @@ ARGUMENTS: tuple[Argument, ...] = (
     Argument('compose', 'run these nodes in one process (`maglev_tools container`), '
              'comma-separated; "plant" stands for the run\'s plant (maglev run: --compose '
              f'alone means {",".join(COMPOSE_DEFAULT)})', metavar='NODES'),
+    Argument('view', 'serve the rig live to Foxglove (WebSocket) at HOST:PORT (maglev run: '
+             f'--view alone means {VIEW_DEFAULT}; README: what another host than 127.0.0.1 '
+             'exposes)', metavar='HOST:PORT'),
     Argument('enable', 'hardware: drive the amplifiers once the loop runs (an explicit step)',
              kind='switch'),
     Argument('emulator', 'hardware: also start the board emulator on 127.0.0.1 (implies '
@@ -67,6 +72,10 @@ ARGUMENTS: tuple[Argument, ...] = (
              '10 in realtime and at 50 in lockstep, where permitted)', kind='setting',
              flag='--no-realtime-priority'),
 )
+
+
+# `maglev run` flags whose value may be left out: what the flag alone means
+OPTIONAL_VALUE = {'compose': ','.join(COMPOSE_DEFAULT), 'view': VIEW_DEFAULT}
 
 
 @dataclass
@@ -99,7 +108,8 @@ def choose(values: dict) -> RunChoice:
                    gains=values['gains'], poles=values['poles'],
                    namespace=values['namespace'], overrides=overrides(values['param']),
                    enable=values['enable'], emulator=values['emulator'],
-                   compose=tuple(n for n in values['compose'].split(',') if n))
+                   compose=tuple(n for n in values['compose'].split(',') if n),
+                   view=values['view'])
     return RunChoice(o, values['network'], values['priority'])
 
 
@@ -138,8 +148,8 @@ def add_arguments(p) -> None:
             p.add_argument(flag, dest=a.name, action='store_false', help=f'turn off {a.help}')
         elif a.name == 'param':
             p.add_argument(flag, action='append', default=[], metavar=a.metavar, help=a.help)
-        elif a.name == 'compose':
-            p.add_argument(flag, nargs='?', const=','.join(COMPOSE_DEFAULT), default='',
+        elif a.name in OPTIONAL_VALUE:
+            p.add_argument(flag, nargs='?', const=OPTIONAL_VALUE[a.name], default='',
                            metavar=a.metavar, help=a.help)
         else:
             kind = {'number': float, 'integer': int}.get(a.kind, str)

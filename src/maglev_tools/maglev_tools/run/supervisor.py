@@ -26,6 +26,8 @@ from maglev_tools.run.graph import (
     LIFECYCLE,
     PROGRESS_FILE,
     START_GATE,
+    VIEW_ADDRESS,
+    WATCHERS,
     RunOptions,
     gate_env,
     stop_order,
@@ -118,7 +120,8 @@ class Graph:
         (self.plan.run_dir / START_GATE).touch()
 
     def failed(self) -> list[str]:
-        return [n for n, p in self.procs.items() if failed(p.poll())]
+        """The processes that failed, watchers aside (their exit ends nothing)."""
+        return [n for n, p in self.procs.items() if failed(p.poll()) and n not in WATCHERS]
 
     def write_pids(self) -> None:
         """run_dir/pids.yaml: which process is which node (for users and fault tests)."""
@@ -140,6 +143,20 @@ class Graph:
     def progress(self) -> int:
         """The newest sample the plant side reported (its progress file)."""
         return read_progress(self.plan.run_dir / PROGRESS_FILE)
+
+
+class ViewAnnouncer:
+    """Prints the live viewer's address once it listens (its address file)."""
+
+    def __init__(self, run_dir: Path) -> None:
+        self.file, self.done = run_dir / VIEW_ADDRESS, False
+
+    def __call__(self) -> None:
+        if not self.done and self.file.exists():
+            url = self.file.read_text().strip()
+            if url:
+                self.done = True
+                print(f'live view: {url} (Foxglove: Open connection, Foxglove WebSocket)')
 
 
 def stop_processes(procs: dict[str, subprocess.Popen], logs: dict[str, Path],
@@ -207,7 +224,10 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False,
             graph.bring_up_driver(o.emulator)
         graph.write_pids()
         watch = ProgressWatch()
+        view = ViewAnnouncer(plan.run_dir) if o.view else None
         while True:
+            if view is not None:
+                view()
             if interrupted['flag']:
                 print('\ninterrupted: stopping the graph', file=sys.stderr)
                 break
