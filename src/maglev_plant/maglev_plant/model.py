@@ -9,8 +9,13 @@ referred to the static equilibrium (the PM preload balances the weight).
 
 Inputs held over a step (zero-order hold): differential voltage commands
 ``dv = (dv_a, dv_b)`` [V] and the external load at the centre of gravity
-``(F_y [N], M_z [N*m])``. The amplifier adds the common-mode loop, saturates each coil
-voltage at the supply and, as an asymmetric half-bridge, never drives a negative current.
+``(F_y [N], M_z [N*m])``. On a track (:mod:`.track`, issue 21) the drive's motion
+too: the centre of gravity's position along the track, speed and acceleration at the
+start of the step (the acceleration held over it); every magnet point and sensor reads
+its rail at its own x, and the acceleration acts through the drive force at H
+(docs/model.md, "The moving platform"). Without a track nothing changes. The amplifier
+adds the common-mode loop, saturates each coil voltage at the supply and, as an
+asymmetric half-bridge, never drives a negative current.
 """
 from __future__ import annotations
 
@@ -47,6 +52,14 @@ def _bilinear(m, v: float, w: float) -> tuple[float, float]:
     return out[0], out[1]
 
 
+def line_nodes(track, length: float) -> int:
+    """Gauss-Legendre nodes per magnet line on ``track``: n-point quadrature of a sine of
+    Ω·l radians over the line errs by ~(Ω·l/2)^(2n)/(2n)!, below 1e-4 with n = Ω·l/2 + 4
+    (2 without misalignment: the magnet law alone is exact with 2)."""
+    omega = track.shortest_wavenumber()
+    return 2 if omega == 0 else min(48, max(2, int(np.ceil(omega * length / 2)) + 4))
+
+
 def _compiled():
     """The compiled kernels (:mod:`.kernel`), imported on first use: numba's import takes
     seconds, and the model's Python path (the static rest, the analysis) does not need it."""
@@ -63,8 +76,11 @@ class PlantModel:
         Validated rig parameters.
     """
 
-    def __init__(self, rig: Rig, compiled: bool = True) -> None:
+    def __init__(self, rig: Rig, compiled: bool = True, track=None) -> None:
+        """``track``: a :class:`.track.Track` to run along (the Python path: the compiled
+        step has no track)."""
         self.rig = rig
+        self.track = track
         p, pm, em = rig.platform, rig.permanent_magnets, rig.electromagnets
         m, h = p.mass, p.h
         mh = np.array([[m, -m * h, 0.0],
@@ -73,12 +89,17 @@ class PlantModel:
         self._mh_inv = tuple(tuple(float(v) for v in row) for row in np.linalg.inv(mh))
         length = p.a2 - p.a1
         half, mid = length / 2.0, (p.a1 + p.a2) / 2.0
-        # quadrature points (x, side, weight*per-unit-length factor): 4 lines x 2 nodes
+        # quadrature points (x, side, weight*per-unit-length factor): 4 lines x 2 nodes,
+        # exact for the magnet law; on a track the rails vary along a line, and the line
+        # takes as many Gauss nodes as its shortest wavelength needs (line_nodes)
+        nodes, weights = (_G2, (1.0, 1.0)) if track is None else \
+            np.polynomial.legendre.leggauss(line_nodes(track, length))
         pts = []
         for front in (1.0, -1.0):
             for side in (1.0, -1.0):
-                for g in _G2:
-                    pts.append((front * (mid + half * g), side * p.b, half / length))
+                for g, gw in zip(nodes, weights):
+                    pts.append((front * (mid + half * float(g)), side * p.b,
+                                float(gw) * half / length))
         self._pts = tuple(pts)  # weight half/length: integral of (K/l) over the line = K
         self._map = rig.pm_map
         self._len = length
@@ -90,7 +111,10 @@ class PlantModel:
             stop=rig.stops.lateral, kst=rig.stops.stiffness, cst=rig.stops.damping,
         )
         self._kernel = None
-        if compiled and self._map is None:      # numba is imported only for it (seconds)
+        if track is not None:   # where each point reads its rail, in x from the CG
+            self._rail_x = (np.array([q[0] for q in pts]), np.array([q[1] > 0 for q in pts]),
+                            np.array([p.a2, -p.a2]))
+        if compiled and self._map is None and track is None:   # numba: only for it (seconds)
             kernel = _compiled()
             if kernel.available:
                 self._kernel = kernel.pack(self._c, self._mh_inv, self._pts)
@@ -123,16 +147,35 @@ class PlantModel:
         return (min(vs, max(-vs, vca + 0.5 * dv_a)), min(vs, max(-vs, vca - 0.5 * dv_a)),
                 min(vs, max(-vs, vcb + 0.5 * dv_b)), min(vs, max(-vs, vcb - 0.5 * dv_b)))
 
-    def derivative(self, x, dv_a: float, dv_b: float, fy: float, mz: float) -> list[float]:
-        """dx/dt for state ``x`` under held inputs (pure Python floats for speed)."""
+    def rails(self, motion) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """At the drive's ``motion`` (x [m], speed [m/s], ...): each magnet point's rail
+        offset [m] and its rate [m/s] (the points of ``_pts`` in order), and the
+        electromagnets' rail at axes a and b, offset and rate."""
+        t, (X, V) = self.track, (motion[0], motion[1])
+        xp, left, xe = self._rail_x
+        off = np.where(left, t.pm_left.offset(X + xp), t.pm_right.offset(X + xp))
+        rate = np.where(left, t.pm_left.slope(X + xp), t.pm_right.slope(X + xp)) * V
+        return off, rate, t.em.offset(X + xe), t.em.slope(X + xe) * V
+
+    def derivative(self, x, dv_a: float, dv_b: float, fy: float, mz: float,
+                   motion=None) -> list[float]:
+        """dx/dt for state ``x`` under held inputs (pure Python floats for speed);
+        ``motion``: (x [m], speed [m/s], acceleration [m/s²]) on the track."""
         c = self._c
         y, z, phi, th, psi, vy, vz, vphi, vth, vpsi, i1, i2, i3, i4 = (float(v) for v in x)
+        if self.track is not None and motion is not None:
+            r_pm, rd_pm, r_em, rd_em = (a.tolist() for a in self.rails(motion))
+            acc = float(motion[2])
+        else:
+            r_pm = rd_pm = (0.0,) * len(self._pts)
+            r_em = rd_em = (0.0, 0.0)
+            acc = 0.0
         # --- permanent magnet lines (2-point Gauss per line, exact for this law) ---
         qy = qz = qphi = qth = qpsi = 0.0
         ky, kz, kyz, cy, cz, vlin = c['Ky'], c['Kz'], c['Kyz'], c['Cy'], c['Cz'], c['vlin']
-        for xp, sb, wt in self._pts:
-            v = y + xp * psi
-            vd = vy + xp * vpsi
+        for (xp, sb, wt), rp, rpd in zip(self._pts, r_pm, rd_pm):
+            v = y + xp * psi - rp            # against its rail
+            vd = vy + xp * vpsi - rpd
             w = z - xp * th + sb * phi
             wd = vz - xp * vth + sb * vphi
             if self._map is None:
@@ -150,6 +193,11 @@ class PlantModel:
             qphi += sb * f_z
         qphi += c['mgh'] * math.sin(phi)
         qth += c['mgh'] * math.sin(th)
+        if acc:   # the drive force m·a at H, along the track: its work at H = CG − h(θ + ψφ)
+            mha = c['m'] * c['h'] * acc
+            qth -= mha
+            qphi -= mha * psi
+            qpsi -= mha * phi
         # --- external load at the centre of gravity (height h above H) ---
         qy += fy
         qphi -= c['h'] * fy
@@ -160,9 +208,10 @@ class PlantModel:
         va1, va2, vb1, vb2 = self.coil_voltages(x, dv_a, dv_b)
         r = c['R']
         didt = []
-        for xs, ip, ineg, vp, vn in ((a2, i1, i2, va1, va2), (-a2, i3, i4, vb1, vb2)):
-            ys = y + xs * psi - hem * phi
-            yd = vy + xs * vpsi - hem * vphi
+        for xs, ip, ineg, vp, vn, re, red in ((a2, i1, i2, va1, va2, r_em[0], rd_em[0]),
+                                               (-a2, i3, i4, vb1, vb2, r_em[1], rd_em[1])):
+            ys = y + xs * psi - hem * phi - re      # against the electromagnets' rail
+            yd = vy + xs * vpsi - hem * vphi - red
             # the coils see at most the stop's clearance: a platform pressed into a stop
             # is held by it (the penetration is a contact-model artefact), so the 1/g^2
             # pull cannot run away and drag it through the stop
@@ -192,10 +241,13 @@ class PlantModel:
                 didt[0], didt[1], didt[2], didt[3]]
 
     def step(self, x, dt: float, dv_a: float, dv_b: float, fy: float = 0.0,
-             mz: float = 0.0, substeps: int | None = None) -> np.ndarray:
+             mz: float = 0.0, substeps: int | None = None, motion=None) -> np.ndarray:
         """Advance ``x`` by ``dt`` [s] with classic RK4 in ``substeps`` equal substeps
-        (compiled by :mod:`.kernel` where it applies; the Python below is the reference)."""
+        (compiled by :mod:`.kernel` where it applies; the Python below is the reference).
+        ``motion``: (x, speed, acceleration) on the track at the start of the step."""
         n = substeps or self.rig.simulation.substeps
+        if self.track is not None and motion is not None:
+            return self._step_on_track(x, dt, n, dv_a, dv_b, fy, mz, motion)
         if self._kernel is not None:
             from .kernel import step
             return step(np.asarray(x, dtype=float), float(dt), int(n), float(dv_a),
@@ -213,6 +265,28 @@ class PlantModel:
             for j in range(10, 14):  # unidirectional amplifier
                 if s[j] < 0.0:
                     s[j] = 0.0
+        return np.array(s)
+
+    def _step_on_track(self, x, dt, n, dv_a, dv_b, fy, mz, motion) -> np.ndarray:
+        """RK4 as :meth:`step`, each stage at its own place along the track."""
+        X0, V0, A = (float(v) for v in motion)
+        h = dt / n
+        s = [float(v) for v in x]
+
+        def f(state, tau):
+            return self.derivative(state, dv_a, dv_b, fy, mz,
+                                   (X0 + V0 * tau + 0.5 * A * tau * tau, V0 + A * tau, A))
+        for j in range(n):
+            t0 = j * h
+            k1 = f(s, t0)
+            k2 = f([a + 0.5 * h * b for a, b in zip(s, k1)], t0 + 0.5 * h)
+            k3 = f([a + 0.5 * h * b for a, b in zip(s, k2)], t0 + 0.5 * h)
+            k4 = f([a + h * b for a, b in zip(s, k3)], t0 + h)
+            s = [a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                 for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
+            for i in range(10, 14):
+                if s[i] < 0.0:
+                    s[i] = 0.0
         return np.array(s)
 
     def sensor_positions(self, x) -> tuple[float, float]:
@@ -252,8 +326,15 @@ class Sensors:
         self.calibration = np.array([cal.position_gain] * 2 + [cal.current_gain] * 4)
         self._sensor_counts = None   # the compiled kernel, looked up once (per tick after)
 
-    def counts(self, x) -> np.ndarray:
-        """Raw signed converter counts for the six channels (noise drawn from the seed)."""
+    def counts(self, x, rail: tuple[float, float] | None = None) -> np.ndarray:
+        """Raw signed converter counts for the six channels (noise drawn from the seed);
+        ``rail``: the electromagnets' rail offsets at axes a and b [m] (on a track): the
+        position sensors measure against it."""
+        if rail is not None and (rail[0] or rail[1]):
+            x = np.array(x, dtype=float)
+            a2 = self.model.constants['a2']
+            x[0] -= 0.5 * (rail[0] + rail[1])           # y_a - r_a, y_b - r_b
+            x[4] -= 0.5 * (rail[0] - rail[1]) / a2
         return self.counts_for(x, self.rng.standard_normal(6))
 
     def counts_for(self, x, z) -> np.ndarray:

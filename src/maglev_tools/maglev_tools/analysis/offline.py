@@ -26,6 +26,7 @@ from maglev_plant.model import PlantModel, Sensors
 from maglev_plant.rig import Rig
 from maglev_plant.scenario import Scenario, ScenarioPlayer
 from maglev_plant.sensor_faults import SensorFaults
+from maglev_plant.track import Motion, Track
 
 
 @dataclass
@@ -47,6 +48,8 @@ class SimResult:
     tripped_at: int | None = None          # tick of the watchdog trip (None: no trip)
     # with a probe only: the probe added to u[k] at the plant input (applied with it)
     probe: np.ndarray | None = None        # (N, 2) V
+    # on a track only: the drive's motion at t_k, x [m], speed [m/s], acceleration [m/s²]
+    motion: np.ndarray | None = None       # (N, 3)
 
 
 def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
@@ -54,7 +57,8 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
              sensor_faults: tuple[str, ...] = (), limits: SensorLimits | None = None,
              compiled: bool = True, command_drops: tuple[tuple[float, float], ...] = (),
              horizon: int = 0, watchdog_periods: int = 100,
-             probe: Probe | None = None, calibration: Rig | None = None) -> SimResult:
+             probe: Probe | None = None, calibration: Rig | None = None,
+             track: Track | None = None, motion: Motion | None = None) -> SimResult:
     """Run the closed loop for ``duration`` [s] (default: the scenario's), optionally with
     sensor faults (:mod:`maglev_plant.sensor_faults`). A missing sample gets no command:
     the previous one is held, as the plant does in the graph. ``compiled=False`` forces
@@ -71,11 +75,19 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
     the controller's own command (the Python loop: ~50x real time).
 
     ``calibration``: the rig whose sensor gains convert the counts (default ``rig``'s: a
-    calibrated sensor; :class:`maglev_plant.model.Sensors`)."""
+    calibrated sensor; :class:`maglev_plant.model.Sensors`).
+
+    ``track``, ``motion``: the platform runs along ``track`` as the drive's ``motion`` says
+    (:mod:`maglev_plant.track`; the Python loop); the sensors measure against the
+    electromagnets' rail, ``SimResult.motion`` holds the drive's x, speed and
+    acceleration per sample."""
     T = gains.period
     n = int(round((scenario.duration if duration is None else duration) / T))
-    plant = PlantModel(rig)
+    plant = PlantModel(rig, track=track)
     sensors = Sensors(rig, plant, seed, calibration)
+    if track is not None:
+        motion = motion or Motion()
+        motion.check(track, n * T)
     faults = SensorFaults.from_specs(sensor_faults, sensors, seed)
     obs = StateObserver(gains, limits or SensorLimits.for_rig(rig))
     law = ZeroPowerLaw(gains)
@@ -96,6 +108,10 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
                                     command_drops, horizon, watchdog_periods)
     if probe is not None:
         out.probe = probe.series(n)
+    if track is not None:
+        if command_drops:
+            raise ValueError('simulate: a track and command_drops cannot be combined yet')
+        out.motion = np.array([motion.at(k * T) for k in range(n)])
     if compiled and not faults.faults and plant.kernel_params is not None and probe is None:
         loads = player.loads(n)
         noise = sensors.rng.standard_normal((n, 6))   # the same stream as per-sample draws
@@ -113,9 +129,12 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
     if progress:
         from tqdm import tqdm
         it = tqdm(it, unit='step', desc='offline sim', leave=False)
+    a2 = rig.platform.a2
     for k in it:
         w = player.load(k)
-        counts = faults.apply(k * T, sensors.counts(x))
+        mk = None if track is None else tuple(out.motion[k])
+        rail = None if mk is None else tuple(track.em.offset(mk[0] + np.array([a2, -a2])))
+        counts = faults.apply(k * T, sensors.counts(x, rail))
         if counts is None:           # never delivered: predicted through, no new command
             obs.coast(1)
             m, z = np.full(6, np.nan), np.full(8, np.nan)
@@ -130,7 +149,7 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
         out.truth[k], out.meas[k], out.z_hat[k], out.u[k], out.load[k] = x, m, z, u, w
         out.saturated[k] = law.saturated
         out.fault[k] = obs.monitor.fault
-        x = plant.step(x, T, applied[0], applied[1], w[0], w[1])
+        x = plant.step(x, T, applied[0], applied[1], w[0], w[1], motion=mk)
         applied = u
         if out.probe is not None:       # what was added (within the limit; none: no answer)
             if counts is not None:

@@ -1,0 +1,141 @@
+"""The track (issue 21, first part): track files and the drive's motion, the platform
+moving along a track in the nonlinear model, and the closed loop's response to a
+misaligned rail against the linear model's (docs/model.md, "The moving platform")."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+from numpy.testing import assert_allclose
+
+from maglev_controller.design import design, load_poles
+from maglev_controller.gains import gains_of
+from maglev_controller.track_response import rail_response
+from maglev_plant.model import PlantModel
+from maglev_plant.rig import load_rig, perturbed
+from maglev_plant.scenario import load_scenario, scenario_from_dict
+from maglev_plant.track import (
+    Motion,
+    SineSum,
+    Track,
+    TrackError,
+    load_track,
+    random_rail,
+    track_from_dict,
+)
+from maglev_tools.analysis.offline import simulate
+
+
+def test_a_track_file_with_every_kind_of_rail(tmp_path):
+    f = tmp_path / 'track.yaml'
+    f.write_text(yaml.safe_dump({
+        'name': 'lab', 'length': 6.0, 'max_acceleration': 2.0, 'rails': {
+            'pm_left': {'kind': 'sine', 'amplitude': 1e-4, 'wavelength': 0.5},
+            'pm_right': {'kind': 'table', 'x': [0, 1, 2], 'r': [0, 2e-4, 0]},
+            'em': {'kind': 'random', 'rms': 5e-5, 'wavelengths': [0.2, 2.0], 'seed': 3}}}))
+    t = load_track(f)
+    assert (t.name, t.length, t.max_acceleration) == ('lab', 6.0, 2.0)
+    assert_allclose(t.pm_left.offset([0.125]), [1e-4])
+    assert_allclose(t.pm_right.offset([0.5, 1.5]), [1e-4, 1e-4])
+    assert_allclose(t.pm_right.slope([0.5, 1.5]), [2e-4, -2e-4])
+    x = np.linspace(0, 200, 400_001)
+    assert np.sqrt(np.mean(t.em.offset(x) ** 2)) == pytest.approx(5e-5, rel=0.05)
+    assert t.em == random_rail(5e-5, 0.2, 2.0, 3)          # seeded: the same rail again
+
+
+def test_slopes_are_the_derivatives():
+    rail = random_rail(1e-4, 0.1, 1.0, 7)
+    x = np.linspace(0.5, 3, 50)
+    dx = 1e-6
+    assert_allclose(rail.slope(x), (rail.offset(x + dx) - rail.offset(x - dx)) / (2 * dx),
+                    rtol=1e-5, atol=1e-9)
+
+
+@pytest.mark.parametrize('doc, says', [
+    ({'length': 5}, 'max_acceleration is missing'),
+    ({'length': -1, 'max_acceleration': 1}, 'length = -1: must be a positive number'),
+    ({'length': 5, 'max_acceleration': 1, 'rails': {'pm_center': None}}, 'no such rail'),
+    ({'length': 5, 'max_acceleration': 1, 'rails': {'em': {'kind': 'sine', 'amplitude': 1}}},
+     'needs amplitude and wavelength'),
+    ({'length': 5, 'max_acceleration': 1, 'rails': {'em': {'kind': 'table', 'x': [0, 0],
+                                                           'r': [0, 1]}}}, 'x increasing'),
+    ({'length': 5, 'max_acceleration': 1, 'rails': {'em': {'kind': 'random', 'rms': 1e-4,
+                                                           'wavelengths': [2, 1]}}},
+     'shortest, longest'),
+])
+def test_bad_track_files_name_the_field_and_the_fix(doc, says):
+    with pytest.raises(TrackError, match=says):
+        track_from_dict(doc, 'track.yaml')
+
+
+def test_the_motion_profile_and_its_limits():
+    m = Motion(0.5, 0.0, ((1.0, 2.0), (3.0, 0.0), (4.0, -2.0)))    # accelerate, cruise, brake
+    assert_allclose(m.at(0.5), (0.75, 1.0, 2.0))
+    assert_allclose(m.at(2.0), (3.5, 2.0, 0.0))
+    assert_allclose(m.at(4.0), (6.5, 0.0, 0.0))
+    assert_allclose(m.at(9.0), (6.5, 0.0, 0.0))
+    m.check(Track(7.0, 2.0), 5.0)
+    with pytest.raises(TrackError, match='off the 6 m track'):
+        m.check(Track(6.0, 2.0), 5.0)
+    with pytest.raises(TrackError, match="beyond the drive's 1 m/s"):
+        m.check(Track(7.0, 1.0), 5.0)
+
+
+def test_at_rest_on_a_straight_track_nothing_changes():
+    """The Python loop with a track (the platform standing on it) gives the run without
+    one, bit for bit."""
+    rig = load_rig()
+    g = gains_of(design(rig, load_poles()))
+    sc = load_scenario('step100', rig)
+    a = simulate(rig, g, sc, duration=1.0, compiled=False)
+    b = simulate(rig, g, sc, duration=1.0, compiled=False, track=Track(3.0, 1.0),
+                 motion=Motion(1.0))
+    assert np.array_equal(a.truth, b.truth) and np.array_equal(a.u, b.u)
+    assert_allclose(b.motion[-1], (1.0, 0.0, 0.0))
+
+
+def test_the_drive_acceleration_pitches_the_platform_as_the_statics_say():
+    """A held acceleration a: the drive's force at H tilts the platform until the pitch
+    stiffness holds the moment m·h·a: θ = −m·h·a / (4·K_z·d̄² − m·g·h)."""
+    rig = load_rig()
+    model = PlantModel(rig, track=Track(100.0, 5.0))
+    x = model.equilibrium()
+    pitch = []
+    for k in range(10000):      # 10 s, the last 2 s averaged: the pitch mode rings lightly
+        x = model.step(x, 1e-3, 0.0, 0.0, motion=(1.0 + 0.5 * (k * 1e-3) ** 2, k * 1e-3, 1.0))
+        pitch.append(x[3])
+    p = rig.platform
+    want = -p.mass * p.h * 1.0 / (4 * rig.permanent_magnets.K_z * rig.dbar2
+                                  - p.mass * 9.80665 * p.h)
+    assert np.mean(pitch[-2000:]) == pytest.approx(want, rel=0.02)
+
+
+@pytest.mark.parametrize('speed', [0.3, 0.9, 2.4])
+def test_the_loop_follows_a_misaligned_rail_as_the_linear_model_predicts(speed):
+    """Issue 21's acceptance: constant speed over sine misalignments (λ = 0.3 m) of both
+    magnet rails and of the electromagnets' rail; the steady-state response of y_a at
+    f = V/λ in the nonlinear closed loop (the offline simulation) against the linear
+    model's (maglev_controller.track_response): 5 % in amplitude, 5° in phase. A rig
+    with h = 0: the design model has no roll (on the default rig, h = 0.08 m, roll couples
+    in near its 4.6 Hz mode: docs/model.md)."""
+    rig = perturbed(load_rig(), {'platform.h': 0.0})
+    d = design(rig, load_poles())
+    sc = scenario_from_dict({'name': 'still', 'duration': 4.0, 'segments': []})
+    lam, amp, x0 = 0.3, 1e-4, 1.0
+    sine = SineSum((amp,), (2 * np.pi / lam,), (0.0,))
+    for rails, track in ((('pm_left', 'pm_right'), Track(15.0, 1.0, pm_left=sine,
+                                                         pm_right=sine)),
+                         (('em',), Track(15.0, 1.0, em=sine))):
+        res = simulate(rig, gains_of(d), sc, compiled=False, track=track,
+                       motion=Motion(x0, speed))
+        keep = res.t >= 1.5                          # settled (slowest poles: -5 rad/s)
+        t, x = res.t[keep], res.truth[keep]
+        y_a = x[:, 0] + rig.platform.a2 * x[:, 4]
+        om = 2 * np.pi * speed / lam
+        fit, *_ = np.linalg.lstsq(np.column_stack([np.sin(om * t), np.cos(om * t),
+                                                   np.ones_like(t)]), y_a, rcond=None)
+        measured = fit[0] + 1j * fit[1]              # y_a = Im(H·e^{jωt})
+        phasor = amp * np.exp(1j * 2 * np.pi / lam * x0)      # the rail at the CG, t = 0
+        predicted = sum(rail_response(d, rig, r, lam, speed)[0] for r in rails) * phasor
+        assert abs(measured) == pytest.approx(abs(predicted), rel=0.05), rails
+        assert abs(np.degrees(np.angle(measured / predicted))) < 5.0, rails
