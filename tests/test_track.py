@@ -139,3 +139,28 @@ def test_the_loop_follows_a_misaligned_rail_as_the_linear_model_predicts(speed):
         predicted = sum(rail_response(d, rig, r, lam, speed)[0] for r in rails) * phasor
         assert abs(measured) == pytest.approx(abs(predicted), rel=0.05), rails
         assert abs(np.degrees(np.angle(measured / predicted))) < 5.0, rails
+
+
+def test_the_acceleration_coupling_shows_in_an_accelerate_cruise_brake_run():
+    """Issue 21's acceptance: under the 100 N lateral load, the drive's acceleration
+    pitches the platform (its moment m·h·V̇), the pitch changes the magnets' lateral
+    stiffness front and rear (K_yz), and the platform yaws: the zero-power rest with the
+    acceleration (maglev_plant.statics) predicts ψ = −24.5 µrad at +1 m/s² and +24.5 µrad
+    at −1 m/s² on the default rig; the closed loop settles there in each phase."""
+    from maglev_plant.statics import zero_power_rest
+    rig = load_rig()
+    g = gains_of(design(rig, load_poles()))
+    sc = load_scenario('step100', rig)
+    motion = Motion(0.5, 0.0, ((2.0, 0.0), (4.5, 1.0), (7.0, 0.0), (9.5, -1.0)))
+    res = simulate(rig, g, sc, duration=9.5, compiled=False, track=Track(15.0, 1.0),
+                   motion=motion)
+    period = 2 * np.pi / np.sqrt((4 * rig.permanent_magnets.K_z * rig.dbar2
+                                  - rig.platform.mass * 9.80665 * rig.platform.h)
+                                 / rig.platform.J_y)     # the pitch mode rings: whole periods
+    for end, acc in ((4.5, 1.0), (7.0, 0.0), (9.5, -1.0)):
+        keep = (res.t >= end - 4 * period) & (res.t < end)
+        measured = np.mean(res.truth[keep, 4])
+        want = zero_power_rest(rig, 100.0, 0.0, acceleration=acc).psi
+        assert abs(measured - want) < 0.1 * 24.5e-6 + 1e-6, (acc, measured, want)
+    assert zero_power_rest(rig, 100.0, 0.0, acceleration=1.0).psi == pytest.approx(
+        -24.5e-6, rel=0.01)

@@ -160,16 +160,16 @@ class PlantModel:
     def derivative(self, x, dv_a: float, dv_b: float, fy: float, mz: float,
                    motion=None) -> list[float]:
         """dx/dt for state ``x`` under held inputs (pure Python floats for speed);
-        ``motion``: (x [m], speed [m/s], acceleration [m/s²]) on the track."""
+        ``motion``: (x [m], speed [m/s], acceleration [m/s²]) of the drive (the rails
+        only on a track; the acceleration's forces on any)."""
         c = self._c
         y, z, phi, th, psi, vy, vz, vphi, vth, vpsi, i1, i2, i3, i4 = (float(v) for v in x)
         if self.track is not None and motion is not None:
             r_pm, rd_pm, r_em, rd_em = (a.tolist() for a in self.rails(motion))
-            acc = float(motion[2])
         else:
             r_pm = rd_pm = (0.0,) * len(self._pts)
             r_em = rd_em = (0.0, 0.0)
-            acc = 0.0
+        acc = 0.0 if motion is None else float(motion[2])
         # --- permanent magnet lines (2-point Gauss per line, exact for this law) ---
         qy = qz = qphi = qth = qpsi = 0.0
         ky, kz, kyz, cy, cz, vlin = c['Ky'], c['Kz'], c['Kyz'], c['Cy'], c['Cz'], c['vlin']
@@ -246,7 +246,7 @@ class PlantModel:
         (compiled by :mod:`.kernel` where it applies; the Python below is the reference).
         ``motion``: (x, speed, acceleration) on the track at the start of the step."""
         n = substeps or self.rig.simulation.substeps
-        if self.track is not None and motion is not None:
+        if motion is not None:          # the Python path: the compiled step has no drive
             return self._step_on_track(x, dt, n, dv_a, dv_b, fy, mz, motion)
         if self._kernel is not None:
             from .kernel import step

@@ -50,7 +50,7 @@ class ZeroPowerRest:
 
 def zero_power_rest(rig: Rig, force_y: float = 0.0, torque_z: float = 0.0,
                     model: PlantModel | None = None, tol: float = 1e-12,
-                    max_iter: int = 30) -> ZeroPowerRest:
+                    max_iter: int = 30, acceleration: float = 0.0) -> ZeroPowerRest:
     """The nonlinear zero-power equilibrium under a constant load.
 
     Parameters
@@ -63,6 +63,10 @@ def zero_power_rest(rig: Rig, force_y: float = 0.0, torque_z: float = 0.0,
         The plant model to solve on (default: one built from ``rig``).
     tol : float
         Newton's step [m or rad] below which the rest is found.
+    acceleration : float
+        A held acceleration of the drive along the track [m/s²] (docs/model.md, "The
+        moving platform"): its pitch moment tilts the platform, and the tilt changes the
+        magnets' lateral stiffness front and rear.
 
     Raises
     ------
@@ -71,12 +75,14 @@ def zero_power_rest(rig: Rig, force_y: float = 0.0, torque_z: float = 0.0,
         converge (a load the magnets cannot hold).
     """
     pm = model if model is not None else PlantModel(rig, compiled=False)
+    drive = (0.0, 0.0, float(acceleration)) if acceleration else None
     x = pm.equilibrium()
     i0 = rig.electromagnets.bias_current
 
     def residual(pose: np.ndarray) -> np.ndarray:
         x[_POSE] = pose
-        return np.asarray(pm.derivative(x, 0.0, 0.0, force_y, torque_z)[_ACCEL])
+        return np.asarray(pm.derivative(x, 0.0, 0.0, force_y, torque_z,
+                                        motion=drive)[_ACCEL])
 
     pose = _linear_start(rig, force_y, torque_z)
     h = 1e-7
