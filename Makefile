@@ -7,7 +7,7 @@ BUILT := install/.built
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_DOMAIN_ID ?= 42
 PKG_FILES := $(wildcard src/*/setup.py src/*/setup.cfg src/*/package.xml src/*/config/*.yaml \
-               src/*/scenarios/*.yaml src/*/sweeps/*.yaml src/*/layouts/*.json src/*/launch/*.py src/*/resource/*)
+               src/*/scenarios/*.yaml src/*/tracks/*.yaml src/*/sweeps/*.yaml src/*/layouts/*.json src/*/launch/*.py src/*/resource/*)
 
 .PHONY: all setup build demo test bench clean distclean
 all: build

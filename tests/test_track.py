@@ -164,3 +164,36 @@ def test_the_acceleration_coupling_shows_in_an_accelerate_cruise_brake_run():
         assert abs(measured - want) < 0.1 * 24.5e-6 + 1e-6, (acc, measured, want)
     assert zero_power_rest(rig, 100.0, 0.0, acceleration=1.0).psi == pytest.approx(
         -24.5e-6, rel=0.01)
+
+
+@pytest.mark.parametrize('name', ['cruise', 'accel_brake', 'speed_sweep'])
+def test_the_shipped_track_scenarios_load_and_stay_on_the_track(name):
+    sc = load_scenario(name, load_rig())
+    assert sc.track is not None and sc.track.name == 'lab'
+    for t in np.linspace(0, sc.duration, 50):
+        assert 0 <= sc.motion.at(t)[0] <= sc.track.length
+
+
+def test_a_scenario_on_a_track_runs_offline_and_the_graph_refuses_it():
+    from rigprocs import fresh_env, maglev
+    rig = load_rig()
+    sc = load_scenario('cruise', rig)
+    res = simulate(rig, gains_of(design(rig, load_poles())), sc, duration=0.3,
+                   compiled=False)                   # the scenario's track and motion
+    assert_allclose(res.motion[-1, :2], (2.0 + 0.299, 1.0))
+    run = maglev('run', '--scenario', 'cruise', '--quiet', env=fresh_env(), timeout=120)
+    assert run.returncode == 2 and 'does not move the platform yet' in run.stderr + run.stdout
+
+
+@pytest.mark.parametrize('doc, says', [
+    ({'duration': 1, 'motion': {'speed': 1}}, 'motion needs a track'),
+    ({'duration': 1, 'track': 'lab', 'motion': {'speed': 30}}, 'off the 20 m track'),
+    ({'duration': 1, 'track': 'lab', 'motion': {'phases': [[0.5, 3.0]]}}, "beyond the drive"),
+    ({'duration': 1, 'track': 'lab', 'motion': {'phases': [[0.5, 0], [0.2, 0]]}},
+     'must increase'),
+    ({'duration': 1, 'track': 'nowhere'}, 'no track'),
+])
+def test_bad_motions_are_refused_with_the_reason(doc, says):
+    from maglev_plant.scenario import ScenarioError
+    with pytest.raises(ScenarioError, match=says):
+        scenario_from_dict(doc, 'sc.yaml')

@@ -13,6 +13,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
         ('share/' + package_name + '/scenarios', sorted(glob('scenarios/*.yaml'))),
+        ('share/' + package_name + '/tracks', sorted(glob('tracks/*.yaml'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -114,6 +114,10 @@ class PlantModel:
         if track is not None:   # where each point reads its rail, in x from the CG
             self._rail_x = (np.array([q[0] for q in pts]), np.array([q[1] > 0 for q in pts]),
                             np.array([p.a2, -p.a2]))
+            self._pt_arrays = tuple(np.array([q[j] for q in pts]) for j in range(3))
+        self._vector = (track is not None and rig.pm_map is None
+                        and track.shortest_wavenumber() > 0)
+        self._rails = track is not None and not track.straight()   # any rail to read
         if compiled and self._map is None and track is None:   # numba: only for it (seconds)
             kernel = _compiled()
             if kernel.available:
@@ -164,33 +168,49 @@ class PlantModel:
         only on a track; the acceleration's forces on any)."""
         c = self._c
         y, z, phi, th, psi, vy, vz, vphi, vth, vpsi, i1, i2, i3, i4 = (float(v) for v in x)
-        if self.track is not None and motion is not None:
-            r_pm, rd_pm, r_em, rd_em = (a.tolist() for a in self.rails(motion))
-        else:
-            r_pm = rd_pm = (0.0,) * len(self._pts)
-            r_em = rd_em = (0.0, 0.0)
-        acc = 0.0 if motion is None else float(motion[2])
-        # --- permanent magnet lines (2-point Gauss per line, exact for this law) ---
-        qy = qz = qphi = qth = qpsi = 0.0
         ky, kz, kyz, cy, cz, vlin = c['Ky'], c['Kz'], c['Kyz'], c['Cy'], c['Cz'], c['vlin']
-        for (xp, sb, wt), rp, rpd in zip(self._pts, r_pm, rd_pm):
-            v = y + xp * psi - rp            # against its rail
-            vd = vy + xp * vpsi - rpd
+        r_em = rd_em = (0.0, 0.0)
+        if self._vector and motion is not None:
+            # misaligned magnet rails: every point against its own rail, all points at
+            # once (a line takes many nodes then, line_nodes); the law of the loop below
+            r_pm, rd_pm, r_em, rd_em = self.rails(motion)
+            r_em, rd_em = r_em.tolist(), rd_em.tolist()
+            xp, sb, wt = self._pt_arrays
+            v = y + xp * psi - r_pm
+            vd = vy + xp * vpsi - rd_pm
             w = z - xp * th + sb * phi
             wd = vz - xp * vth + sb * vphi
-            if self._map is None:
-                vc = v if -vlin < v < vlin else math.copysign(vlin, v)
-                f_y = -wt * ((ky + kyz * w) * vc + cy * vd)
-                f_z = -wt * (kz * w + 0.5 * kyz * vc * vc + cz * wd)
-            else:   # tabulated static law per unit length, linear damping
-                sy, sz = _bilinear(self._map, v, w)
-                f_y = wt * (sy * self._len - cy * vd)
-                f_z = wt * (sz * self._len - cz * wd)
-            qy += f_y
-            qpsi += xp * f_y
-            qz += f_z
-            qth -= xp * f_z
-            qphi += sb * f_z
+            vc = np.clip(v, -vlin, vlin)
+            f_y = -wt * ((ky + kyz * w) * vc + cy * vd)
+            f_z = -wt * (kz * w + 0.5 * kyz * vc * vc + cz * wd)
+            qy, qpsi, qz = float(f_y.sum()), float(xp @ f_y), float(f_z.sum())
+            qth, qphi = -float(xp @ f_z), float(sb @ f_z)
+        else:
+            if self._rails and motion is not None:     # straight PM rails, or a PM map
+                r_pm, rd_pm, r_em, rd_em = (a.tolist() for a in self.rails(motion))
+            else:
+                r_pm = rd_pm = (0.0,) * len(self._pts)
+            # --- permanent magnet lines (2-point Gauss per line, exact for this law) ---
+            qy = qz = qphi = qth = qpsi = 0.0
+            for (xp, sb, wt), rp, rpd in zip(self._pts, r_pm, rd_pm):
+                v = y + xp * psi - rp            # against its rail
+                vd = vy + xp * vpsi - rpd
+                w = z - xp * th + sb * phi
+                wd = vz - xp * vth + sb * vphi
+                if self._map is None:
+                    vc = v if -vlin < v < vlin else math.copysign(vlin, v)
+                    f_y = -wt * ((ky + kyz * w) * vc + cy * vd)
+                    f_z = -wt * (kz * w + 0.5 * kyz * vc * vc + cz * wd)
+                else:   # tabulated static law per unit length, linear damping
+                    sy, sz = _bilinear(self._map, v, w)
+                    f_y = wt * (sy * self._len - cy * vd)
+                    f_z = wt * (sz * self._len - cz * wd)
+                qy += f_y
+                qpsi += xp * f_y
+                qz += f_z
+                qth -= xp * f_z
+                qphi += sb * f_z
+        acc = 0.0 if motion is None else float(motion[2])
         qphi += c['mgh'] * math.sin(phi)
         qth += c['mgh'] * math.sin(th)
         if acc:   # the drive force m·a at H, along the track: its work at H = CG − h(θ + ψφ)

@@ -7,6 +7,12 @@ a ``shape``: ``step``, ``ramp`` (``rise`` [s]), ``sine`` (``frequency`` [Hz]), `
 (``f0``, ``f1`` [Hz], needs ``end``) or ``noise`` (seeded, band-limited: ``bandwidth``
 [Hz], ``seed``; force/torque are then RMS values). The load is the equivalent wrench at
 the centre of gravity: ``F_y`` and ``M_z = torque_z + x*force_y``.
+
+On a track (issue 21; docs/model.md, "The moving platform"): ``track`` names a track file
+(a path relative to the scenario, or a shipped name in ``maglev_plant/tracks``) and
+``motion`` the drive's profile: ``x0`` [m] (default mid-track), ``v0`` or ``speed``
+[m/s], and ``phases``: ``[until [s], acceleration [m/s²]]`` in order, constant speed after
+the last. So far the offline simulation (`maglev sim`) runs them; the graph refuses them.
 """
 from __future__ import annotations
 
@@ -74,6 +80,8 @@ class Scenario:
     duration: float
     segments: tuple[Segment, ...]
     text: str = ''
+    track: Any = None        # maglev_plant.track.Track, on a track
+    motion: Any = None       # maglev_plant.track.Motion, the drive's profile there
 
     def wrench(self, t: float) -> tuple[float, float]:
         """Requested (F_y [N], M_z [N*m]) at the centre of gravity at time t [s]."""
@@ -169,7 +177,43 @@ def scenario_from_dict(data: Any, source: str = '<dict>', text: str = '') -> Sce
         segs.append(Segment(start, end, _num(where, seg, 'force_y', 0.0),
                             _num(where, seg, 'torque_z', 0.0), _num(where, seg, 'x', 0.0),
                             shape, params))
-    return Scenario(str(data.get('name', Path(source).stem)), duration, tuple(segs), text)
+    track, motion = _track_and_motion(data, source, duration)
+    return Scenario(str(data.get('name', Path(source).stem)), duration, tuple(segs), text,
+                    track, motion)
+
+
+def _track_and_motion(data: dict, source: str, duration: float):
+    """The scenario's track and the drive's motion on it (both None: at rest, no track)."""
+    if data.get('track') is None:
+        if data.get('motion') is not None:
+            raise ScenarioError(f'{source}: motion needs a track: name a track file '
+                                f'(track: FILE) for the platform to move along')
+        return None, None
+    from maglev_plant.paths import shipped_yaml
+    from maglev_plant.track import Motion, TrackError, load_track
+    name = str(data['track'])
+    here = Path(source).parent / name
+    try:
+        track = load_track(here if here.suffix in ('.yaml', '.yml') and here.exists() else
+                           shipped_yaml(name, 'maglev_plant', 'tracks', 'track',
+                                        ScenarioError))
+        m = data.get('motion') or {}
+        if not isinstance(m, dict) or set(m) - {'x0', 'v0', 'speed', 'phases'}:
+            raise ScenarioError(f'{source}: motion is a mapping of x0 [m], v0 or speed '
+                                f'[m/s] and phases ([until s, acceleration m/s²], ...)')
+        phases = tuple((float(u), float(a)) for u, a in (m.get('phases') or ()))
+        if any(b[0] <= a[0] for a, b in zip(phases, phases[1:])):
+            raise ScenarioError(f'{source}: motion.phases: the until times must increase')
+        motion = Motion(float(m.get('x0', track.length / 2)),
+                        float(m.get('v0', m.get('speed', 0.0))), phases)
+        motion.check(track, duration)
+    except TrackError as exc:
+        raise ScenarioError(f'{source}: {exc}') from None
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, ScenarioError):
+            raise
+        raise ScenarioError(f'{source}: motion: {exc}') from None
+    return track, motion
 
 
 def resolve_scenario_path(name_or_path: str | Path) -> Path:

@@ -47,15 +47,22 @@ class SineSum:
     wavenumbers: tuple[float, ...]   # rad/m (Ω = 2π/λ)
     phases: tuple[float, ...]        # rad
 
+    def __post_init__(self) -> None:
+        for name, values in (('_a', self.amplitudes), ('_w', self.wavenumbers),
+                             ('_p', self.phases)):
+            object.__setattr__(self, name, np.asarray(values, float))
+
     def offset(self, x) -> np.ndarray:
         x = np.asarray(x, float)
-        return sum((a * np.sin(w * x + p) for a, w, p in
-                    zip(self.amplitudes, self.wavenumbers, self.phases)), np.zeros_like(x))
+        if not len(self._a):
+            return np.zeros_like(x)
+        return np.sin(np.multiply.outer(x, self._w) + self._p) @ self._a
 
     def slope(self, x) -> np.ndarray:
         x = np.asarray(x, float)
-        return sum((a * w * np.cos(w * x + p) for a, w, p in
-                    zip(self.amplitudes, self.wavenumbers, self.phases)), np.zeros_like(x))
+        if not len(self._a):
+            return np.zeros_like(x)
+        return np.cos(np.multiply.outer(x, self._w) + self._p) @ (self._a * self._w)
 
     def wavenumber(self) -> float:
         """The largest Ω [rad/m] (0: straight)."""
@@ -100,6 +107,10 @@ class Track:
     def shortest_wavenumber(self) -> float:
         """The largest wavenumber [rad/m] of the magnets' rails (0: both straight)."""
         return max(self.pm_left.wavenumber(), self.pm_right.wavenumber())
+
+    def straight(self) -> bool:
+        """True if every rail is perfectly aligned."""
+        return all(r == STRAIGHT for r in (self.pm_left, self.pm_right, self.em))
 
 
 def rail_from_dict(d: Any, where: str) -> Rail:

@@ -78,11 +78,14 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
     calibrated sensor; :class:`maglev_plant.model.Sensors`).
 
     ``track``, ``motion``: the platform runs along ``track`` as the drive's ``motion`` says
-    (:mod:`maglev_plant.track`; the Python loop); the sensors measure against the
+    (default: the scenario's; :mod:`maglev_plant.track`; the Python loop); the sensors
+    measure against the
     electromagnets' rail, ``SimResult.motion`` holds the drive's x, speed and
     acceleration per sample."""
     T = gains.period
     n = int(round((scenario.duration if duration is None else duration) / T))
+    track = track if track is not None else scenario.track
+    motion = motion if motion is not None else scenario.motion
     plant = PlantModel(rig, track=track)
     sensors = Sensors(rig, plant, seed, calibration)
     if track is not None:

@@ -82,6 +82,10 @@ def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
     rig = load_rig(o.rig or None)
     sc_path = resolve_scenario_path(o.scenario)
     sc = load_scenario(sc_path, rig)   # limits checked again below with the run's rig
+    if sc.track is not None:
+        raise RunError(f'scenario {sc.name!r} runs on a track ({sc.track.name}): the graph '
+                       'does not move the platform yet (issue 21); run it offline with '
+                       f'`maglev sim --scenario {sc_path}`')
     if o.out:
         run_dir = Path(o.out)
     else:
