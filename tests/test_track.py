@@ -174,15 +174,17 @@ def test_the_shipped_track_scenarios_load_and_stay_on_the_track(name):
         assert 0 <= sc.motion.at(t)[0] <= sc.track.length
 
 
-def test_a_scenario_on_a_track_runs_offline_and_the_graph_refuses_it():
+def test_a_scenario_on_a_track_runs_offline_and_the_hardware_path_refuses_it():
     from rigprocs import fresh_env, maglev
     rig = load_rig()
     sc = load_scenario('cruise', rig)
     res = simulate(rig, gains_of(design(rig, load_poles())), sc, duration=0.3,
                    compiled=False)                   # the scenario's track and motion
     assert_allclose(res.motion[-1, :2], (2.0 + 0.299, 1.0))
-    run = maglev('run', '--scenario', 'cruise', '--quiet', env=fresh_env(), timeout=120)
-    assert run.returncode == 2 and 'does not move the platform yet' in run.stderr + run.stdout
+    run = maglev('run', '--scenario', 'cruise', '--plant', 'hardware', '--mode', 'realtime',
+                 '--quiet', env=fresh_env(), timeout=120)
+    assert run.returncode == 2 and 'drive is not driven by this software' in \
+        run.stderr + run.stdout
 
 
 @pytest.mark.parametrize('doc, says', [

@@ -12,7 +12,8 @@ On a track (issue 21; docs/model.md, "The moving platform"): ``track`` names a t
 (a path relative to the scenario, or a shipped name in ``maglev_plant/tracks``) and
 ``motion`` the drive's profile: ``x0`` [m] (default mid-track), ``v0`` or ``speed``
 [m/s], and ``phases``: ``[until [s], acceleration [m/s²]]`` in order, constant speed after
-the last. So far the offline simulation (`maglev sim`) runs them; the graph refuses them.
+the last. `maglev sim` and the simulator of `maglev run` run them; the hardware path
+refuses them (the rig's drive is not driven by this software).
 """
 from __future__ import annotations
 

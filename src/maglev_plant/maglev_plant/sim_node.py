@@ -112,8 +112,16 @@ class PlantSimNode(Node):
                            'convert the converter counts to SI, as the hardware driver\'s rig '
                            'file does (empty: this plant\'s own: calibrated sensors)')
         calibration = load_rig(cal_file) if cal_file else None
+        scenario = declare(self, 'scenario', '', 'the run\'s scenario: on a track (issue 21) '
+                           'the platform runs along it as its motion says (its loads are the '
+                           'injector\'s; empty: at rest, no track)')
+        track = motion = None
+        if scenario:
+            from .scenario import load_scenario
+            sc = load_scenario(scenario)
+            track, motion = sc.track, sc.motion
         self.sim = Simulator(self.rig, seed, rate or None, [f for f in faults if f],
-                             calibration)
+                             calibration, track, motion)
         self.n_ticks = int(round(self.duration / self.sim.period)) if self.duration else 0
         self.pacer = PlantPacer(        # the pacing rules (ROS-free, maglev_plant.pacing)
             self.sim.period_ns, self.mode, CommandHold(self.sim.period_ns, wd), self.n_ticks,
@@ -383,7 +391,8 @@ class PlantSimNode(Node):
             self.pub_meas.publish(msg)
         if k % self.clock_divider == 0:
             self.pub_clock.publish(clock_to_wire(stamp))
-        self.pub_truth.publish(truth_to_wire(Truth(stamp, self.sim.x)))
+        drive = self.sim.drive() or (0.0, 0.0)
+        self.pub_truth.publish(truth_to_wire(Truth(stamp, np.append(self.sim.x, drive[:2]))))
         if k % max(1, int(round(1.0 / self.sim.period))) == 0:
             self._publish_diag()
             self.log.info(f'progress {k}/{self.n_ticks or "-"}')

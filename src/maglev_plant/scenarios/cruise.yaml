@@ -1,5 +1,5 @@
 # Constant speed along the lab track (issue 21), with the paper's 100 N step: 1 m/s from
-# x = 2 m for 10 s. Offline only so far (`maglev sim --scenario cruise`).
+# x = 2 m for 10 s (`maglev sim --scenario cruise`, or `maglev run`: the simulator).
 name: cruise
 duration: 10.0
 track: lab

@@ -82,7 +82,7 @@ class Joiner:
         self.rig = rig
         self.margin = margin_ns
         self.buf = {k: _Buf(w) for k, w in ((c.MEASUREMENT.name, 6), (c.COMMAND.name, 2),
-                                            (c.LOAD.name, 2), (c.TRUTH.name, 14),
+                                            (c.LOAD.name, 2), (c.TRUTH.name, len(c.TRUTH_CHANNELS)),
                                             (c.STATE.name, 8))}
         self.newest = None
         self.released = -np.inf          # every stamp below this is out

@@ -50,7 +50,9 @@ def offline_bag(path: Path, rig, res, n: int, context: dict[str, str],
                     joint(st, c.STATE.channels, res.z_hat[j]),
                     joint(st, c.COMMAND.channels, res.u[j]),
                     wrench(st, res.load[j]),
-                    joint(st, c.TRUTH.channels, res.truth[j]))):
+                    joint(st, c.TRUTH.channels, np.append(
+                        res.truth[j], res.motion[j, :2] if res.motion is not None
+                        else (0.0, 0.0))))):
                 if drop is None or not drop(topic, k):
                     w.write(topic, st, bytes(raw), seq=k + 1)
             for topic, raw in (extra(k) if extra is not None else ()):

@@ -152,6 +152,7 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
                  {**common, 'scenario': str(scenario_file), **sim_time}),
         NodeSpec(pkg, exe, 'plant_sim', {
             **common, 'mode': o.mode, 'seed': int(o.seed), 'duration': float(duration),
+            'scenario': str(scenario_file),          # its track and motion, if it has any
             'watchdog_periods': o.watchdog_periods, 'stop_after_trip': 0.5,
             'clock_divider': 1 if o.mode == 'lockstep' else 10,   # realtime: 100 Hz at 1 kHz
             'wait_for_load': o.mode == 'lockstep', 'wait_recorder': True,

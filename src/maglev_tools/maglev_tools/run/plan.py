@@ -82,10 +82,10 @@ def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
     rig = load_rig(o.rig or None)
     sc_path = resolve_scenario_path(o.scenario)
     sc = load_scenario(sc_path, rig)   # limits checked again below with the run's rig
-    if sc.track is not None:
-        raise RunError(f'scenario {sc.name!r} runs on a track ({sc.track.name}): the graph '
-                       'does not move the platform yet (issue 21); run it offline with '
-                       f'`maglev sim --scenario {sc_path}`')
+    if sc.track is not None and o.plant == 'hardware':
+        raise RunError(f'scenario {sc.name!r} runs on a track ({sc.track.name}): the rig\'s '
+                       'drive is not driven by this software; run it with the simulator '
+                       '(--plant sim) or `maglev sim`')
     if o.out:
         run_dir = Path(o.out)
     else:
@@ -105,6 +105,12 @@ def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
     load_scenario(sc_path, rig)
     scenario_file = run_dir / 'scenario.yaml'
     shutil.copyfile(sc_path, scenario_file)
+    raw = yaml.safe_load(Path(sc_path).read_text()) if sc.track is not None else None
+    if raw and str(raw.get('track', '')).endswith(('.yaml', '.yml')):
+        # a track file beside the scenario: into the run folder, and the copy names it
+        shutil.copyfile(Path(sc_path).parent / raw['track'], run_dir / 'track.yaml')
+        raw['track'] = 'track.yaml'
+        scenario_file.write_text(yaml.safe_dump(raw, sort_keys=False))
     gains_file = run_dir / 'gains.yaml'
     if o.gains:
         load_gains(o.gains, rig)                       # refused for another rig
