@@ -199,3 +199,24 @@ def test_bad_motions_are_refused_with_the_reason(doc, says):
     from maglev_plant.scenario import ScenarioError
     with pytest.raises(ScenarioError, match=says):
         scenario_from_dict(doc, 'sc.yaml')
+
+
+def test_the_track_analysis_finds_the_rails_wavelength_and_bands_the_speed():
+    """`maglev track`'s figures on an offline run over the shipped sine track (both PM
+    rails, λ = 0.3 m) from 0.6 m/s up: the spectrum of y_a along the track peaks at 0.3 m
+    with the amplitude the linear model gives there, and every speed band is reported."""
+    from maglev_tools.analysis.track import TrackRun, report
+    rig = perturbed(load_rig(), {'platform.h': 0.0})
+    d = design(rig, load_poles())
+    sc = scenario_from_dict({'name': 's', 'duration': 4.0, 'track': 'sine',
+                             'motion': {'x0': 1.0, 'speed': 1.0}, 'segments': []})
+    res = simulate(rig, gains_of(d), sc, compiled=False)
+    run = TrackRun(res.t, res.motion[:, 0], res.motion[:, 1], res.meas[:, :2],
+                   np.column_stack([res.meas[:, 2] - res.meas[:, 3],
+                                    res.meas[:, 4] - res.meas[:, 5]]))
+    doc = report(run)
+    peak = doc['spectrum_peaks'][0]
+    assert peak['wavelength_m'] == pytest.approx(0.3, rel=0.02)
+    want = abs(sum(rail_response(d, rig, r, 0.3, 1.0)[0] for r in ('pm_left', 'pm_right')))
+    assert peak['amplitude_m'] == pytest.approx(want * 1e-4, rel=0.15)   # Hann, 3 m of track
+    assert len(doc['speed_bands']) == 1 and doc['speed_bands'][0]['samples'] == 3000

@@ -3,6 +3,8 @@ with a track and a motion, whose /truth carries x and the speed, and which agree
 offline simulation of the same scenario and seed as the graph does at rest."""
 from __future__ import annotations
 
+import json
+
 import pytest
 import yaml
 from numpy.testing import assert_allclose
@@ -49,3 +51,19 @@ def test_a_lockstep_run_on_a_track_is_the_offline_simulation(tmp_path):
     for k in ('a', 'b'):
         assert bag_res.metrics['axes'][k]['rms_command_v'] == pytest.approx(
             offline['axes'][k]['rms_command_v'], rel=1e-6)
+    figures = maglev('track', str(out), '--json', '--plot', str(tmp_path / 'track.png'),
+                     env=fresh_env())
+    assert figures.returncode == 0, figures.stdout + figures.stderr
+    doc = json.loads(figures.stdout)
+    assert doc['speed_max_m_s'] == pytest.approx(0.7, rel=1e-3)
+    assert [b['samples'] for b in doc['speed_bands']] and (tmp_path / 'track.png').exists()
+    # the sensors read against the EM rail (λ 0.7 m): the strongest; the PM rails' 0.3 m
+    # among the next (on 1.8 m of track, bins 0.55 /m apart; the roll mode rings at 4.6 Hz)
+    peaks = [p['wavelength_m'] for p in doc['spectrum_peaks']]
+    assert peaks[0] == pytest.approx(0.7, rel=0.05)
+    assert any(abs(w - 0.3) < 0.03 for w in peaks[1:]), peaks
+
+
+def test_maglev_track_refuses_a_run_at_rest(lockstep_run):
+    res = maglev('track', str(lockstep_run[0]), env=fresh_env())
+    assert res.returncode == 2 and 'did not move along a track' in res.stdout

@@ -63,6 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
     identify_cli.add_parser(sub)
     from maglev_tools.sweep import cli as sweep_cli
     sweep_cli.add_parser(sub)
+    from maglev_tools.analysis import track as track_cli
+    track_cli.add_parser(sub)
     return p
 
 

@@ -15,9 +15,7 @@ from pathlib import Path
 import yaml
 
 from maglev_msgs_py import contract as c
-from maglev_tools.bag.read import BagError, bag_folder, iter_messages
-from maglev_tools.view.model import ViewModel
-from maglev_tools.view.sink import ViewChannels
+from maglev_tools.bag.read import BagError
 
 _CONTEXT_KEYS = ('rig_name', 'rig_digest', 'scenario_name', 'mode', 'plant', 'rate_hz',
                  'duration_s', 'seed', 'version', 'started')
@@ -50,6 +48,9 @@ def replay(bag: str | Path, out: str | Path | None = None, rate_hz: float = 50.0
     """Write the viewer's view of ``bag`` to ``out`` (default: ``view.mcap`` beside the
     bag folder)."""
     from maglev_tools.analysis.pipeline import rig_of  # the run's rig, as the analysis
+    from maglev_tools.bag.read import bag_folder, iter_messages
+    from maglev_tools.view.model import ViewModel
+    from maglev_tools.view.sink import ViewChannels  # foxglove: only when it is used
     folder = bag_folder(bag)
     data, messages = iter_messages(folder)
     out = Path(out) if out else folder.parent / 'view.mcap'
