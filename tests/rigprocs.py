@@ -74,14 +74,28 @@ def stop(proc: subprocess.Popen, sig=signal.SIGINT, timeout: float = 20.0) -> in
         raise
 
 
+# UDP ports for the board's side: below the ports Fast DDS computes for the domains the
+# project uses (7400 + 250·domain + offsets: domain 42 and up from 17900). An ephemeral port
+# (the kernel's choice, 32768 and up) can be one that a participant of a test's domain
+# announces itself to: a board socket there once received a 500-byte discovery datagram.
+_UDP_LO, _UDP_HI = 10000, 17000
+
+
 def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that is free right now."""
+    """A UDP port on 127.0.0.1 that is free right now, outside the DDS ports in use."""
+    import random
     import socket
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(('127.0.0.1', 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
+    for _ in range(200):
+        port = random.randrange(_UDP_LO, _UDP_HI)
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            s.bind(('127.0.0.1', port))
+        except OSError:
+            continue
+        finally:
+            s.close()
+        return port
+    raise OSError(f'no free UDP port in {_UDP_LO}-{_UDP_HI} on 127.0.0.1')
 
 
 def udp_socket_state(port: int) -> tuple[int, int] | None:
@@ -110,7 +124,7 @@ def start_driver(log: Path, env: dict[str, str] | None = None, *params: str,
     from maglev_tools.run.plan import find_executable
     env = env or fresh_env()
     board = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    board.bind(('127.0.0.1', 0))
+    board.bind(('127.0.0.1', free_udp_port()))
     board_port, local_port = board.getsockname()[1], free_udp_port()
     proc = start([str(find_executable('maglev_plant', 'hardware_driver')), '--ros-args',
                   '-p', f'local_address:=127.0.0.1:{local_port}',
