@@ -32,7 +32,7 @@ CASES = [
     (StateEstimate, state_to_msg, state_from_msg, 'z', 8),
     (Innovation, innovation_to_msg, innovation_from_msg, 'values', 2),
     (Command, command_to_msg, command_from_msg, 'dv', 2),
-    (Truth, truth_to_msg, truth_from_msg, 'x', 16),
+    (Truth, truth_to_msg, truth_from_msg, 'x', 20),
 ]
 
 

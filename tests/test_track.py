@@ -1,5 +1,5 @@
-"""The track (issue 21, first part): track files and the drive's motion, the platform
-moving along a track in the nonlinear model, and the closed loop's response to a
+"""The track (issue 21): track files, the drive and the end stops with x free, the
+platform moving along a track in the nonlinear model, and the closed loop's response to a
 misaligned rail against the linear model's (docs/model.md, "The moving platform")."""
 from __future__ import annotations
 
@@ -15,6 +15,9 @@ from maglev_plant.model import PlantModel
 from maglev_plant.rig import load_rig, perturbed
 from maglev_plant.scenario import load_scenario, scenario_from_dict
 from maglev_plant.track import (
+    Drive,
+    EndStops,
+    ForceProfile,
     Motion,
     SineSum,
     Track,
@@ -74,11 +77,84 @@ def test_the_motion_profile_and_its_limits():
     assert_allclose(m.at(2.0), (3.5, 2.0, 0.0))
     assert_allclose(m.at(4.0), (6.5, 0.0, 0.0))
     assert_allclose(m.at(9.0), (6.5, 0.0, 0.0))
-    m.check(Track(7.0, 2.0), 5.0)
-    with pytest.raises(TrackError, match='off the 6 m track'):
-        m.check(Track(6.0, 2.0), 5.0)
+    m.check(Track(7.0, 2.0))
+    with pytest.raises(TrackError, match='x0 = 0.5 m is off the 0.4 m track'):
+        m.check(Track(0.4, 2.0))
     with pytest.raises(TrackError, match="beyond the drive's 1 m/s"):
-        m.check(Track(7.0, 1.0), 5.0)
+        m.check(Track(7.0, 1.0))
+    with pytest.raises(TrackError, match="force 300 N .* beyond the drive's 200 N"):
+        ForceProfile(1.0, 0.0, ((1.0, 300.0),)).check(Track(7.0, 1.0), 200.0)
+
+
+def test_the_drive_follows_a_speed_profile_exactly_and_a_force_profile_as_newton_says():
+    """x is free: the servo's feedforward gives the profile's acceleration, so X(t) is the
+    profile's (to 1 µm/s after 3 s of phases: RK4's inner stages leave the servo a small
+    error to correct); a force F from rest gives X = x0 + F·t²/(2m), then it coasts."""
+    rig = load_rig()
+    m = rig.platform.mass
+    model = PlantModel(rig, track=Track(20.0, 1.0))
+    speed = Motion(2.0, 0.5, ((1.0, 1.0), (2.0, 0.0), (3.0, -0.8)))
+    for profile, want in ((speed, speed.at(3.0)[:2]),
+                          (ForceProfile(2.0, 0.0, ((2.0, 0.5 * m),)), (4.0, 1.0))):  # coasts
+        drive = Drive(model.track, m, profile)
+        x, along = model.equilibrium(), drive.start()
+        for k in range(300):        # 3 s at 100 Hz
+            x, along = model.step_along(x, along, drive, k * 0.01, 0.01, 0.0, 0.0)
+        assert_allclose(along, want, atol=1e-6)
+
+
+@pytest.mark.parametrize('scenario, profile', [
+    ('accel_brake', None),                              # the lab track: 64 sines per rail
+    ('cruise', ForceProfile(19.9, 0.5, ((0.3, 150.0),))),   # into the end stop, back out
+])
+def test_the_compiled_step_on_a_track_is_the_python_step(scenario, profile):
+    """maglev_plant.track_kernel (rails tabulated, cubic Hermite on a 1 mm grid) against
+    the Python reference under moving commands and loads: 400 ms, the states within 1e-9
+    of the platform's µm-scale motion and x, speed within 1e-9."""
+    rig = load_rig()
+    sc = load_scenario(scenario, rig)
+    py, nb = PlantModel(rig, track=sc.track, compiled=False), PlantModel(rig, track=sc.track)
+    drive = Drive(sc.track, rig.platform.mass, profile or sc.motion)
+    xa = xb = py.equilibrium()
+    la = lb = drive.start()
+    farthest = 0.0
+    for k in range(400):
+        dv = (0.8 * np.sin(k / 40), -0.5 * np.cos(k / 25))
+        xa, la = py.step_along(xa, la, drive, k * 1e-3, 1e-3, *dv, 100.0, 5.0)
+        xb, lb = nb.step_along(xb, lb, drive, k * 1e-3, 1e-3, *dv, 100.0, 5.0)
+        farthest = max(farthest, la[0])
+    assert_allclose(xb[:10], xa[:10], rtol=0, atol=1e-9)
+    assert_allclose(xb[10:], xa[10:], rtol=0, atol=1e-7)      # A
+    assert_allclose(lb, la, rtol=0, atol=1e-9)
+    assert np.abs(xa[:5]).max() > 1e-5                          # it moved
+    if profile is not None:
+        assert farthest > 20.0 and la[1] < 0.0                 # into the stop and back
+
+
+@pytest.mark.parametrize('profile', [
+    ForceProfile(19.5, 0.0, ((10.0, 100.0),)),           # pushed into the far end, held
+    Motion(18.0, 1.0),                                    # driven at 1 m/s past it
+])
+def test_the_end_stops_hold_the_platform_and_the_loop_keeps_it_levitated(profile):
+    """A drive that runs past the track's end meets the end stop (a spring-damper that
+    pushes, never pulls): the platform stops there, the drive's force (at most
+    m·max_acceleration) presses it in by F/k, the hit is counted, and the lateral loop
+    keeps it off the touchdown stops."""
+    rig = load_rig()
+    track = Track(20.0, 1.0)
+    sc = scenario_from_dict({'name': 'still', 'duration': 6.0, 'segments': []})
+    res = simulate(rig, gains_of(design(rig, load_poles())), sc, compiled=False,
+                   track=track, motion=profile)
+    X, V = res.motion[:, 0], res.motion[:, 1]
+    stops = EndStops()
+    force = 100.0 if isinstance(profile, ForceProfile) else rig.platform.mass * 1.0
+    assert res.end_stop_hits >= 1 and X.max() > 20.0
+    assert_allclose(X[-1] - 20.0, force / stops.stiffness, rtol=0.05)   # pressed, held
+    assert abs(V[-1]) < 1e-3
+    assert X.max() < 20.0 + 0.05                     # the buffer's travel (1 m/s: ~3.2 cm)
+    ya, yb = PlantModel(rig).sensor_positions(res.truth.T)
+    assert max(np.abs(ya).max(), np.abs(yb).max()) < 0.5 * rig.stops.lateral
+    assert not res.fault.any()
 
 
 def test_at_rest_on_a_straight_track_nothing_changes():
@@ -99,10 +175,11 @@ def test_the_drive_acceleration_pitches_the_platform_as_the_statics_say():
     stiffness holds the moment m·h·a: θ = −m·h·a / (4·K_z·d̄² − m·g·h)."""
     rig = load_rig()
     model = PlantModel(rig, track=Track(100.0, 5.0))
-    x = model.equilibrium()
+    drive = Drive(model.track, rig.platform.mass, Motion(1.0, 0.0, ((20.0, 1.0),)))
+    x, along = model.equilibrium(), drive.start()
     pitch = []
     for k in range(10000):      # 10 s, the last 2 s averaged: the pitch mode rings lightly
-        x = model.step(x, 1e-3, 0.0, 0.0, motion=(1.0 + 0.5 * (k * 1e-3) ** 2, k * 1e-3, 1.0))
+        x, along = model.step_along(x, along, drive, k * 1e-3, 1e-3, 0.0, 0.0)
         pitch.append(x[3])
     p = rig.platform
     want = -p.mass * p.h * 1.0 / (4 * rig.permanent_magnets.K_z * rig.dbar2
@@ -189,7 +266,8 @@ def test_a_scenario_on_a_track_runs_offline_and_the_hardware_path_refuses_it():
 
 @pytest.mark.parametrize('doc, says', [
     ({'duration': 1, 'motion': {'speed': 1}}, 'motion needs a track'),
-    ({'duration': 1, 'track': 'lab', 'motion': {'speed': 30}}, 'off the 20 m track'),
+    ({'duration': 1, 'track': 'lab', 'motion': {'x0': 25}}, 'off the 20 m track'),
+    ({'duration': 1, 'track': 'lab', 'motion': {'phases': [], 'forces': []}}, 'either'),
     ({'duration': 1, 'track': 'lab', 'motion': {'phases': [[0.5, 3.0]]}}, "beyond the drive"),
     ({'duration': 1, 'track': 'lab', 'motion': {'phases': [[0.5, 0], [0.2, 0]]}},
      'must increase'),
@@ -205,18 +283,85 @@ def test_the_track_analysis_finds_the_rails_wavelength_and_bands_the_speed():
     """`maglev track`'s figures on an offline run over the shipped sine track (both PM
     rails, λ = 0.3 m) from 0.6 m/s up: the spectrum of y_a along the track peaks at 0.3 m
     with the amplitude the linear model gives there, and every speed band is reported."""
-    from maglev_tools.analysis.track import TrackRun, report
+    from maglev_tools.analysis.track import from_sim, report
     rig = perturbed(load_rig(), {'platform.h': 0.0})
     d = design(rig, load_poles())
     sc = scenario_from_dict({'name': 's', 'duration': 4.0, 'track': 'sine',
                              'motion': {'x0': 1.0, 'speed': 1.0}, 'segments': []})
     res = simulate(rig, gains_of(d), sc, compiled=False)
-    run = TrackRun(res.t, res.motion[:, 0], res.motion[:, 1], res.meas[:, :2],
-                   np.column_stack([res.meas[:, 2] - res.meas[:, 3],
-                                    res.meas[:, 4] - res.meas[:, 5]]))
-    doc = report(run)
+    doc = report(from_sim(res, rig.platform.a2))
     peak = doc['spectrum_peaks'][0]
     assert peak['wavelength_m'] == pytest.approx(0.3, rel=0.02)
     want = abs(sum(rail_response(d, rig, r, 0.3, 1.0)[0] for r in ('pm_left', 'pm_right')))
     assert peak['amplitude_m'] == pytest.approx(want * 1e-4, rel=0.15)   # Hann, 3 m of track
     assert len(doc['speed_bands']) == 1 and doc['speed_bands'][0]['samples'] == 3000
+
+
+def test_a_speed_sweep_is_separate_runs_and_follows_the_linear_model():
+    """`maglev track --scenario SC --speeds ...`'s runs: the scenario at each constant
+    speed over the sine track (both PM rails, λ = 0.3 m, 0.1 mm); each run's row has its
+    speed, and the spread of its y_a is the linear model's sine over the sensor noise of
+    the run at rest, √(|H|²·A²/2 + noise²), within 10 %; the current the loop pays grows
+    with the frequency."""
+    from maglev_tools.analysis.track import speed_runs, sweep_row
+    rig = perturbed(load_rig(), {'platform.h': 0.0})
+    d = design(rig, load_poles())
+    sc = scenario_from_dict({'name': 'sine', 'duration': 2.0, 'track': 'sine',  # x0: r = 0
+                             'motion': {'x0': 1.2, 'speed': 0.3}, 'segments': []})
+    runs = speed_runs(sc, (0.0, 0.3, 0.9, 2.4), rig, gains_of(d))
+    rows = [sweep_row(r) for r in runs]
+    assert_allclose([r['speed_m_s'] for r in rows], (0.0, 0.3, 0.9, 2.4), atol=1e-9)
+    spread = [np.std(r.y[r.t >= 1.0, 0]) for r in runs]   # about the rest the rails give
+    for row, s in zip(rows[1:], spread[1:]):
+        amp = abs(sum(rail_response(d, rig, k, 0.3, row['speed_m_s'])[0]
+                      for k in ('pm_left', 'pm_right'))) * 1e-4
+        assert s == pytest.approx(np.hypot(amp / np.sqrt(2), spread[0]), rel=0.10), row
+        assert row['rms_y_a_m'] >= s
+    rms = [r['rms_di_a_a'] for r in rows]
+    assert rms[0] < rms[1] < rms[2] < rms[3]
+
+
+def test_a_speed_sweep_that_would_reach_the_end_stop_is_refused():
+    from maglev_tools.analysis.track import at_speed
+    sc = load_scenario('cruise', load_rig())             # 10 s from x = 2 m on 20 m
+    assert at_speed(sc, 1.5).motion == Motion(2.0, 1.5)
+    with pytest.raises(ValueError, match='reaches the end stop'):
+        at_speed(sc, 2.0)
+
+
+def test_several_bags_make_a_speed_sweep_and_the_observer_is_judged_against_the_rail(
+        tmp_path):
+    """Two recorded runs on a track with a misaligned electromagnets' rail (30 µm RMS,
+    the lab track's): `maglev track A B` gives a row per run at its speed and the sweep
+    plot; the bag analysis judges the observer against the rail the sensors read (the
+    truth's rail channels): its y_a error is a fraction of the rail's, as at rest."""
+    from rigprocs import fresh_env, maglev
+
+    from maglev_tools.analysis.pipeline import analyze_bag
+    from maglev_tools.bag.synthetic import offline_bag
+    rig = load_rig()
+    g = gains_of(design(rig, load_poles()))
+    bags = []
+    for v in (0.5, 1.5):
+        sc = scenario_from_dict({'name': f'lab{v}', 'duration': 2.0, 'track': 'lab',
+                                 'motion': {'x0': 2.0, 'speed': v}, 'segments': []})
+        res = simulate(rig, g, sc, compiled=False)
+        bag = tmp_path / f'v{v}' / 'bag'
+        offline_bag(bag, rig, res, len(res.t), {'plant': 'sim', 'mode': 'lockstep',
+                                                'duration_s': '2.0', 'rate_hz': '1000.0',
+                                                'scenario_name': sc.name})
+        bags.append(bag)
+    rail = res.rail[:, 0]
+    y_a = res.truth[:, 0] + rig.platform.a2 * res.truth[:, 4] \
+        - rig.electromagnets.height * res.truth[:, 2]
+    q = analyze_bag(bags[1]).metrics['observer']['rms']
+    assert np.std(rail) > 15e-6                               # the rail is there
+    assert q['y_a'] < 0.2 * np.std(rail), q
+    naive = np.sqrt(np.mean((res.z_hat[1000:, 6] - y_a[1000:]) ** 2))
+    assert naive > 0.5 * np.std(rail)          # against the absolute truth it would be off
+    out = maglev('track', *map(str, bags), '--json', '--plot', str(tmp_path / 'sweep.png'),
+                 env=fresh_env())
+    assert out.returncode == 0, out.stdout + out.stderr
+    doc = yaml.safe_load(out.stdout)
+    assert_allclose([r['speed_m_s'] for r in doc['runs']], (0.5, 1.5))
+    assert (tmp_path / 'sweep.png').stat().st_size > 10_000

@@ -20,7 +20,8 @@ INNOVATION_CHANNELS = ('y_a', 'y_b')                                 # m
 COMMAND_CHANNELS = ('dv_a', 'dv_b')                                  # V
 SENSOR_STATUS_CHANNELS = ('invalid_a', 'invalid_b', 'fault')         # 1 = yes
 TRUTH_CHANNELS = ('y', 'z', 'phi', 'theta', 'psi', 'vy', 'vz', 'vphi', 'vtheta', 'vpsi',
-                  'i1', 'i2', 'i3', 'i4', 'x', 'vx')   # x, vx: along the track (0 at rest)
+                  'i1', 'i2', 'i3', 'i4', 'x', 'vx',   # x, vx: along the track (0 at rest)
+                  'rail_a', 'rail_b', 'vrail_a', 'vrail_b')   # the sensors' rail there
 
 
 @dataclass(frozen=True)
@@ -89,9 +90,10 @@ LOAD = Topic('load', 'geometry_msgs/msg/WrenchStamped', ('force_y', 'torque_z'),
              'gravity, stamp = the sample it applies from')
 TRUTH = Topic('truth', 'sensor_msgs/msg/JointState', TRUTH_CHANNELS,
               ('m', 'm', 'rad', 'rad', 'rad', 'm/s', 'm/s', 'rad/s', 'rad/s', 'rad/s',
-               'A', 'A', 'A', 'A', 'm', 'm/s'), CONTROL_QOS,
-              'simulator only: the true plant state, and the centre of gravity\'s x and '
-              'speed along the track (0 without one)')
+               'A', 'A', 'A', 'A', 'm', 'm/s', 'm', 'm', 'm/s', 'm/s'), CONTROL_QOS,
+              'simulator only: the true plant state, the centre of gravity\'s x and speed '
+              'along the track, and the electromagnets\' rail (the position sensors\' '
+              'target) at axes a and b, offset and rate (0 without a track)')
 DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', (), (),
                     QosSpec(depth=50), 'node health, counters, watchdog state')
 CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', (), (),

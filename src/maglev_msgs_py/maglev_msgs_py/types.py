@@ -76,7 +76,7 @@ class Load:
 @dataclass
 class Truth:
     stamp_ns: int
-    x: np.ndarray             # (16,) see contract.TRUTH_CHANNELS: the state, then x, vx
+    x: np.ndarray             # (20,) contract.TRUTH_CHANNELS: the state, x, vx, the rail
 
 
 @dataclass

@@ -39,6 +39,60 @@ def _clip(v, lo, hi):
 
 
 @njit(cache=True)
+def pm_point(v, vd, w, wd, wt, ky, kz, kyz, cy, cz, vlin):  # pragma: no cover - compiled
+    """(f_y, f_z) [N] of one magnet quadrature point: lateral offset ``v`` [m] from its
+    rail and heave ``w`` [m], their rates, the point's weight ``wt``."""
+    vc = v if -vlin < v < vlin else math.copysign(vlin, v)
+    return (-wt * ((ky + kyz * w) * vc + cy * vd),
+            -wt * (kz * w + 0.5 * kyz * vc * vc + cz * wd))
+
+
+@njit(cache=True)
+def coil_volts(i1, i2, i3, i4, dva, dvb, p):  # pragma: no cover - compiled
+    """The amplifier's four coil voltages [V]: common-mode loop + half the difference,
+    saturated at the supply."""
+    r, i0, vs, kcm = p[15], p[14], p[16], p[17]
+    base = r * i0
+    vca = base + kcm * (i0 - 0.5 * (i1 + i2))
+    vcb = base + kcm * (i0 - 0.5 * (i3 + i4))
+    return (_clip(vca + 0.5 * dva, -vs, vs), _clip(vca - 0.5 * dva, -vs, vs),
+            _clip(vcb + 0.5 * dvb, -vs, vs), _clip(vcb - 0.5 * dvb, -vs, vs))
+
+
+@njit(cache=True)
+def em_axis(ys, yd, ip, ineg, vp, vn, p):  # pragma: no cover - compiled
+    """One axis's electromagnet pair and lateral stop at gap offset ``ys`` [m] (rate
+    ``yd``): (force [N], di_p/dt, di_n/dt [A/s]); the half-bridge never drives a negative
+    current."""
+    gam, d, r, stop, kst, cst = p[12], p[13], p[15], p[18], p[19], p[20]
+    gmin = d - stop
+    gp = max(d - ys, gmin)
+    gn = max(d + ys, gmin)
+    f = 0.5 * gam * (ip * ip / (gp * gp) - ineg * ineg / (gn * gn))
+    pen = abs(ys) - stop
+    if pen > 0.0:
+        fs = -math.copysign(kst * pen, ys) - cst * yd
+        if fs * ys > 0.0:
+            fs = 0.0
+        f += fs
+    dp = (gp / gam) * (vp - r * ip - gam * ip * yd / (gp * gp))
+    dn = (gn / gam) * (vn - r * ineg + gam * ineg * yd / (gn * gn))
+    return (f, 0.0 if (ip <= 0.0 and dp < 0.0) else dp,
+            0.0 if (ineg <= 0.0 and dn < 0.0) else dn)
+
+
+@njit(cache=True)
+def accelerations_into(s, qy, qz, qphi, qth, qpsi, p, mi, out):  # pragma: no cover
+    """The rates of the positions and the accelerations from the generalised forces."""
+    out[0], out[1], out[2], out[3], out[4] = s[5], s[6], s[7], s[8], s[9]
+    out[5] = mi[0, 0] * qy + mi[0, 1] * qphi + mi[0, 2] * qpsi
+    out[6] = qz / p[0]
+    out[7] = mi[1, 0] * qy + mi[1, 1] * qphi + mi[1, 2] * qpsi
+    out[8] = qth / p[1]
+    out[9] = mi[2, 0] * qy + mi[2, 1] * qphi + mi[2, 2] * qpsi
+
+
+@njit(cache=True)
 def derivative(x, dva, dvb, fy, mz, p, mi, pts):  # pragma: no cover - compiled
     """dx/dt (14,) of state ``x`` with the inputs held (a new array)."""
     out = np.empty(14)
@@ -49,23 +103,15 @@ def derivative(x, dva, dvb, fy, mz, p, mi, pts):  # pragma: no cover - compiled
 @njit(cache=True)
 def derivative_into(x, dva, dvb, fy, mz, p, mi, pts, out):  # pragma: no cover - compiled
     """:func:`derivative` written into ``out`` (14,): no allocation per call."""
-    m, Jy, h, mgh, a2, hem = p[0], p[1], p[2], p[3], p[4], p[5]
+    h, mgh, a2, hem = p[2], p[3], p[4], p[5]
     ky, kz, kyz, cy, cz, vlin = p[6], p[7], p[8], p[9], p[10], p[11]
-    gam, d, i0, r, vs, kcm = p[12], p[13], p[14], p[15], p[16], p[17]
-    stop, kst, cst = p[18], p[19], p[20]
     y, z, phi, th, psi = x[0], x[1], x[2], x[3], x[4]
     vy, vz, vphi, vth, vpsi = x[5], x[6], x[7], x[8], x[9]
-    i1, i2, i3, i4 = x[10], x[11], x[12], x[13]
     qy = qz = qphi = qth = qpsi = 0.0
     for k in range(pts.shape[0]):
         xp, sb, wt = pts[k, 0], pts[k, 1], pts[k, 2]
-        v = y + xp * psi
-        vd = vy + xp * vpsi
-        w = z - xp * th + sb * phi
-        wd = vz - xp * vth + sb * vphi
-        vc = v if -vlin < v < vlin else math.copysign(vlin, v)
-        f_y = -wt * ((ky + kyz * w) * vc + cy * vd)
-        f_z = -wt * (kz * w + 0.5 * kyz * vc * vc + cz * wd)
+        f_y, f_z = pm_point(y + xp * psi, vy + xp * vpsi, z - xp * th + sb * phi,
+                            vz - xp * vth + sb * vphi, wt, ky, kz, kyz, cy, cz, vlin)
         qy += f_y
         qpsi += xp * f_y
         qz += f_z
@@ -76,41 +122,16 @@ def derivative_into(x, dva, dvb, fy, mz, p, mi, pts, out):  # pragma: no cover -
     qy += fy
     qphi -= h * fy
     qpsi += mz
-    base = r * i0
-    vca = base + kcm * (i0 - 0.5 * (i1 + i2))
-    vcb = base + kcm * (i0 - 0.5 * (i3 + i4))
-    volts = (_clip(vca + 0.5 * dva, -vs, vs), _clip(vca - 0.5 * dva, -vs, vs),
-             _clip(vcb + 0.5 * dvb, -vs, vs), _clip(vcb - 0.5 * dvb, -vs, vs))
-    gmin = d - stop
+    volts = coil_volts(x[10], x[11], x[12], x[13], dva, dvb, p)
     for ax in range(2):
         xs = a2 if ax == 0 else -a2
-        ip = i1 if ax == 0 else i3
-        ineg = i2 if ax == 0 else i4
-        vp, vn = volts[2 * ax], volts[2 * ax + 1]
-        ys = y + xs * psi - hem * phi
-        yd = vy + xs * vpsi - hem * vphi
-        gp = max(d - ys, gmin)
-        gn = max(d + ys, gmin)
-        f = 0.5 * gam * (ip * ip / (gp * gp) - ineg * ineg / (gn * gn))
-        pen = abs(ys) - stop
-        if pen > 0.0:
-            fs = -math.copysign(kst * pen, ys) - cst * yd
-            if fs * ys > 0.0:
-                fs = 0.0
-            f += fs
+        f, out[10 + 2 * ax], out[11 + 2 * ax] = em_axis(
+            y + xs * psi - hem * phi, vy + xs * vpsi - hem * vphi, x[10 + 2 * ax],
+            x[11 + 2 * ax], volts[2 * ax], volts[2 * ax + 1], p)
         qy += f
         qpsi += xs * f
         qphi -= hem * f
-        dp = (gp / gam) * (vp - r * ip - gam * ip * yd / (gp * gp))
-        dn = (gn / gam) * (vn - r * ineg + gam * ineg * yd / (gn * gn))
-        out[10 + 2 * ax] = 0.0 if (ip <= 0.0 and dp < 0.0) else dp
-        out[11 + 2 * ax] = 0.0 if (ineg <= 0.0 and dn < 0.0) else dn
-    out[0], out[1], out[2], out[3], out[4] = vy, vz, vphi, vth, vpsi
-    out[5] = mi[0, 0] * qy + mi[0, 1] * qphi + mi[0, 2] * qpsi
-    out[6] = qz / m
-    out[7] = mi[1, 0] * qy + mi[1, 1] * qphi + mi[1, 2] * qpsi
-    out[8] = qth / Jy
-    out[9] = mi[2, 0] * qy + mi[2, 1] * qphi + mi[2, 2] * qpsi
+    accelerations_into(x, qy, qz, qphi, qth, qpsi, p, mi, out)
 
 
 @njit(cache=True)

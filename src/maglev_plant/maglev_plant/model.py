@@ -9,10 +9,10 @@ referred to the static equilibrium (the PM preload balances the weight).
 
 Inputs held over a step (zero-order hold): differential voltage commands
 ``dv = (dv_a, dv_b)`` [V] and the external load at the centre of gravity
-``(F_y [N], M_z [N*m])``. On a track (:mod:`.track`, issue 21) the drive's motion
-too: the centre of gravity's position along the track, speed and acceleration at the
-start of the step (the acceleration held over it); every magnet point and sensor reads
-its rail at its own x, and the acceleration acts through the drive force at H
+``(F_y [N], M_z [N*m])``. On a track (:mod:`.track`, issue 21) x is free:
+:meth:`PlantModel.step_along` integrates the centre of gravity's position and speed along
+the track with the rest under the drive's and the end stops' force; every magnet point
+and sensor reads its rail at its own x, and the acceleration acts through the force at H
 (docs/model.md, "The moving platform"). Without a track nothing changes. The amplifier
 adds the common-mode loop, saturates each coil voltage at the supply and, as an
 asymmetric half-bridge, never drives a negative current.
@@ -77,8 +77,9 @@ class PlantModel:
     """
 
     def __init__(self, rig: Rig, compiled: bool = True, track=None) -> None:
-        """``track``: a :class:`.track.Track` to run along (the Python path: the compiled
-        step has no track)."""
+        """``track``: a :class:`.track.Track` to run along (:meth:`step_along`; compiled by
+        :mod:`.track_kernel` with the rails tabulated, unless ``compiled`` is False or the
+        rig has a PM map)."""
         self.rig = rig
         self.track = track
         p, pm, em = rig.platform, rig.permanent_magnets, rig.electromagnets
@@ -114,14 +115,19 @@ class PlantModel:
         if track is not None:   # where each point reads its rail, in x from the CG
             self._rail_x = (np.array([q[0] for q in pts]), np.array([q[1] > 0 for q in pts]),
                             np.array([p.a2, -p.a2]))
-            self._pt_arrays = tuple(np.array([q[j] for q in pts]) for j in range(3))
-        self._vector = (track is not None and rig.pm_map is None
-                        and track.shortest_wavenumber() > 0)
         self._rails = track is not None and not track.straight()   # any rail to read
-        if compiled and self._map is None and track is None:   # numba: only for it (seconds)
+        self._track_kernel = None
+        self._drive_packed: tuple = (None, None)
+        if compiled and self._map is None:      # numba: only for the analytic law (seconds)
             kernel = _compiled()
             if kernel.available:
-                self._kernel = kernel.pack(self._c, self._mh_inv, self._pts)
+                packed = kernel.pack(self._c, self._mh_inv, self._pts)
+                if track is None:
+                    self._kernel = packed
+                else:                           # reach: the farthest point, and a metre
+                    from .track_kernel import rail_tables
+                    reach = max(abs(q[0]) for q in pts) + p.a2 + 1.0
+                    self._track_kernel = packed + rail_tables(track, reach)
 
     @property
     def constants(self) -> Mapping[str, float]:
@@ -161,6 +167,22 @@ class PlantModel:
         rate = np.where(left, t.pm_left.slope(X + xp), t.pm_right.slope(X + xp)) * V
         return off, rate, t.em.offset(X + xe), t.em.slope(X + xe) * V
 
+    def sensor_rail(self, X: float, V: float = 0.0) -> tuple[float, float, float, float]:
+        """The electromagnets' rail (the sensors' target) at axes a and b with the centre
+        of gravity at ``X`` [m] along the track, moving at ``V`` [m/s]: offsets r_a, r_b [m]
+        and their rates [m/s] (zeros without a track)."""
+        if self.track is None:
+            return (0.0, 0.0, 0.0, 0.0)
+        a2 = self._c['a2']
+        if self._track_kernel is not None:      # the rail the compiled step's coils see
+            from .track_kernel import rail_at
+            (ra, sa), (rb, sb) = (rail_at(*self._track_kernel[3:], 2, X + xs)
+                                  for xs in (a2, -a2))
+            return ra, rb, sa * V, sb * V
+        at = X + np.array([a2, -a2])
+        r, slope = self.track.em.offset(at), self.track.em.slope(at)
+        return float(r[0]), float(r[1]), float(slope[0] * V), float(slope[1] * V)
+
     def derivative(self, x, dv_a: float, dv_b: float, fy: float, mz: float,
                    motion=None) -> list[float]:
         """dx/dt for state ``x`` under held inputs (pure Python floats for speed);
@@ -170,46 +192,31 @@ class PlantModel:
         y, z, phi, th, psi, vy, vz, vphi, vth, vpsi, i1, i2, i3, i4 = (float(v) for v in x)
         ky, kz, kyz, cy, cz, vlin = c['Ky'], c['Kz'], c['Kyz'], c['Cy'], c['Cz'], c['vlin']
         r_em = rd_em = (0.0, 0.0)
-        if self._vector and motion is not None:
-            # misaligned magnet rails: every point against its own rail, all points at
-            # once (a line takes many nodes then, line_nodes); the law of the loop below
-            r_pm, rd_pm, r_em, rd_em = self.rails(motion)
-            r_em, rd_em = r_em.tolist(), rd_em.tolist()
-            xp, sb, wt = self._pt_arrays
-            v = y + xp * psi - r_pm
-            vd = vy + xp * vpsi - rd_pm
+        if self._rails and motion is not None:     # every point against its own rail
+            r_pm, rd_pm, r_em, rd_em = (a.tolist() for a in self.rails(motion))
+        else:
+            r_pm = rd_pm = (0.0,) * len(self._pts)
+        # --- permanent magnet lines (2-point Gauss per line, exact for this law; more
+        # on a track: line_nodes) ---
+        qy = qz = qphi = qth = qpsi = 0.0
+        for (xp, sb, wt), rp, rpd in zip(self._pts, r_pm, rd_pm):
+            v = y + xp * psi - rp            # against its rail
+            vd = vy + xp * vpsi - rpd
             w = z - xp * th + sb * phi
             wd = vz - xp * vth + sb * vphi
-            vc = np.clip(v, -vlin, vlin)
-            f_y = -wt * ((ky + kyz * w) * vc + cy * vd)
-            f_z = -wt * (kz * w + 0.5 * kyz * vc * vc + cz * wd)
-            qy, qpsi, qz = float(f_y.sum()), float(xp @ f_y), float(f_z.sum())
-            qth, qphi = -float(xp @ f_z), float(sb @ f_z)
-        else:
-            if self._rails and motion is not None:     # straight PM rails, or a PM map
-                r_pm, rd_pm, r_em, rd_em = (a.tolist() for a in self.rails(motion))
-            else:
-                r_pm = rd_pm = (0.0,) * len(self._pts)
-            # --- permanent magnet lines (2-point Gauss per line, exact for this law) ---
-            qy = qz = qphi = qth = qpsi = 0.0
-            for (xp, sb, wt), rp, rpd in zip(self._pts, r_pm, rd_pm):
-                v = y + xp * psi - rp            # against its rail
-                vd = vy + xp * vpsi - rpd
-                w = z - xp * th + sb * phi
-                wd = vz - xp * vth + sb * vphi
-                if self._map is None:
-                    vc = v if -vlin < v < vlin else math.copysign(vlin, v)
-                    f_y = -wt * ((ky + kyz * w) * vc + cy * vd)
-                    f_z = -wt * (kz * w + 0.5 * kyz * vc * vc + cz * wd)
-                else:   # tabulated static law per unit length, linear damping
-                    sy, sz = _bilinear(self._map, v, w)
-                    f_y = wt * (sy * self._len - cy * vd)
-                    f_z = wt * (sz * self._len - cz * wd)
-                qy += f_y
-                qpsi += xp * f_y
-                qz += f_z
-                qth -= xp * f_z
-                qphi += sb * f_z
+            if self._map is None:
+                vc = v if -vlin < v < vlin else math.copysign(vlin, v)
+                f_y = -wt * ((ky + kyz * w) * vc + cy * vd)
+                f_z = -wt * (kz * w + 0.5 * kyz * vc * vc + cz * wd)
+            else:   # tabulated static law per unit length, linear damping
+                sy, sz = _bilinear(self._map, v, w)
+                f_y = wt * (sy * self._len - cy * vd)
+                f_z = wt * (sz * self._len - cz * wd)
+            qy += f_y
+            qpsi += xp * f_y
+            qz += f_z
+            qth -= xp * f_z
+            qphi += sb * f_z
         acc = 0.0 if motion is None else float(motion[2])
         qphi += c['mgh'] * math.sin(phi)
         qth += c['mgh'] * math.sin(th)
@@ -261,13 +268,11 @@ class PlantModel:
                 didt[0], didt[1], didt[2], didt[3]]
 
     def step(self, x, dt: float, dv_a: float, dv_b: float, fy: float = 0.0,
-             mz: float = 0.0, substeps: int | None = None, motion=None) -> np.ndarray:
+             mz: float = 0.0, substeps: int | None = None) -> np.ndarray:
         """Advance ``x`` by ``dt`` [s] with classic RK4 in ``substeps`` equal substeps
         (compiled by :mod:`.kernel` where it applies; the Python below is the reference).
-        ``motion``: (x, speed, acceleration) on the track at the start of the step."""
+        On a track, :meth:`step_along`."""
         n = substeps or self.rig.simulation.substeps
-        if motion is not None:          # the Python path: the compiled step has no drive
-            return self._step_on_track(x, dt, n, dv_a, dv_b, fy, mz, motion)
         if self._kernel is not None:
             from .kernel import step
             return step(np.asarray(x, dtype=float), float(dt), int(n), float(dv_a),
@@ -287,27 +292,43 @@ class PlantModel:
                     s[j] = 0.0
         return np.array(s)
 
-    def _step_on_track(self, x, dt, n, dv_a, dv_b, fy, mz, motion) -> np.ndarray:
-        """RK4 as :meth:`step`, each stage at its own place along the track."""
-        X0, V0, A = (float(v) for v in motion)
+    def step_along(self, x, along: tuple[float, float], drive, t: float, dt: float,
+                   dv_a: float, dv_b: float, fy: float = 0.0, mz: float = 0.0,
+                   substeps: int | None = None) -> tuple[np.ndarray, tuple[float, float]]:
+        """:meth:`step` on the track with x free: ``along`` = (X [m], V [m/s]) of the
+        centre of gravity at ``t`` [s], integrated in the same RK4 stages under ``drive``
+        (:class:`.track.Drive`: the drive's and the end stops' force); returns the state
+        and (X, V) at ``t + dt``."""
+        n = substeps or self.rig.simulation.substeps
+        if self._track_kernel is not None:
+            from .track_kernel import pack_drive, step_along
+            if self._drive_packed[0] is not drive:
+                self._drive_packed = (drive, pack_drive(drive))
+            s = step_along(np.concatenate([np.asarray(x, float), along]), float(t),
+                           float(dt), int(n), float(dv_a), float(dv_b), float(fy),
+                           float(mz), *self._track_kernel, *self._drive_packed[1])
+            return s[:14], (float(s[14]), float(s[15]))
         h = dt / n
-        s = [float(v) for v in x]
+        s = [float(v) for v in x] + [float(along[0]), float(along[1])]
+        acc = drive.acceleration
 
-        def f(state, tau):
-            return self.derivative(state, dv_a, dv_b, fy, mz,
-                                   (X0 + V0 * tau + 0.5 * A * tau * tau, V0 + A * tau, A))
+        def f(q, tau, mid):
+            X, V = q[14], q[15]
+            a = acc(tau, X, V, mid)
+            return self.derivative(q[:14], dv_a, dv_b, fy, mz, (X, V, a)) + [V, a]
         for j in range(n):
-            t0 = j * h
-            k1 = f(s, t0)
-            k2 = f([a + 0.5 * h * b for a, b in zip(s, k1)], t0 + 0.5 * h)
-            k3 = f([a + 0.5 * h * b for a, b in zip(s, k2)], t0 + 0.5 * h)
-            k4 = f([a + h * b for a, b in zip(s, k3)], t0 + h)
+            t0 = t + j * h
+            mid = t0 + 0.5 * h        # the profile's phase of this substep
+            k1 = f(s, t0, mid)
+            k2 = f([a + 0.5 * h * b for a, b in zip(s, k1)], mid, mid)
+            k3 = f([a + 0.5 * h * b for a, b in zip(s, k2)], mid, mid)
+            k4 = f([a + h * b for a, b in zip(s, k3)], t0 + h, mid)
             s = [a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
                  for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
             for i in range(10, 14):
                 if s[i] < 0.0:
                     s[i] = 0.0
-        return np.array(s)
+        return np.array(s[:14]), (s[14], s[15])
 
     def sensor_positions(self, x) -> tuple[float, float]:
         """True lateral positions y_a, y_b [m] at the two sensor/actuator points."""

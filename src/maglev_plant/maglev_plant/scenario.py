@@ -11,9 +11,12 @@ the centre of gravity: ``F_y`` and ``M_z = torque_z + x*force_y``.
 On a track (issue 21; docs/model.md, "The moving platform"): ``track`` names a track file
 (a path relative to the scenario, or a shipped name in ``maglev_plant/tracks``) and
 ``motion`` the drive's profile: ``x0`` [m] (default mid-track), ``v0`` or ``speed``
-[m/s], and ``phases``: ``[until [s], acceleration [m/s²]]`` in order, constant speed after
-the last. `maglev sim` and the simulator of `maglev run` run them; the hardware path
-refuses them (the rig's drive is not driven by this software).
+[m/s], and either ``phases``: ``[until [s], acceleration [m/s²]]`` in order, constant speed
+after the last (a speed profile, the drive's servo follows it), or ``forces``: ``[until
+[s], force [N]]`` (a force profile; the platform coasts after the last). x is free: a
+profile that runs past an end meets the end stop. `maglev sim` and the simulator of
+`maglev run` run them; the hardware path refuses them (the rig's drive is not driven by
+this software).
 """
 from __future__ import annotations
 
@@ -178,12 +181,12 @@ def scenario_from_dict(data: Any, source: str = '<dict>', text: str = '') -> Sce
         segs.append(Segment(start, end, _num(where, seg, 'force_y', 0.0),
                             _num(where, seg, 'torque_z', 0.0), _num(where, seg, 'x', 0.0),
                             shape, params))
-    track, motion = _track_and_motion(data, source, duration)
+    track, motion = _track_and_motion(data, source)
     return Scenario(str(data.get('name', Path(source).stem)), duration, tuple(segs), text,
                     track, motion)
 
 
-def _track_and_motion(data: dict, source: str, duration: float):
+def _track_and_motion(data: dict, source: str):
     """The scenario's track and the drive's motion on it (both None: at rest, no track)."""
     if data.get('track') is None:
         if data.get('motion') is not None:
@@ -191,7 +194,7 @@ def _track_and_motion(data: dict, source: str, duration: float):
                                 f'(track: FILE) for the platform to move along')
         return None, None
     from maglev_plant.paths import shipped_yaml
-    from maglev_plant.track import Motion, TrackError, load_track
+    from maglev_plant.track import ForceProfile, Motion, TrackError, load_track
     name = str(data['track'])
     here = Path(source).parent / name
     try:
@@ -199,15 +202,19 @@ def _track_and_motion(data: dict, source: str, duration: float):
                            shipped_yaml(name, 'maglev_plant', 'tracks', 'track',
                                         ScenarioError))
         m = data.get('motion') or {}
-        if not isinstance(m, dict) or set(m) - {'x0', 'v0', 'speed', 'phases'}:
+        if (not isinstance(m, dict) or set(m) - {'x0', 'v0', 'speed', 'phases', 'forces'}
+                or ('phases' in m and 'forces' in m)):
             raise ScenarioError(f'{source}: motion is a mapping of x0 [m], v0 or speed '
-                                f'[m/s] and phases ([until s, acceleration m/s²], ...)')
-        phases = tuple((float(u), float(a)) for u, a in (m.get('phases') or ()))
+                                f'[m/s] and either phases ([until s, acceleration m/s²], '
+                                f'...: a speed profile) or forces ([until s, force N], ...)')
+        key = 'forces' if 'forces' in m else 'phases'
+        phases = tuple((float(u), float(a)) for u, a in (m.get(key) or ()))
         if any(b[0] <= a[0] for a, b in zip(phases, phases[1:])):
-            raise ScenarioError(f'{source}: motion.phases: the until times must increase')
-        motion = Motion(float(m.get('x0', track.length / 2)),
-                        float(m.get('v0', m.get('speed', 0.0))), phases)
-        motion.check(track, duration)
+            raise ScenarioError(f'{source}: motion.{key}: the until times must increase')
+        motion = (ForceProfile if key == 'forces' else Motion)(
+            float(m.get('x0', track.length / 2)), float(m.get('v0', m.get('speed', 0.0))),
+            phases)
+        motion.check(track)          # the force limit needs the rig's mass: check_limits
     except TrackError as exc:
         raise ScenarioError(f'{source}: {exc}') from None
     except (TypeError, ValueError) as exc:
@@ -238,6 +245,12 @@ def check_limits(sc: Scenario, rig: Rig, source: str = 'scenario') -> None:
     """Refuse a scenario that asks for more than the rig's maximum load."""
     fmax, mmax = sc.peak(rig.period)
     lim = rig.limits
+    if sc.track is not None:
+        from maglev_plant.track import TrackError
+        try:
+            sc.motion.check(sc.track, rig.platform.mass)
+        except TrackError as exc:
+            raise ScenarioError(f'{source}: {exc}') from None
     if fmax > lim.max_force * (1 + 1e-9):
         raise ScenarioError(f'{source}: peak lateral force {fmax:g} N exceeds the rig limit '
                             f'limits.max_force = {lim.max_force:g} N')

@@ -391,8 +391,7 @@ class PlantSimNode(Node):
             self.pub_meas.publish(msg)
         if k % self.clock_divider == 0:
             self.pub_clock.publish(clock_to_wire(stamp))
-        drive = self.sim.drive() or (0.0, 0.0)
-        self.pub_truth.publish(truth_to_wire(Truth(stamp, np.append(self.sim.x, drive[:2]))))
+        self.pub_truth.publish(truth_to_wire(Truth(stamp, self.sim.truth())))
         if k % max(1, int(round(1.0 / self.sim.period))) == 0:
             self._publish_diag()
             self.log.info(f'progress {k}/{self.n_ticks or "-"}')
@@ -423,6 +422,8 @@ class PlantSimNode(Node):
                           rejected_messages=self.rejected, loads_clamped=self.loads_clamped,
                           touchdowns=self.sim.touchdowns,
                           touching=self.sim.touching, measurements_missing=self.missing_samples,
+                          **({} if self.sim.along is None else
+                             {'end_stop_hits': self.sim.end_stop_hits}),
                           resends=self._resends, simulator_overruns=ov.count,
                           simulator_overrun_longest_ms=f'{ov.longest_ns / 1e6:.1f}',
                           simulator_overrun_at=' '.join(ov.first),

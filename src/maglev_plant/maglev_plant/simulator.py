@@ -10,17 +10,18 @@ import numpy as np
 from .model import PlantModel, Sensors
 from .rig import Rig
 from .sensor_faults import SensorFaults
+from .track import Drive, Motion
 
 
 class Simulator:
     def __init__(self, rig: Rig, seed: int = 0, rate: float | None = None,
                  sensor_faults: list[str] = (), calibration: Rig | None = None,
                  track=None, motion=None) -> None:
-        """``track``, ``motion``: the platform runs along a track (maglev_plant.track;
-        the model's Python path), the drive as ``motion`` says."""
+        """``track``, ``motion``: the platform runs along a track (maglev_plant.track,
+        x free: PlantModel.step_along), driven as the profile ``motion`` says (a Motion or a
+        ForceProfile; default: standing at x = 0)."""
         self.rig = rig
         self.model = PlantModel(rig, track=track)
-        self.track, self.motion = track, (motion if track is not None else None)
         self.sensors = Sensors(rig, self.model, seed, calibration)
         self.period = 1.0 / (rate or rig.loop.rate)
         self.period_ns = int(round(self.period * 1e9))
@@ -30,6 +31,14 @@ class Simulator:
         self.k = 0
         self.touchdowns = 0
         self.touching = False
+        self.track_drive = None if track is None else Drive(track, rig.platform.mass,
+                                                        motion or Motion())
+        self.along = None if track is None else self.track_drive.start()   # X [m], V [m/s]
+        if track is not None:                      # compile the track's step now, too
+            self.model.step_along(self.x, self.along, self.track_drive, 0.0, self.period,
+                                  0.0, 0.0)
+        self.end_stop_hits = 0
+        self.on_end_stop = False
 
     @property
     def stamp_ns(self) -> int:
@@ -37,18 +46,28 @@ class Simulator:
         return self.k * self.period_ns
 
     def drive(self) -> tuple[float, float, float] | None:
-        """The drive's (x [m], speed [m/s], acceleration [m/s²]) at ``t_k`` (None: no
-        track)."""
-        return None if self.motion is None else self.motion.at(self.k * self.period)
+        """The centre of gravity's (x [m], speed [m/s], acceleration [m/s²]) along the
+        track at ``t_k`` (None: no track)."""
+        if self.along is None:
+            return None
+        X, V = self.along
+        return X, V, self.track_drive.acceleration(self.k * self.period, X, V)
+
+    def rail(self) -> tuple[float, float, float, float]:
+        """The electromagnets' rail at the sensors at ``t_k``: offsets [m] and rates [m/s]
+        at axes a and b (zeros without a track; PlantModel.sensor_rail)."""
+        return (0.0,) * 4 if self.along is None else self.model.sensor_rail(*self.along)
+
+    def truth(self) -> np.ndarray:
+        """The true state at ``t_k`` as contract.TRUTH_CHANNELS: the plant's 14, x and
+        speed along the track, the sensors' rail."""
+        return np.concatenate([self.x, self.along or (0.0, 0.0), self.rail()])
 
     def measure(self) -> tuple[np.ndarray, np.ndarray] | tuple[None, None]:
         """Raw counts and calibrated SI values (y_a, y_b, i1..i4) at ``t_k``, with the
         sensor faults applied (on a track against the electromagnets' rail); ``(None,
         None)`` for a missing sample."""
-        rail = None
-        if self.motion is not None:
-            a2 = self.rig.platform.a2
-            rail = tuple(self.track.em.offset(self.drive()[0] + np.array([a2, -a2])))
+        rail = None if self.along is None else self.rail()[:2]
         counts = self.faults.apply(self.k * self.period, self.sensors.counts(self.x, rail))
         if counts is None:
             return None, None
@@ -57,8 +76,16 @@ class Simulator:
     def advance(self, dv, load) -> None:
         """Integrate ``[t_k, t_k+1)`` with differential voltages ``dv`` [V] and the load
         ``(F_y, M_z)`` held; then k += 1."""
-        self.x = self.model.step(self.x, self.period, float(dv[0]), float(dv[1]),
-                                 float(load[0]), float(load[1]), motion=self.drive())
+        args = (float(dv[0]), float(dv[1]), float(load[0]), float(load[1]))
+        if self.along is None:
+            self.x = self.model.step(self.x, self.period, *args)
+        else:
+            self.x, self.along = self.model.step_along(self.x, self.along, self.track_drive,
+                                                       self.k * self.period, self.period,
+                                                       *args)
+            on = bool(self.track_drive.track.on_stop(self.along[0]))
+            self.end_stop_hits += int(on and not self.on_end_stop)
+            self.on_end_stop = on
         touching = self.model.touching(self.x)
         self.touchdowns += int(touching and not self.touching)
         self.touching = touching

@@ -8,10 +8,13 @@ electromagnets' rail [m]: each a ``sine`` (amplitude, wavelength, phase), a meas
 displacement PSD ∝ λ² between two wavelengths, i.e. ∝ Ω⁻², scaled to an RMS), or ``none``.
 Every magnet line and sensor reads its rail at its own x.
 
-A :class:`Motion` is the drive's profile: the longitudinal position of the centre of
-gravity from ``x0`` with speed ``v0``, then phases of constant acceleration, each until a
-time; the drive force at H along the track is what gives the centre of gravity that
-acceleration.
+x is free: the centre of gravity's position X and speed V along the track are integrated
+with the plant (``PlantModel.step_along``) under the :class:`Drive`'s force at H and the
+end stops' (spring-dampers beyond 0 and ``length``: they push, never pull). The drive
+follows a profile: a :class:`Motion` (a speed profile: from ``x0`` at ``v0``, phases of
+constant acceleration, each until a time; the drive's servo gives the acceleration the
+profile asks and corrects any error, its force limited to m·``max_acceleration``) or a
+:class:`ForceProfile` (phases of constant force [N]; the platform coasts after the last).
 """
 from __future__ import annotations
 
@@ -56,13 +59,13 @@ class SineSum:
         x = np.asarray(x, float)
         if not len(self._a):
             return np.zeros_like(x)
-        return np.sin(np.multiply.outer(x, self._w) + self._p) @ self._a
+        return (np.sin(np.multiply.outer(x, self._w) + self._p) * self._a).sum(-1)  # no BLAS
 
     def slope(self, x) -> np.ndarray:
         x = np.asarray(x, float)
         if not len(self._a):
             return np.zeros_like(x)
-        return np.cos(np.multiply.outer(x, self._w) + self._p) @ (self._a * self._w)
+        return (np.cos(np.multiply.outer(x, self._w) + self._p) * (self._a * self._w)).sum(-1)
 
     def wavenumber(self) -> float:
         """The largest Ω [rad/m] (0: straight)."""
@@ -96,6 +99,23 @@ STRAIGHT = SineSum((), (), ())       # a perfectly aligned rail
 
 
 @dataclass(frozen=True)
+class EndStops:
+    """The buffers at the track's ends: beyond X = 0 or X = length (the centre of gravity's
+    travel) a spring-damper acting at H along the track; it pushes, never pulls."""
+
+    stiffness: float = 2.0e5         # N/m
+    damping: float = 4.0e3           # N·s/m
+
+    def force(self, X: float, V: float, length: float) -> float:
+        """Their force along the track [N] on the platform at ``X`` [m], ``V`` [m/s]."""
+        if X < 0.0:
+            return max(0.0, -self.stiffness * X - self.damping * V)
+        if X > length:
+            return min(0.0, -self.stiffness * (X - length) - self.damping * V)
+        return 0.0
+
+
+@dataclass(frozen=True)
 class Track:
     length: float                    # m, the end stops at 0 and length
     max_acceleration: float          # m/s², the drive's limit
@@ -103,6 +123,11 @@ class Track:
     pm_right: Rail = STRAIGHT        # at y = -b
     em: Rail = STRAIGHT              # the electromagnets' rail (the sensors' target)
     name: str = 'track'
+    end_stops: EndStops = EndStops()
+
+    def on_stop(self, X) -> np.ndarray | bool:
+        """True where ``X`` [m] is in an end stop (beyond 0 or the length)."""
+        return (np.asarray(X) < 0.0) | (np.asarray(X) > self.length)
 
     def shortest_wavenumber(self) -> float:
         """The largest wavenumber [rad/m] of the magnets' rails (0: both straight)."""
@@ -184,9 +209,24 @@ def track_from_dict(d: Any, source: str = '<dict>') -> Track:
         acc = _positive(d, 'max_acceleration', source)
     except KeyError as exc:
         raise TrackError(f'{source}: {exc.args[0]} is missing (m, m/s²)') from None
+    stops = d.get('end_stops') or {}
+    if not isinstance(stops, dict) or set(stops) - {'stiffness', 'damping'}:
+        raise TrackError(f'{source}: end_stops is a mapping of stiffness [N/m] and damping '
+                         f'[N·s/m] (got {stops!r})')
+    default = EndStops()
+    try:
+        end_stops = EndStops(
+            _positive(stops, 'stiffness', f'{source}: end_stops') if 'stiffness' in stops
+            else default.stiffness,
+            _positive(stops, 'damping', f'{source}: end_stops') if 'damping' in stops
+            else default.damping)
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, TrackError):
+            raise
+        raise TrackError(f'{source}: end_stops: give numbers ({exc})') from None
     return Track(length, acc, *(rail_from_dict(rails.get(k), f'{source}: rails.{k}')
                                 for k in ('pm_left', 'pm_right', 'em')),
-                 name=str(d.get('name', Path(source).stem)))
+                 name=str(d.get('name', Path(source).stem)), end_stops=end_stops)
 
 
 def load_track(path: str | Path) -> Track:
@@ -199,7 +239,7 @@ def load_track(path: str | Path) -> Track:
 
 @dataclass(frozen=True)
 class Motion:
-    """The centre of gravity's longitudinal motion: from ``x0`` [m] at ``v0`` [m/s], then
+    """A speed profile: the centre of gravity from ``x0`` [m] at ``v0`` [m/s], then
     ``phases``: (until [s], acceleration [m/s²]) in order; after the last, constant speed."""
 
     x0: float = 0.0
@@ -207,7 +247,7 @@ class Motion:
     phases: tuple[tuple[float, float], ...] = ()
 
     def at(self, t: float) -> tuple[float, float, float]:
-        """(x [m], speed [m/s], acceleration [m/s²]) at time ``t`` [s]."""
+        """(x [m], speed [m/s], acceleration [m/s²]) the profile asks at ``t`` [s]."""
         x, v, start = self.x0, self.v0, 0.0
         for until, acc in self.phases:
             if t < until:
@@ -217,17 +257,85 @@ class Motion:
             x, v, start = x + v * tau + 0.5 * acc * tau * tau, v + acc * tau, until
         return x + v * (t - start), v, 0.0
 
-    def check(self, track: Track, duration: float) -> None:
-        """TrackError if the profile leaves the track within ``duration`` or asks more
-        than the drive's acceleration."""
+    def check(self, track: Track, mass: float | None = None) -> None:
+        """TrackError if the profile starts off the track or asks more than the drive's
+        acceleration (a profile that runs past an end meets the end stop)."""
+        _check_start(self.x0, track)
         for until, acc in self.phases:
             if abs(acc) > track.max_acceleration * (1 + 1e-9):
                 raise TrackError(f'motion: acceleration {acc:g} m/s² (until {until:g} s) is '
                                  f'beyond the drive\'s {track.max_acceleration:g} m/s²')
-        ts = sorted({0.0, duration, *(u for u, _ in self.phases if u < duration)})
-        for t in ts + [t for t in np.linspace(0, duration, 200)]:
-            x = self.at(t)[0]
-            if not 0.0 <= x <= track.length:
-                raise TrackError(f'motion: the platform is at x = {x:.3f} m at t = {t:.2f} s, '
-                                 f'off the {track.length:g} m track (its end stops at 0 and '
-                                 f'{track.length:g} m): shorten the run or the speed')
+
+
+@dataclass(frozen=True)
+class ForceProfile:
+    """A force profile: from ``x0`` [m] at ``v0`` [m/s], the drive pushes along the track
+    with ``phases``: (until [s], force [N]) in order; after the last, none (it coasts)."""
+
+    x0: float = 0.0
+    v0: float = 0.0
+    phases: tuple[tuple[float, float], ...] = ()
+
+    def force(self, t: float) -> float:
+        """The drive's force [N] at ``t`` [s]."""
+        for until, f in self.phases:
+            if t < until:
+                return f
+        return 0.0
+
+    def check(self, track: Track, mass: float | None = None) -> None:
+        """TrackError if it starts off the track or pushes beyond m·max_acceleration
+        (with the platform's ``mass`` [kg] given)."""
+        _check_start(self.x0, track)
+        if mass is None:
+            return
+        limit = mass * track.max_acceleration
+        for until, f in self.phases:
+            if abs(f) > limit * (1 + 1e-9):
+                raise TrackError(f'motion: force {f:g} N (until {until:g} s) is beyond the '
+                                 f'drive\'s {limit:g} N (the {mass:g} kg platform at '
+                                 f'{track.max_acceleration:g} m/s²)')
+
+
+def _check_start(x0: float, track: Track) -> None:
+    if not 0.0 <= x0 <= track.length:
+        raise TrackError(f'motion: x0 = {x0:g} m is off the {track.length:g} m track (its end '
+                         f'stops at 0 and {track.length:g} m)')
+
+
+class Drive:
+    """The longitudinal dynamics on ``track`` of a platform of ``mass`` [kg]:
+    m·dV/dt = F_drive + F_end_stops, the drive following ``profile`` (a :class:`Motion`:
+    the servo's force m·(a + 2ω·(v − V) + ω²·(x − X)) from the profile's x, v, a,
+    limited to m·max_acceleration, exact feedforward while it tracks; or a
+    :class:`ForceProfile`). Both forces act at H (docs/model.md)."""
+
+    def __init__(self, track: Track, mass: float, profile: Motion | ForceProfile,
+                 bandwidth: float = 20.0) -> None:
+        profile.check(track, mass)
+        self.track, self.mass, self.profile, self.bandwidth = track, mass, profile, bandwidth
+        self._limit = mass * track.max_acceleration
+        self._speed = isinstance(profile, Motion)
+
+    def start(self) -> tuple[float, float]:
+        """(X [m], V [m/s]) at t = 0."""
+        return float(self.profile.x0), float(self.profile.v0)
+
+    def force(self, t: float, X: float, V: float, phase_t: float | None = None) -> float:
+        """The drive's force [N] along the track at ``t`` [s]; ``phase_t``: the time whose
+        phase of the profile applies (an integrator's substep midpoint: a phase boundary
+        on a substep's edge then falls between substeps, not into a stage)."""
+        pt = t if phase_t is None else phase_t
+        if not self._speed:
+            return self.profile.force(pt)
+        x, v, _ = self.profile.at(t)
+        a = self.profile.at(pt)[2]
+        w = self.bandwidth
+        f = self.mass * (a + 2.0 * w * (v - V) + w * w * (x - X))
+        return min(self._limit, max(-self._limit, f))
+
+    def acceleration(self, t: float, X: float, V: float,
+                     phase_t: float | None = None) -> float:
+        """dV/dt [m/s²]: the drive's and the end stops' force over the mass."""
+        return (self.force(t, X, V, phase_t)
+                + self.track.end_stops.force(X, V, self.track.length)) / self.mass

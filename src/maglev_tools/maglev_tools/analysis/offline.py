@@ -26,7 +26,7 @@ from maglev_plant.model import PlantModel, Sensors
 from maglev_plant.rig import Rig
 from maglev_plant.scenario import Scenario, ScenarioPlayer
 from maglev_plant.sensor_faults import SensorFaults
-from maglev_plant.track import Motion, Track
+from maglev_plant.track import Drive, ForceProfile, Motion, Track
 
 
 @dataclass
@@ -48,8 +48,12 @@ class SimResult:
     tripped_at: int | None = None          # tick of the watchdog trip (None: no trip)
     # with a probe only: the probe added to u[k] at the plant input (applied with it)
     probe: np.ndarray | None = None        # (N, 2) V
-    # on a track only: the drive's motion at t_k, x [m], speed [m/s], acceleration [m/s²]
+    # on a track only: the centre of gravity along it at t_k, x [m], speed [m/s],
+    # acceleration [m/s²] (the drive's and the end stops' force over the mass)
     motion: np.ndarray | None = None       # (N, 3)
+    end_stop_hits: int = 0                 # times the platform ran into an end stop
+    # the electromagnets' rail at the sensors, r_a, r_b [m] and their rates [m/s]
+    rail: np.ndarray | None = None         # (N, 4)
 
 
 def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
@@ -58,7 +62,8 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
              compiled: bool = True, command_drops: tuple[tuple[float, float], ...] = (),
              horizon: int = 0, watchdog_periods: int = 100,
              probe: Probe | None = None, calibration: Rig | None = None,
-             track: Track | None = None, motion: Motion | None = None) -> SimResult:
+             track: Track | None = None, motion: Motion | ForceProfile | None = None
+             ) -> SimResult:
     """Run the closed loop for ``duration`` [s] (default: the scenario's), optionally with
     sensor faults (:mod:`maglev_plant.sensor_faults`). A missing sample gets no command:
     the previous one is held, as the plant does in the graph. ``compiled=False`` forces
@@ -77,20 +82,17 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
     ``calibration``: the rig whose sensor gains convert the counts (default ``rig``'s: a
     calibrated sensor; :class:`maglev_plant.model.Sensors`).
 
-    ``track``, ``motion``: the platform runs along ``track`` as the drive's ``motion`` says
-    (default: the scenario's; :mod:`maglev_plant.track`; the Python loop); the sensors
-    measure against the
-    electromagnets' rail, ``SimResult.motion`` holds the drive's x, speed and
-    acceleration per sample."""
+    ``track``, ``motion``: the platform runs along ``track``, x free, driven as the profile
+    ``motion`` says (default: the scenario's; :mod:`maglev_plant.track`; the Python loop);
+    the sensors measure against the electromagnets' rail; ``SimResult.motion`` holds x,
+    speed and acceleration per sample, ``end_stop_hits`` the end stops met."""
     T = gains.period
     n = int(round((scenario.duration if duration is None else duration) / T))
     track = track if track is not None else scenario.track
     motion = motion if motion is not None else scenario.motion
     plant = PlantModel(rig, track=track)
     sensors = Sensors(rig, plant, seed, calibration)
-    if track is not None:
-        motion = motion or Motion()
-        motion.check(track, n * T)
+    drive = None if track is None else Drive(track, rig.platform.mass, motion or Motion())
     faults = SensorFaults.from_specs(sensor_faults, sensors, seed)
     obs = StateObserver(gains, limits or SensorLimits.for_rig(rig))
     law = ZeroPowerLaw(gains)
@@ -100,6 +102,9 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
                     np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n, bool),
                     np.zeros((n, 2), bool), np.zeros(n, bool))
     if command_drops:
+        if track is not None:
+            raise ValueError('simulate: a track and command_drops cannot be combined yet '
+                             '(the plant-side loop has no drive); run them one at a time')
         if sensor_faults:
             raise ValueError('simulate: sensor faults and command_drops cannot be combined '
                              '(the plant-side loop injects no sensor faults); run them one '
@@ -112,9 +117,8 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
     if probe is not None:
         out.probe = probe.series(n)
     if track is not None:
-        if command_drops:
-            raise ValueError('simulate: a track and command_drops cannot be combined yet')
-        out.motion = np.array([motion.at(k * T) for k in range(n)])
+        out.motion, out.rail = np.zeros((n, 3)), np.zeros((n, 4))
+        along, on_stop = drive.start(), False
     if compiled and not faults.faults and plant.kernel_params is not None and probe is None:
         loads = player.loads(n)
         noise = sensors.rng.standard_normal((n, 6))   # the same stream as per-sample draws
@@ -132,11 +136,13 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
     if progress:
         from tqdm import tqdm
         it = tqdm(it, unit='step', desc='offline sim', leave=False)
-    a2 = rig.platform.a2
     for k in it:
         w = player.load(k)
-        mk = None if track is None else tuple(out.motion[k])
-        rail = None if mk is None else tuple(track.em.offset(mk[0] + np.array([a2, -a2])))
+        rail = None
+        if drive is not None:
+            out.motion[k] = (*along, drive.acceleration(k * T, *along))
+            out.rail[k] = plant.sensor_rail(*along)
+            rail = out.rail[k, :2]
         counts = faults.apply(k * T, sensors.counts(x, rail))
         if counts is None:           # never delivered: predicted through, no new command
             obs.coast(1)
@@ -152,7 +158,14 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
         out.truth[k], out.meas[k], out.z_hat[k], out.u[k], out.load[k] = x, m, z, u, w
         out.saturated[k] = law.saturated
         out.fault[k] = obs.monitor.fault
-        x = plant.step(x, T, applied[0], applied[1], w[0], w[1], motion=mk)
+        if drive is None:
+            x = plant.step(x, T, applied[0], applied[1], w[0], w[1])
+        else:
+            x, along = plant.step_along(x, along, drive, k * T, T, applied[0], applied[1],
+                                        w[0], w[1])
+            hit = bool(track.on_stop(along[0]))
+            out.end_stop_hits += int(hit and not on_stop)
+            on_stop = hit
         applied = u
         if out.probe is not None:       # what was added (within the limit; none: no answer)
             if counts is not None:

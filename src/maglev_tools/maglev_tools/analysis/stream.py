@@ -169,7 +169,9 @@ class Joiner:
                      Sent(mtx, state_tx, cmd_tx))
 
     def _true_state(self, st: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """[Δi, ẏ, q, y] at the sensor points from /truth rows (stamp order)."""
+        """[Δi, ẏ, q, y] at the sensor points from /truth rows (stamp order); on a track
+        against the electromagnets' rail there, as the sensors read and the observer
+        estimates (a bag without the rail channels: a rail of 0)."""
         if len(st) == 0:
             return np.zeros((0, 8))
         col = dict(zip(c.TRUTH_CHANNELS, v.T))
@@ -178,12 +180,14 @@ class Joiner:
         qa = self.q[0] + np.concatenate([[0.0], np.cumsum(dia)[:-1]]) * T
         qb = self.q[1] + np.concatenate([[0.0], np.cumsum(dib)[:-1]]) * T
         self.q = np.array([qa[-1] + dia[-1] * T, qb[-1] + dib[-1] * T])
+        zero = np.zeros(len(st))
+        r = {k: col.get(k, zero) for k in ('rail_a', 'rail_b', 'vrail_a', 'vrail_b')}
         return np.column_stack([dia, dib,
-                                col['vy'] + a2 * col['vpsi'] - he * col['vphi'],
-                                col['vy'] - a2 * col['vpsi'] - he * col['vphi'],
+                                col['vy'] + a2 * col['vpsi'] - he * col['vphi'] - r['vrail_a'],
+                                col['vy'] - a2 * col['vpsi'] - he * col['vphi'] - r['vrail_b'],
                                 qa, qb,
-                                col['y'] + a2 * col['psi'] - he * col['phi'],
-                                col['y'] - a2 * col['psi'] - he * col['phi']])
+                                col['y'] + a2 * col['psi'] - he * col['phi'] - r['rail_a'],
+                                col['y'] - a2 * col['psi'] - he * col['phi'] - r['rail_b']])
 
     def warnings(self) -> list[str]:
         out = []

@@ -50,9 +50,10 @@ def offline_bag(path: Path, rig, res, n: int, context: dict[str, str],
                     joint(st, c.STATE.channels, res.z_hat[j]),
                     joint(st, c.COMMAND.channels, res.u[j]),
                     wrench(st, res.load[j]),
-                    joint(st, c.TRUTH.channels, np.append(
-                        res.truth[j], res.motion[j, :2] if res.motion is not None
-                        else (0.0, 0.0))))):
+                    joint(st, c.TRUTH.channels, np.concatenate(
+                        [res.truth[j]] + ([res.motion[j, :2], res.rail[j]]
+                                          if res.motion is not None else [np.zeros(6)])))
+                    )):
                 if drop is None or not drop(topic, k):
                     w.write(topic, st, bytes(raw), seq=k + 1)
             for topic, raw in (extra(k) if extra is not None else ()):

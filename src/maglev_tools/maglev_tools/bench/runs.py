@@ -24,6 +24,7 @@ from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 from maglev_tools.bench.bags import analysis_scaling, decoding
 from maglev_tools.bench.sweep import sweep_scaling
 from maglev_tools.bench.timing import median_time
+from maglev_tools.bench.track import track_step
 from maglev_tools.bench.view import viewed
 
 if TYPE_CHECKING:
@@ -343,6 +344,7 @@ def main(argv: list[str] | None = None) -> int:
     steps = [
         ('model', lambda: model_step()),
         ('offline', lambda: offline(seconds=2.0 if q else 10.0)),
+        ('track', lambda: track_step(q)),
         ('lockstep', lambda: lockstep(root, env, 5.0 if q else 60.0, 1 if q else a.repeats)),
         ('startup', lambda: startup(root, env, 5.0 if q else 30.0, 1 if q else a.repeats)),
         ('identify', lambda: identify(root, env, 10.0 if q else 60.0, 1 if q else 3)),

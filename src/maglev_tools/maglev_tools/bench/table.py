@@ -89,6 +89,13 @@ def rows(res: dict[str, Any]) -> list[Row]:
         m = res['model']
         out.append(('model step', f'plant {m["model_step_us"]:.1f} us, observer + controller '
                     f'{m["observer_controller_us"]:.1f} us', 'report', 'report'))
+    if 'track' in res:
+        t = res['track']
+        v = t['track_step_us']
+        out.append(('plant step on a track',
+                    f'{v:.0f} us compiled ({t["track_step_python_us"]:.0f} us Python); '
+                    f'offline loop {t["track_offline_sim_s_per_wall_s"]:.1f} sim s / wall s',
+                    f'<= {t["target_us"]:g} us', _verdict(v <= t['target_us'])))
     if 'offline' in res:
         o = res['offline']
         v = o['offline_sim_s_per_wall_s']

@@ -35,3 +35,28 @@ def plant_step_us(blocks: int = 5, steps: int = 2000, stat: Callable = statistic
             pm.step(x, rig.period, 1.0, -1.0, 50.0, 0.0)
         times.append((time.perf_counter() - t) / steps)
     return stat(times) * 1e6
+
+
+def track_step_us(blocks: int = 5, steps: int = 1000, compiled: bool = True,
+                  stat: Callable = statistics.median) -> float:
+    """One plant step on a track [us] (``PlantModel.step_along``, the shipped
+    ``accel_brake`` scenario on the lab track: 64 sines per rail, 20 Gauss nodes per magnet
+    line), compiled (:mod:`maglev_plant.track_kernel`) or the Python reference."""
+    from maglev_plant.model import PlantModel
+    from maglev_plant.rig import load_rig
+    from maglev_plant.scenario import load_scenario
+    from maglev_plant.track import Drive
+    rig = load_rig()
+    sc = load_scenario('accel_brake', rig)
+    pm = PlantModel(rig, compiled=compiled, track=sc.track)
+    drive = Drive(sc.track, rig.platform.mass, sc.motion)
+    x, along = pm.equilibrium(), drive.start()
+    pm.step_along(x, along, drive, 0.0, rig.period, 1.0, -1.0, 50.0, 0.0)   # compile first
+    times = []
+    for b in range(blocks):
+        t = time.perf_counter()
+        for k in range(steps):
+            x, along = pm.step_along(x, along, drive, (b * steps + k) * rig.period,
+                                     rig.period, 1.0, -1.0, 50.0, 0.0)
+        times.append((time.perf_counter() - t) / steps)
+    return stat(times) * 1e6
