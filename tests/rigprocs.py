@@ -78,24 +78,11 @@ def stop(proc: subprocess.Popen, sig=signal.SIGINT, timeout: float = 20.0) -> in
 # project uses (7400 + 250·domain + offsets: domain 42 and up from 17900). An ephemeral port
 # (the kernel's choice, 32768 and up) can be one that a participant of a test's domain
 # announces itself to: a board socket there once received a 500-byte discovery datagram.
-_UDP_LO, _UDP_HI = 10000, 17000
-
-
 def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that is free right now, outside the DDS ports in use."""
-    import random
-    import socket
-    for _ in range(200):
-        port = random.randrange(_UDP_LO, _UDP_HI)
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            s.bind(('127.0.0.1', port))
-        except OSError:
-            continue
-        finally:
-            s.close()
-        return port
-    raise OSError(f'no free UDP port in {_UDP_LO}-{_UDP_HI} on 127.0.0.1')
+    """A UDP port on 127.0.0.1 that is free right now, clear of the DDS ports
+    (:func:`maglev_msgs_py.discovery.free_udp_port`)."""
+    from maglev_msgs_py.discovery import free_udp_port as free
+    return free()
 
 
 def udp_socket_state(port: int) -> tuple[int, int] | None:

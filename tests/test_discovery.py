@@ -51,3 +51,22 @@ def test_fast_dds_reads_the_profile_without_complaint(tmp_path):
     assert 'XMLPARSER' in said               # so a profile Fast DDS refused would show
     rc, said = _participant(discovery.PROFILE, tmp_path)
     assert rc == 0 and 'XMLPARSER' not in said and 'Error' not in said, said
+
+
+@pytest.mark.parametrize('port, dds', [
+    (7400, True),                     # domain 0's discovery multicast
+    (7400 + 250 * 110 + 11, True),    # domain 110's first user unicast port
+    (7400 + 250 * 232 + 59, True),    # domain 232, the 24th participant
+    (7400 + 250 * 110 + 60, False),   # between two domains' ports
+    (7399, False), (7400 + 250 * 233, False),
+])
+def test_the_dds_ports_of_every_domain_are_known(port, dds):
+    from maglev_msgs_py.discovery import dds_port
+    assert dds_port(port) is dds
+
+
+def test_a_free_udp_port_is_clear_of_them_and_of_the_ones_to_avoid():
+    from maglev_msgs_py.discovery import dds_port, free_udp_port
+    ports = [free_udp_port() for _ in range(20)]
+    assert not any(dds_port(p) for p in ports)
+    assert free_udp_port(avoid=ports) not in ports

@@ -87,3 +87,16 @@ def test_the_analysis_judges_the_offset_by_the_nonlinear_rest(rig, default_gains
     assert m['verdict']['offset_ok']
     text = format_summary(m)
     assert 'predicted: the nonlinear rest; the linear model: y -0.8580 mm (' in text
+
+
+def test_the_rest_predictor_keeps_its_newest_loads_only(rig):
+    """Each load is solved once, and only the ``keep`` newest are held: memory stays flat
+    however many loads a long live view sees."""
+    pred = RestPredictor(rig, keep=3)
+    first = pred(10.0, 0.0)
+    assert pred(10.0, 0.0) is first                      # solved once
+    for f in (20.0, 30.0, 40.0):
+        pred(f, 0.0)
+    again = pred(10.0, 0.0)                               # evicted: solved anew, the same
+    assert again is not first and again.y == pytest.approx(first.y, rel=1e-12)
+    assert pred(40.0, 0.0) is pred(40.0, 0.0)

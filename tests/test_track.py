@@ -365,3 +365,29 @@ def test_several_bags_make_a_speed_sweep_and_the_observer_is_judged_against_the_
     doc = yaml.safe_load(out.stdout)
     assert_allclose([r['speed_m_s'] for r in doc['runs']], (0.5, 1.5))
     assert (tmp_path / 'sweep.png').stat().st_size > 10_000
+
+
+def test_the_graphs_simulator_counts_the_end_stop_hits_and_publishes_the_rail():
+    """maglev_plant.simulator (the plant node's core) on a track: its truth row is the
+    contract's (state, x, speed, the sensors' rail), the measured positions are against
+    that rail, and a force profile into the end counts the hit."""
+    from maglev_msgs_py import contract as c
+    from maglev_plant.simulator import Simulator
+    rig = load_rig()
+    track = Track(20.0, 1.0, em=SineSum((5e-5,), (2 * np.pi / 0.5,), (0.3,)))
+    sim = Simulator(rig, rate=250.0, track=track,
+                    motion=ForceProfile(19.95, 0.2, ((1.0, 150.0),)))
+    hits = []
+    for _ in range(250):                                     # 1 s, open loop (no command)
+        truth = dict(zip(c.TRUTH_CHANNELS, sim.truth()))
+        counts, si = sim.measure()
+        y_a = truth['y'] + rig.platform.a2 * truth['psi'] - rig.electromagnets.height \
+            * truth['phi']
+        assert si[0] == pytest.approx(y_a - truth['rail_a'], abs=5 * rig.sensors.position_noise
+                                      + 2 * sim.sensors.lsb / rig.sensors.position_gain)
+        at = truth['x'] + rig.platform.a2
+        assert truth['rail_a'] == pytest.approx(float(track.em.offset(at)), abs=1e-12)
+        sim.advance((0.0, 0.0), (0.0, 0.0))
+        hits.append(sim.end_stop_hits)
+    assert len(c.TRUTH_CHANNELS) == len(sim.truth()) == 20
+    assert hits[-1] >= 1 and hits[0] == 0

@@ -142,10 +142,12 @@ class Prediction:
 
 class RestPredictor:
     """Zero-power rests by load for one rig, nonlinear (:func:`zero_power_rest`) where the
-    plant has one and linear otherwise, each load solved once."""
+    plant has one and linear otherwise, each load solved once; the ``keep`` newest loads
+    are kept (a live view of hours of changing loads stays flat)."""
 
-    def __init__(self, rig: Rig) -> None:
+    def __init__(self, rig: Rig, keep: int = 1024) -> None:
         self.rig = rig
+        self.keep = keep
         self._model = None
         self._cache: dict[tuple[float, float], Prediction] = {}
 
@@ -158,6 +160,8 @@ class RestPredictor:
     def __call__(self, force_y: float, torque_z: float) -> Prediction:
         key = (float(force_y), float(torque_z))
         if key not in self._cache:
+            if len(self._cache) >= self.keep:          # the oldest out (insertion order)
+                del self._cache[next(iter(self._cache))]
             if self._model is None:
                 self._model = PlantModel(self.rig, compiled=False)
             try:

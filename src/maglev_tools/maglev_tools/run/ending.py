@@ -9,7 +9,7 @@ from pathlib import Path
 
 from maglev_msgs_py.exitcodes import TEARDOWN_HUNG, describe_exit, failed
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
-from maglev_tools.run.graph import WATCHERS
+from maglev_tools.run.graph import WATCHERS, failed_nodes
 from maglev_tools.run.plan import RunPlan
 
 FAIL_GRACE = 2.0   # s the rest keeps running after a node died: the plant's watchdog trips
@@ -31,7 +31,7 @@ def finish_run(plan: RunPlan, codes: dict[str, int | None], logs: dict[str, Path
     for n in (n for n, c in codes.items() if n in WATCHERS and failed(c)):
         print(f'\nnote: the watcher {n} exited early ({describe_exit(codes[n])}); the loop '
               f'and the bag went on without it: {logs.get(n)}', file=sys.stderr)
-    failures = [n for n, c in codes.items() if failed(c) and n not in WATCHERS] + list(why)
+    failures = failed_nodes(codes) + list(why)
     for n in dict.fromkeys(failures):
         reason = '; '.join(r for r in (describe_exit(codes[n]) if codes.get(n) else '',
                                        why.get(n, '')) if r)

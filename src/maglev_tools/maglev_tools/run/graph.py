@@ -94,6 +94,15 @@ class NodeSpec:
 # watchers: nodes that only look on (the live viewer). Their exit, whatever its code, never
 # ends a run or fails it: the summary notes it and the loop and the bag go on
 WATCHERS = ('viewer',)
+
+
+def failed_nodes(codes: dict[str, int | None]) -> list[str]:
+    """The nodes whose exit ``codes`` (None: still running) fail the run: a watcher's never
+    does (:func:`maglev_msgs_py.exitcodes.failed` for the others)."""
+    from maglev_msgs_py.exitcodes import failed
+    return [n for n, c in codes.items() if failed(c) and n not in WATCHERS]
+
+
 LIFECYCLE = 'lifecycle'    # the process that drives the hardware driver's transitions
 EMULATOR = 'board_emulator'   # the board's stand-in (not a ROS node), --emulator
 
@@ -224,17 +233,10 @@ def compose(nodes: list[NodeSpec], names: tuple[str, ...]) -> list[NodeSpec]:
 
 def emulator_addresses() -> dict[str, str]:
     """The driver's two UDP addresses for a run with the board emulator: free ports on
-    127.0.0.1 chosen now (the emulator gets the same). Fixed ports (the driver's defaults
-    47800/47801) collide with the ports Fast DDS computes for domain ids near 161; a real
-    board keeps its configured addresses."""
-    import socket
-    ports = []
-    socks = []
-    for _ in range(2):
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(('127.0.0.1', 0))
-        socks.append(s)
-        ports.append(s.getsockname()[1])
-    for s in socks:
-        s.close()
+    127.0.0.1 chosen now, clear of every domain's Fast DDS ports (the emulator gets the
+    same). Fixed ports (the driver's defaults 47800/47801) collide with the ports Fast DDS
+    computes for domain ids near 161; a real board keeps its configured addresses."""
+    from maglev_msgs_py.discovery import free_udp_port
+    ports = [free_udp_port()]
+    ports.append(free_udp_port(avoid=ports))
     return {'local_address': f'127.0.0.1:{ports[0]}', 'board_address': f'127.0.0.1:{ports[1]}'}

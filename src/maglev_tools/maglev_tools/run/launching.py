@@ -44,7 +44,6 @@ from launch.events.process import SignalProcess
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from maglev_msgs_py.exitcodes import failed
 from maglev_msgs_py.node.progress import read_progress
 from maglev_tools.run import hang
 from maglev_tools.run.ending import FAIL_GRACE, STOP_TIMEOUT, ProgressWatch, finish_run
@@ -55,7 +54,7 @@ from maglev_tools.run.graph import (
     LIFECYCLE,
     PROGRESS_FILE,
     START_GATE,
-    WATCHERS,
+    failed_nodes,
     stop_order,
 )
 from maglev_tools.run.launch_plan import node_actions
@@ -135,7 +134,7 @@ class LaunchedRun:
         self.codes[name] = event.returncode
         if self.stopping or name == self.plant:     # the plant's exit ends the run
             return self.stop_next(context)
-        if failed(event.returncode) and name not in WATCHERS:   # a watcher's ends nothing
+        if failed_nodes({name: event.returncode}):   # a watcher's exit ends nothing
             # the plant's watchdog trips meanwhile, and its safe state is on record
             context.asyncio_loop.call_later(FAIL_GRACE, self.stop_next, context)
         return None

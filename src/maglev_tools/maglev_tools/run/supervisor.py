@@ -15,7 +15,6 @@ from pathlib import Path
 
 import yaml
 
-from maglev_msgs_py.exitcodes import failed
 from maglev_msgs_py.node.progress import read_progress
 from maglev_tools.run import hang
 from maglev_tools.run.ending import FAIL_GRACE, STOP_TIMEOUT, ProgressWatch, finish_run
@@ -27,8 +26,8 @@ from maglev_tools.run.graph import (
     PROGRESS_FILE,
     START_GATE,
     VIEW_ADDRESS,
-    WATCHERS,
     RunOptions,
+    failed_nodes,
     gate_env,
     stop_order,
 )
@@ -121,7 +120,7 @@ class Graph:
 
     def failed(self) -> list[str]:
         """The processes that failed, watchers aside (their exit ends nothing)."""
-        return [n for n, p in self.procs.items() if failed(p.poll()) and n not in WATCHERS]
+        return failed_nodes({n: p.poll() for n, p in self.procs.items()})
 
     def write_pids(self) -> None:
         """run_dir/pids.yaml: which process is which node (for users and fault tests)."""
