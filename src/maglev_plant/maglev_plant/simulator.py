@@ -39,24 +39,21 @@ class Simulator:
                                   0.0, 0.0)
         self.end_stop_hits = 0
         self.on_end_stop = False
+        self._rail: tuple[int, tuple] = (-1, ())
 
     @property
     def stamp_ns(self) -> int:
         """Time of the current sample [ns since the start of the run]."""
         return self.k * self.period_ns
 
-    def drive(self) -> tuple[float, float, float] | None:
-        """The centre of gravity's (x [m], speed [m/s], acceleration [m/s²]) along the
-        track at ``t_k`` (None: no track)."""
-        if self.along is None:
-            return None
-        X, V = self.along
-        return X, V, self.track_drive.acceleration(self.k * self.period, X, V)
-
     def rail(self) -> tuple[float, float, float, float]:
         """The electromagnets' rail at the sensors at ``t_k``: offsets [m] and rates [m/s]
         at axes a and b (zeros without a track; PlantModel.sensor_rail)."""
-        return (0.0,) * 4 if self.along is None else self.model.sensor_rail(*self.along)
+        if self.along is None:
+            return (0.0,) * 4
+        if self._rail[0] != self.k:      # once per tick: measure() and truth() both read it
+            self._rail = (self.k, self.model.sensor_rail(*self.along))
+        return self._rail[1]
 
     def truth(self) -> np.ndarray:
         """The true state at ``t_k`` as contract.TRUTH_CHANNELS: the plant's 14, x and
