@@ -16,6 +16,7 @@ from maglev_plant.rig import load_rig, perturbed
 from maglev_plant.scenario import load_scenario, scenario_from_dict
 from maglev_plant.track import (
     Drive,
+    EndStopHits,
     EndStops,
     ForceProfile,
     Motion,
@@ -365,6 +366,17 @@ def test_several_bags_make_a_speed_sweep_and_the_observer_is_judged_against_the_
     doc = yaml.safe_load(out.stdout)
     assert_allclose([r['speed_m_s'] for r in doc['runs']], (0.5, 1.5))
     assert (tmp_path / 'sweep.png').stat().st_size > 10_000
+
+
+def test_an_end_stop_hit_is_counted_once_however_long_the_platform_stays_in_it():
+    hits = EndStopHits(Track(2.0, 1.0))
+    path = (1.0, 1.99, 2.01, 2.02, 2.01, 1.9, 2.05, 1.0, 0.0, -0.001, -0.002, 0.5)
+    counts = []
+    for X in path:
+        hits.at(X)
+        counts.append(hits.count)
+    assert counts == [0, 0, 1, 1, 1, 1, 2, 2, 2, 3, 3, 3]
+    assert not hits.inside
 
 
 def test_the_graphs_simulator_counts_the_end_stop_hits_and_publishes_the_rail():

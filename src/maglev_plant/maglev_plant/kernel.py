@@ -82,8 +82,33 @@ def em_axis(ys, yd, ip, ineg, vp, vn, p):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def accelerations_into(s, qy, qz, qphi, qth, qpsi, p, mi, out):  # pragma: no cover
-    """The rates of the positions and the accelerations from the generalised forces."""
+def add_pm_point(q, xp, sb, f_y, f_z):  # pragma: no cover - compiled
+    """The generalised forces ``q`` = (Q_y, Q_z, Q_phi, Q_theta, Q_psi) [N, N m] with one
+    magnet point's (f_y, f_z) [N] at (xp, sb) [m] from the CG added."""
+    return (q[0] + f_y, q[1] + f_z, q[2] + sb * f_z, q[3] - xp * f_z, q[4] + xp * f_y)
+
+
+@njit(cache=True)
+def add_weight_and_load(q, phi, th, fy, mz, p):  # pragma: no cover - compiled
+    """``q`` with the weight's moments at the tilts ``phi``, ``th`` [rad] and the load
+    (F_y [N] at H, M_z [N m]) added."""
+    h, mgh = p[2], p[3]
+    return (q[0] + fy, q[1], q[2] + mgh * math.sin(phi) - h * fy, q[3] + mgh * math.sin(th),
+            q[4] + mz)
+
+
+@njit(cache=True)
+def add_em(q, xs, f, p):  # pragma: no cover - compiled
+    """``q`` with an electromagnet pair's lateral force ``f`` [N] at ``xs`` [m] added."""
+    hem = p[5]
+    return (q[0] + f, q[1], q[2] - hem * f, q[3], q[4] + xs * f)
+
+
+@njit(cache=True)
+def accelerations_into(s, q, p, mi, out):  # pragma: no cover - compiled
+    """The rates of the positions and the accelerations from the generalised forces ``q``
+    (Q_y, Q_z, Q_phi, Q_theta, Q_psi)."""
+    qy, qz, qphi, qth, qpsi = q
     out[0], out[1], out[2], out[3], out[4] = s[5], s[6], s[7], s[8], s[9]
     out[5] = mi[0, 0] * qy + mi[0, 1] * qphi + mi[0, 2] * qpsi
     out[6] = qz / p[0]
@@ -103,35 +128,25 @@ def derivative(x, dva, dvb, fy, mz, p, mi, pts):  # pragma: no cover - compiled
 @njit(cache=True)
 def derivative_into(x, dva, dvb, fy, mz, p, mi, pts, out):  # pragma: no cover - compiled
     """:func:`derivative` written into ``out`` (14,): no allocation per call."""
-    h, mgh, a2, hem = p[2], p[3], p[4], p[5]
+    a2, hem = p[4], p[5]
     ky, kz, kyz, cy, cz, vlin = p[6], p[7], p[8], p[9], p[10], p[11]
     y, z, phi, th, psi = x[0], x[1], x[2], x[3], x[4]
     vy, vz, vphi, vth, vpsi = x[5], x[6], x[7], x[8], x[9]
-    qy = qz = qphi = qth = qpsi = 0.0
+    q = (0.0, 0.0, 0.0, 0.0, 0.0)
     for k in range(pts.shape[0]):
         xp, sb, wt = pts[k, 0], pts[k, 1], pts[k, 2]
         f_y, f_z = pm_point(y + xp * psi, vy + xp * vpsi, z - xp * th + sb * phi,
                             vz - xp * vth + sb * vphi, wt, ky, kz, kyz, cy, cz, vlin)
-        qy += f_y
-        qpsi += xp * f_y
-        qz += f_z
-        qth -= xp * f_z
-        qphi += sb * f_z
-    qphi += mgh * math.sin(phi)
-    qth += mgh * math.sin(th)
-    qy += fy
-    qphi -= h * fy
-    qpsi += mz
+        q = add_pm_point(q, xp, sb, f_y, f_z)
+    q = add_weight_and_load(q, phi, th, fy, mz, p)
     volts = coil_volts(x[10], x[11], x[12], x[13], dva, dvb, p)
     for ax in range(2):
         xs = a2 if ax == 0 else -a2
         f, out[10 + 2 * ax], out[11 + 2 * ax] = em_axis(
             y + xs * psi - hem * phi, vy + xs * vpsi - hem * vphi, x[10 + 2 * ax],
             x[11 + 2 * ax], volts[2 * ax], volts[2 * ax + 1], p)
-        qy += f
-        qpsi += xs * f
-        qphi -= hem * f
-    accelerations_into(x, qy, qz, qphi, qth, qpsi, p, mi, out)
+        q = add_em(q, xs, f, p)
+    accelerations_into(x, q, p, mi, out)
 
 
 @njit(cache=True)

@@ -10,7 +10,7 @@ import numpy as np
 from .model import PlantModel, Sensors
 from .rig import Rig
 from .sensor_faults import SensorFaults
-from .track import Drive, Motion
+from .track import Drive, EndStopHits, Motion
 
 
 class Simulator:
@@ -37,14 +37,18 @@ class Simulator:
         if track is not None:                      # compile the track's step now, too
             self.model.step_along(self.x, self.along, self.track_drive, 0.0, self.period,
                                   0.0, 0.0)
-        self.end_stop_hits = 0
-        self.on_end_stop = False
+        self.stop_hits = None if track is None else EndStopHits(track)
         self._rail: tuple[int, tuple] = (-1, ())
 
     @property
     def stamp_ns(self) -> int:
         """Time of the current sample [ns since the start of the run]."""
         return self.k * self.period_ns
+
+    @property
+    def end_stop_hits(self) -> int:
+        """How many times the platform ran into an end stop (0 without a track)."""
+        return 0 if self.stop_hits is None else self.stop_hits.count
 
     def rail(self) -> tuple[float, float, float, float]:
         """The electromagnets' rail at the sensors at ``t_k``: offsets [m] and rates [m/s]
@@ -80,9 +84,7 @@ class Simulator:
             self.x, self.along = self.model.step_along(self.x, self.along, self.track_drive,
                                                        self.k * self.period, self.period,
                                                        *args)
-            on = bool(self.track_drive.track.on_stop(self.along[0]))
-            self.end_stop_hits += int(on and not self.on_end_stop)
-            self.on_end_stop = on
+            self.stop_hits.at(self.along[0])
         touching = self.model.touching(self.x)
         self.touchdowns += int(touching and not self.touching)
         self.touching = touching

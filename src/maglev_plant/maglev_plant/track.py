@@ -339,3 +339,18 @@ class Drive:
         """dV/dt [m/s²]: the drive's and the end stops' force over the mass."""
         return (self.force(t, X, V, phase_t)
                 + self.track.end_stops.force(X, V, self.track.length)) / self.mass
+
+
+class EndStopHits:
+    """Counts the platform's runs into an end stop of ``track``: entering a stop is one
+    hit, however long the platform stays in it (used by the graph's simulator and the
+    offline loop alike)."""
+
+    def __init__(self, track: Track) -> None:
+        self.track, self.count, self.inside = track, 0, False
+
+    def at(self, X: float) -> None:
+        """The platform's CG is now at ``X`` [m] along the track."""
+        inside = bool(self.track.on_stop(X))
+        self.count += int(inside and not self.inside)
+        self.inside = inside

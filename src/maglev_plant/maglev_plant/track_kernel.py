@@ -14,7 +14,8 @@ import math
 
 import numpy as np
 
-from .kernel import accelerations_into, coil_volts, em_axis, njit, pm_point
+from .kernel import (accelerations_into, add_em, add_pm_point, add_weight_and_load,
+                     coil_volts, em_axis, njit, pm_point)
 
 GRID_STEP = 1e-3        # m
 _SPEED, _FORCE = 0.0, 1.0
@@ -115,32 +116,22 @@ def derivative_into(s, dva, dvb, fy, mz, p, mi, pts, x0g, dxg, tab, acc, out
                     ):  # pragma: no cover - compiled
     """d(state, X, V)/dt (16,) into ``out`` with the drive's acceleration ``acc``: the
     plain kernel's law with every point against its rail and the force at H."""
-    m, h, mgh, a2, hem = p[0], p[2], p[3], p[4], p[5]
+    m, h, a2, hem = p[0], p[2], p[4], p[5]
     ky, kz, kyz, cy, cz, vlin = p[6], p[7], p[8], p[9], p[10], p[11]
     y, z, phi, th, psi = s[0], s[1], s[2], s[3], s[4]
     vy, vz, vphi, vth, vpsi = s[5], s[6], s[7], s[8], s[9]
     X, V = s[14], s[15]
-    qy = qz = qphi = qth = qpsi = 0.0
+    q = (0.0, 0.0, 0.0, 0.0, 0.0)
     for k in range(pts.shape[0]):
         xp, sb, wt = pts[k, 0], pts[k, 1], pts[k, 2]
         rp, rs = _hermite(tab, 0 if sb > 0.0 else 1, x0g, dxg, X + xp)
         f_y, f_z = pm_point(y + xp * psi - rp, vy + xp * vpsi - rs * V,
                             z - xp * th + sb * phi, vz - xp * vth + sb * vphi, wt,
                             ky, kz, kyz, cy, cz, vlin)
-        qy += f_y
-        qpsi += xp * f_y
-        qz += f_z
-        qth -= xp * f_z
-        qphi += sb * f_z
-    qphi += mgh * math.sin(phi)
-    qth += mgh * math.sin(th)
+        q = add_pm_point(q, xp, sb, f_y, f_z)
+    q = add_weight_and_load(q, phi, th, fy, mz, p)
     mha = m * h * acc                    # the drive's and end stops' force at H
-    qth -= mha
-    qphi -= mha * psi
-    qpsi -= mha * phi
-    qy += fy
-    qphi -= h * fy
-    qpsi += mz
+    q = (q[0], q[1], q[2] - mha * psi, q[3] - mha, q[4] - mha * phi)
     volts = coil_volts(s[10], s[11], s[12], s[13], dva, dvb, p)
     for ax in range(2):
         xs = a2 if ax == 0 else -a2
@@ -148,10 +139,8 @@ def derivative_into(s, dva, dvb, fy, mz, p, mi, pts, x0g, dxg, tab, acc, out
         f, out[10 + 2 * ax], out[11 + 2 * ax] = em_axis(
             y + xs * psi - hem * phi - re, vy + xs * vpsi - hem * vphi - rse * V,
             s[10 + 2 * ax], s[11 + 2 * ax], volts[2 * ax], volts[2 * ax + 1], p)
-        qy += f
-        qpsi += xs * f
-        qphi -= hem * f
-    accelerations_into(s, qy, qz, qphi, qth, qpsi, p, mi, out)
+        q = add_em(q, xs, f, p)
+    accelerations_into(s, q, p, mi, out)
     out[14] = V
     out[15] = acc
 

@@ -26,7 +26,7 @@ from maglev_plant.model import PlantModel, Sensors
 from maglev_plant.rig import Rig
 from maglev_plant.scenario import Scenario, ScenarioPlayer
 from maglev_plant.sensor_faults import SensorFaults
-from maglev_plant.track import Drive, ForceProfile, Motion, Track
+from maglev_plant.track import Drive, EndStopHits, ForceProfile, Motion, Track
 
 
 @dataclass
@@ -118,7 +118,7 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
         out.probe = probe.series(n)
     if track is not None:
         out.motion, out.rail = np.zeros((n, 3)), np.zeros((n, 4))
-        along, on_stop = drive.start(), False
+        along, hits = drive.start(), EndStopHits(track)
     if compiled and not faults.faults and plant.kernel_params is not None and probe is None:
         loads = player.loads(n)
         noise = sensors.rng.standard_normal((n, 6))   # the same stream as per-sample draws
@@ -163,9 +163,8 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
         else:
             x, along = plant.step_along(x, along, drive, k * T, T, applied[0], applied[1],
                                         w[0], w[1])
-            hit = bool(track.on_stop(along[0]))
-            out.end_stop_hits += int(hit and not on_stop)
-            on_stop = hit
+            hits.at(along[0])
+            out.end_stop_hits = hits.count
         applied = u
         if out.probe is not None:       # what was added (within the limit; none: no answer)
             if counts is not None:
