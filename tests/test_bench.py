@@ -169,3 +169,12 @@ def test_the_viewer_row_compares_runs_with_a_client_against_the_runs_without(tmp
     r['with_median_plant_latency_p99_ms'] = 0.75
     r['clients'] = [{'messages': 0, 'error': 'the viewer never listened'}]
     assert view._row(r)[3] == 'MISSED'                      # no client: not measured
+
+
+@pytest.mark.parametrize('argv, command', [
+    ([], 'make bench'),
+    (['--only', 'startup', '--repeats', '6'], "make bench ARGS='--only startup --repeats 6'"),
+    (['--quick'], "make bench ARGS=--quick"),
+])
+def test_the_results_name_the_command_that_reproduces_them(argv, command):
+    assert bench.bench_command(argv) == command

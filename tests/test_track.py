@@ -87,6 +87,23 @@ def test_the_motion_profile_and_its_limits():
         ForceProfile(1.0, 0.0, ((1.0, 300.0),)).check(Track(7.0, 1.0), 200.0)
 
 
+@pytest.mark.parametrize('motion, duration, extent', [
+    (Motion(0.5, 0.0, ((1.0, 2.0), (3.0, 0.0), (4.0, -2.0))), 9.0, (0.5, 6.5)),
+    (Motion(0.5, 0.0, ((1.0, 2.0), (3.0, 0.0), (4.0, -2.0))), 2.0, (0.5, 3.5)),
+    (Motion(2.0, 1.0, ((2.0, -1.0),)), 2.0, (2.0, 2.5)),        # turns round at 1 s, 2.5 m
+    (Motion(2.0, 1.0, ((2.0, -1.0),)), 3.0, (1.0, 2.5)),        # then backs at 1 m/s
+    (Motion(1.0, -0.5), 1.0, (0.5, 1.0)),
+])
+def test_the_motions_extent_and_whether_it_reaches_an_end_stop(motion, duration, extent):
+    assert_allclose(motion.extent(duration), extent)
+    lo, hi = extent
+    assert not motion.reaches_stop(Track(hi + 0.01, 2.0), duration)
+    assert motion.reaches_stop(Track(hi - 0.01, 2.0), duration)
+    if lo > 0.25:
+        shifted = Motion(motion.x0 - lo - 0.01, motion.v0, motion.phases)
+        assert shifted.reaches_stop(Track(100.0, 2.0), duration)
+
+
 def test_the_drive_follows_a_speed_profile_exactly_and_a_force_profile_as_newton_says():
     """x is free: the servo's feedforward gives the profile's acceleration, so X(t) is the
     profile's (to 1 µm/s after 3 s of phases: RK4's inner stages leave the servo a small

@@ -257,6 +257,24 @@ class Motion:
             x, v, start = x + v * tau + 0.5 * acc * tau * tau, v + acc * tau, until
         return x + v * (t - start), v, 0.0
 
+    def extent(self, duration: float) -> tuple[float, float]:
+        """(lowest, highest) x [m] the profile asks over ``[0, duration]`` [s]: at the
+        phases' ends and where a phase turns the platform round."""
+        times, start = [0.0, duration], 0.0
+        for until, acc in self.phases:
+            v = self.at(start)[1]
+            if acc and start < start - v / acc < min(until, duration):
+                times.append(start - v / acc)      # v = 0 inside the phase
+            times.append(min(until, duration))
+            start = until
+        xs = [self.at(t)[0] for t in times]
+        return min(xs), max(xs)
+
+    def reaches_stop(self, track: Track, duration: float) -> bool:
+        """True if the profile runs into an end stop of ``track`` within ``duration`` [s]."""
+        lo, hi = self.extent(duration)
+        return lo < 0.0 or hi > track.length
+
     def check(self, track: Track, mass: float | None = None) -> None:
         """TrackError if the profile starts off the track or asks more than the drive's
         acceleration (a profile that runs past an end meets the end stop)."""

@@ -129,13 +129,14 @@ def at_speed(scenario, speed: float):
         raise ValueError(f'{scenario.name}: a speed sweep needs a scenario on a track '
                          f'(track: and motion:)')
     x0, length = scenario.motion.x0, scenario.track.length
-    end = x0 + speed * scenario.duration
-    if not 0.0 <= end <= length:
+    motion = Motion(x0, float(speed))
+    if motion.reaches_stop(scenario.track, scenario.duration):
+        end = motion.at(scenario.duration)[0]
         raise ValueError(f'{scenario.name} at {speed:g} m/s: from x0 = {x0:g} m the platform '
                          f'reaches the end stop before {scenario.duration:g} s (x = {end:g} m '
                          f'on the {length:g} m track); lower the speed or shorten the run '
                          f'(duration)')
-    return dataclasses.replace(scenario, motion=Motion(x0, float(speed)))
+    return dataclasses.replace(scenario, motion=motion)
 
 
 def spatial_spectrum(run: TrackRun, settle_s: float = SETTLE_S, step: float = 1e-3

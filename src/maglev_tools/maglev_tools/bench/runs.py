@@ -323,6 +323,12 @@ def startup(root: Path, env: dict, seconds: float, repeats: int) -> dict:
             'duration_s': seconds, 'target_first_s': 3.0}
 
 
+def bench_command(argv: list[str]) -> str:
+    """The command that reproduces a bench run with ``argv`` (for the results file)."""
+    import shlex
+    return 'make bench' + (f' ARGS={shlex.quote(shlex.join(argv))}' if argv else '')
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='maglev-bench', description=__doc__.splitlines()[0])
     p.add_argument('--quick', action='store_true', help='short runs (a smoke test)')
@@ -339,7 +345,8 @@ def main(argv: list[str] | None = None) -> int:
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '42'))
     q = a.quick
-    results = {'machine': machine(), 'command': 'make bench' + (' (--quick)' if q else '')}
+    results = {'machine': machine(), 'command': bench_command(sys.argv[1:] if argv is None
+                                                             else argv)}
     only = set(a.only.split(',')) if a.only else None
     steps = [
         ('model', lambda: model_step()),
