@@ -102,6 +102,15 @@ def test_the_startup_row_judges_command_to_first_sample(first, verdict):
     assert row[2] == 'first sample <= 3 s' and row[3] == verdict
     failed = {r[0]: r for r in rows({'startup': {'error': 'no plant'}})}['start-up']
     assert failed[3] == 'MISSED'
+    res['startup'].update(python_loop_ns=98.4, python_loop_ns_after=131.0)
+    row = {r[0]: r for r in rows(res)}['start-up (30 s lockstep run)']
+    assert row[1].endswith('; plain Python 98 ns per loop iteration before, 131 after')
+
+
+def test_the_machines_python_speed_is_a_plausible_time_per_iteration():
+    from maglev_tools.bench.timing import python_loop_ns
+    ns = python_loop_ns(iterations=20_000, blocks=2)
+    assert 1.0 < ns < 10_000.0
 
 
 def test_the_realtime_row_states_the_loops_cpu_against_the_kernels_budget():

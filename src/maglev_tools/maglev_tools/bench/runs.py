@@ -23,7 +23,7 @@ import numpy as np
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 from maglev_tools.bench.bags import analysis_scaling, decoding
 from maglev_tools.bench.sweep import sweep_scaling
-from maglev_tools.bench.timing import median_time
+from maglev_tools.bench.timing import median_time, python_loop_ns
 from maglev_tools.bench.track import track_step
 from maglev_tools.bench.view import viewed
 
@@ -307,6 +307,7 @@ def startup(root: Path, env: dict, seconds: float, repeats: int) -> dict:
     first sample (the plant's send time of measurement 0) and from its last sample to the
     command's exit (the stop, the recorder's drain, the analysis and the plot)."""
     first, last, walls = [], [], []
+    speed = python_loop_ns()
     for i in range(repeats):
         t0 = time.time_ns()
         out = root / f'startup{i}'
@@ -320,7 +321,8 @@ def startup(root: Path, env: dict, seconds: float, repeats: int) -> dict:
     return {'command_to_first_sample_s': statistics.median(first),
             'last_sample_to_exit_s': statistics.median(last),
             'wall_s': statistics.median(walls), 'runs_first': first, 'runs_last': last,
-            'duration_s': seconds, 'target_first_s': 3.0}
+            'duration_s': seconds, 'target_first_s': 3.0,
+            'python_loop_ns': speed, 'python_loop_ns_after': python_loop_ns()}
 
 
 def bench_command(argv: list[str]) -> str:

@@ -82,6 +82,14 @@ def _targets(tg: dict) -> str:
     return ', '.join(parts)
 
 
+def _python_speed(row: dict) -> str:
+    """The machine's plain-Python speed during a row (bench.timing.python_loop_ns)."""
+    if 'python_loop_ns' not in row:
+        return ''
+    return (f'; plain Python {row["python_loop_ns"]:.0f} ns per loop iteration before, '
+            f'{row["python_loop_ns_after"]:.0f} after')
+
+
 def rows(res: dict[str, Any]) -> list[Row]:
     """Table rows for the benchmarks present in ``res``."""
     out: list[Row] = []
@@ -119,7 +127,8 @@ def rows(res: dict[str, Any]) -> list[Row]:
             v = st['command_to_first_sample_s']
             out.append((f'start-up ({st["duration_s"]:g} s lockstep run)',
                         f'command to first sample {v:.1f} s, last sample to exit '
-                        f'{st["last_sample_to_exit_s"]:.1f} s (wall {st["wall_s"]:.1f} s)',
+                        f'{st["last_sample_to_exit_s"]:.1f} s (wall {st["wall_s"]:.1f} s)'
+                        + _python_speed(st),
                         f'first sample <= {st["target_first_s"]:g} s',
                         _verdict(v <= st['target_first_s'])))
         else:

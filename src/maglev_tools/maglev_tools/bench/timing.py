@@ -16,6 +16,20 @@ def median_time(fn: Callable[[], object], repeats: int) -> float:
     return statistics.median(out)
 
 
+def python_loop_ns(iterations: int = 200_000, blocks: int = 5) -> float:
+    """The machine's speed for plain Python [ns per iteration of ``s += i``], the best of
+    ``blocks``: the start-up (imports, node set-up) scales with it, so a start-up figure
+    can be compared across hosts (and hours of one noisy host)."""
+    best = float('inf')
+    for _ in range(blocks):
+        t = time.perf_counter_ns()
+        s = 0
+        for i in range(iterations):
+            s += i
+        best = min(best, (time.perf_counter_ns() - t) / iterations)
+    return best
+
+
 def plant_step_us(blocks: int = 5, steps: int = 2000, stat: Callable = statistics.median
                   ) -> float:
     """One compiled step of the default rig's plant [us]: ``stat`` (median, or min for the
