@@ -105,10 +105,12 @@ class RecorderNode(Node):
                                (int(info.get('publication_sequence_number') or 0) or None)
                                if counted else None)
             except OSError as exc:
-                self._fail(f'cannot write the bag ({exc.strerror or exc}); recording stopped')
+                self.fail(f'cannot write the bag ({exc.strerror or exc}); recording stopped')
         return cb
 
-    def _fail(self, reason: str) -> None:
+    def fail(self, reason: str) -> None:
+        """Recording failed for ``reason``: logged and printed; the node stops
+        taking samples and its process exits 5 (NodeExit.RECORDING_FAILED)."""
         self.failure = reason
         self.get_logger().error(reason)
         print(f'[FATAL] recorder: {reason}', flush=True)
@@ -119,7 +121,7 @@ class RecorderNode(Node):
         except OSError:
             return
         if free < self.min_free and not self.failure:
-            self._fail(f'disk nearly full: {free / 2**20:.1f} MiB free < min_free_mb '
+            self.fail(f'disk nearly full: {free / 2**20:.1f} MiB free < min_free_mb '
                        f'{self.min_free / 2**20:g} at {self.bag.path}; the bag is closed with '
                        f'everything recorded so far; free space and run again')
 
@@ -211,7 +213,7 @@ def main(args=None) -> int:
                 node.close()
                 node.get_logger().info(f'bag closed: {node.bag.counts}')
             except OSError as exc:
-                node._fail(f'the bag could not be finalized ({exc.strerror or exc}); recover '
+                node.fail(f'the bag could not be finalized ({exc.strerror or exc}); recover '
                            f'what was flushed with `maglev bag reindex {node.bag.path}`')
             if node.failure:
                 code = NodeExit.RECORDING_FAILED
