@@ -14,8 +14,16 @@ import math
 
 import numpy as np
 
-from .kernel import (accelerations_into, add_em, add_pm_point, add_weight_and_load,
-                     coil_volts, em_axis, njit, pm_point)
+from .kernel import (
+    accelerations_into,
+    add_em,
+    add_pm_point,
+    add_weight_and_load,
+    coil_volts,
+    em_axis,
+    njit,
+    pm_point,
+)
 
 GRID_STEP = 1e-3        # m
 _SPEED, _FORCE = 0.0, 1.0
