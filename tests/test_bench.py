@@ -186,4 +186,5 @@ def test_the_viewer_row_compares_runs_with_a_client_against_the_runs_without(tmp
     (['--quick'], "make bench ARGS=--quick"),
 ])
 def test_the_results_name_the_command_that_reproduces_them(argv, command):
-    assert bench.bench_command(argv) == command
+    from maglev_tools.bench.machine import bench_command
+    assert bench_command(argv) == command

@@ -7,10 +7,8 @@ by side in the same run. Nothing here is asserted in `make test`.
 from __future__ import annotations
 
 import argparse
-import datetime as dt
 import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -22,6 +20,7 @@ import numpy as np
 
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 from maglev_tools.bench.bags import analysis_scaling, decoding
+from maglev_tools.bench.machine import bench_command, machine
 from maglev_tools.bench.sweep import sweep_scaling
 from maglev_tools.bench.timing import median_time, python_loop_ns
 from maglev_tools.bench.track import track_step
@@ -272,17 +271,6 @@ def rate_limit(root: Path, env: dict, seconds: float, extra: tuple[str, ...] = (
             'compose': ','.join(extra[1:])}
 
 
-def machine() -> dict:
-    cpu = ''
-    try:
-        cpu = next(line.split(':', 1)[1].strip() for line in open('/proc/cpuinfo')
-                   if line.startswith('model name'))
-    except (OSError, StopIteration):
-        pass
-    return {'cores': os.cpu_count(), 'cpu': cpu, 'python': platform.python_version(),
-            'date': dt.date.today().isoformat()}
-
-
 def identify(root: Path, env: dict, seconds: float, repeats: int) -> dict:
     """Issue 18: `maglev identify` on the bag of a ``seconds`` lockstep identification run
     (the shipped scenario, the probe on both axes), the command's wall time, from a cold
@@ -323,12 +311,6 @@ def startup(root: Path, env: dict, seconds: float, repeats: int) -> dict:
             'wall_s': statistics.median(walls), 'runs_first': first, 'runs_last': last,
             'duration_s': seconds, 'target_first_s': 3.0,
             'python_loop_ns': speed, 'python_loop_ns_after': python_loop_ns()}
-
-
-def bench_command(argv: list[str]) -> str:
-    """The command that reproduces a bench run with ``argv`` (for the results file)."""
-    import shlex
-    return 'make bench' + (f' ARGS={shlex.quote(shlex.join(argv))}' if argv else '')
 
 
 def main(argv: list[str] | None = None) -> int:
