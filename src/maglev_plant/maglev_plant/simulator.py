@@ -38,7 +38,7 @@ class Simulator:
             self.model.step_along(self.x, self.along, self.track_drive, 0.0, self.period,
                                   0.0, 0.0)
         self.stop_hits = None if track is None else EndStopHits(track)
-        self._rail: tuple[int, tuple] = (-1, ())
+        self._rail = self._sensor_rail()
 
     @property
     def stamp_ns(self) -> int:
@@ -53,11 +53,11 @@ class Simulator:
     def rail(self) -> tuple[float, float, float, float]:
         """The electromagnets' rail at the sensors at ``t_k``: offsets [m] and rates [m/s]
         at axes a and b (zeros without a track; PlantModel.sensor_rail)."""
-        if self.along is None:
-            return (0.0,) * 4
-        if self._rail[0] != self.k:      # once per tick: measure() and truth() both read it
-            self._rail = (self.k, self.model.sensor_rail(*self.along))
-        return self._rail[1]
+        return self._rail
+
+    def _sensor_rail(self) -> tuple[float, float, float, float]:
+        """The rail at the sensors for the current X, V (once per tick, when x moves)."""
+        return (0.0,) * 4 if self.along is None else self.model.sensor_rail(*self.along)
 
     def truth(self) -> np.ndarray:
         """The true state at ``t_k`` as contract.TRUTH_CHANNELS: the plant's 14, x and
@@ -85,6 +85,7 @@ class Simulator:
                                                        self.k * self.period, self.period,
                                                        *args)
             self.stop_hits.at(self.along[0])
+            self._rail = self._sensor_rail()
         touching = self.model.touching(self.x)
         self.touchdowns += int(touching and not self.touching)
         self.touching = touching

@@ -164,12 +164,13 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
             x, along = plant.step_along(x, along, drive, k * T, T, applied[0], applied[1],
                                         w[0], w[1])
             hits.at(along[0])
-            out.end_stop_hits = hits.count
         applied = u
         if out.probe is not None:       # what was added (within the limit; none: no answer)
             if counts is not None:
                 applied = law.add_probe(out.probe[k])
             out.probe[k] = applied - u
+    if drive is not None:
+        out.end_stop_hits = hits.count
     return out
 
 
