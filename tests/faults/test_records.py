@@ -263,3 +263,39 @@ def test_foreign_messages_named_late_are_counted_under_their_node(tmp_path):
         w.rename_foreign('/maglev/command', 'unverified', '/maglev/other', 3)   # none left
     lost = json.loads(read_bag(bag).context['recorder_lost'])
     assert lost['foreign'] == {'/maglev/command': {'/maglev/rogue': 5}}
+
+
+def test_a_stalled_loop_gets_its_sample_again_and_the_bag_counts_each_copy(tmp_path):
+    """Lockstep, the observer stopped (SIGSTOP) for 3 s: after 2 s without an answer the
+    plant re-sends its sample (it may have been lost); the observer answers it again. The
+    bag holds every sample once plus exactly the copies the plant reports as resends, and
+    the record is complete."""
+    out = tmp_path / 'run'
+    proc = subprocess.Popen([sys.executable, '-m', 'maglev_tools.cli', 'run', '--duration', '5',
+                             '--out', str(out), '--quiet'], env=fresh_env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for(lambda: _progress(out, 2000), 120, what='2000 samples')
+        pid = yaml.safe_load((out / 'pids.yaml').read_text())['observer']
+        os.kill(pid, signal.SIGSTOP)
+        try:
+            time.sleep(3.0)                 # the length of the injected stall, not a wait
+        finally:
+            os.kill(pid, signal.SIGCONT)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, stderr
+    assert 'record ............ complete' in stdout, stdout
+    data = read_bag(out / 'bag', decode='fast')
+    final = [d['values'] for d in data.diagnostics
+             if d['name'] == 'maglev/plant_sim' and d['values'].get('final') == 'True']
+    resends = int(final[-1]['resends'])
+    assert resends >= 1
+    meas = data.columns[c.MEASUREMENT.name].stamp_ns
+    assert np.array_equal(np.unique(meas), np.arange(5000) * 1_000_000)
+    assert len(meas) == 5000 + resends                  # each copy the plant sent, no more
+    for topic in (c.STATE, c.COMMAND, c.TRUTH):
+        k = np.unique(data.columns[topic.name].stamp_ns)
+        assert np.array_equal(k, np.arange(5000) * 1_000_000), topic.name

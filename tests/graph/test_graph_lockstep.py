@@ -61,7 +61,8 @@ def test_command_stamps_answer_measurements(lockstep_run):
     bag = read_bag(lockstep_run[0] / 'bag', decode='fast')
     meas, cmd = bag.columns[c.MEASUREMENT.name], bag.columns[c.COMMAND.name]
     assert np.array_equal(np.sort(meas.stamp_ns), np.sort(cmd.stamp_ns))
-    assert np.all(np.diff(np.sort(meas.stamp_ns)) == 1_000_000)   # one sample per 1 ms
+    # one sample per 1 ms (a sample the plant re-sent after a 2 s stall is there twice)
+    assert np.all(np.diff(np.unique(meas.stamp_ns)) == 1_000_000)
 
 
 def test_the_plant_measures_its_sensor_to_command_latency(lockstep_run):

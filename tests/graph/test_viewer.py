@@ -11,13 +11,17 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import yaml
 from mcap.reader import make_reader
+from numpy.testing import assert_array_equal
 from rigprocs import fresh_env, maglev, wait_for
 
+from maglev_msgs_py import contract as c
 from maglev_plant.rig import load_rig
 from maglev_plant.statics import RestPredictor
 from maglev_tools.bag.columns import STORE
+from maglev_tools.bag.read import read_bag
 from maglev_tools.run.graph import VIEW_ADDRESS
 from maglev_tools.view.channels import PASS_THROUGH, TIMING, VIEW_CHANNELS, ZERO_POWER
 from maglev_tools.view.client import FoxgloveClient
@@ -115,8 +119,14 @@ def test_a_viewer_killed_mid_run_and_a_vanished_client_change_nothing(tmp_path):
     assert 'commands on time at the plant: 100.00 %' in text
     info = maglev('bag', 'info', str(out), env=fresh_env())
     assert 'Recorder:          lost nothing' in info.stdout, info.stdout
-    assert 'Topic: /maglev/measurement | Type: sensor_msgs/msg/JointState | Count: 6000' \
-        in info.stdout
+    # every one of the 6000 samples is in the bag; a second copy of one only where the plant
+    # re-sent it (no answer for 2 s: a stall of the whole busy machine, counted by the plant)
+    bag = read_bag(out / 'bag')
+    stamps = bag.columns[c.MEASUREMENT.name].stamp_ns
+    assert_array_equal(np.unique(stamps), np.arange(6000) * 1_000_000)
+    final = [d['values'] for d in bag.diagnostics
+             if d['name'] == 'maglev/plant_sim' and d['values'].get('final') == 'True']
+    assert len(stamps) - 6000 == int(final[-1]['resends']), (info.stdout, text)
 
 
 def test_a_recorded_bag_replays_into_one_mcap_with_the_viewers_channels(lockstep_run,
