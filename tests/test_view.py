@@ -20,6 +20,7 @@ from maglev_tools.view.channels import (
     TIMING,
     VIEW_CHANNELS,
     ZERO_POWER,
+    pass_through,
     ros2_schema,
 )
 from maglev_tools.view.client import FoxgloveClient
@@ -132,6 +133,39 @@ def test_channels_are_named_in_the_namespace_and_schemas_are_the_bags():
     assert '/lab/rig_2/view/zero_power' in names
     assert len(names) == len(PASS_THROUGH) + len(VIEW_CHANNELS)
     assert ros2_schema('sensor_msgs/msg/JointState').startswith('std_msgs/Header header')
+
+
+@pytest.mark.parametrize('plant, truth', [(None, True), ('sim', True), ('hardware', False)])
+def test_the_truth_is_served_only_where_the_simulator_publishes_it(plant, truth):
+    passed = {p.topic.name for p in pass_through(plant)}
+    assert (c.TRUTH.name in passed) == truth
+    assert {p.topic.name for p in PASS_THROUGH} - passed <= {c.TRUTH.name}   # nothing else
+    assert ('/maglev/truth' in ViewChannels(passed=pass_through(plant)).channels) == truth
+
+
+@pytest.mark.parametrize('plant', ['sim', 'hardware'])
+def test_a_replayed_bag_has_the_channels_its_plant_side_published(plant, tmp_path):
+    from mcap.reader import make_reader
+
+    from maglev_controller.design import design, load_poles
+    from maglev_controller.gains import gains_of
+    from maglev_plant.scenario import load_scenario
+    from maglev_tools.analysis.offline import simulate
+    from maglev_tools.bag.synthetic import offline_bag
+    from maglev_tools.view.replay import replay
+    rig = load_rig()
+    res = simulate(rig, gains_of(design(rig, load_poles())), load_scenario('step100'),
+                   duration=0.2)
+    bag = tmp_path / 'bag'
+    hardware = plant == 'hardware'
+    offline_bag(bag, rig, res, len(res.t), {'plant': plant, 'mode': 'realtime',
+                                            'duration_s': '0.2', 'rate_hz': '1000.0'},
+                drop=lambda topic, k: hardware and topic.endswith('/truth'))   # none there
+    done = replay(bag, tmp_path / 'view.mcap')
+    with open(done.path, 'rb') as f:
+        topics = {ch.topic for ch in make_reader(f).get_summary().channels.values()}
+    assert '/maglev/measurement' in topics
+    assert ('/maglev/truth' in topics) == (not hardware)
 
 
 def test_a_foxglove_client_gets_the_channels_schemas_and_records():

@@ -21,7 +21,7 @@ from maglev_msgs_py.node.runtime import print_help, run, subscribe
 from maglev_plant.rig import load_rig
 from maglev_tools.nodes.recorder import msg_class
 from maglev_tools.view.address import DEFAULT_HOST, DEFAULT_PORT, is_loopback
-from maglev_tools.view.channels import PASS_THROUGH
+from maglev_tools.view.channels import pass_through
 from maglev_tools.view.model import ViewModel
 from maglev_tools.view.sink import ViewChannels
 
@@ -54,12 +54,13 @@ class ViewerNode(Node):
         context = {str(k): str(v) for k, v in (context or {}).items()
                    if k not in ('rig', 'scenario', 'gains')}     # names, not whole files
         self.model = ViewModel(rig, rate, self.get_namespace(), dv_limit, context)
-        self.channels = ViewChannels(self.get_namespace())
+        passed = pass_through(context.get('plant'))     # no truth from the hardware
+        self.channels = ViewChannels(self.get_namespace(), passed)
         self.server = self.channels.serve(host, port)
         self.url = f'ws://{host}:{self.server.port}'
         if self.address_file:
             Path(self.address_file).write_text(self.url + '\n')
-        for p in PASS_THROUGH:
+        for p in passed:
             subscribe(self, msg_class(p.topic.msgtype), p.topic, self._cb(p.topic.name),
                       raw=True, qos=c.WATCHER_QOS)
         self.diag = Diagnostics(self)

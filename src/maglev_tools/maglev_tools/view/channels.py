@@ -46,6 +46,17 @@ PASS_THROUGH = (
 # (its effect is in the command) and /clock (the stamps carry the sample time)
 
 
+def pass_through(plant: str | None = None) -> tuple[PassThrough, ...]:
+    """The pass-through topics a graph whose plant side is ``plant`` ('sim' or 'hardware',
+    as a run's context says; None: not known, every one) publishes: the truth only with the
+    simulator (``contract.OWNERS``), so a hardware run shows no channel that stays empty."""
+    if plant is None:
+        return PASS_THROUGH
+    others = set(c.PLANT_NODES) - {'plant_sim' if plant == 'sim' else 'hardware_driver'}
+    only_theirs = {name for name, owners in c.OWNERS.items() if set(owners) <= others}
+    return tuple(p for p in PASS_THROUGH if p.topic.name not in only_theirs)
+
+
 @dataclass(frozen=True)
 class Field:
     name: str

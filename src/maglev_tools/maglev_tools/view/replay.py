@@ -49,6 +49,7 @@ def replay(bag: str | Path, out: str | Path | None = None, rate_hz: float = 50.0
     bag folder)."""
     from maglev_tools.analysis.pipeline import rig_of  # the run's rig, as the analysis
     from maglev_tools.bag.read import bag_folder, iter_messages
+    from maglev_tools.view.channels import pass_through
     from maglev_tools.view.model import ViewModel
     from maglev_tools.view.sink import ViewChannels  # foxglove: only when it is used
     folder = bag_folder(bag)
@@ -62,7 +63,7 @@ def replay(bag: str | Path, out: str | Path | None = None, rate_hz: float = 50.0
     context = {k: data.context[k] for k in _CONTEXT_KEYS if k in data.context}
     namespace = namespace_of(list(data.counts))
     model = ViewModel(rig_of(data), rate_hz, namespace, dv_limit, context)
-    channels = ViewChannels(namespace)
+    channels = ViewChannels(namespace, pass_through(data.context.get('plant')))
     done = Replayed(out)
     bar = None
     if progress:

@@ -10,17 +10,19 @@ import foxglove
 
 from maglev_msgs_py import contract as c
 from maglev_tools.view.address import DEFAULT_HOST, DEFAULT_PORT, ViewAddressError
-from maglev_tools.view.channels import PASS_THROUGH, VIEW_CHANNELS, ros2_schema
+from maglev_tools.view.channels import PASS_THROUGH, VIEW_CHANNELS, PassThrough, ros2_schema
 from maglev_tools.view.model import Record
 
 
 class ViewChannels:
-    """The viewer's Foxglove channels of one namespace, in their own context."""
+    """The viewer's Foxglove channels of one namespace, in their own context: the rig
+    topics ``passed`` (default: every pass-through topic) and the viewer's own."""
 
-    def __init__(self, namespace: str = c.DEFAULT_NAMESPACE) -> None:
+    def __init__(self, namespace: str = c.DEFAULT_NAMESPACE,
+                 passed: tuple[PassThrough, ...] = PASS_THROUGH) -> None:
         self.context = foxglove.Context()
         self.channels: dict[str, foxglove.Channel] = {}
-        for p in PASS_THROUGH:
+        for p in passed:
             schema = foxglove.Schema(name=p.topic.msgtype, encoding='ros2msg',
                                      data=ros2_schema(p.topic.msgtype).encode())
             self._add(p.name(namespace), schema, 'cdr', p.topic.description)
