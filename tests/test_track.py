@@ -396,6 +396,20 @@ def test_an_end_stop_hit_is_counted_once_however_long_the_platform_stays_in_it()
     assert not hits.inside
 
 
+def test_the_graphs_simulator_counts_a_touchdown_once_while_the_platform_stays_down():
+    """No control (zero voltage): the platform, unstable laterally, falls onto the stops
+    and stays there: one touchdown, however many ticks it stays down."""
+    from maglev_plant.simulator import Simulator
+    sim = Simulator(load_rig())
+    down = []
+    for _ in range(3000):
+        sim.advance((0.0, 0.0), (200.0, 0.0))      # a push onto the stops, no answer
+        down.append(sim.touching)
+    assert down[-1] and sum(down) > 100             # down, and for many ticks
+    rises = sum(1 for a, b in zip([False] + down, down) if b and not a)
+    assert sim.touchdowns == rises >= 1
+
+
 def test_the_graphs_simulator_counts_the_end_stop_hits_and_publishes_the_rail():
     """maglev_plant.simulator (the plant node's core) on a track: its truth row is the
     contract's (state, x, speed, the sensors' rail), the measured positions are against

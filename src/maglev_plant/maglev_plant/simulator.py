@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .entries import Entries
 from .model import PlantModel, Sensors
 from .rig import Rig
 from .sensor_faults import SensorFaults
@@ -29,8 +30,7 @@ class Simulator:
         self.x = self.model.equilibrium()
         self.model.step(self.x, self.period, 0.0, 0.0)   # compile the kernel now, not mid-run
         self.k = 0
-        self.touchdowns = 0
-        self.touching = False
+        self.touch = Entries()             # touchdowns on the stops
         self.track_drive = None if track is None else Drive(track, rig.platform.mass,
                                                         motion or Motion())
         self.along = None if track is None else self.track_drive.start()   # X [m], V [m/s]
@@ -44,6 +44,16 @@ class Simulator:
     def stamp_ns(self) -> int:
         """Time of the current sample [ns since the start of the run]."""
         return self.k * self.period_ns
+
+    @property
+    def touchdowns(self) -> int:
+        """How many times the platform touched down on the stops."""
+        return self.touch.count
+
+    @property
+    def touching(self) -> bool:
+        """The platform is on the stops now."""
+        return self.touch.inside
 
     @property
     def end_stop_hits(self) -> int:
@@ -86,7 +96,5 @@ class Simulator:
                                                        *args)
             self.stop_hits.at(self.along[0])
             self._rail = self._sensor_rail()
-        touching = self.model.touching(self.x)
-        self.touchdowns += int(touching and not self.touching)
-        self.touching = touching
+        self.touch.update(self.model.touching(self.x))
         self.k += 1

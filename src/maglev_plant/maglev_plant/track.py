@@ -26,6 +26,8 @@ from typing import Any, Protocol
 import numpy as np
 import yaml
 
+from .entries import Entries
+
 
 class TrackError(ValueError):
     """A track file or motion profile that cannot be used (names the field, value, fix)."""
@@ -359,16 +361,15 @@ class Drive:
                 + self.track.end_stops.force(X, V, self.track.length)) / self.mass
 
 
-class EndStopHits:
+class EndStopHits(Entries):
     """Counts the platform's runs into an end stop of ``track``: entering a stop is one
     hit, however long the platform stays in it (used by the graph's simulator and the
     offline loop alike)."""
 
     def __init__(self, track: Track) -> None:
-        self.track, self.count, self.inside = track, 0, False
+        super().__init__()
+        self.track = track
 
     def at(self, X: float) -> None:
         """The platform's CG is now at ``X`` [m] along the track."""
-        inside = bool(self.track.on_stop(X))
-        self.count += int(inside and not self.inside)
-        self.inside = inside
+        self.update(self.track.on_stop(X))
