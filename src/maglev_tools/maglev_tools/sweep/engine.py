@@ -12,7 +12,7 @@ import multiprocessing
 import os
 import signal
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
 from contextlib import AbstractContextManager
 from typing import Any
 
@@ -45,6 +45,29 @@ def batches(items: Iterable[Case], size: int = BATCH) -> Iterator[list[Case]]:
         yield chunk
 
 
+def in_flight(executor: Executor, runner: Any, todo: Iterable[Case], depth: int,
+              stop: Callable[[], bool] = _never, cancel_queued: bool = True
+              ) -> Iterator[dict[str, Any]]:
+    """The rows of ``todo`` run in batches on ``executor`` (a :mod:`concurrent.futures`
+    executor: the local pool, or a Dask client's) with ``depth`` batches in flight, as
+    they finish. Once ``stop()`` is true no new batch starts, the queued ones are
+    cancelled (``cancel_queued``) and the running ones are waited for (nothing done is
+    lost)."""
+    work = batches(todo)
+    pending = {executor.submit(run_batch, runner, chunk)
+               for chunk in itertools.islice(work, depth)}
+    while pending:
+        finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+        if stop() and cancel_queued:
+            pending = {f for f in pending if not f.cancel()}    # the queued ones go
+        for f in finished:
+            chunk = None if stop() else next(work, None)
+            if chunk is not None:
+                pending.add(executor.submit(run_batch, runner, chunk))
+            if not f.cancelled():
+                yield from f.result()
+
+
 class LocalPool(AbstractContextManager):
     """``workers`` processes on this machine (default: one per core)."""
 
@@ -65,19 +88,7 @@ class LocalPool(AbstractContextManager):
              stop: Callable[[], bool] = _never) -> Iterator[dict[str, Any]]:
         """Rows as batches finish; once ``stop()`` is true, no new batch starts and the
         running ones are waited for (their rows are yielded: nothing done is lost)."""
-        pending = set()
-        work = batches(todo)
-        for chunk in itertools.islice(work, 2 * self.workers):
-            pending.add(self._pool.submit(run_batch, runner, chunk))
-        while pending:
-            finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-            if stop():
-                pending = {f for f in pending if not f.cancel()}    # the queued ones go
-            for f in finished:
-                chunk = None if stop() else next(work, None)
-                if chunk is not None:
-                    pending.add(self._pool.submit(run_batch, runner, chunk))
-                yield from f.result()
+        return in_flight(self._pool, runner, todo, 2 * self.workers, stop)
 
     def __exit__(self, *exc) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
@@ -116,19 +127,11 @@ class DaskCluster(AbstractContextManager):
 
     def rows(self, runner: CaseRunner, todo: Iterable[Case],
              stop: Callable[[], bool] = _never) -> Iterator[dict[str, Any]]:
-        """As :meth:`LocalPool.rows`."""
-        from distributed import as_completed
-        shipped = self._client.scatter(runner, broadcast=True)   # once per worker
-        work = batches(todo)
-        first = [self._client.submit(run_batch, shipped, chunk, pure=False)
-                 for chunk in itertools.islice(work, 2 * self.workers)]
-        done = as_completed(first)
-        for f in done:
-            chunk = None if stop() else next(work, None)
-            if chunk is not None:
-                done.add(self._client.submit(run_batch, shipped, chunk, pure=False))
-            yield from f.result()
-            f.release()
+        """As :meth:`LocalPool.rows` (the runner is shipped to every worker once)."""
+        shipped = self._client.scatter(runner, broadcast=True)
+        # no cancelling: a Dask future does not tell a queued batch from a running one
+        return in_flight(self._client.get_executor(pure=False), shipped, todo,
+                         2 * self.workers, stop, cancel_queued=False)
 
     def __exit__(self, *exc) -> None:
         self._client.close()
