@@ -90,6 +90,20 @@ def test_the_realtime_row_judges_our_figures_against_the_probe():
     assert verdict == 'MISSED: no touchdown, max age <= probe + 2 ms'
 
 
+def test_a_realtime_row_whose_every_run_failed_beside_the_probe_still_has_a_row():
+    """Every run of the row ended with a watchdog trip (no figures of ours), the probe ran
+    beside them: the row says so and misses, rather than the table failing."""
+    from maglev_tools.bench.table import _realtime
+    run = {'on_time_fraction': 0.0, 'plant_latency_max_ms': None, 'probe_max_ms': 49.7,
+           'probe_within_period_fraction': 0.9986, 'recorder_lost': None, 'levitated': False,
+           'touchdowns': None, 'error': 'ended after a watchdog trip (stop_after_trip)\n'}
+    row = {**run, 'runs': [run], 'targets': bench.QUIET}
+    _, measured, _, verdict = _realtime('realtime 1 kHz', row)
+    assert 'probe: 99.86 %' in measured and 'our max age: no run ended with one' in measured
+    assert '1 of 1 run(s) failed: ended after a watchdog trip' in measured
+    assert verdict.startswith('MISSED: on time')
+
+
 @pytest.mark.parametrize('first, verdict', [(2.4, 'met'), (7.9, 'MISSED')])
 def test_the_startup_row_judges_command_to_first_sample(first, verdict):
     from maglev_tools.bench.table import rows

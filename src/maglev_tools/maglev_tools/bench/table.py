@@ -43,11 +43,17 @@ def _realtime(name: str, r: dict) -> Row:
     measured = (f'{100 * on:.2f} % on time, p99 {_ms(p99)} (recorder) / {_ms(p99_plant)} '
                 f'(plant), lost {lost}, levitated {lev} of {len(runs)}, touchdowns {touch}')
     if probe:
-        worst = max((a or 0) / p for a, p in age if p)
         measured += (f'; probe: {100 * min(probe):.2f} % of wake-ups within a period, max '
-                     f'{max(p for _, p in age if p is not None):.1f} ms; our max age '
-                     f'{max(a for a, _ in age if a is not None):.1f} ms ({worst:.1f}x the '
-                     f'probe\'s)')
+                     f'{max(p for _, p in age if p is not None):.1f} ms')
+        ours = [a for a, _ in age if a is not None]     # none where every run failed
+        if ours:
+            worst = max((a or 0) / p for a, p in age if p)
+            measured += f'; our max age {max(ours):.1f} ms ({worst:.1f}x the probe\'s)'
+        else:
+            measured += '; our max age: no run ended with one'
+    errors = [x['error'] for x in runs if x.get('error')]
+    if errors:
+        measured += f'; {len(errors)} of {len(runs)} run(s) failed: {errors[0].strip()[-80:]}'
     elif runs and runs[0].get('probe_skipped'):
         measured += f'; probe skipped: {runs[0]["probe_skipped"][:60]}'
     cpu = [(x['cpu_realtime_percent'], x.get('cpu_budget_percent')) for x in runs
