@@ -90,26 +90,34 @@ def _messages(n: int):
         yield k, STORE.serialize_cdr(msg, 'sensor_msgs/msg/JointState')
 
 
-def test_a_recorder_that_stood_still_for_half_a_second_loses_nothing(tmp_path):
-    """The recorder stopped (SIGSTOP) for 0.5 s mid-run, below the loop's priority: the
-    writers re-send what it missed from their 5 s history, so the bag is still complete.
-    With a 1 s history this lost whole blocks of a topic for good (docs/interfaces.md)."""
-    out = tmp_path / 'run'
-    proc = subprocess.Popen([sys.executable, '-m', 'maglev_tools.cli', 'run', '--duration', '8',
-                             '--out', str(out), '--quiet'], env=fresh_env(),
+def _stopped_mid_run(out, duration: float, node: str, samples: int, stop_s: float
+                     ) -> tuple[subprocess.Popen, str, str]:
+    """A lockstep run of ``duration`` s whose process ``node`` is stopped (SIGSTOP) for
+    ``stop_s`` once the plant passed ``samples``, then continued; waits for the end."""
+    proc = subprocess.Popen([sys.executable, '-m', 'maglev_tools.cli', 'run', '--duration',
+                             str(duration), '--out', str(out), '--quiet'], env=fresh_env(),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        wait_for(lambda: _progress(out, 3000), 120, what='3000 samples')
-        pid = yaml.safe_load((out / 'pids.yaml').read_text())['recorder']
+        wait_for(lambda: _progress(out, samples), 120, what=f'{samples} samples')
+        pid = yaml.safe_load((out / 'pids.yaml').read_text())[node]
         os.kill(pid, signal.SIGSTOP)
         try:
-            time.sleep(0.5)                 # the length of the injected stall, not a wait
+            time.sleep(stop_s)              # the length of the injected stall, not a wait
         finally:
             os.kill(pid, signal.SIGCONT)
         stdout, stderr = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
+    return proc, stdout, stderr
+
+
+def test_a_recorder_that_stood_still_for_half_a_second_loses_nothing(tmp_path):
+    """The recorder stopped (SIGSTOP) for 0.5 s mid-run, below the loop's priority: the
+    writers re-send what it missed from their 5 s history, so the bag is still complete.
+    With a 1 s history this lost whole blocks of a topic for good (docs/interfaces.md)."""
+    out = tmp_path / 'run'
+    proc, stdout, stderr = _stopped_mid_run(out, 8, 'recorder', 3000, 0.5)
     assert proc.returncode == 0, stderr
     data = read_bag(out / 'bag', decode='fast')
     for topic in (c.MEASUREMENT, c.STATE, c.INNOVATION, c.COMMAND, c.COMMAND_HORIZON,
@@ -271,21 +279,7 @@ def test_a_stalled_loop_gets_its_sample_again_and_the_bag_counts_each_copy(tmp_p
     bag holds every sample once plus exactly the copies the plant reports as resends, and
     the record is complete."""
     out = tmp_path / 'run'
-    proc = subprocess.Popen([sys.executable, '-m', 'maglev_tools.cli', 'run', '--duration', '5',
-                             '--out', str(out), '--quiet'], env=fresh_env(),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        wait_for(lambda: _progress(out, 2000), 120, what='2000 samples')
-        pid = yaml.safe_load((out / 'pids.yaml').read_text())['observer']
-        os.kill(pid, signal.SIGSTOP)
-        try:
-            time.sleep(3.0)                 # the length of the injected stall, not a wait
-        finally:
-            os.kill(pid, signal.SIGCONT)
-        stdout, stderr = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    proc, stdout, stderr = _stopped_mid_run(out, 5, 'observer', 2000, 3.0)
     assert proc.returncode == 0, stderr
     assert 'record ............ complete' in stdout, stdout
     data = read_bag(out / 'bag', decode='fast')
