@@ -159,13 +159,14 @@ def test_a_replayed_bag_has_the_channels_its_plant_side_published(plant, tmp_pat
     bag = tmp_path / 'bag'
     hardware = plant == 'hardware'
     offline_bag(bag, rig, res, len(res.t), {'plant': plant, 'mode': 'realtime',
-                                            'duration_s': '0.2', 'rate_hz': '1000.0'},
-                drop=lambda topic, k: hardware and topic.endswith('/truth'))   # none there
+                                            'duration_s': '0.2', 'rate_hz': '1000.0'})
     done = replay(bag, tmp_path / 'view.mcap')
     with open(done.path, 'rb') as f:
         topics = {ch.topic for ch in make_reader(f).get_summary().channels.values()}
     assert '/maglev/measurement' in topics
+    # even with truth messages in it, a bag of the hardware gets no truth channel
     assert ('/maglev/truth' in topics) == (not hardware)
+    assert ('/maglev/truth' in done.records) == (not hardware)
 
 
 def test_a_foxglove_client_gets_the_channels_schemas_and_records():

@@ -51,11 +51,11 @@ def _realtime(name: str, r: dict) -> Row:
             measured += f'; our max age {max(ours):.1f} ms ({worst:.1f}x the probe\'s)'
         else:
             measured += '; our max age: no run ended with one'
+    elif runs and runs[0].get('probe_skipped'):
+        measured += f'; probe skipped: {runs[0]["probe_skipped"][:60]}'
     errors = [x['error'] for x in runs if x.get('error')]
     if errors:
         measured += f'; {len(errors)} of {len(runs)} run(s) failed: {errors[0].strip()[-80:]}'
-    elif runs and runs[0].get('probe_skipped'):
-        measured += f'; probe skipped: {runs[0]["probe_skipped"][:60]}'
     cpu = [(x['cpu_realtime_percent'], x.get('cpu_budget_percent')) for x in runs
            if x.get('cpu_realtime_percent') is not None]
     if cpu:                  # the loop's CPU against the kernel's realtime budget

@@ -53,8 +53,8 @@ class ViewerNode(Node):
         context = yaml.safe_load(open(ctx_file)) if ctx_file else {}
         context = {str(k): str(v) for k, v in (context or {}).items()
                    if k not in ('rig', 'scenario', 'gains')}     # names, not whole files
-        self.model = ViewModel(rig, rate, self.get_namespace(), dv_limit, context)
         passed = pass_through(context.get('plant'))     # no truth from the hardware
+        self.model = ViewModel(rig, rate, self.get_namespace(), dv_limit, context, passed)
         self.channels = ViewChannels(self.get_namespace(), passed)
         self.server = self.channels.serve(host, port)
         self.url = f'ws://{host}:{self.server.port}'

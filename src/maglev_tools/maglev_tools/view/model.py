@@ -12,7 +12,14 @@ from maglev_plant.rig import Rig
 from maglev_plant.statics import RestPredictor
 from maglev_tools.bag.topics import deserializer
 from maglev_tools.bag.write import header_stamp_ns
-from maglev_tools.view.channels import CONTEXT, LIMITS, PASS_THROUGH, TIMING, ZERO_POWER
+from maglev_tools.view.channels import (
+    CONTEXT,
+    LIMITS,
+    PASS_THROUGH,
+    TIMING,
+    ZERO_POWER,
+    PassThrough,
+)
 
 NS = 1_000_000_000
 
@@ -51,17 +58,20 @@ class ViewModel:
 
     ``dv_limit`` [V]: the command saturation (the gains file's; None: the rig's);
     ``rate_hz``: how often per second of sample time a per-sample topic is passed on;
-    ``context``: the run context (strings), sent by :meth:`context`."""
+    ``context``: the run context (strings), sent by :meth:`context`; ``passed``: the rig
+    topics passed through (:func:`~maglev_tools.view.channels.pass_through`; the others'
+    messages give no record)."""
 
     def __init__(self, rig: Rig, rate_hz: float = 50.0, namespace: str = c.DEFAULT_NAMESPACE,
-                 dv_limit: float | None = None, context: dict[str, str] | None = None) -> None:
+                 dv_limit: float | None = None, context: dict[str, str] | None = None,
+                 passed: tuple[PassThrough, ...] = PASS_THROUGH) -> None:
         if not (math.isfinite(rate_hz) and rate_hz > 0):
             raise ValueError(f'rate_hz = {rate_hz!r}: give a positive rate [Hz], e.g. 50')
         self.rig, self.rate_hz = rig, float(rate_hz)
         self.dv_limit = float(rig.dv_limit if dv_limit is None else dv_limit)
-        self.names = {p.topic.name: p.name(namespace) for p in PASS_THROUGH}
+        self.names = {p.topic.name: p.name(namespace) for p in passed}
         period = max(1, int(round(NS / rate_hz)))
-        self.decimate = {p.topic.name: Decimator(period) for p in PASS_THROUGH if not p.every}
+        self.decimate = {p.topic.name: Decimator(period) for p in passed if not p.every}
         self.own = {ch: ch.resolved(namespace) for ch in (ZERO_POWER, LIMITS, TIMING, CONTEXT)}
         self.predict = RestPredictor(rig)
         self._load = deserializer(c.LOAD.name, c.LOAD.msgtype)

@@ -62,8 +62,9 @@ def replay(bag: str | Path, out: str | Path | None = None, rate_hz: float = 50.0
         dv_limit = float(yaml.safe_load(data.context['gains']).get('dv_limit'))
     context = {k: data.context[k] for k in _CONTEXT_KEYS if k in data.context}
     namespace = namespace_of(list(data.counts))
-    model = ViewModel(rig_of(data), rate_hz, namespace, dv_limit, context)
-    channels = ViewChannels(namespace, pass_through(data.context.get('plant')))
+    passed = pass_through(data.context.get('plant'))      # no truth from the hardware
+    model = ViewModel(rig_of(data), rate_hz, namespace, dv_limit, context, passed)
+    channels = ViewChannels(namespace, passed)
     done = Replayed(out)
     bar = None
     if progress:
