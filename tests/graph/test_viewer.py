@@ -6,6 +6,7 @@ into one MCAP with the same channels (`maglev bag view`)."""
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -112,18 +113,17 @@ def test_a_viewer_killed_mid_run_and_a_vanished_client_change_nothing(tmp_path):
         got = client.messages(lambda ms: len(ms) >= 5, timeout=60)
         assert len(got) >= 5                     # the viewer serves on
         pids = yaml.safe_load((out / 'pids.yaml').read_text())
-        import os
         os.kill(pids['viewer'], signal.SIGKILL)
     text = _finish(run)
-    assert 'the watcher viewer exited early (killed by SIGKILL)' in text
-    assert 'commands on time at the plant: 100.00 %' in text
+    assert 'the watcher viewer exited early (killed by SIGKILL)' in text, text
+    assert 'commands on time at the plant: 100.00 %' in text, text
     info = maglev('bag', 'info', str(out), env=fresh_env())
     assert 'Recorder:          lost nothing' in info.stdout, info.stdout
     # every one of the 6000 samples is in the bag; a second copy of one only where the plant
     # re-sent it (no answer for 2 s: a stall of the whole busy machine, counted by the plant)
     bag = read_bag(out / 'bag')
     stamps = bag.columns[c.MEASUREMENT.name].stamp_ns
-    assert_array_equal(np.unique(stamps), np.arange(6000) * 1_000_000)
+    assert_array_equal(np.unique(stamps), np.arange(6000) * 1_000_000, err_msg=text)
     final = [d['values'] for d in bag.diagnostics
              if d['name'] == 'maglev/plant_sim' and d['values'].get('final') == 'True']
     assert len(stamps) - 6000 == int(final[-1]['resends']), (info.stdout, text)
