@@ -126,3 +126,10 @@ def test_a_stamp_far_ahead_is_refused_unless_the_stream_moved_on(stamps, taken):
             last = st if last is None else max(last, st)
     assert got == taken
     assert lim.refused == taken.count(False)
+
+
+def test_a_hardware_run_publishes_no_truth_and_a_simulated_one_every_topic():
+    assert c.only_other_plants('hardware') == {c.TRUTH.name}
+    assert c.only_other_plants('sim') == frozenset()
+    assert c.only_other_plants('unknown') == frozenset()
+    assert set(c.PLANT_NODE.values()) == set(c.PLANT_NODES)

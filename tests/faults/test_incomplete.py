@@ -106,6 +106,14 @@ def test_what_the_recorder_cannot_vouch_for_is_incomplete(recorder, kind):
     assert not rec['complete'] and [p['kind'] for p in rec['problems']] == [kind], rec
 
 
+@pytest.mark.parametrize('plant, missing', [('sim', ['truth']), ('hardware', [])])
+def test_only_the_simulator_owes_the_record_its_truth(plant, missing):
+    counts = {f'/maglev/{t}': 3000 for t in ('measurement', 'state', 'command')}
+    lost = {'lost': {t: 0 for t in ('measurement', 'state', 'command')}, 'before_first': {}}
+    rec = check_record({**CONTEXT, 'plant': plant}, counts, lost, {})
+    assert [p['topic'] for p in rec['problems'] if p['kind'] == 'topic_missing'] == missing
+
+
 def test_simulator_overruns_void_the_realtime_result():
     counts = {f'/maglev/{t}': 3000 for t in ('measurement', 'state', 'command', 'truth')}
     recorder = {'lost': {t: 0 for t in ('measurement', 'state', 'command', 'truth')},

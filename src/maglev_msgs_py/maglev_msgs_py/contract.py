@@ -119,6 +119,17 @@ OWNERS = {MEASUREMENT.name: PLANT_NODES, CLOCK.name: PLANT_NODES, TRUTH.name: ('
           COMMAND_HORIZON.name: ('controller',), PROBE.name: ('controller',),
           LOAD.name: ('injector',)}
 ALL_TOPICS = RIG_TOPICS + (DIAGNOSTICS, CLOCK, PARAMETER_EVENTS)
+PLANT_NODE = {'sim': 'plant_sim', 'hardware': 'hardware_driver'}   # by a run's `plant`
+
+
+def only_other_plants(plant: str) -> frozenset[str]:
+    """The topics (names) that only another plant side than ``plant`` ('sim' or
+    'hardware', a run's context) publishes: a run of ``plant`` has none of them (the
+    truth, for the hardware); none for a plant side not known here."""
+    if plant not in PLANT_NODE:
+        return frozenset()
+    others = set(PLANT_NODES) - {PLANT_NODE[plant]}
+    return frozenset(name for name, owners in OWNERS.items() if set(owners) <= others)
 
 
 _NS_TOKEN = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')

@@ -32,8 +32,9 @@ from maglev_msgs_py import contract as c
 
 EXIT_INCOMPLETE = 3      # exit code of `maglev run` / `maglev analyze` for an incomplete bag
 
-REQUIRED = (c.MEASUREMENT, c.STATE, c.COMMAND)      # every run's plant, observer, controller
-REQUIRED_SIM = (c.TRUTH,)                           # and the simulator's truth
+# every run's plant, observer and controller, and the simulator's truth (a topic only
+# another plant side publishes is not asked of a run: contract.only_other_plants)
+REQUIRED = (c.MEASUREMENT, c.STATE, c.COMMAND, c.TRUTH)
 
 
 def _short(topic: str) -> str:
@@ -89,7 +90,8 @@ def check_record(context: dict[str, str], counts: dict[str, int],
         for topic in sorted(t for t in rig if by_short.get(t) and t not in lost):
             add('not_counted', by_short[topic], f'{by_short[topic]} {topic} not covered by the '
                 f"recorder's count (no sequence numbers)", topic)
-    required = REQUIRED + (REQUIRED_SIM if context.get('plant', 'sim') == 'sim' else ())
+    absent = c.only_other_plants(context.get('plant', 'sim'))
+    required = [t for t in REQUIRED if t.name not in absent]
     for t in required:
         if not by_short.get(t.name):
             add('topic_missing', 0, f'no {t.name} message in the bag', t.name)

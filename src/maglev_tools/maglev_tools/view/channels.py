@@ -52,9 +52,8 @@ def pass_through(plant: str | None = None) -> tuple[PassThrough, ...]:
     simulator (``contract.OWNERS``), so a hardware run shows no channel that stays empty."""
     if plant is None:
         return PASS_THROUGH
-    others = set(c.PLANT_NODES) - {'plant_sim' if plant == 'sim' else 'hardware_driver'}
-    only_theirs = {name for name, owners in c.OWNERS.items() if set(owners) <= others}
-    return tuple(p for p in PASS_THROUGH if p.topic.name not in only_theirs)
+    absent = c.only_other_plants(plant)
+    return tuple(p for p in PASS_THROUGH if p.topic.name not in absent)
 
 
 @dataclass(frozen=True)
