@@ -7,7 +7,8 @@ import os
 import pytest
 import yaml
 
-from maglev_tools.run.graph import RECORDER_READY, RunOptions, plant_waits_for_recorder
+from maglev_msgs_py.node import matching
+from maglev_tools.run.graph import MATCHED_DIR, START_GATE, RunOptions
 from maglev_tools.run.launch_plan import node_actions
 from maglev_tools.run.options import ARGUMENTS, RunArgumentError, add_arguments, choose, from_launch
 from maglev_tools.run.plan import prepare_run
@@ -61,11 +62,19 @@ def test_launch_actions_are_the_graph_description(tmp_path):
         assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'   # unless network
         assert env['MAGLEV_PARENT_PID'] == str(os.getpid())        # dies with the launch
         assert float(a['sigterm_timeout']) >= 10
-    # the plant side starts once the recorder is ready (both front ends ask this rule)
-    assert plan.nodes[0].parameters['ready_file'] == str(plan.run_dir / RECORDER_READY)
-    assert plant_waits_for_recorder(plan.nodes)
-    composed = prepare_run(RunOptions(out=str(tmp_path / 'run2'), compose=('plant', 'observer')))
-    assert not plant_waits_for_recorder(composed.nodes)   # its own wait_recorder guards
+    # every process joins at the start gate, and every node reports its matched peers
+    # where the plant side looks for them before its first sample (both front ends)
+    names = 'recorder,observer,controller,injector,plant_sim'
+    for a in actions:
+        env = a['additional_env']
+        assert env['MAGLEV_START_GATE'] == str(plan.run_dir / START_GATE)
+        assert env[matching.ENV_DIR] == str(plan.run_dir / MATCHED_DIR)
+        assert env[matching.ENV_NODES] == names
+    assert plan.nodes[-1].parameters['start_grace'] == 0.0     # no grace in a bring-up
+    viewed = prepare_run(RunOptions(out=str(tmp_path / 'run2'), view='127.0.0.1:0'))
+    viewer = next(a for a in node_actions(viewed) if a['name'] == 'viewer')
+    assert matching.ENV_DIR not in viewer['additional_env']    # a watcher holds up nothing
+    assert node_actions(viewed)[0]['additional_env'][matching.ENV_NODES] == names
     assert node_actions(plan, network=True)[0]['additional_env'][
         'ROS_AUTOMATIC_DISCOVERY_RANGE'] != 'LOCALHOST'
 

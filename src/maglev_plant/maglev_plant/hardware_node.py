@@ -38,6 +38,7 @@ from maglev_msgs_py.convert import (
     measurement_to_wire,
 )
 from maglev_msgs_py.exitcodes import NodeExit
+from maglev_msgs_py.node import matching
 from maglev_msgs_py.node.diagnostics import ERROR, OK, WARN, Diagnostics
 from maglev_msgs_py.node.looplog import LoopLog
 from maglev_msgs_py.node.params import declare
@@ -100,11 +101,14 @@ class HardwareDriverNode(LifecycleNode):
         duration = declare(self, 'duration', 0.0, 'stop after this many seconds of samples '
                            '(0: run until stopped)', lo=0.0, hi=1e6)
         self.ready_file = declare(self, 'ready_file', '', 'file to create once the observer, '
-                                  'the injector (/clock) and a command publisher are matched '
-                                  '(bring-up then starts the board emulator and configures)')
+                                  'the injector (/clock) and a command publisher are matched, '
+                                  'and in a bring-up every node has reported its side matched '
+                                  '(maglev_msgs_py.node.matching; the bring-up then starts '
+                                  'the board emulator and configures)')
         self.wait_recorder = declare(self, 'wait_recorder', False, 'ready_file only once a '
                                      'recorder also reads the measurement and /clock (so the '
                                      'bag has the first sample)')
+        self.peers = matching.RunPeers.from_env()   # a bring-up's reports (None by hand)
         self.progress_file = declare(self, 'progress_file', '', 'write the newest sample here '
                                      'once a second of samples (`maglev run` watches it)')
         applied_file = declare(self, 'applied_file', '', 'write what the board reports it '
@@ -349,8 +353,11 @@ class HardwareDriverNode(LifecycleNode):
         rec = 1 if self.wait_recorder else 0
         if self.ready_file and self.pub_meas.get_subscription_count() >= 1 + rec \
                 and self.pub_clock.get_subscription_count() >= 1 + rec \
-                and self.sub_cmd.get_publisher_count() >= 1:
+                and self.sub_cmd.get_publisher_count() >= 1 \
+                and (self.peers is None or not self.peers.pending()):
             stop_if_crowded(self)   # another graph on our topics: the board is not started
+            if self.peers is not None:
+                self.peers.start()
             with open(self.ready_file, 'w') as fh:
                 fh.write('ready\n')
             self.ready_file = ''

@@ -10,7 +10,7 @@ not stall, so that stretch is not a result about the loop. The rules themselves 
 :mod:`.pacing` (no ROS); this node wires them to topics.
 
 Why one module: it is one node class, whose rules live elsewhere (:mod:`.pacing`,
-:mod:`.watchdog`, :mod:`.simulator`, :mod:`.latency`). What is here is its 20 parameters
+:mod:`.watchdog`, :mod:`.simulator`, :mod:`.latency`). What is here is its 22 parameters
 with their descriptions (~90 lines, the ``--help`` text), the start-up handshake and the
 wiring of both modes; split, each part would reach into the others' state.
 """
@@ -37,6 +37,7 @@ from maglev_msgs_py.convert import (
     truth_to_wire,
 )
 from maglev_msgs_py.exitcodes import NodeExit
+from maglev_msgs_py.node import matching
 from maglev_msgs_py.node.diagnostics import ERROR, OK, WARN, Diagnostics
 from maglev_msgs_py.node.looplog import LoopLog
 from maglev_msgs_py.node.params import declare
@@ -89,6 +90,14 @@ class PlantSimNode(Node):
                         'side: drop:START:DURATION [s] (docs/reliability.md)')
         self.wait_recorder = declare(self, 'wait_recorder', False,
                                      'wait for a recorder on every topic before starting')
+        self.start_grace = declare(self, 'start_grace', 1.0, 'seconds between the graph '
+                                   'matching and the first sample: for the peers\' side of '
+                                   'discovery and for another graph on our topics to show '
+                                   '(the check before the clock starts). `maglev run`: 0 in '
+                                   'lockstep (every node reports its side matched, and its '
+                                   'graph check looked before any node joined)',
+                                   lo=0.0, hi=60.0)
+        self.peers = matching.RunPeers.from_env()   # a bring-up's reports (None by hand)
         self.clock_divider = declare(self, 'clock_divider', 1, 'publish /clock every n-th '
                                      'tick (lockstep needs 1)', lo=1, hi=1000)
         if self.mode == 'lockstep' and self.clock_divider != 1:
@@ -177,6 +186,7 @@ class PlantSimNode(Node):
         self.tick_error = ''            # why the realtime tick thread failed (empty: it did not)
         self._run_started: float | None = None
         self.stepping_wall: float | None = None   # s from sample 0 to the last tick
+        self._ready_at: float | None = None    # when the graph had matched
         self._gate = self.create_timer(0.05, self._startup)
         self.get_logger().info(f'plant_sim: rig {self.rig.name!r}, {self.mode}, '
                                f'{1 / self.sim.period:g} Hz, duration {self.duration:g} s')
@@ -207,17 +217,21 @@ class PlantSimNode(Node):
             if self.finished:
                 self._finish()
             return
-        if not self._ready():
+        pending = [] if self.peers is None else self.peers.pending()
+        if not self._ready() or pending:
             if time.monotonic() - self._t0 > self.start_timeout:
-                self.get_logger().error('the graph did not come up: no observer/controller '
-                                        'connected within start_timeout')
+                self.get_logger().error('the graph did not come up within start_timeout: '
+                                        + ('; '.join(pending[:6]) if pending else
+                                           'no observer/controller connected'))
                 raise StopNode(NodeExit.NO_GRAPH)
             return
-        if not hasattr(self, '_ready_at'):
+        if self._ready_at is None:
             self._ready_at = time.monotonic()   # grace for the reverse discovery direction,
-        if time.monotonic() - self._ready_at < 1.0:   # and for discovery of any other graph
-            return                                    # (stop_if_crowded; 0.3 s missed one)
+        if time.monotonic() - self._ready_at < self.start_grace:   # and for discovery of
+            return                          # any other graph (stop_if_crowded; 0.3 s missed one)
         stop_if_crowded(self)       # another graph on our topics: do not start the clock
+        if self.peers is not None:
+            self.peers.start()
         self.started = True
         self._run_started = self._last_progress = time.monotonic()
         self.get_logger().info('graph connected: starting')

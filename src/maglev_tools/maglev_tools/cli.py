@@ -55,8 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_sim)
     from maglev_tools.analysis import cli as analysis_cli
     from maglev_tools.bag import cli as bag_cli
-    from maglev_tools.run import supervisor
-    supervisor.add_parser(sub)
+    from maglev_tools.run import command
+    command.add_parser(sub)
     analysis_cli.add_parsers(sub)
     bag_cli.add_parser(sub)
     from maglev_tools.identify import cli as identify_cli

@@ -5,6 +5,8 @@ messages, and the check for another graph on our topics. The spin loop is
 from __future__ import annotations
 
 import contextlib
+import importlib
+import inspect
 import os
 import sys
 import time
@@ -22,14 +24,70 @@ from .. import contract
 from ..contract import QosSpec
 from ..exitcodes import NodeExit
 from ..qos import profile
-from . import gate, teardown
+from . import gate, matching, teardown
 from . import stop as stop_request
 from .looplog import LoopLog
 from .params import parameter_help, wants_help
 from .parent import die_with_parent
-from .pinning import Pins
+from .pinning import UNKNOWN_NODE, Pins
 from .spinloop import drain, hot_group, leave_realtime, spin
 from .takes import TAKES, info_take, pinned_take
+
+
+def msg_class(msgtype: str):
+    """The rclpy message class of ``msgtype`` ('pkg/msg/Name')."""
+    pkg, _, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{pkg}.msg'), name)
+
+
+def before_joining(warm: Callable[[], None] | None = None) -> None:
+    """What a node pays while it waits at its start gate, not after it joined the domain
+    (on the start-up's critical path): ``warm()`` (e.g. numba's set-up), the type support
+    of every contract topic's message, and :mod:`inspect`'s map of every imported module
+    to its file, which rclpy's logger builds to find the caller of the first log line
+    (0.1 s here)."""
+    from rclpy.type_support import check_for_type_support
+    if warm is not None:
+        warm()
+    for topic in contract.ALL_TOPICS:
+        check_for_type_support(msg_class(topic.msgtype))
+    inspect.getframeinfo(sys._getframe())
+
+
+REPORT_PERIOD_S = 0.02      # s between looks at a node's matched peers, until the run starts
+
+
+def report_matching(node: Node, environ: dict[str, str] | None = None) -> None:
+    """In a bring-up (:data:`.matching.ENV_DIR` set): report ``node``'s writers and
+    readers on the rig's topics and /clock with their matched peers (:mod:`.matching`)
+    whenever they change, on a steady-clock timer (sim time stands still until the plant
+    starts), until the plant side has sent its first sample. A reader counts only the
+    writers whose node discovery has named: pinning (:mod:`.pinning`) takes nothing from
+    an unnamed one."""
+    folder = (os.environ if environ is None else environ).get(matching.ENV_DIR)
+    if not folder:
+        return
+    from rclpy.clock import Clock, ClockType
+    ns = node.get_namespace()
+    topics = {contract.resolve(t, ns) for t in contract.RIG_TOPICS + (contract.CLOCK,)}
+    last: list[matching.Endpoint] = []
+
+    def named(topic: str) -> int:
+        return sum(e.node_name != UNKNOWN_NODE for e in node.get_publishers_info_by_topic(topic))
+
+    def look() -> None:
+        if matching.started(folder):
+            timer.cancel()
+            return
+        now = [matching.Endpoint(p.topic_name, 'writer', p.get_subscription_count())
+               for p in node.publishers if p.topic_name in topics] + \
+              [matching.Endpoint(s.topic_name, 'reader', min(s.get_publisher_count(), named(
+                  s.topic_name))) for s in node.subscriptions if s.topic_name in topics]
+        if now != last:
+            matching.write_report(folder, node.get_name(), now)
+            last[:] = now
+    timer = node.create_timer(REPORT_PERIOD_S, look, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    look()
 
 
 def localhost_default() -> None:
@@ -166,8 +224,7 @@ def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
     # (rclpy's own handler would shut the context down at once, and a lagging reader, the
     # recorder, would lose the samples still in the writers' history)
     stop_request.install()     # (the entry point did already: maglev_msgs_py.node.stop)
-    if warm is not None:
-        warm()
+    before_joining(warm)
     if (ended := pass_gate()) is not None:
         return ended
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -178,6 +235,7 @@ def run(factory: Callable[[], Node] | Sequence[Callable[[], Node]],
     try:
         for make in factories:
             nodes.append(make())
+            report_matching(nodes[-1])
         with _profiled(nodes[0].get_name()):
             spin(nodes, stop=stop_request.asked)
         drain([p for n in nodes for p in n.publishers], total=STOP_DRAIN_S)

@@ -5,13 +5,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from maglev_msgs_py import contract as c
 from maglev_plant.appliedlog import APPLIED_FILE, read_applied
 from maglev_tools.analysis.response import Excitation, ResponseError, excitation
-from maglev_tools.bag.read import BagData
+
+if TYPE_CHECKING:      # annotations only: the reader (rosbags) loads when a bag is read
+    from maglev_tools.bag.read import BagData
 
 
 @dataclass

@@ -12,13 +12,16 @@ from __future__ import annotations
 
 import argparse
 import json
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from maglev_tools.analysis.probe_record import ProbeRecord, probe_record
-from maglev_tools.analysis.response import LoopResponse, margins, measure_record
-from maglev_tools.bag.read import BagData, bag_folder, read_bag
+# the bag reader (rosbags) only when the command runs: every `maglev` command builds this
+# parser, `maglev run` too, which is sooner ready for it
+if TYPE_CHECKING:
+    from maglev_tools.analysis.probe_record import ProbeRecord
+    from maglev_tools.analysis.response import LoopResponse
+    from maglev_tools.bag.read import BagData
 
 SKIP = 1            # probe periods left out at its start (the transient)
 
@@ -46,6 +49,8 @@ def design_of(bag: BagData, warnings: list[str]):
 def responses(bag: BagData, skip: int = SKIP
               ) -> tuple[dict[str, LoopResponse], Any, ProbeRecord]:
     """Every probed axis's measured loop, the design (or None) and the record."""
+    from maglev_tools.analysis.probe_record import probe_record
+    from maglev_tools.analysis.response import measure_record
     rec = probe_record(bag)
     measured = measure_record(rec.own, rec.probe, rec.sample_s, skip, rec.applied)
     return measured, design_of(bag, rec.warnings), rec
@@ -59,6 +64,7 @@ def predicted(d, axis: str, r: LoopResponse) -> np.ndarray | None:
 def as_dict(measured: dict[str, LoopResponse], d, rec: ProbeRecord) -> dict[str, Any]:
     """The JSON form: per axis the measured and designed margins and the bins."""
     from maglev_controller.verify import loop_margins
+    from maglev_tools.analysis.response import margins
     out: dict[str, Any] = {'sample_s': rec.sample_s, 'applied_from': rec.source,
                            'warnings': rec.warnings, 'axes': {}}
     for axis, r in measured.items():
@@ -78,6 +84,7 @@ def as_dict(measured: dict[str, LoopResponse], d, rec: ProbeRecord) -> dict[str,
 def run_response(args: argparse.Namespace) -> int:
     from maglev_controller.verify import loop_margins
     from maglev_tools.analysis.response import format_response
+    from maglev_tools.bag.read import bag_folder, read_bag
     bag = read_bag(bag_folder(args.bag), decode='fast')
     measured, d, rec = responses(bag, args.skip)
     if args.json:

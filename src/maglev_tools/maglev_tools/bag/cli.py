@@ -8,9 +8,12 @@ from __future__ import annotations
 
 import json
 from datetime import UTC, datetime
+from typing import TYPE_CHECKING
 
-from maglev_tools.bag.read import BagError, BagInfo, bag_info
-from maglev_tools.bag.reindex import reindex
+# the reader (rosbags) only when a bag command runs: `maglev run` builds this parser too,
+# and is sooner ready for it
+if TYPE_CHECKING:
+    from maglev_tools.bag.read import BagInfo
 
 _CONTEXT = ('rig_name', 'rig_digest', 'scenario_name', 'mode', 'plant', 'rate_hz',
             'duration_s', 'seed')          # the short run-context keys, in this order
@@ -82,6 +85,7 @@ def add_parser(sub) -> None:
     i.add_argument('bag', help='a bag folder, a run folder, or the bag\'s .mcap file')
 
     def info(a) -> int:
+        from maglev_tools.bag.read import BagError, bag_info
         try:
             print(format_info(bag_info(a.bag)))
         except BagError as exc:
@@ -95,6 +99,8 @@ def add_parser(sub) -> None:
     r.add_argument('--force', action='store_true', help='even if metadata.yaml exists')
 
     def run(a) -> int:
+        from maglev_tools.bag.read import BagError
+        from maglev_tools.bag.reindex import reindex
         try:
             rep = reindex(a.bag, a.force, progress=True)
         except BagError as exc:

@@ -28,9 +28,9 @@ from rosbags.interfaces import (
     QosTime,
 )
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
 
 from maglev_msgs_py.contract import QosSpec
+from maglev_tools.bag.columns import STORE  # built at import: before a recorder joins
 
 CONTEXT_FILE = 'run_context.yaml'
 FOREIGN_SUFFIX = '/foreign'   # TOPIC/foreign: messages of publishers that do not own TOPIC
@@ -122,13 +122,12 @@ class BagWriter:
             raise FileExistsError(f'bag folder {self.path} exists already (a bag of an earlier '
                                   f'run, e.g. from a reused params file?); give the recorder '
                                   f'another output')
-        store = get_typestore(Stores.ROS2_JAZZY)
         w = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         for k, v in self.context.items():
             w.set_custom_data(k, v)
         w.open()
         for topic, msgtype, qos in self.topics:
-            self._conns[topic] = w.add_connection(topic, msgtype, typestore=store,
+            self._conns[topic] = w.add_connection(topic, msgtype, typestore=STORE,
                                                   offered_qos_profiles=[rosbags_qos(qos)])
         (self.path / CONTEXT_FILE).write_text(yaml.safe_dump(self.context, sort_keys=False))
         self._writer = w
@@ -162,7 +161,7 @@ class BagWriter:
         if key not in self._conns:
             base = self._conns[topic]
             self._conns[key] = self._writer.add_connection(
-                key, base.msgtype, typestore=get_typestore(Stores.ROS2_JAZZY))
+                key, base.msgtype, typestore=STORE)
         write_message(self._writer, self._conns[key], receive_ns, data, send_ns)
         by_node = self.foreign.setdefault(topic, {})
         by_node[node] = by_node.get(node, 0) + 1

@@ -6,17 +6,19 @@ import argparse
 import hashlib
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from maglev_plant.files import write_rig_file
 from maglev_plant.rig import Rig
-from maglev_tools.bag.read import BagData, bag_folder, read_bag
 from maglev_tools.identify.fit import Estimate, fit
 from maglev_tools.identify.model import NOT_IDENTIFIED, PARAMETERS, rig_with
 from maglev_tools.identify.record import SKIP, signals, spectra
 from maglev_tools.identify.spectra import IdentifyError, Spectra
+
+if TYPE_CHECKING:      # annotations only: the reader (rosbags) loads when a bag is read
+    from maglev_tools.bag.read import BagData
 
 
 def digest(bag: BagData) -> str:
@@ -33,6 +35,7 @@ def digest(bag: BagData) -> str:
 def identify(paths: list[str], skip: int = SKIP) -> tuple[Rig, Estimate, Spectra, list[dict]]:
     """(the bags' rig, the estimate, the spectra, one provenance entry per bag)."""
     from maglev_tools.analysis.pipeline import rig_of
+    from maglev_tools.bag.read import bag_folder, read_bag
     parts, sources, rig = [], [], None
     for p in paths:
         bag = read_bag(bag_folder(p), decode='fast')

@@ -5,6 +5,7 @@ outputs, over the whole periods of the probe (:mod:`.spectra`). Nothing here nee
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -12,8 +13,10 @@ from maglev_msgs_py import contract as c
 from maglev_plant.rig import Rig
 from maglev_tools.analysis.probe_record import probe_record
 from maglev_tools.analysis.response import ResponseError
-from maglev_tools.bag.read import BagData
 from maglev_tools.identify.spectra import IdentifyError, Spectra, averaged, periodic_bins
+
+if TYPE_CHECKING:      # annotations only: the reader (rosbags) loads when a bag is read
+    from maglev_tools.bag.read import BagData
 
 SKIP = 2        # probe periods left out at its start: the loop's and the magnets' transient
 

@@ -8,7 +8,6 @@ exit code 5 and a message naming the cause; the bring-up then stops the run.
 """
 from __future__ import annotations
 
-import importlib
 import shutil
 import sys
 import time
@@ -27,14 +26,17 @@ from maglev_msgs_py.node.diagnostics import OK, WARN, Diagnostics
 from maglev_msgs_py.node.params import declare, wants_help
 from maglev_msgs_py.node.parent import die_with_parent
 from maglev_msgs_py.node.pinning import UNVERIFIED, Pins
-from maglev_msgs_py.node.runtime import localhost_default, pass_gate, print_help, subscribe
+from maglev_msgs_py.node.runtime import (
+    before_joining,
+    localhost_default,
+    msg_class,
+    pass_gate,
+    print_help,
+    report_matching,
+    subscribe,
+)
 from maglev_msgs_py.node.spinloop import leave_realtime, spin
 from maglev_tools.bag.write import FOREIGN_SUFFIX, BagWriter
-
-
-def msg_class(msgtype: str):
-    pkg, _, name = msgtype.split('/')
-    return getattr(importlib.import_module(f'{pkg}.msg'), name)
 
 
 class RecorderNode(Node):
@@ -45,10 +47,6 @@ class RecorderNode(Node):
         ctx_file = declare(self, 'context_file', '', 'YAML of run context for the metadata')
         flush = declare(self, 'flush_interval', 0.5, 'seconds between flushes to disk '
                         '(the most a crash can lose)', lo=0.01, hi=60.0)
-        self.ready_file = declare(self, 'ready_file', '', 'file to create once every topic '
-                                  'that has publishers is matched (bring-up waits for it)')
-        self.expect = declare(self, 'expect_publishers', [''], 'topics (relative names) whose '
-                              'publishers must be matched before ready_file is written')
         self.min_free = declare(self, 'min_free_mb', 32.0, 'stop recording (and close the bag '
                                 'cleanly) when the disk has less free space [MiB]',
                                 lo=0.0, hi=1e6) * 2 ** 20
@@ -81,8 +79,6 @@ class RecorderNode(Node):
         self.diag = Diagnostics(self)
         self.last_rx = time.monotonic()
         self.create_timer(1.0, self._report)
-        if self.ready_file:
-            self._ready_timer = self.create_timer(0.05, self._check_ready)
         self.get_logger().info(f'recording {len(topics)} topics to {out}')
 
     def _cb(self, topic: str, counted: bool):
@@ -124,14 +120,6 @@ class RecorderNode(Node):
             self.fail(f'disk nearly full: {free / 2**20:.1f} MiB free < min_free_mb '
                        f'{self.min_free / 2**20:g} at {self.bag.path}; the bag is closed with '
                        f'everything recorded so far; free space and run again')
-
-    def _check_ready(self) -> None:
-        """Write ready_file once our readers have matched the expected publishers."""
-        expect = [e for e in self.expect if e]
-        if all(self.subs[e].get_publisher_count() >= 1 for e in expect):
-            open(self.ready_file, 'w').write('ready\n')
-            self._ready_timer.cancel()
-            self.get_logger().info(f'matched publishers of {expect}: ready')
 
     def _name_unverified(self) -> None:
         """Put the foreign messages counted as ``unverified`` (their publisher not yet
@@ -191,6 +179,7 @@ def main(args=None) -> int:
         return print_help(lambda: RecorderNode(declare_only=True), args)
     die_with_parent()
     stop_request.install()
+    before_joining()
     if (ended := pass_gate()) is not None:
         return ended
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -198,6 +187,7 @@ def main(args=None) -> int:
     code = 0
     try:
         node = RecorderNode()
+        report_matching(node)        # in a bring-up: the plant side waits for our side
         spin(node, stop=lambda: stop_request.asked() or bool(node.failure))
         if not node.failure:
             spin(node, stop=Drained(node))

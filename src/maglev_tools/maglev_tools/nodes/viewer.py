@@ -17,9 +17,8 @@ from rclpy.node import Node
 from maglev_msgs_py import contract as c
 from maglev_msgs_py.node.diagnostics import OK, WARN, Diagnostics
 from maglev_msgs_py.node.params import declare, wants_help
-from maglev_msgs_py.node.runtime import print_help, run, subscribe
+from maglev_msgs_py.node.runtime import msg_class, print_help, run, subscribe
 from maglev_plant.rig import load_rig
-from maglev_tools.nodes.recorder import msg_class
 from maglev_tools.view.address import DEFAULT_HOST, DEFAULT_PORT, is_loopback
 from maglev_tools.view.channels import pass_through
 from maglev_tools.view.model import ViewModel

@@ -11,16 +11,15 @@ from pathlib import Path
 from typing import Any
 
 from maglev_msgs_py.contract import DEFAULT_NAMESPACE, check_namespace
-from maglev_msgs_py.node import gate
+from maglev_msgs_py.node import gate, matching
 from maglev_msgs_py.node.stall import STALLS_FILE
-from maglev_plant.appliedlog import APPLIED_FILE
 
 PLANTS = {'sim': ('maglev_plant', 'plant_sim'), 'hardware': ('maglev_plant', 'hardware_driver')}
 MODES = ('lockstep', 'realtime')
 PROGRESS_FILE = 'progress'      # the plant side's newest sample (maglev_msgs_py.node.progress)
-# the recorder writes this file once it has matched every other publisher: then the plant
-# side joins the graph (`maglev run`, the launch file; see plant_waits_for_recorder)
-RECORDER_READY = 'recorder.ready'
+# the folder of the nodes' reports of their matched peers: the plant side sends its first
+# sample once every link is matched on both sides (maglev_msgs_py.node.matching)
+MATCHED_DIR = 'matched'
 DRIVER_READY = 'driver.ready'   # the driver matched the graph: the board emulator may start
 # the bring-up writes this file once the graph check passed: the processes it started
 # while the check ran join the domain (maglev_msgs_py.node.gate)
@@ -125,34 +124,31 @@ def driver_transitions(o: RunOptions) -> tuple[str, ...]:
     return ('configure', 'activate') if (o.enable or o.emulator) else ('configure',)
 
 
-def plant_waits_for_recorder(nodes: list[NodeSpec]) -> bool:
-    """True if the last process (the plant side) joins the graph only once the recorder is
-    ready. Not when it is composed with nodes whose topics the recorder waits for: there
-    the plant's own wait for the recorder's subscriptions (``wait_recorder``) is the guard."""
-    return not nodes[-1].members
-
-
 def gate_env(run_dir: Path, spec: NodeSpec, nodes: list[NodeSpec]) -> dict[str, str]:
-    """The start gate of ``spec``'s process (maglev_msgs_py.node.gate): the plant side's is
-    the recorder's ready file (:func:`plant_waits_for_recorder`), every other's the run
-    folder's :data:`START_GATE`. Every process starts at once and waits there."""
-    plant = spec is nodes[-1] and plant_waits_for_recorder(nodes)
-    return {gate.ENV: str(run_dir / (RECORDER_READY if plant else START_GATE))}
+    """The start gate of ``spec``'s process (maglev_msgs_py.node.gate): the run folder's
+    :data:`START_GATE`, which the bring-up creates once its graph check passed; every
+    process starts at once and waits there. And, but for a watcher's, where its nodes
+    report their matched peers and whose reports the plant side waits for before its first
+    sample (maglev_msgs_py.node.matching): every node of the run but the watchers."""
+    env = {gate.ENV: str(run_dir / START_GATE)}
+    if spec.name in WATCHERS:
+        return env
+    names = [n for s in nodes if s.name not in WATCHERS for n in s.node_names]
+    return {**env, matching.ENV_DIR: str(run_dir / MATCHED_DIR),
+            matching.ENV_NODES: ','.join(names)}
 
 
 def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
              scenario_file: Path, duration: float) -> list[NodeSpec]:
     """The nodes of one run, in start order (the plant last: it starts the clock)."""
+    from maglev_plant.appliedlog import APPLIED_FILE  # (numpy: not before the graph check)
     sim_time = {'use_sim_time': True}
     common = {'rig_file': str(rig_file)}
     pkg, exe = PLANTS[o.plant]
     nodes = [
         NodeSpec('maglev_tools', 'recorder', 'recorder', {
             'output': str(run_dir / 'bag'), 'context_file': str(run_dir / 'context.yaml'),
-            'flush_interval': o.flush_interval,
-            'ready_file': str(run_dir / RECORDER_READY),
-            'expect_publishers': ['state', 'innovation', 'command', 'command_horizon', 'load',
-                                  '/diagnostics']}),
+            'flush_interval': o.flush_interval}),
         NodeSpec('maglev_controller', 'observer', 'observer',
                  {**common, 'gains_file': str(gains_file), **sim_time}),
         NodeSpec('maglev_controller', 'controller', 'controller',
@@ -165,6 +161,9 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
             'watchdog_periods': o.watchdog_periods, 'stop_after_trip': 0.5,
             'clock_divider': 1 if o.mode == 'lockstep' else 10,   # realtime: 100 Hz at 1 kHz
             'wait_for_load': o.mode == 'lockstep', 'wait_recorder': True,
+            # no grace: every node reports its side matched (gate_env), and the graph
+            # check looked for another graph before any node joined
+            'start_grace': 0.0,
             'progress_file': str(run_dir / PROGRESS_FILE),
             'applied_file': str(run_dir / APPLIED_FILE),
             **({'stall_file': str(run_dir / STALLS_FILE)} if o.mode == 'realtime' else {})})

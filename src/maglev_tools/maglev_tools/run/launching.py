@@ -3,8 +3,9 @@
 Needs launch and launch_ros (a full ROS install). Everything a run is made of comes from
 the modules `maglev run` uses: the options (runargs), the run folder, the graph check and
 the lock (runplan.guarded_prepare), the nodes and their environment with their start
-gates (launch_plan; the plant side joins once the recorder is ready, as
-graph.plant_waits_for_recorder says), the stop order and the summary (ending.finish_run).
+gates (launch_plan; the plant side's first sample waits for every node's report of its
+matched peers, maglev_msgs_py.node.matching), the stop order and the summary
+(ending.finish_run).
 What is launch's own here:
 
 * the plant side's exit ends the run: the other nodes get SIGINT, then the recorder once
@@ -205,8 +206,8 @@ class LaunchedRun:
         progress = ProgressWatch()
         run_dir = self.plan.run_dir
         # what starts when: the driver's transitions once it matched the graph; the
-        # emulator once configure has bound the socket (the plant side is started with
-        # the others and waits at its start gate, the recorder's ready file)
+        # emulator once configure has bound the socket (the driver writes its ready file
+        # only once every node reported its side matched)
         due = {what: when for what, when, wanted in (
             (LIFECYCLE, lambda: (run_dir / DRIVER_READY).exists(), bool(self.plan.transitions)),
             (EMULATOR, lambda: LIFECYCLE in self.started and driver_bound(self.plan),

@@ -62,7 +62,7 @@ def occupants(namespace: str, wait_s: float = WAIT_S) -> tuple[int, list[str]]:
             if now > deadline or (found and (now > named or not any(
                     UNKNOWN in f for f in found))):
                 return domain, sorted(set(found))
-            time.sleep(0.1)
+            time.sleep(0.02)   # the answer soon after the wait ends
         return domain, []
     finally:
         node.destroy_node()
@@ -98,11 +98,22 @@ def claim_graph(domain: int, namespace: str):
     return fh
 
 
+# the check's niceness where we may raise it (root, CAP_SYS_NICE): the node processes import
+# meanwhile on the same cores, and every one waits for the check's answer at its gate
+CHECK_NICE = -10
+
+
 def start_occupancy_check(env: dict[str, str], namespace: str) -> subprocess.Popen:
     """Ask the DDS graph the nodes will join who is on our topics already
-    (:mod:`maglev_tools.run.occupied`), in the background while the run is prepared."""
-    return subprocess.Popen([sys.executable, '-m', 'maglev_tools.run.occupied', namespace],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    (:mod:`maglev_tools.run.occupied`), in the background while the run is prepared; ahead
+    of the nodes' imports for the CPU if we may (:data:`CHECK_NICE`)."""
+    check = subprocess.Popen([sys.executable, '-m', 'maglev_tools.run.occupied', namespace],
+                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:         # its threads, all started later by its main thread, inherit the niceness
+        os.setpriority(os.PRIO_PROCESS, check.pid, CHECK_NICE)
+    except OSError:
+        pass     # no permission: the check shares the cores with the imports, and is slower
+    return check
 
 
 def occupancy(check: subprocess.Popen) -> tuple[int, list[str]]:

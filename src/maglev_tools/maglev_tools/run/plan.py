@@ -17,7 +17,7 @@ import yaml
 
 from maglev_tools.run.graph import (
     DRIVER_READY,
-    RECORDER_READY,
+    MATCHED_DIR,
     NodeSpec,
     RunOptions,
     describe,
@@ -94,8 +94,8 @@ def prepare_run(o: RunOptions, root: Path | None = None) -> RunPlan:
     _check_writable(run_dir)
     if (run_dir / 'bag').exists():
         raise RunError(f'{run_dir / "bag"} exists already; choose another --out')
-    for stale in (RECORDER_READY, DRIVER_READY):   # an earlier start in this folder
-        (run_dir / stale).unlink(missing_ok=True)
+    (run_dir / DRIVER_READY).unlink(missing_ok=True)    # of an earlier start in this folder
+    shutil.rmtree(run_dir / MATCHED_DIR, ignore_errors=True)
     (run_dir / 'params').mkdir(exist_ok=True)
     (run_dir / 'logs').mkdir(exist_ok=True)
     rig_file = write_rig_file(                # the run's own, self-contained rig file
@@ -188,13 +188,16 @@ def lifecycle_command(plan: RunPlan) -> list[str]:
 
 
 def guarded_prepare(o: RunOptions, env: dict[str, str], root: Path | None = None,
-                    while_checking: Callable[[RunPlan], None] | None = None):
+                    while_checking: Callable[[RunPlan], None] | None = None,
+                    check: subprocess.Popen | None = None):
     """The run folder, prepared while the graph check looks for another graph on this
-    domain and namespace; then this run's lock. ``while_checking(plan)`` runs once the
-    folder is ready, before the check's answer (`maglev run` starts its processes there,
-    each held at its start gate). Returns (plan, lock): hold the lock for as long as the
-    run lives. Raises :class:`OccupiedError` (another run) or RunError."""
-    check = start_occupancy_check(env, o.namespace)
+    domain and namespace (``check``, if the caller started it already); then this run's
+    lock. ``while_checking(plan)`` runs once the folder is ready, before the check's answer
+    (`maglev run` starts its processes there, each held at its start gate). Returns (plan,
+    lock): hold the lock for as long as the run lives. Raises :class:`OccupiedError`
+    (another run) or RunError."""
+    if check is None:
+        check = start_occupancy_check(env, o.namespace)
     try:
         plan = prepare_run(o, root=root)
         if while_checking is not None:

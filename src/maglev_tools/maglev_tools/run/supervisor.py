@@ -31,7 +31,6 @@ from maglev_tools.run.graph import (
     gate_env,
     stop_order,
 )
-from maglev_tools.run.options import add_arguments, choose
 from maglev_tools.run.plan import (
     RunError,
     RunPlan,
@@ -97,9 +96,9 @@ class Graph:
 
     def start(self) -> None:
         """Start every process at once, each held at its start gate before it joins the
-        domain (graph.gate_env): the plant side until the recorder has matched every
-        other publisher (so the bag misses nothing from the first sample on), the others
-        until :meth:`open_gate`. Their imports overlap the graph check."""
+        domain (graph.gate_env) until :meth:`open_gate`: their imports overlap the graph
+        check. The plant side then sends its first sample once the recorder has matched
+        every publisher, its own too (so the bag misses nothing from the first sample on)."""
         for spec in self.plan.nodes:
             exe = find_executable(spec.package, spec.executable)
             log = self.plan.run_dir / 'logs' / f'{spec.name}.log'
@@ -189,7 +188,9 @@ def stop_processes(procs: dict[str, subprocess.Popen], logs: dict[str, Path],
 
 
 def run(o: RunOptions, network: bool = False, quiet: bool = False,
-        priority: bool = True) -> int:
+        priority: bool = True, check: subprocess.Popen | None = None) -> int:
+    """One run of ``o``: the graph check (``check``, if the caller started it already:
+    run.command), the run folder, the processes, the run, the summary; the exit code."""
     early: list[Graph] = []
 
     def start_early(plan: RunPlan) -> None:      # while the graph check runs: at the gates
@@ -198,7 +199,7 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False,
 
     try:
         plan, lock = guarded_prepare(o, child_env(network), root=Path.cwd(),  # noqa: F841
-                                     while_checking=start_early)             # (lock: held)
+                                     while_checking=start_early, check=check)  # lock: held
     except BaseException:
         for g in early:          # another graph, or Ctrl-C: they never joined; all exit 0
             g.stop()
@@ -259,14 +260,3 @@ def run(o: RunOptions, network: bool = False, quiet: bool = False,
               f'answered nothing', file=sys.stderr)
     why = {**graph.hung, **({plant: silent} if silent else {})}
     return finish_run(plan, codes, graph.logs, why)
-
-
-def add_parser(sub) -> None:
-    p = sub.add_parser('run', help='start the whole graph, record a bag, print a summary')
-    add_arguments(p)
-    p.add_argument('--quiet', action='store_true', help='no progress bar')
-
-    def _run(a) -> int:
-        choice = choose(vars(a))
-        return run(choice.options, choice.network, a.quiet, choice.priority)
-    p.set_defaults(func=_run)

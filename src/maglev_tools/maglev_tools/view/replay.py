@@ -15,7 +15,6 @@ from pathlib import Path
 import yaml
 
 from maglev_msgs_py import contract as c
-from maglev_tools.bag.read import BagError
 
 _CONTEXT_KEYS = ('rig_name', 'rig_digest', 'scenario_name', 'mode', 'plant', 'rate_hz',
                  'duration_s', 'seed', 'version', 'started')
@@ -48,7 +47,7 @@ def replay(bag: str | Path, out: str | Path | None = None, rate_hz: float = 50.0
     """Write the viewer's view of ``bag`` to ``out`` (default: ``view.mcap`` beside the
     bag folder)."""
     from maglev_tools.analysis.pipeline import rig_of  # the run's rig, as the analysis
-    from maglev_tools.bag.read import bag_folder, iter_messages
+    from maglev_tools.bag.read import BagError, bag_folder, iter_messages
     from maglev_tools.view.channels import pass_through
     from maglev_tools.view.model import ViewModel
     from maglev_tools.view.sink import ViewChannels  # foxglove: only when it is used
@@ -106,7 +105,7 @@ def add_parser(bsub) -> None:
     def run(a) -> int:
         try:
             print(replay(a.bag, a.out, a.rate, a.overwrite, progress=True).summary())
-        except (BagError, ValueError) as exc:
+        except ValueError as exc:          # a BagError too
             print(f'error: {exc}')
             return 2
         return 0
