@@ -10,11 +10,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from maglev_msgs_py.contract import DEFAULT_NAMESPACE, check_namespace
+from maglev_msgs_py.contract import DEFAULT_NAMESPACE, PLANT_NODE, check_namespace
 from maglev_msgs_py.node import gate, matching
 from maglev_msgs_py.node.stall import STALLS_FILE
 
-PLANTS = {'sim': ('maglev_plant', 'plant_sim'), 'hardware': ('maglev_plant', 'hardware_driver')}
+# a run's `plant` -> (package, executable); each executable is named as its node
+PLANTS = {plant: ('maglev_plant', node) for plant, node in PLANT_NODE.items()}
 MODES = ('lockstep', 'realtime')
 PROGRESS_FILE = 'progress'      # the plant side's newest sample (maglev_msgs_py.node.progress)
 # the folder of the nodes' reports of their matched peers: the plant side sends its first
@@ -155,7 +156,7 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
                  {**common, 'gains_file': str(gains_file), **sim_time}),
         NodeSpec('maglev_tools', 'injector', 'injector',
                  {**common, 'scenario': str(scenario_file), **sim_time}),
-        NodeSpec(pkg, exe, 'plant_sim', {
+        NodeSpec(pkg, exe, exe, {
             **common, 'mode': o.mode, 'seed': int(o.seed), 'duration': float(duration),
             'scenario': str(scenario_file),          # its track and motion, if it has any
             'watchdog_periods': o.watchdog_periods, 'stop_after_trip': 0.5,
@@ -168,7 +169,7 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
             'applied_file': str(run_dir / APPLIED_FILE),
             **({'stall_file': str(run_dir / STALLS_FILE)} if o.mode == 'realtime' else {})})
         if o.plant == 'sim' else
-        NodeSpec(pkg, exe, 'hardware_driver', {
+        NodeSpec(pkg, exe, exe, {
             **common, 'duration': float(duration),
             **(emulator_addresses() if o.emulator else {}),
             'ready_file': str(run_dir / DRIVER_READY), 'wait_recorder': True,

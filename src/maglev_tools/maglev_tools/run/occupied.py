@@ -19,10 +19,11 @@ import sys
 import time
 from pathlib import Path
 
+from maglev_msgs_py.node.pinning import UNKNOWN_NODE  # an endpoint whose node is not named yet
+
 WAIT_S = 1.5           # discovery of the participants already there (Fast DDS, localhost):
                        # 0.3-0.5 s here with maglev_msgs_py.discovery's profile; with Fast
                        # DDS's defaults 1.5 s missed a node once on a busy machine (2.5 s then)
-UNKNOWN = '_NODE_NAME_UNKNOWN_'   # rmw's name of an endpoint whose node is not known yet
 
 
 class OccupiedError(ValueError):
@@ -60,7 +61,7 @@ def occupants(namespace: str, wait_s: float = WAIT_S) -> tuple[int, list[str]]:
             if found and named is None:
                 named = now + 1.0          # endpoints come before their node's name
             if now > deadline or (found and (now > named or not any(
-                    UNKNOWN in f for f in found))):
+                    UNKNOWN_NODE in f for f in found))):
                 return domain, sorted(set(found))
             time.sleep(0.02)   # the answer soon after the wait ends
         return domain, []
