@@ -34,3 +34,21 @@ def test_duplicates_unknown_and_overwritten_samples_are_not_counted():
     lat.sent(10, 0)
     lat.answered(10, 5 * 10**9)                           # beyond the histogram: overflow bin
     assert lat.summary()['max'] == 5.0 and lat.n == 3
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_the_bin_scan_agrees_with_the_cumulative_histogram(seed):
+    """quantiles() scans the bins in Python (cheap on the loop thread); it finds the bin
+    numpy's cumulative sum does, also for answers in the overflow bin."""
+    lat = LoopLatency()
+    rng = np.random.default_rng(seed)
+    values = np.concatenate([rng.integers(0, 2_000_000, 3000),
+                             rng.integers(90_000_000, 300_000_000, 40)])
+    for k, v in enumerate(values):
+        lat.sent(k, 0)
+        lat.answered(k, int(v))
+    cum = np.cumsum(lat.hist)
+    for q in (0.0, 0.5, 0.9, 0.99, 0.995, 1.0):
+        i = int(np.searchsorted(cum, q * lat.n))
+        assert lat.quantile(q) == min((i + 1) * BIN_NS, lat.max_ns) * 1e-9, q
+    assert lat.quantiles((0.99, 0.5)) == [lat.quantile(0.99), lat.quantile(0.5)]

@@ -42,7 +42,7 @@ from maglev_msgs_py.node import matching
 from maglev_msgs_py.node.diagnostics import ERROR, OK, WARN, Diagnostics
 from maglev_msgs_py.node.looplog import LoopLog
 from maglev_msgs_py.node.params import declare
-from maglev_msgs_py.node.progress import write_progress
+from maglev_msgs_py.node.progress import ProgressWriter
 from maglev_msgs_py.node.runtime import (
     STOP_DRAIN_S,
     StopNode,
@@ -109,8 +109,9 @@ class HardwareDriverNode(LifecycleNode):
                                      'recorder also reads the measurement and /clock (so the '
                                      'bag has the first sample)')
         self.peers = matching.RunPeers.from_env()   # a bring-up's reports (None by hand)
-        self.progress_file = declare(self, 'progress_file', '', 'write the newest sample here '
-                                     'once a second of samples (`maglev run` watches it)')
+        progress_file = declare(self, 'progress_file', '', 'write the newest sample here '
+                                'once a second of samples (`maglev run` watches it)')
+        self.progress = ProgressWriter(progress_file) if progress_file else None
         applied_file = declare(self, 'applied_file', '', 'write what the board reports it '
                                'applied at every tick here (maglev_plant.appliedlog; empty: '
                                'off; `maglev run`: the run folder\'s applied.bin)')
@@ -281,8 +282,8 @@ class HardwareDriverNode(LifecycleNode):
                 self.pub_clock.publish(clock_to_wire(stamp))
             if k % 1000 == 0:
                 self._publish_diag()
-                if self.progress_file:
-                    write_progress(self.progress_file, k)
+                if self.progress is not None:
+                    self.progress.write(k)
                 self.log.info(f'progress {k}/{self.n_samples or "-"}, lost '
                                        f'{self.seq.lost}, duplicate {self.seq.duplicate}, '
                                        f'out_of_order {self.seq.out_of_order}, jumps '
@@ -372,6 +373,8 @@ class HardwareDriverNode(LifecycleNode):
         self._close()
         if self.applied_log is not None:      # also after Ctrl-C: the last block
             self.applied_log.flush()
+        if self.progress is not None:
+            self.progress.close()
         super().destroy_node()
 
 

@@ -4,7 +4,7 @@ From the moment the plant (or the hardware driver) publishes the measurement of 
 to the moment the command answering sample k arrives, on the plant's monotonic clock
 [ns]. Kept as a histogram (10 µs bins up to 100 ms, one overflow bin) so a long run costs
 no memory; the maximum is exact. The per-sample bookkeeping is plain Python lists (numpy's
-scalar indexing costs several us per call at 1 kHz); numpy only for the quantiles.
+scalar indexing costs several us per call at 1 kHz), and so are the quantiles.
 """
 from __future__ import annotations
 
@@ -45,17 +45,34 @@ class LoopLatency:
         """Answers per 10 µs bin (the last bin: 100 ms and later)."""
         return np.array(self._hist, dtype=np.int64)
 
+    def quantiles(self, qs: tuple[float, ...]) -> list[float]:
+        """Upper edges of the bins holding quantiles ``qs`` [s] (NaN before any answer).
+
+        A scan of the bins up to the highest quantile's, in plain Python: the loop's
+        quantiles lie in the first ~100 bins, so this costs a few µs where converting the
+        10 001 bins to numpy cost ~0.6 ms on the plant's loop thread once a second."""
+        if not self.n:
+            return [float('nan')] * len(qs)
+        want = sorted((q * self.n, i) for i, q in enumerate(qs))
+        out = [float('nan')] * len(qs)
+        total, j = 0, 0
+        for b, count in enumerate(self._hist):
+            total += count
+            while j < len(want) and total >= want[j][0]:
+                out[want[j][1]] = min((b + 1) * BIN_NS, self.max_ns) * 1e-9
+                j += 1
+            if j == len(want):
+                break
+        return out
+
     def quantile(self, q: float) -> float:
         """Upper edge of the bin holding quantile ``q`` [s] (NaN before any answer)."""
-        if not self.n:
-            return float('nan')
-        i = int(np.searchsorted(np.cumsum(self.hist), q * self.n))
-        return min((i + 1) * BIN_NS, self.max_ns) * 1e-9
+        return self.quantiles((q,))[0]
 
     def summary(self) -> dict[str, float]:
         """p50, p99, max [s] and the number of answers."""
-        return {'p50': self.quantile(0.5), 'p99': self.quantile(0.99),
-                'max': self.max_ns * 1e-9, 'n': self.n}
+        p50, p99 = self.quantiles((0.5, 0.99))
+        return {'p50': p50, 'p99': p99, 'max': self.max_ns * 1e-9, 'n': self.n}
 
     def diag_values(self) -> dict[str, str | int]:
         """The ``/diagnostics`` values: latency_p50_us, latency_p99_us, latency_max_us,

@@ -41,7 +41,7 @@ from maglev_msgs_py.node import matching
 from maglev_msgs_py.node.diagnostics import ERROR, OK, WARN, Diagnostics
 from maglev_msgs_py.node.looplog import LoopLog
 from maglev_msgs_py.node.params import declare
-from maglev_msgs_py.node.progress import write_progress
+from maglev_msgs_py.node.progress import ProgressWriter
 from maglev_msgs_py.node.runtime import (
     STOP_DRAIN_S,
     StopNode,
@@ -90,13 +90,13 @@ class PlantSimNode(Node):
                         'side: drop:START:DURATION [s] (docs/reliability.md)')
         self.wait_recorder = declare(self, 'wait_recorder', False,
                                      'wait for a recorder on every topic before starting')
-        self.start_grace = declare(self, 'start_grace', 1.0, 'seconds between the graph '
-                                   'matching and the first sample: for the peers\' side of '
-                                   'discovery and for another graph on our topics to show '
-                                   '(the check before the clock starts). `maglev run`: 0 in '
-                                   'lockstep (every node reports its side matched, and its '
-                                   'graph check looked before any node joined)',
-                                   lo=0.0, hi=60.0)
+        self.start_grace = declare(self, 'start_grace', 1.0, 'started by hand: seconds '
+                                   'between the graph matching and the first sample, for '
+                                   'the peers\' side of discovery and for another graph on '
+                                   'our topics to show (the check before the clock starts). '
+                                   'Not in a bring-up (`maglev run`, the launch file): every '
+                                   'node reports its side matched there, and its graph check '
+                                   'looked before any node joined', lo=0.0, hi=60.0)
         self.peers = matching.RunPeers.from_env()   # a bring-up's reports (None by hand)
         self.clock_divider = declare(self, 'clock_divider', 1, 'publish /clock every n-th '
                                      'tick (lockstep needs 1)', lo=1, hi=1000)
@@ -145,8 +145,9 @@ class PlantSimNode(Node):
                              'run folder\'s stalls.jsonl, summarised by the analysis)')
         self.stall_threshold = declare(self, 'stall_threshold', 3.0, 'realtime: a tick this '
                                        'late [ms] is a stall (stall_file)', lo=0.1, hi=10000.0)
-        self.progress_file = declare(self, 'progress_file', '', 'write the newest sample here '
-                                     'once a second of samples (`maglev run` watches it)')
+        progress_file = declare(self, 'progress_file', '', 'write the newest sample here '
+                                'once a second of samples (`maglev run` watches it)')
+        self.progress = ProgressWriter(progress_file) if progress_file else None
         applied_file = declare(self, 'applied_file', '', 'write what every tick applied '
                                'here, one byte per tick (on time, horizon, held, zero; empty: '
                                'off; `maglev run`: the run folder\'s applied.bin)')
@@ -227,8 +228,9 @@ class PlantSimNode(Node):
             return
         if self._ready_at is None:
             self._ready_at = time.monotonic()   # grace for the reverse discovery direction,
-        if time.monotonic() - self._ready_at < self.start_grace:   # and for discovery of
-            return                          # any other graph (stop_if_crowded; 0.3 s missed one)
+        grace = self.start_grace if self.peers is None else 0.0   # the reverse direction
+        if time.monotonic() - self._ready_at < grace:   # of discovery, and any other graph
+            return                                      # (stop_if_crowded; 0.3 s missed one)
         stop_if_crowded(self)       # another graph on our topics: do not start the clock
         if self.peers is not None:
             self.peers.start()
@@ -409,8 +411,8 @@ class PlantSimNode(Node):
         if k % max(1, int(round(1.0 / self.sim.period))) == 0:
             self._publish_diag()
             self.log.info(f'progress {k}/{self.n_ticks or "-"}')
-            if self.progress_file:
-                write_progress(self.progress_file, k)
+            if self.progress is not None:
+                self.progress.write(k)
         if (self._trip_wall is not None and self.stop_after_trip
                 and time.monotonic() - self._trip_wall > self.stop_after_trip):
             self.finished = True
@@ -474,6 +476,8 @@ class PlantSimNode(Node):
     def destroy_node(self) -> None:
         if self.applied_log is not None:      # also after Ctrl-C: the last block
             self.applied_log.flush()
+        if self.progress is not None:
+            self.progress.close()
         super().destroy_node()
 
 
