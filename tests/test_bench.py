@@ -202,3 +202,22 @@ def test_the_viewer_row_compares_runs_with_a_client_against_the_runs_without(tmp
 def test_the_results_name_the_command_that_reproduces_them(argv, command):
     from maglev_tools.bench.machine import bench_command
     assert bench_command(argv) == command
+
+
+def test_the_stall_rows_say_which_stopped_process_was_not_ridden_through():
+    from maglev_tools.bench.stalls import rows
+    ok = {'levitated': True, 'touchdowns': 0, 'watchdog': 'ok', 'on_horizon': 140,
+          'horizon_longest_run': 140, 'simulator_overruns': 0, 'stop_ms': 150.0}
+    res = {'stop_ms': 150.0, 'cases': [
+        {**ok, 'plant': 'sim', 'node': 'plant_sim', 'simulator_overruns': 1},
+        {**ok, 'plant': 'sim', 'node': 'controller', 'touchdowns': 2, 'levitated': False,
+         'safe_state_at_s': 3.158},
+        {'plant': 'hardware', 'node': 'observer', 'error': 'sample 3000 not reached'},
+        {**ok, 'plant': 'hardware', 'node': 'controller'}]}
+    sim, hw = rows(res)
+    assert sim[0] == 'SIGSTOP 150 ms, simulator' and sim[3] == 'MISSED: controller'
+    assert 'simulator overruns 1' in sim[1] and 'NOT levitated' in sim[1]
+    assert 'safe state (tripped) at 3.158 s' in sim[1]
+    assert hw[0].endswith('hardware driver + emulator') and hw[3] == 'MISSED: observer'
+    res['cases'] = [c for c in res['cases'] if c['node'] != 'controller' and 'error' not in c]
+    assert rows(res)[0][3] == 'met'

@@ -7,21 +7,19 @@ still ends in the safe state. The same for the hardware driver with the board em
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
-import yaml
-from rigprocs import fresh_env, wait_for
+from rigprocs import fresh_env
 
 from maglev_msgs_py import contract as c
 from maglev_plant.appliedlog import APPLIED_FILE, read_applied
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 from maglev_tools.analysis.pipeline import analyze_bag
 from maglev_tools.bag.read import read_bag
+from maglev_tools.run.pause import pause_node
 
 pytestmark = pytest.mark.realtime     # tests/conftest.py: skipped on a slow host
 
@@ -33,18 +31,10 @@ def _run(out, *extra: str, duration: str = '7') -> subprocess.Popen:
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _stop_for(out, node: str, seconds: float, log: str = 'plant_sim') -> None:
+def _stop_for(out, node: str, seconds: float) -> None:
     """SIGSTOP ``node`` for ``seconds`` once the plant side is 3 s in (settled under the
-    100 N load of step100), then SIGCONT."""
-    path = out / 'logs' / f'{log}.log'
-    wait_for(lambda: (out / 'pids.yaml').exists() and path.exists()
-             and 'progress 3000' in path.read_text(), 180, what='3 s of realtime')
-    pid = yaml.safe_load((out / 'pids.yaml').read_text())[node]
-    os.kill(pid, signal.SIGSTOP)
-    try:
-        time.sleep(seconds)                 # the length of the injected stall, not a wait
-    finally:
-        os.kill(pid, signal.SIGCONT)
+    100 N load of step100), then SIGCONT (the bench's ``stalls`` row does the same)."""
+    pause_node(out, node, seconds, after_sample=3000)
 
 
 def _finish(proc: subprocess.Popen) -> tuple[int, str, str]:
@@ -148,7 +138,7 @@ def test_a_100_ms_stop_of_the_hardware_driver_is_ridden_through_by_the_board(tmp
     out = tmp_path / 'hw'
     proc = _run(out, '--plant', 'hardware', '--emulator', duration='8')
     try:
-        _stop_for(out, 'hardware_driver', 0.1, log='hardware_driver')
+        _stop_for(out, 'hardware_driver', 0.1)
     finally:
         rc, stdout, stderr = _finish(proc)
     assert rc == 0, stderr

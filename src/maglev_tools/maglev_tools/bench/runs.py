@@ -21,6 +21,7 @@ import numpy as np
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 from maglev_tools.bench.bags import analysis_scaling, decoding
 from maglev_tools.bench.machine import bench_command, machine
+from maglev_tools.bench.stalls import stalls
 from maglev_tools.bench.sweep import sweep_scaling
 from maglev_tools.bench.timing import median_time, python_loop_ns
 from maglev_tools.bench.track import track_step
@@ -349,6 +350,7 @@ def main(argv: list[str] | None = None) -> int:
             root, env, 5.0 if q else 60.0, 1000.0, 'rt1000-hw',
             ('--plant', 'hardware', '--emulator'), repeats=1 if q else a.repeats,
             targets=QUIET)),
+        ('stalls', lambda: stalls(root, env)),
         *[(f'realtime_composed_{k}', lambda k=k: realtime_repeated(
             root, env, 5.0 if q else 60.0, 1000.0, f'rt1000-{k}', ('--compose', COMPOSED[k]),
             repeats=1 if q else 3)) for k in COMPOSED],

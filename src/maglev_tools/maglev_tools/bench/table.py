@@ -152,6 +152,11 @@ def rows(res: dict[str, Any]) -> list[Row]:
         name = 'realtime 1 kHz' + key[len('realtime'):].replace('_composed_', ', composed ') \
             .replace('_loaded', ', loaded').replace('_hardware', ', hardware driver + emulator')
         out.append(_realtime(name, res[key]))
+    if 'stalls' in res:
+        from maglev_tools.bench.stalls import rows as stall_rows
+        out += (stall_rows(res['stalls']) if 'cases' in res['stalls'] else
+                [('SIGSTOP of a loop process', f'error: {res["stalls"].get("error", "?")[:80]}',
+                  'no touchdown, no trip', 'MISSED')])
     if 'viewer' in res:
         from maglev_tools.bench.view import rows as viewer_rows
         out += viewer_rows(res['viewer'])
