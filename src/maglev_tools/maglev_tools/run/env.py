@@ -39,18 +39,33 @@ RECORDER_PRIORITY = 10  # realtime: below the loop, above everything else
 # the processes of the loop. In lockstep the plant waits for the injector's load too, so it
 # is on the critical path; at one priority, no loop process preempts another when it wakes
 # it with a message (docs/benchmarks.md: lockstep 1.0x -> 1.5x)
-LOOP_NODES = frozenset({'plant_sim', 'hardware_driver', 'observer', 'controller', 'injector',
-                        'board_emulator'})
+LOOP_NODES = frozenset({'plant_sim', 'hardware_driver', 'observer', 'controller', 'injector'})
+
+# The board emulator stands in for the board, another computer on a rig. At SCHED_FIFO its
+# ~30 % of a CPU came on top of the graph's realtime processes (145-180 %) and passed the
+# kernel's realtime budget (190 % of 2 CPUs, cpu.realtime_share_limit): the kernel then
+# held every realtime task, the latency probe too, for up to 50 ms of each second (the
+# probe's max 43-52 ms in 10 of 10 hardware runs; 1.5 and 8.2 ms in 2 of 2 with the
+# emulator at the normal policy; docs/benchmarks.md, twenty-second session). So it runs
+# at the normal policy, niced ahead of the machine's other normal processes.
+EMULATOR_NICE = -10
 
 
-def fifo_preexec(priority: int):
-    def set_priority() -> None:
-        """In the board emulator's child before exec (one thread, no DDS): SCHED_FIFO."""
+def emulator_preexec():
+    """For the board emulator's child before exec: niceness :data:`EMULATOR_NICE` where
+    we may (normal policy, never SCHED_FIFO)."""
+    def lower_niceness() -> None:
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            os.setpriority(os.PRIO_PROCESS, 0, EMULATOR_NICE)
         except (PermissionError, OSError):
-            pass   # reported by the parent (can_realtime) before the run
-    return set_priority
+            pass   # not root: the emulator runs at the default niceness
+    return lower_niceness
+
+
+def emulator_prefix() -> str:
+    """The same for a process launch starts (GNU ``nice`` runs the command anyway, with
+    a warning, where it may not lower the niceness)."""
+    return f'nice -n {EMULATOR_NICE}'
 
 
 def realtime_env(names: tuple[str, ...], priority: bool = True,

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import asyncio
 import os
-import shutil
 import signal
 from pathlib import Path
 
@@ -48,7 +47,7 @@ from launch_ros.actions import Node
 from maglev_msgs_py.node.progress import read_progress
 from maglev_tools.run import hang
 from maglev_tools.run.ending import FAIL_GRACE, STOP_TIMEOUT, ProgressWatch, finish_run
-from maglev_tools.run.env import RT_PRIORITY, can_realtime, node_env
+from maglev_tools.run.env import emulator_prefix, node_env
 from maglev_tools.run.graph import (
     DRIVER_READY,
     EMULATOR,
@@ -249,7 +248,7 @@ def _start(context, *args, **kwargs):
         emulator = run.add(EMULATOR, ExecuteProcess(
             cmd=emulator_command(plan), name=EMULATOR, output='screen',
             additional_env=node_env(choice.network), sigterm_timeout=str(STOP_TIMEOUT),
-            prefix=(f'chrt -f {RT_PRIORITY}' if choice.priority and _chrt() else None)))
+            prefix=emulator_prefix() if choice.priority else None))
         entities.append(_on_due(EMULATOR, emulator))
     if plan.transitions:      # the driver's configure (handshake) and, if asked, activate
         entities.append(_on_due(LIFECYCLE, run.add(LIFECYCLE, ExecuteProcess(
@@ -259,10 +258,6 @@ def _start(context, *args, **kwargs):
     # cancelled one ends the launch at once ("run task was canceled"), nodes still running
     run.watcher = context.asyncio_loop.create_task(run.watch(context))
     return entities
-
-
-def _chrt() -> bool:
-    return can_realtime() and shutil.which('chrt') is not None
 
 
 def generate_launch_description() -> LaunchDescription:

@@ -18,7 +18,7 @@ import yaml
 from maglev_msgs_py.node.progress import read_progress
 from maglev_tools.run import hang
 from maglev_tools.run.ending import FAIL_GRACE, STOP_TIMEOUT, ProgressWatch, finish_run
-from maglev_tools.run.env import RT_PRIORITY, can_realtime, child_env, fifo_preexec, realtime_env
+from maglev_tools.run.env import can_realtime, child_env, emulator_preexec, realtime_env
 from maglev_tools.run.graph import (
     DRIVER_READY,
     EMULATOR,
@@ -92,7 +92,7 @@ class Graph:
 
     def _start_emulator(self) -> None:
         self._start_process(EMULATOR, emulator_command(self.plan),
-                            preexec_fn=fifo_preexec(RT_PRIORITY) if self.priority else None)
+                            preexec_fn=emulator_preexec() if self.priority else None)
 
     def start(self) -> None:
         """Start every process at once, each held at its start gate before it joins the
