@@ -70,7 +70,7 @@ def test_launch_actions_are_the_graph_description(tmp_path):
         assert env['MAGLEV_START_GATE'] == str(plan.run_dir / START_GATE)
         assert env[matching.ENV_DIR] == str(plan.run_dir / MATCHED_DIR)
         assert env[matching.ENV_NODES] == names
-    assert 'start_grace' not in plan.nodes[-1].parameters   # by hand only: files reused
+    assert plan.nodes[-1].parameters['start_grace'] == 0.0     # no grace in a bring-up
     viewed = prepare_run(RunOptions(out=str(tmp_path / 'run2'), view='127.0.0.1:0'))
     viewer = next(a for a in node_actions(viewed) if a['name'] == 'viewer')
     assert matching.ENV_DIR not in viewer['additional_env']    # a watcher holds up nothing

@@ -95,8 +95,10 @@ def _refused_by_the_plant(res, out) -> None:
 def test_the_plant_refuses_to_start_the_clock_beside_another_graph(tmp_path):
     """The second layer, for a graph the bring-up's check did not see in time (a busy
     machine; here the check does not look): the plant finds two observers in /maglev once
-    every link of the run is matched (no grace in a bring-up), and stops before its first
-    sample (exit code 7)."""
+    its own peers matched, and stops before its first sample (exit code 7). Its look has
+    the discovery time a plant started by hand gets (start_grace 1 s; a bring-up gives 0,
+    since its check has looked for 1.5 s before any node joined; with 0 the plant did not
+    see the observer started by hand in time, once in one try)."""
     env = {**fresh_env(), 'MAGLEV_GRAPH_CHECK_S': '-1'}
     log = tmp_path / 'observer.log'
     squatter = start([str(find_executable('maglev_controller', 'observer')), '--ros-args',
@@ -104,8 +106,8 @@ def test_the_plant_refuses_to_start_the_clock_beside_another_graph(tmp_path):
     try:
         wait_for(lambda: 'observer: gains' in log.read_text(), 60, what='observer start')
         out = tmp_path / 'run'
-        res = maglev('run', '--duration', '1', '--out', str(out), '--quiet', env=env,
-                     timeout=180)
+        res = maglev('run', '--duration', '1', '--out', str(out), '--quiet',
+                     '--param', 'plant_sim.start_grace=1.0', env=env, timeout=180)
     finally:
         stop(squatter)
     assert res.returncode == 1, res.stdout + res.stderr

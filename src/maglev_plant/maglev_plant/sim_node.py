@@ -90,12 +90,12 @@ class PlantSimNode(Node):
                         'side: drop:START:DURATION [s] (docs/reliability.md)')
         self.wait_recorder = declare(self, 'wait_recorder', False,
                                      'wait for a recorder on every topic before starting')
-        self.start_grace = declare(self, 'start_grace', 1.0, 'started by hand: seconds '
-                                   'between the graph matching and the first sample, for '
-                                   'the peers\' side of discovery and for another graph on '
-                                   'our topics to show (the check before the clock starts). '
-                                   'Not in a bring-up (`maglev run`, the launch file): every '
-                                   'node reports its side matched there, and its graph check '
+        self.start_grace = declare(self, 'start_grace', 1.0, 'seconds between the graph '
+                                   'matching and the first sample, for the peers\' side of '
+                                   'discovery and for another graph on our topics to show '
+                                   '(the check before the clock starts). A bring-up '
+                                   '(`maglev run`, the launch file) sets 0: every node '
+                                   'reports its side matched there, and its graph check '
                                    'looked before any node joined', lo=0.0, hi=60.0)
         self.peers = matching.RunPeers.from_env()   # a bring-up's reports (None by hand)
         self.clock_divider = declare(self, 'clock_divider', 1, 'publish /clock every n-th '
@@ -227,10 +227,9 @@ class PlantSimNode(Node):
                 raise StopNode(NodeExit.NO_GRAPH)
             return
         if self._ready_at is None:
-            self._ready_at = time.monotonic()   # grace for the reverse discovery direction,
-        grace = self.start_grace if self.peers is None else 0.0   # the reverse direction
-        if time.monotonic() - self._ready_at < grace:   # of discovery, and any other graph
-            return                                      # (stop_if_crowded; 0.3 s missed one)
+            self._ready_at = time.monotonic()   # grace for the reverse discovery direction
+        if time.monotonic() - self._ready_at < self.start_grace:   # and any other graph
+            return                              # (stop_if_crowded; 0.3 s missed one)
         stop_if_crowded(self)       # another graph on our topics: do not start the clock
         if self.peers is not None:
             self.peers.start()

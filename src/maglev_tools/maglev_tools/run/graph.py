@@ -162,6 +162,9 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
             'watchdog_periods': o.watchdog_periods, 'stop_after_trip': 0.5,
             'clock_divider': 1 if o.mode == 'lockstep' else 10,   # realtime: 100 Hz at 1 kHz
             'wait_for_load': o.mode == 'lockstep', 'wait_recorder': True,
+            # no grace: every node reports its side matched (gate_env), and the graph
+            # check looked for another graph before any node joined
+            'start_grace': 0.0,
             'progress_file': str(run_dir / PROGRESS_FILE),
             'applied_file': str(run_dir / APPLIED_FILE),
             **({'stall_file': str(run_dir / STALLS_FILE)} if o.mode == 'realtime' else {})})
