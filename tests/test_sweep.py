@@ -364,3 +364,33 @@ def test_the_spec_in_docs_sweeps_md_is_a_valid_spec():
     block = re.search(r'```yaml\n(name: mine.*?)```', text, re.S).group(1)
     spec = spec_from_dict(yaml.safe_load(block), 'docs/sweeps.md')
     assert count(spec) == 8 * 1001 and spec.judge.min_delay_margin_s == 0.002
+
+
+def test_the_report_counts_passes_per_combination_of_the_choices(tmp_path):
+    """A sweep with choices reports each combination's pass count and its nominal case,
+    so a horizon that holds is not hidden in the failures of one that does not."""
+    import pyarrow as pa
+
+    from maglev_tools.sweep.report import SPREAD, by_choice, format_report, summary
+    spec = _spec(tmp_path, parameters={'platform.mass': {'scale': [0.95, 1.05]}},
+                 choices={'command_drops': [[], [[3.0, 0.15]]], 'horizon': [150, 200]})
+    drops = ['none', 'none', 'drop:3:0.15', 'drop:3:0.15', 'drop:3:0.15', 'drop:3:0.15']
+    horizons = ['150', '200', '150', '150', '200', '200']
+    passed = [True, True, False, True, True, True]
+    nominal = [True, True, True, False, True, False]
+    table = pa.table({'case': list(range(6)), 'nominal': nominal, 'passed': passed,
+                      'command_drops': drops, 'horizon': horizons,
+                      'scenario': ['step100'] * 6, 'platform.mass': [200.0] * 6,
+                      'stable': [True] * 6, 'failed': ['' if p else 'levitated' for p in passed],
+                      'error': [None] * 6,
+                      **{name: [1.0] * 6 for name in SPREAD}})
+    groups = by_choice(spec, table)
+    assert [(g['choice'], g['passed'], g['cases'], g['nominal_passed']) for g in groups] == [
+        ({'command_drops': 'none', 'horizon': '150'}, 1, 1, True),
+        ({'command_drops': 'none', 'horizon': '200'}, 1, 1, True),
+        ({'command_drops': 'drop:3:0.15', 'horizon': '150'}, 1, 2, False),
+        ({'command_drops': 'drop:3:0.15', 'horizon': '200'}, 2, 2, True)]
+    text = format_report(summary(spec, table), spec)
+    assert ('command_drops drop:3:0.15, horizon 150: 1 of 2 passed, the nominal rig FAILED'
+            in text)
+    assert by_choice(_spec(tmp_path), table) == []      # nothing chosen among: no table

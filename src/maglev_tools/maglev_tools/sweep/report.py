@@ -68,7 +68,26 @@ def summary(spec: SweepSpec, table: pa.Table) -> dict[str, Any]:
             'nominal_passed': bool(passed[nominal].all()) if nominal.any() else None,
             'missed': {k: v for k, v in missed.items() if v},
             'pass_radius': radius, 'region': region, 'spread': spread,
+            'by_choice': by_choice(spec, table),
             'first_errors': sorted(set(errors))[:3]}
+
+
+def by_choice(spec: SweepSpec, table: pa.Table) -> list[dict[str, Any]]:
+    """Pass counts per combination of the choices that have more than one option (empty
+    when nothing is chosen among): which horizon, which stall, which scenario fails."""
+    keys = [k for k, options in spec.choices if len(options) > 1]
+    if not keys:
+        return []
+    groups: dict[tuple, dict[str, Any]] = {}
+    for row in table.select(['nominal', 'passed', *keys]).to_pylist():
+        g = groups.setdefault(tuple(row[k] for k in keys),
+                              {'choice': {k: row[k] for k in keys}, 'cases': 0,
+                               'passed': 0, 'nominal_passed': None})
+        g['cases'] += 1
+        g['passed'] += bool(row['passed'])
+        if row['nominal']:
+            g['nominal_passed'] = bool(row['passed'])
+    return list(groups.values())
 
 
 def worst(spec: SweepSpec, table: pa.Table, k: int | None = None) -> list[dict[str, Any]]:
@@ -143,6 +162,13 @@ def format_report(doc: dict[str, Any], spec: SweepSpec) -> str:
     for name, q in doc['spread'].items():
         if q:
             lines.append(f'  {name:<22}' + ''.join(f'{v:>11.4g}' for v in q.values()))
+    if doc.get('by_choice'):
+        lines.append('  by choice:')
+    for g in doc.get('by_choice', []):
+        nominal = {True: ', the nominal rig passed', False: ', the nominal rig FAILED',
+                   None: ''}[g['nominal_passed']]
+        lines.append('    ' + ', '.join(f'{k} {v}' for k, v in g['choice'].items())
+                     + f': {g["passed"]} of {g["cases"]} passed{nominal}')
     for e in doc['first_errors']:
         lines.append(f'  error: {e}')
     return '\n'.join(lines)
