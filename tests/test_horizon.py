@@ -102,11 +102,52 @@ def test_the_prediction_starts_with_the_laws_next_answers(rig, default_gains):
     assert h.shape == (len(p.offsets), 2)
 
 
+def test_the_prediction_expects_the_measurements_of_the_states_it_answers(rig,
+                                                                         default_gains):
+    """The measurements the prediction expects at its first point are those of the design
+    model's next state ([Δi_a, Δi_b, y_a, y_b]), from which its first command is computed."""
+    p = CommandPredictor(rig, default_gains, 20)
+    law = ZeroPowerLaw(default_gains)
+    z = np.array([0.01, -0.02, 1e-3, 2e-3, 0.0, 0.0, 1e-5, -2e-5])
+    d = law.d
+    u0 = law.update(z)
+    meas = np.empty((len(p.offsets), 4))
+    p.predict(z, d, law, meas)
+    dm = discretize(linear_model(rig), default_gains.period)
+    xi1 = dm.Phi @ np.concatenate([z, d]) + dm.Gam @ u0
+    assert_allclose(meas[0], xi1[[0, 1, 6, 7]], rtol=1e-9, atol=1e-15)
+    assert np.isfinite(meas).all()
+
+
 def test_the_safe_state_predicts_zero(rig, default_gains):
     p = CommandPredictor(rig, default_gains)
     law = ZeroPowerLaw(default_gains)
     law.enter_safe_state()
-    assert not p.predict(np.full(8, 1e-3), np.ones(2), law).any()
+    meas = np.empty((len(p.offsets), 4))
+    assert not p.predict(np.full(8, 1e-3), np.ones(2), law, meas).any()
+    assert np.isnan(meas).all()                  # nothing to follow on the plant side
+
+
+def test_the_plant_side_feedback_is_the_laws_gains_on_the_deviation(default_gains):
+    """No deviation: the horizon's command as it is. A position deviation: minus the law's
+    position gains times it (the velocity estimate starts at zero), then the low-passed
+    difference adds the velocity gains' share; clipped to the limit; a safe-state
+    horizon (NaN) is applied unchanged."""
+    from maglev_plant.horizon_feedback import HorizonFeedback
+    K = default_gains.K
+    fb = HorizonFeedback(K, 1e-3, limit=100.0, time_constant=0.0)
+    offs = np.array([1, 2, 3])
+    pred = np.zeros((3, 4))
+    dv = np.array([1.0, -2.0])
+    assert_allclose(fb.corrected(dv, np.zeros(4), offs, pred, 1), dv)
+    fb.reset()
+    e = np.array([0.0, 0.0, 1e-5, -2e-5])
+    assert_allclose(fb.corrected(dv, e, offs, pred, 2), dv - K[:, 6:8] @ e[2:])
+    got = fb.corrected(dv, 2 * e, offs, pred, 3)     # moved by e in one period: v = e / T
+    assert_allclose(got, dv - K[:, 6:8] @ (2 * e[2:]) - K[:, 2:4] @ (e[2:] / 1e-3))
+    fb.reset()
+    assert_allclose(np.abs(fb.corrected(dv, 1e3 * e, offs, pred, 3)), 100.0)
+    assert_allclose(fb.corrected(dv, e, offs, np.full((3, 4), np.nan), 2), dv)
 
 
 def _touchdowns(r) -> int:
@@ -135,6 +176,28 @@ def test_a_100_ms_command_blackout_rides_through_on_the_horizon(rig, default_gai
     assert abs(di.mean()) < 0.01 * i0
     plain = simulate(rig, default_gains, step100, horizon=0, **kw)
     assert _touchdowns(plain) > 0 and plain.tripped_at is not None
+
+
+@pytest.mark.parametrize('start, seed, lost, samples', [
+    (0.51, 0, 0.15, 150), (0.6, 0, 0.15, 150), (1.8, 0, 0.15, 150), (2.1, 1, 0.15, 150),
+    (3.0, 1, 0.3, 300)])
+def test_plant_side_feedback_rides_through_what_the_horizon_alone_does_not(
+        rig, default_gains, step100, start, seed, lost, samples):
+    """Answers lost for 150 ms (and 300 ms on a 300-sample horizon) under the 100 N
+    load, one of them 10 ms after the load's step: on the horizon alone the platform
+    touches down in these cases; with the plant side's feedback on the deviation from the
+    prediction (maglev_plant.horizon_feedback), no touchdown, no trip, and zero power
+    returns."""
+    kw = dict(seed=seed, duration=start + 2.5, command_drops=((start, lost),),
+              horizon=samples, watchdog_periods=100)
+    alone = simulate(rig, default_gains, step100, **kw)
+    assert _touchdowns(alone) > 0
+    r = simulate(rig, default_gains, step100, horizon_feedback=True, **kw)
+    assert _touchdowns(r) == 0 and r.tripped_at is None
+    assert r.on_horizon.sum() == round(lost * 1e3)
+    i0 = rig.electromagnets.bias_current
+    di = r.meas[-300:, 2] - r.meas[-300:, 3]
+    assert abs(di.mean()) < 0.01 * i0
 
 
 def test_the_prediction_at_zero_power_under_load_is_the_laws_own_answer(rig, default_gains,

@@ -75,7 +75,10 @@ def test_a_100_ms_stop_of_the_observer_or_controller_is_ridden_through(tmp_path,
     # simulator pauses or the recorder loses samples; the plant's own counts judge the loop)
     assert rc in (0, EXIT_INCOMPLETE), stdout + stderr
     v = _final(out / 'bag', 'plant_sim')
-    assert v['watchdog'] == 'ok' and v['touchdowns'] == '0', v
+    # printed in full when it fails (once in CI, beside other work: 7 touchdowns at a
+    # simulated 597 Hz; the cause was cut off): the plant's counts and the run's summary
+    assert v['watchdog'] == 'ok' and v['touchdowns'] == '0', '\n'.join(
+        [f'{k}: {val}' for k, val in v.items()] + [stdout[-3000:]])
     assert 'levitated ......... yes' in stdout or 'levitated ......... INCOMPLETE (yes' in stdout
     # the stop ran on the horizon: every sample nobody answered was applied from it
     first, last = _longest_unanswered(out / 'bag')

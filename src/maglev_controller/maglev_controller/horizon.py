@@ -108,15 +108,20 @@ class CommandPredictor:
         kernel.load_estimate(self.hs, np.asarray(z_hat, dtype=float), self._W, self._T,
                              self._alpha)
 
-    def predict(self, z_hat: np.ndarray, applied: np.ndarray, law: ZeroPowerLaw
-                ) -> np.ndarray:
+    def predict(self, z_hat: np.ndarray, applied: np.ndarray, law: ZeroPowerLaw,
+                measured: np.ndarray | None = None) -> np.ndarray:
         """Commands [V] (len(offsets), 2) answering samples k+offsets, for the estimate
         ``z_hat`` of sample k and the command ``applied`` during it (``law.d`` before
-        ``law.update(z_hat)``); reads the law's integral offset and safe state."""
+        ``law.update(z_hat)``); reads the law's integral offset and safe state.
+        ``measured`` (len(offsets), 4), if given, is filled with the measurements the
+        prediction expects at those samples, ``[Δi_a, Δi_b, y_a, y_b]`` [A, m] (the
+        states the commands answer; NaN in the safe state)."""
         out = np.empty((len(self.offsets), 2))
+        meas = np.empty((len(self.offsets), 4)) if measured is None else measured
         if len(self.offsets):
             kernel.horizon_predict(self.hs, np.asarray(z_hat, dtype=float),
                                    np.asarray(applied, dtype=float), law.ls,
                                    law.gain_matrix, self._Phi, self._Gam, self._Gw,
-                                   self._bias, self._qshift, law.limit, self.offsets, out)
+                                   self._bias, self._qshift, law.limit, self.offsets, out,
+                                   meas)
         return out

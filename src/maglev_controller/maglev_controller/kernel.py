@@ -196,7 +196,7 @@ def load_estimate(hs, z, W, T, alpha):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def horizon_predict(hs, z_hat, d, ls, K, Phi, Gam, Gw, Bias, Qshift, limit, offsets,
-                    out):  # pragma: no cover - compiled
+                    out, meas):  # pragma: no cover - compiled
     """The commands the law would send at the sample offsets ``offsets`` (ascending, ≥ 1)
     if no new measurement came: the closed loop ``ξ ← Φ·ξ + Γ·u + Γ_w·ŵ``, ``u = −K·ξ``
     (clipped) of the design model from ``ξ = [z − bias(ŵ); d]``, with the load estimate
@@ -205,11 +205,14 @@ def horizon_predict(hs, z_hat, d, ls, K, Phi, Gam, Gw, Bias, Qshift, limit, offs
     under a load (it is blind to the load) is removed from the start state, and the
     integrals are shifted by what they absorbed of it (``Qshift``), so that the law on the
     corrected state answers as the law on the estimate does.
-    ``out`` (n, 2) [V]."""
+    ``out`` (n, 2) [V]; ``meas`` (n, 4): the predicted measurement of each of those
+    samples, ``[Δi_a, Δi_b, y_a, y_b]`` [A, m] (NaN in the safe state: nothing predicted)."""
     n = offsets.shape[0]
     if ls[LAW_SAFE] != 0.0:            # safe state: zero from now on
         for j in range(n):
             out[j, 0], out[j, 1] = 0.0, 0.0
+            for c in range(4):
+                meas[j, c] = np.nan
         return
     xi = np.empty(10)
     nxt = np.empty(10)
@@ -247,3 +250,4 @@ def horizon_predict(hs, z_hat, d, ls, K, Phi, Gam, Gw, Bias, Qshift, limit, offs
             xi[:] = nxt
             step += 1
         out[j, 0], out[j, 1] = u[0], u[1]
+        meas[j, 0], meas[j, 1], meas[j, 2], meas[j, 3] = xi[0], xi[1], xi[6], xi[7]

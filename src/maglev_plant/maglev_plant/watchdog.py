@@ -45,6 +45,7 @@ class CommandHold:
         self.tripped = False
         self.tripped_at: int | None = None
         self.source = ZERO           # what the newest applied() used (ON_TIME, HORIZON, ...)
+        self.horizon_used: tuple[int, int] | None = None   # its (base sample, offset) then
 
     def offer(self, stamp_ns: int, dv, now_k: int | None = None) -> bool:
         """A command answering the sample at ``stamp_ns`` arrived; False if stale: not newer
@@ -80,6 +81,7 @@ class CommandHold:
 
     def applied(self, k: int) -> np.ndarray:
         """Voltages to hold during tick k; :attr:`source` says which kind they are."""
+        self.horizon_used = None
         if self.tripped or k == 0:
             self.horizon_run = 0
             self.source = ZERO
@@ -103,7 +105,8 @@ class CommandHold:
                 self.horizon_run += 1
                 self.horizon_longest = max(self.horizon_longest, self.horizon_run)
                 self.source = HORIZON
-                return _interpolate(offs, dv, o)
+                self.horizon_used = (base, o)
+                return interpolate(offs, dv, o)
         self.horizon_run = 0
         if (j is None and k > self.max_age) or (j is not None and target - j >= self.max_age):
             self._trip(k)
@@ -130,7 +133,7 @@ class CommandHold:
         self.tripped, self.tripped_at = True, k
 
 
-def _interpolate(offs: np.ndarray, dv: np.ndarray, o: int) -> np.ndarray:
+def interpolate(offs: np.ndarray, dv: np.ndarray, o: int) -> np.ndarray:
     """The horizon's value at sample offset ``o`` (1 <= o <= offs[-1]): linear between
     points, the first point held before it."""
     i = int(np.searchsorted(offs, o))

@@ -62,8 +62,8 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
              compiled: bool = True, command_drops: tuple[tuple[float, float], ...] = (),
              horizon: int = 0, watchdog_periods: int = 100,
              probe: Probe | None = None, calibration: Rig | None = None,
-             track: Track | None = None, motion: Motion | ForceProfile | None = None
-             ) -> SimResult:
+             track: Track | None = None, motion: Motion | ForceProfile | None = None,
+             horizon_feedback: bool = False) -> SimResult:
     """Run the closed loop for ``duration`` [s] (default: the scenario's), optionally with
     sensor faults (:mod:`maglev_plant.sensor_faults`). A missing sample gets no command:
     the previous one is held, as the plant does in the graph. ``compiled=False`` forces
@@ -73,7 +73,9 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
     (and its command horizons) never reach the plant, as in a stall of the computer side;
     the plant side then runs as in the graph: the plant's :class:`CommandHold` with its
     watchdog (``watchdog_periods``) and the controller's horizon of ``horizon`` samples
-    (0: plain hold), :mod:`maglev_controller.horizon`.
+    (0: plain hold), :mod:`maglev_controller.horizon`. ``horizon_feedback``: the plant side
+    also corrects the horizon's commands by the deviation of its measurements from the
+    prediction's (:mod:`maglev_plant.horizon_feedback`; offline only so far).
 
     ``probe``: multisines added to the commands at the plant input, unknown to the
     controller (:mod:`maglev_controller.probe`); ``SimResult.probe`` holds it, ``u`` stays
@@ -113,7 +115,8 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
             raise ValueError('simulate: a probe and command_drops cannot be combined; run '
                              'them one at a time')
         return _simulate_plant_side(plant, sensors, obs, law, player, x, out, T, rig, gains,
-                                    command_drops, horizon, watchdog_periods)
+                                    command_drops, horizon, watchdog_periods,
+                                    horizon_feedback)
     if probe is not None:
         out.probe = probe.series(n)
     if track is not None:
@@ -175,20 +178,23 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
 
 
 def _simulate_plant_side(plant, sensors, obs, law, player, x, out, T, rig, gains, drops,
-                         horizon, watchdog_periods):
+                         horizon, watchdog_periods, feedback=False):
     """The loop with the plant side's pacing rules (:class:`~maglev_plant.pacing.PlantPacer`,
     as the plant node: command drops, hold, horizon, watchdog), in lockstep order: each
     sample's answer (unless dropped) reaches the plant before its tick, which applies the
     answer to the sample before (see simulate)."""
     from maglev_controller.horizon import CommandPredictor
+    from maglev_plant.horizon_feedback import HorizonFeedback
     from maglev_plant.pacing import PlantPacer
-    from maglev_plant.watchdog import CommandHold
+    from maglev_plant.watchdog import HORIZON, KEEP_HORIZONS, CommandHold
     period_ns = int(round(T * 1e9))
     n = len(out.t)
     gone = [(int(round(a / T)), int(round((a + d) / T))) for a, d in drops]
     pacer = PlantPacer(period_ns, 'lockstep', CommandHold(period_ns, watchdog_periods), n,
                        drops=gone)
     pred = CommandPredictor(rig, gains, horizon)
+    correct = HorizonFeedback(law.gain_matrix, T, law.limit) if feedback else None
+    expected: dict[int, np.ndarray] = {}       # horizon base -> its predicted measurements
     out.on_horizon = np.zeros(n, bool)
     out.touching = np.zeros(n, bool)
     for k in range(n):
@@ -201,10 +207,22 @@ def _simulate_plant_side(plant, sensors, obs, law, player, x, out, T, rig, gains
         u = law.update(z)
         pred.observe(z)
         pacer.command(k * period_ns, u)                     # dropped ones are not offered
-        pacer.horizon(k * period_ns, pred.offsets, pred.predict(z, d, law))
+        meas = np.empty((len(pred.offsets), 4))
+        pacer.horizon(k * period_ns, pred.offsets, pred.predict(z, d, law, meas))
+        if correct is not None and not pacer.dropped(k):
+            expected[k] = meas                  # the horizons the hold keeps: the newest
+            if len(expected) > KEEP_HORIZONS:
+                del expected[next(iter(expected))]
         assert pacer.may_advance(k)                         # every answer came (or dropped)
         before = pacer.hold.on_horizon
         dv = pacer.applied(k)       # tick k applies the answer to k-1
+        if correct is not None:
+            used = pacer.hold.horizon_used if pacer.hold.source == HORIZON else None
+            if used is None or used[0] not in expected:
+                correct.reset()
+            else:
+                dv = correct.corrected(dv, Measurement(0, m).vector(), pred.offsets,
+                                       expected[used[0]], k - used[0])
         out.on_horizon[k] = pacer.hold.on_horizon > before
         out.valid[k] = obs.valid
         out.truth[k], out.meas[k], out.z_hat[k], out.u[k], out.load[k] = x, m, z, u, w

@@ -86,7 +86,8 @@ class CaseRunner:
                                    self.spec.duration, case.seed,
                                    tuple(choice.get('sensor_faults') or ()), limits,
                                    calibration, choice.get('command_drops') or (),
-                                   _horizon(choice.get('horizon'))))
+                                   _horizon(choice.get('horizon')),
+                                   bool(choice.get('horizon_feedback'))))
         return judge(self.spec, out)
 
 
@@ -152,16 +153,18 @@ def _horizon(option: int | None) -> int:
 
 
 def closed_loop_run(rig, gains, scenario, duration, seed, faults, limits, calibration,
-                    drops=(), horizon=0) -> dict[str, Any]:
+                    drops=(), horizon=0, horizon_feedback=False) -> dict[str, Any]:
     """The offline closed loop (:func:`maglev_tools.analysis.offline.simulate`) and its
     verdict (:func:`maglev_tools.analysis.metrics.summarize`); ``drops``: windows [s] of
-    lost commands, ridden through on a ``horizon`` of that many samples as in the graph."""
+    lost commands, ridden through on a ``horizon`` of that many samples as in the graph
+    (and, with ``horizon_feedback``, the plant side's correction of it, offline only:
+    :mod:`maglev_plant.horizon_feedback`)."""
     from maglev_tools.analysis.metrics import summarize
     from maglev_tools.analysis.offline import simulate
     from maglev_tools.analysis.offline_cli import series_of
     res = simulate(rig, gains, scenario, seed=seed, duration=duration, sensor_faults=faults,
                    limits=limits, calibration=calibration, command_drops=tuple(drops),
-                   horizon=horizon if drops else 0)
+                   horizon=horizon if drops else 0, horizon_feedback=horizon_feedback)
     if not (np.isfinite(res.truth).all() and np.isfinite(res.u).all()):
         return {'levitated': False, 'zero_power': False, 'offset_ok': False,
                 'unsaturated': False, 'error': 'the simulation diverged'}
@@ -205,6 +208,8 @@ def _label(option: Any) -> str:
     """A choice option as one column value."""
     if option is None:
         return 'default'
+    if isinstance(option, bool):
+        return 'on' if option else 'off'
     if isinstance(option, tuple):
         return ';'.join(f'drop:{w[0]:g}:{w[1]:g}' if isinstance(w, tuple) else w
                         for w in option) or 'none'

@@ -137,6 +137,8 @@ def rerun(spec: SweepSpec, row: dict[str, Any], folder: Path) -> str:
             cmd += ['--param', f'{param}=[{", ".join(value.split(";"))}]']
     if row.get('horizon') not in (None, 'default'):
         cmd += ['--param', f'controller.horizon_samples={row["horizon"]}']
+    if row.get('horizon_feedback') == 'on':     # the graph's plant side has no such option
+        return shlex.join(cmd) + '   # without horizon_feedback: offline only so far'
     return shlex.join(cmd)
 
 

@@ -18,7 +18,8 @@ METHODS = ('grid', 'lhs', 'montecarlo')
 CONTROLLERS = ('fixed', 'redesign')
 DISTRIBUTIONS = ('uniform', 'normal')
 CRITERIA = ('stable', 'levitated', 'zero_power', 'offset_ok', 'unsaturated')
-CHOICE_KEYS = ('scenario', 'poles', 'sensor_faults', 'command_drops', 'horizon')
+CHOICE_KEYS = ('scenario', 'poles', 'sensor_faults', 'command_drops', 'horizon',
+               'horizon_feedback')
 NORMAL_95 = 1.959963984540054     # half-width of a 95 % interval in standard deviations
 
 
@@ -191,6 +192,10 @@ def _choices(where: str, raw: Any, base: Path) -> tuple[tuple[str, tuple[Any, ..
             options = [_drops(f'{where}.command_drops', o) for o in options]
         elif key == 'horizon':
             options = [_count(f'{where}.horizon', o, 0) for o in options]
+        elif key == 'horizon_feedback':
+            if not all(isinstance(o, bool) for o in options):
+                raise SweepSpecError(f'{where}.horizon_feedback: each option is true or '
+                                     f'false; got {options!r}')
         elif not all(isinstance(o, str) for o in options):
             raise SweepSpecError(f'{where}.{key}: each option is a name or a file')
         out.append((key, tuple(options)))
