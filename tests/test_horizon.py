@@ -133,9 +133,9 @@ def test_the_plant_side_feedback_is_the_laws_gains_on_the_deviation(default_gain
     position gains times it (the velocity estimate starts at zero), then the low-passed
     difference adds the velocity gains' share; clipped to the limit; a safe-state
     horizon (NaN) is applied unchanged."""
-    from maglev_plant.horizon_feedback import HorizonFeedback
+    from maglev_plant.horizon_feedback import HorizonFeedback, plant_side_gain
     K = default_gains.K
-    fb = HorizonFeedback(K, 1e-3, limit=100.0, time_constant=0.0)
+    fb = HorizonFeedback(plant_side_gain(K), 1e-3, limit=100.0, time_constant=0.0)
     offs = np.array([1, 2, 3])
     pred = np.zeros((3, 4))
     dv = np.array([1.0, -2.0])
@@ -148,6 +148,41 @@ def test_the_plant_side_feedback_is_the_laws_gains_on_the_deviation(default_gain
     fb.reset()
     assert_allclose(np.abs(fb.corrected(dv, 1e3 * e, offs, pred, 3)), 100.0)
     assert_allclose(fb.corrected(dv, e, offs, np.full((3, 4), np.nan), 2), dv)
+
+
+def test_the_feedback_gain_parameter_is_twelve_values_and_all_zero_is_off(default_gains):
+    from maglev_plant.horizon_feedback import (
+        FeedbackGainError,
+        HorizonFeedback,
+        plant_side_gain,
+    )
+    assert HorizonFeedback.from_parameter([0.0] * 12, 1e-3, 100.0) is None
+    g = plant_side_gain(default_gains.K)
+    fb = HorizonFeedback.from_parameter(g.ravel().tolist(), 1e-3, 100.0)
+    assert_allclose(fb.gain, g)
+    for bad in ([1.0] * 11, [1.0] * 11 + [float('nan')]):
+        with pytest.raises(FeedbackGainError, match='give 12 finite ones'):
+            HorizonFeedback.from_parameter(bad, 1e-3, 100.0)
+
+
+def test_the_hold_corrects_only_ticks_on_a_horizon_with_an_expectation():
+    """CommandHold with a feedback: on time, the command as sent; on a horizon that
+    carries expected measurements, the horizon's command minus the gain times the
+    deviation (counted ``corrected``); on a horizon without one, the command as sent."""
+    from maglev_plant.horizon_feedback import HorizonFeedback
+    g = np.zeros((2, 6))
+    g[0, 4] = g[1, 5] = 1000.0                    # V/m on y_a, y_b
+    h = CommandHold(NS, 100, HorizonFeedback(g, 1e-3, 100.0, time_constant=0.0))
+    h.offer(0, [1.0, 1.0])
+    h.offer_horizon(0, [1, 2, 3], [[2, 2], [3, 3], [4, 4]], np.zeros((3, 4)))
+    y = np.array([0.0, 0.0, 1e-3, -2e-3])
+    assert_allclose(h.applied(1, y), [1, 1]) and h.corrected == 0      # on time
+    assert_allclose(h.applied(2, y), [2 - 1, 2 + 2])                   # on the horizon
+    assert h.corrected == 1
+    h2 = CommandHold(NS, 100, HorizonFeedback(g, 1e-3, 100.0, time_constant=0.0))
+    h2.offer(0, [1.0, 1.0])
+    h2.offer_horizon(0, [1, 2, 3], [[2, 2], [3, 3], [4, 4]])          # no expectation
+    assert_allclose(h2.applied(2, y), [2, 2]) and h2.corrected == 0
 
 
 def _touchdowns(r) -> int:
@@ -222,13 +257,17 @@ def test_the_prediction_at_zero_power_under_load_is_the_laws_own_answer(rig, def
 
 
 # ------------------------------------------------------------------ wire form
-def _horizon(n=38):
+def _horizon(n=38, expected=False):
     from maglev_msgs_py.types import CommandHorizon
     rng = np.random.default_rng(3)
-    return CommandHorizon(12_345_678_901, horizon_offsets(150)[:n] * NS, rng.normal(size=(n, 2)))
+    return CommandHorizon(12_345_678_901, horizon_offsets(150)[:n] * NS, rng.normal(size=(n, 2)),
+                          rng.normal(size=(n, 4)) * 1e-3 if expected else None)
 
 
-def test_horizon_wire_bytes_are_the_message_rclpy_reads():
+@pytest.mark.parametrize('expected', [False, True, False], ids=['dv', 'dv+expected', 'dv again'])
+def test_horizon_wire_bytes_are_the_message_rclpy_reads(expected):
+    """With and without the expected measurements, one after the other (the safe state
+    sends none): each layout's bytes are the message rclpy reads, both ways."""
     from rclpy.serialization import deserialize_message, serialize_message
     from trajectory_msgs.msg import JointTrajectory
 
@@ -238,16 +277,21 @@ def test_horizon_wire_bytes_are_the_message_rclpy_reads():
         command_horizon_to_msg,
         command_horizon_to_wire,
     )
-    h = _horizon()
+    h = _horizon(expected=expected)
     raw = command_horizon_to_wire(h)
     msg = deserialize_message(raw, JointTrajectory)
     assert msg == command_horizon_to_msg(h)
+    assert len(msg.joint_names) == (6 if expected else 2)
     for back in (command_horizon_from_wire(raw),                       # our template
                  command_horizon_from_wire(serialize_message(msg)),     # rclpy's bytes
                  command_horizon_from_msg(msg)):
         assert back.stamp_ns == h.stamp_ns
         assert_allclose(back.offsets_ns, h.offsets_ns, rtol=0, atol=0)
         assert_allclose(back.dv, h.dv, rtol=0, atol=0)
+        if expected:
+            assert_allclose(back.expected, h.expected, rtol=0, atol=0)
+        else:
+            assert back.expected is None
     assert command_horizon_from_wire(command_horizon_to_wire(_horizon(0))).dv.shape == (0, 2)
 
 

@@ -9,22 +9,28 @@ from hypothesis import strategies as st
 from maglev_plant.emulator import Board, Faults
 from maglev_plant.protocol import (
     CMD_SIZE,
+    FB_SIZE,
+    FEEDBACK,
     MEAS_SIZE,
     SAFE_STATE,
+    VERSION,
     CommandFrame,
+    FeedbackFrame,
     MeasurementFrame,
     ProtocolError,
     SequenceCheck,
     decode_command,
+    decode_feedback,
     decode_measurement,
     encode_command,
+    encode_feedback,
     encode_measurement,
 )
 
 
 @given(seq=st.integers(0, 2**32 - 1), t=st.integers(0, 2**64 - 1),
        counts=st.lists(st.integers(-32768, 32767), min_size=6, max_size=6),
-       status=st.integers(0, 31), applied=st.integers(0, 4))
+       status=st.integers(0, 63), applied=st.integers(0, 4))
 def test_measurement_round_trip(seq, t, counts, status, applied):
     f = MeasurementFrame(seq, t, tuple(counts), status, applied)
     data = encode_measurement(f)
@@ -43,13 +49,37 @@ def test_command_round_trip(seq, ans, dv, enable):
 
 
 @given(n=st.integers(0, 100), base=st.integers(0, 2**32 - 1),
-       dv=st.floats(-200, 200, width=32))
-def test_command_with_horizon_round_trip(n, base, dv):
+       dv=st.floats(-200, 200, width=32), y=st.floats(-1 / 128, 1 / 128, width=32),
+       expected=st.booleans())
+def test_command_with_horizon_round_trip(n, base, dv, y, expected):
     pts = tuple((j + 1 + j * (j > 10), dv, -dv) for j in range(n))
-    f = CommandFrame(7, base, dv, -dv, True, base, pts)
+    exp = tuple((dv, -dv, y, -y) for _ in range(n)) if expected else ()
+    f = CommandFrame(7, base, dv, -dv, True, base, pts, exp)
     data = encode_command(f)
-    assert len(data) == CMD_SIZE + 12 * n
+    assert len(data) == CMD_SIZE + 28 * n
     assert decode_command(data) == f
+
+
+@given(seq=st.integers(0, 2**32 - 1),
+       gain=st.lists(st.floats(-1e6, 1e6, width=32), min_size=12, max_size=12))
+def test_feedback_round_trip(seq, gain):
+    f = FeedbackFrame(seq, tuple(gain))
+    data = encode_feedback(f)
+    assert len(data) == FB_SIZE == 60
+    assert decode_feedback(data) == f
+
+
+def test_a_non_finite_feedback_gain_and_mixed_point_flags_are_refused():
+    import zlib
+    body = struct.pack('<HBBI12f', 0x4C4D, VERSION, 3, 1, *([0.0] * 11 + [float('nan')]))
+    with pytest.raises(ProtocolError, match='value'):
+        decode_feedback(body + struct.pack('<I', zlib.crc32(body)))
+    good = encode_command(CommandFrame(1, 1, 0.0, 0.0, True, 1, ((1, 0.0, 0.0), (2, 0.0, 0.0)),
+                                       ((0.0,) * 4, (0.0,) * 4)))
+    body = bytearray(good[:-4])
+    body[32 + 2] = 0                          # point 0 without the flag, point 1 with it
+    with pytest.raises(ProtocolError, match='flags'):
+        decode_command(bytes(body) + struct.pack('<I', zlib.crc32(bytes(body))))
 
 
 @pytest.mark.parametrize('pts', [((0, 1.0, 1.0),), ((2, 1.0, 1.0), (2, 1.0, 1.0)),
@@ -62,7 +92,7 @@ def test_bad_horizon_points_are_refused(pts):
 @settings(max_examples=3000)
 @given(st.binary(min_size=0, max_size=80))
 def test_no_exception_but_protocol_error_escapes_the_decoders(data):
-    for decode in (decode_measurement, decode_command):
+    for decode in (decode_measurement, decode_command, decode_feedback):
         try:
             decode(data)
         except ProtocolError as exc:
@@ -90,7 +120,8 @@ def test_an_applied_code_beyond_the_kinds_is_refused():
 
 def test_nan_voltage_is_refused():
     import zlib
-    body = struct.pack('<HBBIIffB3xIHH', 0x4C4D, 2, 2, 1, 1, float('nan'), 0.0, 1, 0, 0, 0)
+    body = struct.pack('<HBBIIffB3xIHH', 0x4C4D, VERSION, 2, 1, 1, float('nan'), 0.0, 1, 0, 0,
+                       0)
     data = body + struct.pack('<I', zlib.crc32(body))
     with pytest.raises(ProtocolError, match='value'):
         decode_command(data)
@@ -147,6 +178,52 @@ def test_board_applies_the_horizon_when_the_computer_goes_silent(rig):
         b.advance()
     assert b.safe and b.hold.tripped_at == last + 42           # horizon (40) used up, then trip
     assert b.hold.on_horizon == b.hold.horizon_longest == 40   # answers last+1 .. last+40
+
+
+def test_board_takes_the_feedback_gain_and_corrects_the_horizon_with_it(rig):
+    """A feedback frame sets the board's gain (its status says FEEDBACK from then on); on
+    the horizon the board applies the point's command minus the gain times the deviation
+    of what it measured from the point's expected measurement, and counts it; a zero gain
+    turns it off again."""
+    b = Board(rig, hold_periods=200)
+    assert not b.sample().status & FEEDBACK
+    b.advance()
+    gain = [0.0] * 12
+    gain[4] = 1000.0                              # dv_a per metre of y_a deviation
+    b.receive(encode_feedback(FeedbackFrame(1, tuple(gain))))
+    assert b.sample().status & FEEDBACK and b.hold.feedback is not None
+    b.advance()
+    for k in range(2, 50):
+        b.sample()
+        _enabled(b, k, (0.0, 0.0))
+        b.advance()
+    last = b.sim.k - 1
+    pts = tuple((o, 1.0, 1.0) for o in range(1, 41))
+    far = tuple((0.0, 0.0, 0.004, 0.0) for _ in pts)          # y_a expected 4 mm off
+    b.receive(encode_command(CommandFrame(51, last, 0.0, 0.0, True, last, pts, far)))
+    b.sample()
+    b.advance()                                   # on time: the command itself
+    b.sample()
+    dv = b.hold.applied(b.sim.k, b.measured)      # the next tick runs on the horizon
+    y_a = b.measured[2]
+    assert b.hold.corrected == 1
+    assert dv[0] == pytest.approx(1.0 - 1000.0 * (y_a - 0.004), abs=1e-6) and dv[1] == 1.0
+    b.receive(encode_feedback(FeedbackFrame(52, (0.0,) * 12)))
+    assert b.hold.feedback is None and not b.sample().status & FEEDBACK
+
+
+def test_the_driver_sends_the_gain_until_the_board_reports_it(rig, default_gains):
+    from maglev_plant.board_feedback import RESEND_SAMPLES, BoardFeedback
+    from maglev_plant.horizon_feedback import plant_side_gain
+    gain = plant_side_gain(default_gains.K).ravel().tolist()
+    fb = BoardFeedback(gain, rig.period, rig.dv_limit)
+    assert decode_feedback(fb.frame(9)) == FeedbackFrame(9, tuple(
+        np.float32(g).item() for g in gain)) and fb.sent == 1
+    assert fb.state(0) == 'not yet taken' and fb.state(FEEDBACK) == 'on'
+    assert fb.resend_due(0, RESEND_SAMPLES) and not fb.resend_due(0, RESEND_SAMPLES + 1)
+    assert not fb.resend_due(FEEDBACK, RESEND_SAMPLES)
+    off = BoardFeedback([0.0] * 12, rig.period, rig.dv_limit)
+    assert off.frame(1) is None and off.state(0) == 'off' and not off.resend_due(0, 0)
 
 
 def test_board_rejects_and_counts_bad_command_frames(rig):

@@ -75,6 +75,8 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
     drv = [d for d in hw.data.diagnostics if d['name'] == 'maglev/hardware_driver']
     # the driver's own count: one command frame per answer of the controller
     assert drv and int(drv[-1]['values']['commands_sent']) > 0.6 * counts['measurement']
+    # the plant-side feedback gain went to the board at configure and the board took it
+    assert drv[-1]['values']['board_feedback'] == 'on', drv[-1]['values']
     # what the board applied, tick by tick, as its frames reported it (the driver's record)
     rec = read_applied(out / APPLIED_FILE)
     assert hw.metrics['timing']['applied'] == rec.totals()

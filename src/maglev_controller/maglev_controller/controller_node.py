@@ -141,8 +141,11 @@ class ControllerNode(Node):
             self.last_probe = probe_to_wire(Command(s.stamp_ns, u - own))
             self.pub_probe.publish(self.last_probe)
         self.predictor.observe(s.z)
+        expected = np.empty((len(self._horizon_ns), 4))   # what the plant side compares
+        dv = self.predictor.predict(s.z, applied, self.core, expected)
         self.last_horizon = command_horizon_to_wire(CommandHorizon(
-            s.stamp_ns, self._horizon_ns, self.predictor.predict(s.z, applied, self.core)))
+            s.stamp_ns, self._horizon_ns, dv,
+            expected if np.isfinite(expected).all() else None))   # NaN: the safe state
         self.pub_horizon.publish(self.last_horizon)
         self.count += 1
         if self.count % 1000 == 0:

@@ -18,6 +18,8 @@ MEASUREMENT_CHANNELS = ('y_a', 'y_b', 'i_1', 'i_2', 'i_3', 'i_4')   # m, m, A, A
 STATE_CHANNELS = ('di_a', 'di_b', 'vy_a', 'vy_b', 'q_a', 'q_b', 'y_a', 'y_b')
 INNOVATION_CHANNELS = ('y_a', 'y_b')                                 # m
 COMMAND_CHANNELS = ('dv_a', 'dv_b')                                  # V
+# the measurements a command horizon's prediction expects at its points (optional joints)
+HORIZON_EXPECTED_CHANNELS = ('di_a', 'di_b', 'y_a', 'y_b')          # A, A, m, m
 SENSOR_STATUS_CHANNELS = ('invalid_a', 'invalid_b', 'fault')         # 1 = yes
 TRUTH_CHANNELS = ('y', 'z', 'phi', 'theta', 'psi', 'vy', 'vz', 'vphi', 'vtheta', 'vpsi',
                   'i1', 'i2', 'i3', 'i4', 'x', 'vx',   # x, vx: along the track (0 at rest)
@@ -76,11 +78,15 @@ SENSOR_STATUS = Topic('sensor_status', 'sensor_msgs/msg/JointState', SENSOR_STAT
                       'sensor fault; sent while any is set and once when all clear, stamp = '
                       'the measurement')
 COMMAND_HORIZON = Topic('command_horizon', 'trajectory_msgs/msg/JointTrajectory',
-                        COMMAND_CHANNELS, ('V', 'V'), CONTROL_QOS,
+                        COMMAND_CHANNELS + HORIZON_EXPECTED_CHANNELS,
+                        ('V', 'V', 'A', 'A', 'm', 'm'), CONTROL_QOS,
                         'the controller\'s predicted next commands if no new measurement '
-                        'came: joint_names dv_a, dv_b; point j = the answer to the sample '
-                        'at stamp + time_from_start (positions only); one per command, after '
-                        'it, stamp = the measurement answered (empty points: horizon off)')
+                        'came: joint_names dv_a, dv_b, then di_a, di_b, y_a, y_b (the '
+                        'measurements the prediction expects at that sample; left out in '
+                        'the safe state, or by a sender that has none); point j = the '
+                        'sample at stamp + time_from_start (positions only); one per '
+                        'command, after it, stamp = the measurement answered (empty points: '
+                        'horizon off)')
 PROBE = Topic('probe', 'sensor_msgs/msg/JointState', COMMAND_CHANNELS, ('V', 'V'),
               CONTROL_QOS, 'the probing signal the controller added to each command (its '
               'part of dv_a, dv_b; maglev_controller.probe), one per command while a probe '

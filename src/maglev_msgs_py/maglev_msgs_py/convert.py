@@ -149,27 +149,33 @@ def probe_to_wire(probe: Command) -> bytes:
 MAX_HORIZON_POINTS = 10_000
 
 
+_HORIZON_NAMES = (c.COMMAND_CHANNELS, c.COMMAND_CHANNELS + c.HORIZON_EXPECTED_CHANNELS)
+
+
 class _HorizonWires:
-    """Templates of the command horizon, one per set of point times (the publisher's
-    configuration; a receiver learns it from the first message of a layout). A sender
-    that passes the same times array every time (the controller) finds its template
-    by identity."""
+    """Templates of the command horizon, one per layout: joint names (with or without the
+    expected measurements) and point times (the publisher's configuration; a receiver
+    learns it from the first message of a layout). A sender that passes the same times
+    array every time (the controller) finds its template by identity."""
 
     def __init__(self) -> None:
-        self.by_times: dict[tuple[int, ...], wire.TrajectoryWire] = {}
+        self.by_key: dict[tuple, wire.TrajectoryWire] = {}
         self.last: wire.TrajectoryWire | None = None
+        self.last_expected = False       # the last layout carries the expected measurements
         self._last_times: object = None
 
-    def get(self, times_ns) -> wire.TrajectoryWire:
-        if times_ns is self._last_times and self.last is not None:
+    def get(self, times_ns, expected: bool) -> wire.TrajectoryWire:
+        if times_ns is self._last_times and self.last is not None \
+                and self.last_expected == expected:
             return self.last
-        key = tuple(int(t) for t in times_ns)
-        w = self.by_times.get(key)
+        key = (expected, tuple(int(t) for t in times_ns))
+        w = self.by_key.get(key)
         if w is None:
-            if len(self.by_times) > 16:
-                self.by_times.clear()
-            w = self.by_times[key] = wire.TrajectoryWire(c.COMMAND_CHANNELS, c.FRAME_ID, key)
-        self.last = w
+            if len(self.by_key) > 16:
+                self.by_key.clear()
+            w = self.by_key[key] = wire.TrajectoryWire(_HORIZON_NAMES[expected], c.FRAME_ID,
+                                                       key[1])
+        self.last, self.last_expected = w, expected
         # identity is safe only for an array nobody changes in place (the controller's own)
         self._last_times = times_ns if getattr(times_ns, 'flags', None) is not None \
             and not times_ns.flags.writeable else None
@@ -180,23 +186,28 @@ _HORIZON_WIRES = _HorizonWires()
 
 
 def command_horizon_to_wire(h: CommandHorizon) -> bytes:
-    return _HORIZON_WIRES.get(h.offsets_ns).encode(h.stamp_ns, h.dv)
+    expected = h.expected is not None
+    w = _HORIZON_WIRES.get(h.offsets_ns, expected)
+    return w.encode(h.stamp_ns, np.hstack([h.dv, h.expected]) if expected else h.dv)
 
 
 def command_horizon_from_wire(raw: bytes) -> CommandHorizon:
-    w = _HORIZON_WIRES.last
+    w, expected = _HORIZON_WIRES.last, _HORIZON_WIRES.last_expected
     got = w.decode(raw) if w is not None else None
     if got is None:
         from trajectory_msgs.msg import JointTrajectory
         h = command_horizon_from_msg(_deserialize(raw, JointTrajectory, 'command_horizon'))
-        _HORIZON_WIRES.get(h.offsets_ns)      # the layout of this publisher, for next time
+        _HORIZON_WIRES.get(h.offsets_ns, h.expected is not None)   # this layout, for next time
         return h
     what = 'command_horizon'
     if not _all_finite(got[1]):
         raise InterfaceError(f'{what}: non-finite value in the points')
     if w.n and not w.times_increase:            # the layout's times, checked once
         raise InterfaceError(f'{what}: {_TIMES_RULE}')
-    return CommandHorizon(got[0], w.times_array, got[1])
+    pos = got[1]
+    if expected:
+        return CommandHorizon(got[0], w.times_array, pos[:, :2].copy(), pos[:, 2:].copy())
+    return CommandHorizon(got[0], w.times_array, pos)
 
 
 def command_horizon_to_msg(h: CommandHorizon):
@@ -205,10 +216,12 @@ def command_horizon_to_msg(h: CommandHorizon):
     msg = JointTrajectory()
     msg.header.stamp = ns_to_stamp(h.stamp_ns)
     msg.header.frame_id = c.FRAME_ID
-    msg.joint_names = list(c.COMMAND_CHANNELS)
-    for t, dv in zip(h.offsets_ns, h.dv):
+    expected = h.expected is not None
+    msg.joint_names = list(_HORIZON_NAMES[expected])
+    rows = np.hstack([h.dv, h.expected]) if expected else h.dv
+    for t, row in zip(h.offsets_ns, rows):
         sec, nsec = divmod(int(t), 1_000_000_000)
-        msg.points.append(JointTrajectoryPoint(positions=[float(v) for v in dv],
+        msg.points.append(JointTrajectoryPoint(positions=[float(v) for v in row],
                                                time_from_start=Duration(sec=sec, nanosec=nsec)))
     return msg
 
@@ -217,29 +230,33 @@ def command_horizon_from_msg(msg) -> CommandHorizon:
     what = 'command_horizon'
     _frame(msg, c.FRAME_ID, what)
     names = tuple(msg.joint_names)
-    if names != c.COMMAND_CHANNELS:
-        raise InterfaceError(f'{what}: joint_names {names} != {c.COMMAND_CHANNELS}')
+    if names not in _HORIZON_NAMES:
+        raise InterfaceError(f'{what}: joint_names {names} are neither {_HORIZON_NAMES[0]} '
+                             f'nor {_HORIZON_NAMES[1]}')
+    m = len(names)
     if len(msg.points) > MAX_HORIZON_POINTS:
         raise InterfaceError(f'{what}: {len(msg.points)} points; at most '
                              f'{MAX_HORIZON_POINTS}')
-    dv = np.zeros((len(msg.points), 2))
+    pos = np.zeros((len(msg.points), m))
     times = np.zeros(len(msg.points), dtype=np.int64)
     for j, p in enumerate(msg.points):
-        if len(p.positions) != 2:
+        if len(p.positions) != m:
             raise InterfaceError(f'{what}: point {j} has {len(p.positions)} positions, '
-                                 f'expected 2 (dv_a, dv_b)')
-        dv[j] = p.positions
+                                 f'expected {m} ({", ".join(names)})')
+        pos[j] = p.positions
         times[j] = int(p.time_from_start.sec) * 1_000_000_000 + int(p.time_from_start.nanosec)
-    return _horizon(stamp_to_ns(msg.header.stamp), times, dv)
+    return _horizon(stamp_to_ns(msg.header.stamp), times, pos[:, :2],
+                    pos[:, 2:] if m > 2 else None)
 
 
-def _horizon(stamp_ns: int, times_ns: np.ndarray, dv: np.ndarray) -> CommandHorizon:
+def _horizon(stamp_ns: int, times_ns: np.ndarray, dv: np.ndarray,
+             expected: np.ndarray | None = None) -> CommandHorizon:
     what = 'command_horizon'
-    if not _all_finite(dv):
+    if not _all_finite(dv) or (expected is not None and not _all_finite(expected)):
         raise InterfaceError(f'{what}: non-finite value in the points')
     if len(times_ns) and (times_ns[0] <= 0 or np.any(np.diff(times_ns) <= 0)):
         raise InterfaceError(f'{what}: {_TIMES_RULE}')
-    return CommandHorizon(stamp_ns, times_ns, dv)
+    return CommandHorizon(stamp_ns, times_ns, dv, expected)
 
 
 _TIMES_RULE = 'time_from_start must be positive and increase from point to point'

@@ -40,6 +40,9 @@ class CommandHorizon:
     stamp_ns: int             # the measurement answered (as the command's)
     offsets_ns: np.ndarray    # (n,) int: point j answers the sample at stamp + offsets_ns[j]
     dv: np.ndarray            # (n, 2) V: dv_a, dv_b
+    # (n, 4) A, A, m, m: the measurements [Δi_a, Δi_b, y_a, y_b] the prediction expects at
+    # the points (contract.HORIZON_EXPECTED_CHANNELS); None: not sent
+    expected: np.ndarray | None = None
 
     def offsets(self, period_ns: int) -> np.ndarray:
         """The points' sample offsets (int, ascending, ≥ 1) at the loop period [ns].

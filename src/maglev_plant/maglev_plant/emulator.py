@@ -3,9 +3,10 @@ driven by the same nonlinear plant model (not a ROS node).
 
 It samples at the loop rate on the wall clock, sends one measurement frame per sample to
 the computer, applies the newest accepted command from the next sample on, applies the
-command horizon (protocol version 2) while commands are missing, and drops to the safe
-state by itself when no command arrived for ``hold_periods`` samples and the horizon is
-used up. The load is
+command horizon while commands are missing, corrected by the plant-side feedback once the
+driver sent its gain (protocol version 3, maglev_plant.horizon_feedback), and drops to the
+safe state by itself when no command arrived for ``hold_periods`` samples and the horizon
+is used up. The load is
 the physical one: the emulator plays the scenario file on its own sample clock, the
 clock the driver publishes as /clock, so the injector's /maglev/load records the same profile.
 The platform is held centred (the rig's start-up clamp) until the first enabled command arrives.
@@ -26,17 +27,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .horizon_feedback import FeedbackGainError, HorizonFeedback
 from .protocol import (
     AMP_FAULT,
     APPLIED_NOT_REPORTED,
     ENABLED,
+    FEEDBACK,
     SAFE_STATE,
+    T_FEEDBACK,
     CommandFrame,
     MeasurementFrame,
     ProtocolError,
     SequenceCheck,
     decode_command,
+    decode_feedback,
     encode_measurement,
+    frame_type,
 )
 from .rig import load_rig
 from .simulator import Simulator
@@ -71,6 +77,7 @@ class Board:
         self.scenario = scenario
         self._stuck: int | None = None
         self.applied: int | None = None     # the code of the newest tick (watchdog.APPLIED_KINDS)
+        self.measured: np.ndarray | None = None   # this sample's [Δi_a, Δi_b, y_a, y_b], as sent
         if scenario is not None:
             from .scenario import ScenarioPlayer
             self.player = ScenarioPlayer(scenario, rig)
@@ -86,6 +93,7 @@ class Board:
     def sample(self) -> MeasurementFrame | None:
         """The frame of this sample; None when a sensor fault drops it."""
         counts, _ = self.sim.measure()
+        self.measured = None
         if counts is None:
             return None
         counts = [int(c) for c in self.sim.rig.io.to_channels(counts)]   # wired as the board
@@ -94,13 +102,20 @@ class Board:
             if self._stuck is None:
                 self._stuck = counts[f.stuck_channel]
             counts[f.stuck_channel] = self._stuck
+        io = self.sim.rig.io        # what the board measured, in SI (the driver's conversion)
+        si = self.sim.sensors.to_si(io.to_signals(counts))
+        self.measured = np.array([si[2] - si[3], si[4] - si[5], si[0], si[1]])
         status = (SAFE_STATE if self.safe else 0) | (ENABLED if self.enabled else 0) | \
-            (AMP_FAULT if self._amp_fault() else 0)
+            (AMP_FAULT if self._amp_fault() else 0) | \
+            (FEEDBACK if self.hold.feedback is not None else 0)
         applied = APPLIED_NOT_REPORTED if self.applied is None else 1 + self.applied
         return MeasurementFrame(self.sim.k, self.sim.stamp_ns, tuple(counts), status, applied)
 
     def receive(self, data: bytes) -> None:
         try:
+            if frame_type(data) == T_FEEDBACK:
+                self._take_feedback(decode_feedback(data))
+                return
             cmd: CommandFrame = decode_command(data)
         except ProtocolError as exc:
             self.rejected[exc.kind] = self.rejected.get(exc.kind, 0) + 1
@@ -115,13 +130,25 @@ class Board:
         if cmd.enable and cmd.horizon:
             self.hold.offer_horizon(cmd.horizon_base * self.sim.period_ns,
                                     [p[0] for p in cmd.horizon],
-                                    [(p[1], p[2]) for p in cmd.horizon])
+                                    [(p[1], p[2]) for p in cmd.horizon],
+                                    cmd.expected or None)
         if cmd.enable and self.clamped:
             self.clamped = False
 
+    def _take_feedback(self, f) -> None:
+        """A feedback frame: the gain the hold corrects the horizon with (all 0: none).
+        Frames share the command sequence; a gain this board cannot use is rejected."""
+        if not self.seqcheck.accept(f.seq):
+            return
+        try:
+            self.hold.feedback = HorizonFeedback.from_parameter(
+                f.gain, self.sim.period, self.sim.rig.dv_limit)
+        except FeedbackGainError:
+            self.rejected['value'] = self.rejected.get('value', 0) + 1
+
     def advance(self) -> None:
         k = self.sim.k
-        dv = self.hold.applied(k) if not self.clamped else np.zeros(2)
+        dv = self.hold.applied(k, self.measured) if not self.clamped else np.zeros(2)
         self.applied = self.hold.source if not self.clamped else ZERO
         if self.safe:
             dv = np.zeros(2)
@@ -198,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
             deadline = t0 + (board.sim.k + 1) * T
             while True:                       # commands arriving during this period
                 try:
-                    data, src = sock.recvfrom(2048)
+                    data, src = sock.recvfrom(4096)
                     board.receive(data)
                     continue
                 except BlockingIOError:
@@ -215,7 +242,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f'board_emulator: {board.sim.k} samples, safe state: {board.safe}, '
               f'tripped at {board.hold.tripped_at}, last command answered '
               f'{board.hold.newest_k}, hold {board.hold.max_age}, rejected {board.rejected}, '
-              f'on horizon {board.hold.on_horizon} (longest run {board.hold.horizon_longest})',
+              f'on horizon {board.hold.on_horizon} (longest run {board.hold.horizon_longest}, '
+              f'corrected {board.hold.corrected}, feedback '
+              f'{"on" if board.hold.feedback is not None else "off"})',
               flush=True)
     return 0
 

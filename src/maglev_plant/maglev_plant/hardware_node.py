@@ -13,6 +13,8 @@ is asked for (`ros2 lifecycle set`, or `maglev run` / the launch file), none is 
 * unconfigured: parameters read, topics advertised, no socket;
 * configure: bind ``local_address``, then the handshake: a valid measurement frame from
   ``board_address`` within ``handshake_timeout`` (else the transition fails and says why);
+  then the plant-side feedback gain (``horizon_feedback_gain``, protocol version 3, sent
+  again until the board says it holds it: maglev_plant.board_feedback);
 * inactive: every frame is published (measurement, /clock) and every command is forwarded
   with the amplifiers off, so the board holds its safe state while the loop runs dry;
 * activate: the amplifiers are driven, once ``warmup_samples`` commands were answered;
@@ -57,17 +59,19 @@ from maglev_msgs_py.node.spinloop import add_reader, drain, remove_reader
 from maglev_msgs_py.types import Measurement
 
 from .appliedlog import AppliedLog
+from .board_feedback import BoardFeedback
+from .feedback_param import declare_feedback_gain
 from .latency import LoopLatency
 from .model import PlantModel, Sensors
 from .protocol import (
     AMP_FAULT,
-    MAX_POINTS,
     SAFE_STATE,
     CommandFrame,
     ProtocolError,
     SequenceCheck,
     decode_measurement,
     encode_command,
+    horizon_frame,
 )
 from .rig import load_rig
 from .watchdog import NOT_REPORTED
@@ -117,6 +121,7 @@ class HardwareDriverNode(LifecycleNode):
                                'off; `maglev run`: the run folder\'s applied.bin)')
         self.applied_log = AppliedLog(applied_file) if applied_file else None
         self.period_ns = int(round(rig.period * 1e9))
+        self.feedback = BoardFeedback(declare_feedback_gain(self), rig.period, rig.dv_limit)
         self.n_samples = int(round(duration / rig.period)) if duration else 0
         self.sensors = Sensors(rig, PlantModel(rig, compiled=False))   # calibration only
         self.io = rig.io
@@ -168,6 +173,7 @@ class HardwareDriverNode(LifecycleNode):
                 f'(rejected meanwhile: {dict(sorted(self.rejects.items()))})')
             return FAILURE
         self.sock = sock
+        self._send_feedback()
         add_reader(self, sock.fileno(), self._on_frames)   # the spin loop's thread
         self.get_logger().info(f'configured: the board at {self.board} answers; inactive '
                                f'(amplifiers off until activate)')
@@ -233,6 +239,16 @@ class HardwareDriverNode(LifecycleNode):
             pass                    # the board's own hold is the fail-safe then
         self._last_frame = frame
 
+    def _send_feedback(self) -> None:
+        """The plant-side feedback gain to the board (nothing if it is all 0)."""
+        frame = self.feedback.frame(self.cmd_seq + 1) if self.sock is not None else None
+        if frame is not None:
+            self.cmd_seq += 1
+            try:
+                self.sock.sendto(frame, self.board)
+            except OSError:
+                pass                # sent again until the board reports it holds it
+
     def _close(self) -> None:
         """The amplifiers off, then the socket closed (idempotent)."""
         if self.sock is None:
@@ -276,6 +292,8 @@ class HardwareDriverNode(LifecycleNode):
             msg = measurement_to_wire(Measurement(stamp, si))
             self.status = f.status
             self.samples += 1
+            if self.feedback.resend_due(f.status, self.samples):
+                self._send_feedback()
             self.latency.sent(k, time.perf_counter_ns())
             self.pub_meas.publish(msg)                    # the measurement first
             if k % self.clock_divider == 0:
@@ -318,8 +336,9 @@ class HardwareDriverNode(LifecycleNode):
 
     def _on_horizon(self, raw: bytes) -> None:
         """The horizon of the command just sent: a second frame of the same answer with the
-        horizon's points (protocol version 2); the board applies them while commands are
-        missing. Horizons of other samples are not forwarded."""
+        horizon's points and the measurements they expect (protocol version 3); the board
+        applies them while commands are missing. Horizons of other samples are not
+        forwarded."""
         h = accept(self, command_horizon_from_wire, raw, 'command_horizon')
         last = self._last_frame
         if h is None or last is None or not last.enable or not len(h.dv) or self.sock is None:
@@ -327,11 +346,8 @@ class HardwareDriverNode(LifecycleNode):
         k = int(round(h.stamp_ns / self.period_ns))
         if k != self._last_k:        # also any stamp not measured yet: _last_k was checked
             return
-        offs = h.offsets(self.period_ns)[:MAX_POINTS]
         self.cmd_seq += 1
-        pts = tuple((int(o), float(a), float(b)) for o, (a, b) in zip(offs, h.dv))
-        frame = CommandFrame(self.cmd_seq, last.answers, last.dv_a, last.dv_b, True, last.answers,
-                             pts)
+        frame = horizon_frame(last, self.cmd_seq, h.offsets(self.period_ns), h.dv, h.expected)
         self.sock.sendto(encode_command(frame), self.board)
         self.horizons_sent += 1
 
@@ -344,8 +360,10 @@ class HardwareDriverNode(LifecycleNode):
                           out_of_order=self.seq.out_of_order, jumps=self.seq.jumps,
                           resyncs=self.seq.resyncs, status=st,
                           enabled=self.active, configured=self.sock is not None,
-                          commands_sent=self.cmd_seq - self.horizons_sent,
+                          commands_sent=self.cmd_seq - self.horizons_sent - self.feedback.sent,
                           horizons_sent=self.horizons_sent,
+                          board_feedback=self.feedback.state(st),
+                          feedback_frames_sent=self.feedback.sent,
                           commands_on_time=self.on_time, commands_late=self.late,
                           rejected_messages=self.rejected, **self.latency.diag_values(),
                           **{f'rejected_{k}': v for k, v in self.rejects.items()})

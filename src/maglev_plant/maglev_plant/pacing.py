@@ -92,13 +92,14 @@ class PlantPacer:
             return False
         return self.hold.offer(stamp_ns, dv, now_k)
 
-    def horizon(self, stamp_ns: int, offsets, dv) -> bool:
-        """The command horizon predicted at the sample ``stamp_ns`` arrived."""
+    def horizon(self, stamp_ns: int, offsets, dv, expected=None) -> bool:
+        """The command horizon predicted at the sample ``stamp_ns`` arrived (``expected``:
+        the measurements it expects, :meth:`CommandHold.offer_horizon`)."""
         k = int(round(stamp_ns / self.period_ns))
         self.horizon_k = max(self.horizon_k, k)
         if self.dropped(k):
             return False
-        return self.hold.offer_horizon(stamp_ns, offsets, dv)
+        return self.hold.offer_horizon(stamp_ns, offsets, dv, expected)
 
     # ------------------------------------------------------------------ paced ticks
     def paced(self, k: int) -> bool:
@@ -163,6 +164,7 @@ class PlantPacer:
     def done(self, k: int) -> bool:
         return bool(self.n_ticks) and k >= self.n_ticks
 
-    def applied(self, k: int) -> np.ndarray:
-        """Voltages of tick k (the hold's rules)."""
-        return self.hold.applied(k)
+    def applied(self, k: int, measured=None) -> np.ndarray:
+        """Voltages of tick k (the hold's rules; ``measured``: sample k's
+        ``[Δi_a, Δi_b, y_a, y_b]`` for the horizon feedback)."""
+        return self.hold.applied(k, measured)

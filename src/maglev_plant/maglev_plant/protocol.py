@@ -11,19 +11,26 @@ import zlib
 from dataclasses import dataclass
 
 MAGIC = 0x4C4D           # 'ML'
-VERSION = 2              # 2: the command frame carries the command horizon
-T_MEASUREMENT, T_COMMAND = 1, 2
+VERSION = 3              # 2: the command frame carries the command horizon; 3: its points
+#                          the expected measurements, and the feedback frame
+T_MEASUREMENT, T_COMMAND, T_FEEDBACK = 1, 2, 3
 N_CHANNELS = 6           # y_a, y_b, i1, i2, i3, i4 (converter counts)
 
 # status flags of a measurement frame
 AMP_FAULT, STOP_SWITCH, OVERCURRENT, SAFE_STATE, ENABLED = 1, 2, 4, 8, 16
+FEEDBACK = 32            # the board holds a feedback gain (a feedback frame was taken)
 
 _MEAS = struct.Struct('<HBBIQ6hHH')      # + uint32 crc
 _CMD = struct.Struct('<HBBIIffB3xIHH')   # + points + uint32 crc
-_POINT = struct.Struct('<HHff')          # offset [samples], reserved, dv_a, dv_b [V]
+# offset [samples], flags (POINT_EXPECTED), dv_a, dv_b [V], the expected measurement
+# di_a, di_b [A], y_a, y_b [m] (0 without the flag)
+_POINT = struct.Struct('<HHff4f')
+POINT_EXPECTED = 1
+_FB = struct.Struct('<HBBI12f')          # + uint32 crc: the plant-side feedback gain
 MAX_POINTS = 100
 MEAS_SIZE = _MEAS.size + 4
-CMD_SIZE = _CMD.size + 4                 # without horizon points; + 12 bytes per point
+CMD_SIZE = _CMD.size + 4                 # without horizon points; + 28 bytes per point
+FB_SIZE = _FB.size + 4
 
 
 class ProtocolError(ValueError):
@@ -58,6 +65,28 @@ class CommandFrame:
     enable: bool = False
     horizon_base: int = 0          # the measurement seq the horizon was predicted at
     horizon: tuple[tuple[int, float, float], ...] = ()   # (offset ≥ 1, dv_a, dv_b) [V]
+    # per point, the measurement the prediction expects (di_a, di_b [A], y_a, y_b [m]);
+    # empty: none sent
+    expected: tuple[tuple[float, float, float, float], ...] = ()
+
+
+@dataclass(frozen=True)
+class FeedbackFrame:
+    """The plant side's feedback gain (maglev_plant.horizon_feedback): rows dv_a, dv_b over
+    [di_a, di_b, vy_a, vy_b, y_a, y_b], row-major; all 0: none."""
+
+    seq: int                       # computer's frame counter (shared with the commands)
+    gain: tuple[float, ...]        # 12 values [V/A, V*s/m, V/m]
+
+
+def horizon_frame(last: CommandFrame, seq: int, offsets, dv, expected=None) -> CommandFrame:
+    """The second frame of the answer ``last``: its command again with the horizon's first
+    ``MAX_POINTS`` points (sample ``offsets``, ``dv`` (n, 2) [V]) and, if given, the
+    measurements they expect (``expected`` (n, 4))."""
+    pts = tuple((int(o), float(a), float(b)) for o, (a, b) in zip(offsets[:MAX_POINTS], dv))
+    exp = () if expected is None else tuple(tuple(float(x) for x in e)
+                                            for e in expected[:len(pts)])
+    return CommandFrame(seq, last.answers, last.dv_a, last.dv_b, True, last.answers, pts, exp)
 
 
 def _crc(body: bytes) -> bytes:
@@ -76,8 +105,24 @@ def encode_command(f: CommandFrame) -> bytes:
     body = _CMD.pack(MAGIC, VERSION, T_COMMAND, f.seq & 0xFFFFFFFF, f.answers & 0xFFFFFFFF,
                      f.dv_a, f.dv_b, 1 if f.enable else 0, f.horizon_base & 0xFFFFFFFF,
                      len(f.horizon), 0)
-    body += b''.join(_POINT.pack(int(o), 0, a, b) for o, a, b in f.horizon)
+    if f.expected and len(f.expected) != len(f.horizon):
+        raise ValueError(f'{len(f.expected)} expected measurements for {len(f.horizon)} points')
+    exp = f.expected or ((0.0,) * 4,) * len(f.horizon)
+    flag = POINT_EXPECTED if f.expected else 0
+    body += b''.join(_POINT.pack(int(o), flag, a, b, *e) for (o, a, b), e in zip(f.horizon, exp))
     return body + _crc(body)
+
+
+def encode_feedback(f: FeedbackFrame) -> bytes:
+    if len(f.gain) != 12:
+        raise ValueError(f'{len(f.gain)} feedback gains; 12 expected')
+    body = _FB.pack(MAGIC, VERSION, T_FEEDBACK, f.seq & 0xFFFFFFFF, *f.gain)
+    return body + _crc(body)
+
+
+def frame_type(data: bytes) -> int | None:
+    """The type byte of a datagram (None if too short to have one); not a check."""
+    return data[3] if isinstance(data, (bytes, bytearray)) and len(data) >= 4 else None
 
 
 def _check(data: bytes, size: int, ftype: int, step: int = 0) -> None:
@@ -116,14 +161,27 @@ def decode_command(data: bytes) -> CommandFrame:
     n = v[9]
     if _CMD.size + n * _POINT.size + 4 != len(data):
         raise ProtocolError('length', f'{n} horizon points in a frame of {len(data)} bytes')
-    pts = tuple((o, a, b) for o, _, a, b in
-                (_POINT.unpack_from(data, _CMD.size + j * _POINT.size) for j in range(n)))
+    raw = [_POINT.unpack_from(data, _CMD.size + j * _POINT.size) for j in range(n)]
+    pts = tuple((p[0], p[2], p[3]) for p in raw)
+    flags = {p[1] for p in raw}
     offs = [p[0] for p in pts]
-    if not all(abs(x) < 1e6 for p in pts for x in p[1:]) or \
+    if not all(abs(x) < 1e6 for p in raw for x in p[2:]) or \
             any(o < 1 for o in offs) or any(b <= a for a, b in zip(offs, offs[1:])):
         raise ProtocolError('value', 'horizon points: offsets must increase from 1 and '
-                            'voltages be finite')
-    return CommandFrame(v[3], v[4], v[5], v[6], bool(v[7]), v[8], pts)
+                            'values be finite')
+    if len(flags) > 1 or not flags <= {0, POINT_EXPECTED}:
+        raise ProtocolError('value', f'horizon point flags {sorted(flags)}: all 0 or all '
+                            f'{POINT_EXPECTED}')
+    expected = tuple(tuple(p[4:8]) for p in raw) if flags == {POINT_EXPECTED} else ()
+    return CommandFrame(v[3], v[4], v[5], v[6], bool(v[7]), v[8], pts, expected)
+
+
+def decode_feedback(data: bytes) -> FeedbackFrame:
+    _check(data, FB_SIZE, T_FEEDBACK)
+    v = _FB.unpack_from(data)
+    if not all(abs(x) < 1e9 for x in v[4:16]):    # also refuses NaN/Inf
+        raise ProtocolError('value', 'feedback gains must be finite')
+    return FeedbackFrame(v[3], tuple(v[4:16]))
 
 
 class SequenceCheck:

@@ -57,6 +57,8 @@ from maglev_msgs_py.types import Measurement, Truth
 
 from . import jit
 from .appliedlog import AppliedLog
+from .feedback_param import declare_feedback_gain
+from .horizon_feedback import HorizonFeedback
 from .latency import LoopLatency
 from .pacing import PlantPacer
 from .rig import load_rig
@@ -132,8 +134,11 @@ class PlantSimNode(Node):
         self.sim = Simulator(self.rig, seed, rate or None, [f for f in faults if f],
                              calibration, track, motion)
         self.n_ticks = int(round(self.duration / self.sim.period)) if self.duration else 0
+        feedback = HorizonFeedback.from_parameter(declare_feedback_gain(self), self.sim.period,
+                                                  self.rig.dv_limit)
         self.pacer = PlantPacer(        # the pacing rules (ROS-free, maglev_plant.pacing)
-            self.sim.period_ns, self.mode, CommandHold(self.sim.period_ns, wd), self.n_ticks,
+            self.sim.period_ns, self.mode, CommandHold(self.sim.period_ns, wd, feedback),
+            self.n_ticks,
             self.warmup, self.overrun_periods,
             parse_command_faults([d for d in drops if d], self.sim.period),
             self.wait_for_load, self.wait_for_horizon)
@@ -181,6 +186,7 @@ class PlantSimNode(Node):
         self._last_progress = time.monotonic()
         self._resends = 0
         self._missing_k = -1          # sample whose measurement was not delivered (fault)
+        self._last_si: np.ndarray | None = None   # the newest measurement published [SI]
         self._reported_trip = False
         self._reported_touch = False
         self._trip_wall: float | None = None
@@ -265,7 +271,7 @@ class PlantSimNode(Node):
             refuse(self, 'command_horizon', f'predicted at sample {k}, the newest is {self.sim.k}')
             return
         with self.lock:
-            self.pacer.horizon(h.stamp_ns, h.offsets(self.sim.period_ns), h.dv)
+            self.pacer.horizon(h.stamp_ns, h.offsets(self.sim.period_ns), h.dv, h.expected)
             if self.paced:
                 self._try_advance()
 
@@ -319,7 +325,8 @@ class PlantSimNode(Node):
 
     def _applied(self, k: int):
         """Voltages of tick k from the hold; reports a trip or touchdown as it happens."""
-        dv = self.pacer.applied(k)
+        si = None if self._missing_k == k else self._last_si    # sample k, as published
+        dv = self.pacer.applied(k, None if si is None else Measurement(0, si).vector())
         if self.applied_log is not None:
             self.applied_log.add(self.hold.source)
         if self.hold.tripped and not self._reported_trip:
@@ -432,6 +439,7 @@ class PlantSimNode(Node):
                           commands_missing=h.missing, commands_stale=h.stale,
                           commands_on_horizon=h.on_horizon,
                           horizon_longest_run=h.horizon_longest,
+                          horizon_corrected=h.corrected,
                           watchdog=f'tripped at tick {h.tripped_at}' if h.tripped else 'ok',
                           newest_command_sample=h.newest_k if h.newest_k is not None else -1,
                           rejected_messages=self.rejected, loads_clamped=self.loads_clamped,

@@ -14,7 +14,13 @@ watchdog trips when the newest command is ``max_age`` periods old or more and no
 covers the tick (so never before the horizon is used up; between a horizon's end and
 ``max_age`` its last point is held): the safe state is zero differential voltage, latched
 until the node restarts (a platform that dropped onto its stops is not re-levitated
-automatically)."""
+automatically).
+
+A horizon may also carry the measurements its prediction expects at its points. Given a
+:class:`~maglev_plant.horizon_feedback.HorizonFeedback` (the plant side's copy of the law's
+gains) and this sample's measurement, a tick on the horizon applies the horizon's command
+corrected by the deviation of the measurement from the expected one (counted
+``corrected``): the designed loop, less its integral action, closed on the plant side."""
 from __future__ import annotations
 
 from collections import deque
@@ -32,16 +38,33 @@ HORIZON_LAG = 2     # a horizon this many samples older than the newest command 
 
 
 class CommandHold:
-    def __init__(self, period_ns: int, max_age: int) -> None:
+    """The hold of one plant side (see the module doc).
+
+    Parameters
+    ----------
+    period_ns : int
+        Sample period [ns].
+    max_age : int
+        Command age [periods] that trips the watchdog (no horizon covering the tick).
+    feedback : HorizonFeedback, optional
+        Corrects the horizon's commands by the measured deviation from its expectation
+        (None: the horizon's commands as sent).
+    """
+
+    def __init__(self, period_ns: int, max_age: int, feedback=None) -> None:
         self.period_ns = period_ns
         self.max_age = max_age
+        self.feedback = feedback
+        self.corrected = 0           # ticks on the horizon whose command the feedback corrected
+        self._fb_base: int | None = None   # the horizon the feedback's history belongs to
         self._recent: dict[int, np.ndarray] = {}
         self.newest_k: int | None = None
         self.on_time = self.late = self.missing = self.stale = 0
         self.on_horizon = 0          # ticks that ran on a horizon point
         self.horizon_run = 0         # ticks in a row on the horizon, now
         self.horizon_longest = 0     # the longest such run [ticks]
-        self._horizons: deque[tuple[int, np.ndarray, np.ndarray]] = deque(maxlen=KEEP_HORIZONS)
+        self._horizons: deque[tuple[int, np.ndarray, np.ndarray, np.ndarray | None]] = \
+            deque(maxlen=KEEP_HORIZONS)
         self.tripped = False
         self.tripped_at: int | None = None
         self.source = ZERO           # what the newest applied() used (ON_TIME, HORIZON, ...)
@@ -64,23 +87,56 @@ class CommandHold:
             del self._recent[old]
         return True
 
-    def offer_horizon(self, stamp_ns: int, offsets, dv) -> bool:
+    def offer_horizon(self, stamp_ns: int, offsets, dv, expected=None) -> bool:
         """The controller's predicted answers to samples ``base + offsets`` (ascending
-        sample offsets ≥ 1; ``dv`` (n, 2) [V]), predicted at the sample ``stamp_ns``.
-        False if older than the horizon held (kept: the newer one)."""
+        sample offsets ≥ 1; ``dv`` (n, 2) [V]), predicted at the sample ``stamp_ns``, and
+        optionally the measurements it expects at those samples (``expected`` (n, 4),
+        ``[Δi_a, Δi_b, y_a, y_b]`` [A, m]; None: none sent). False if older than the
+        horizon held (kept: the newer one)."""
         k = int(round(stamp_ns / self.period_ns))
         if self._horizons and k <= self._horizons[-1][0]:
             return False
-        self._horizons.append((k, np.asarray(offsets, dtype=np.int64),
-                               np.asarray(dv, dtype=float).reshape(-1, 2)))
+        offs = np.asarray(offsets, dtype=np.int64)
+        if expected is not None:
+            expected = np.asarray(expected, dtype=float).reshape(len(offs), 4)
+        self._horizons.append((k, offs, np.asarray(dv, dtype=float).reshape(-1, 2), expected))
         return True
 
     def has(self, k: int) -> bool:
         """True once the command answering sample k arrived."""
         return self.newest_k is not None and self.newest_k >= k
 
-    def applied(self, k: int) -> np.ndarray:
-        """Voltages to hold during tick k; :attr:`source` says which kind they are."""
+    def applied(self, k: int, measured=None) -> np.ndarray:
+        """Voltages to hold during tick k; :attr:`source` says which kind they are.
+        ``measured``: sample k's ``[Δi_a, Δi_b, y_a, y_b]`` [A, m] for the feedback (None:
+        no correction this tick)."""
+        dv = self._applied(k)
+        fb = self.feedback
+        if fb is None:
+            return dv
+        used = self.horizon_used
+        expected = self._horizons_expected(used[0]) if used is not None else None
+        if used is None or expected is None or measured is None:
+            if self._fb_base is not None:
+                fb.reset()
+                self._fb_base = None
+            return dv
+        if used[0] != self._fb_base:            # another horizon: its own deviation
+            fb.reset()
+            self._fb_base = used[0]
+        base, offs = used[0], self._horizon_offsets(used[0])
+        out = fb.corrected(dv, measured, offs, expected, k - base)
+        if out is not dv:
+            self.corrected += 1
+        return out
+
+    def _horizons_expected(self, base: int):
+        return next((h[3] for h in self._horizons if h[0] == base), None)
+
+    def _horizon_offsets(self, base: int):
+        return next(h[1] for h in self._horizons if h[0] == base)
+
+    def _applied(self, k: int) -> np.ndarray:
         self.horizon_used = None
         if self.tripped or k == 0:
             self.horizon_run = 0
@@ -98,7 +154,7 @@ class CommandHold:
             self.late += 1
         horizon = self._horizon_for(target, j)
         if horizon is not None:
-            base, offs, dv = horizon
+            base, offs, dv, _ = horizon
             o = target - base
             if 1 <= o <= offs[-1]:
                 self.on_horizon += 1
@@ -122,11 +178,12 @@ class CommandHold:
         """The newest horizon predicted at or before ``target`` and at most
         ``HORIZON_LAG`` samples older than the newest command (``None`` if there is none,
         or it has no points)."""
-        for base, offs, dv in reversed(self._horizons):
+        for h in reversed(self._horizons):
+            base, offs = h[0], h[1]
             if base <= target:
                 if (newest is not None and base < newest - HORIZON_LAG) or not len(offs):
                     return None
-                return base, offs, dv
+                return h
         return None
 
     def _trip(self, k: int) -> None:

@@ -2,7 +2,7 @@
 # 165 ms or 300 ms at 3.0 s of step100 (settled at zero power under 100 N), as in a SIGSTOP
 # of the observer or the controller, ridden through on the command horizon (150 samples,
 # the default, or 300), by itself or with the plant side's feedback on the deviation from
-# the prediction (horizon_feedback: offline only so far). 20 plants within ±5 % of the rig
+# the prediction (horizon_feedback; the graph's default). 20 plants within ±5 % of the rig
 # file's lateral stiffness and mass, each with its own sensor noise (docs/design.md,
 # "Command horizon").
 name: stall150

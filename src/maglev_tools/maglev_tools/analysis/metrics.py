@@ -361,16 +361,16 @@ def format_summary(m: dict[str, Any]) -> str:
             'lost ' + ', '.join(f'{v} {k}' for k, v in lost.items()) if lost else
             'nothing lost') + ('; missed before its first message: ' + ', '.join(
                 f'{v} {k}' for k, v in late.items()) if late else ''))
-        foreign = [f'{n} {topic} from {node}' for topic, by in (rec.get('foreign') or {}).items()
-                   for node, n in by.items()]
-        if foreign:
+        if foreign := [f'{n} {topic} from {node}' for topic, by in
+                       (rec.get('foreign') or {}).items() for node, n in by.items()]:
             lines.append('  FOREIGN publishers (not the topic\'s owner; refused by the nodes, '
                          'kept apart in the bag as TOPIC/foreign): ' + ', '.join(foreign))
-    if (tm.get('commands') or {}).get('on_horizon'):
-        lines.append(f'  ran on the command horizon: {tm["commands"]["on_horizon"]} ticks, the '
-                     f'longest run {tm.get("horizon_longest_run", "?")} ticks')
-    sk = tm.get('skipped_stale') or {}
-    if any(sk.values()):
+    if cm.get('on_horizon'):
+        fb = tm.get('horizon_corrected')
+        lines.append(f'  ran on the command horizon: {cm["on_horizon"]} ticks, the longest run '
+                     f'{tm.get("horizon_longest_run", "?")} ticks'
+                     + (f'; the plant side\'s feedback corrected {fb} of them' if fb else ''))
+    if any((sk := tm.get('skipped_stale') or {}).values()):
         lines.append('  answered only the newest sample after a backlog (skipped_stale, not '
                      'lost): ' + ', '.join(f'{n} {k}' for k, n in sk.items()))
     st = m.get('stalls')

@@ -75,7 +75,8 @@ def simulate(rig: Rig, gains: Gains, scenario: Scenario, seed: int = 0,
     watchdog (``watchdog_periods``) and the controller's horizon of ``horizon`` samples
     (0: plain hold), :mod:`maglev_controller.horizon`. ``horizon_feedback``: the plant side
     also corrects the horizon's commands by the deviation of its measurements from the
-    prediction's (:mod:`maglev_plant.horizon_feedback`; offline only so far).
+    prediction's (:mod:`maglev_plant.horizon_feedback`; on by default in the graph, off here
+    so that a sweep names it as a choice).
 
     ``probe``: multisines added to the commands at the plant input, unknown to the
     controller (:mod:`maglev_controller.probe`); ``SimResult.probe`` holds it, ``u`` stays
@@ -184,17 +185,17 @@ def _simulate_plant_side(plant, sensors, obs, law, player, x, out, T, rig, gains
     sample's answer (unless dropped) reaches the plant before its tick, which applies the
     answer to the sample before (see simulate)."""
     from maglev_controller.horizon import CommandPredictor
-    from maglev_plant.horizon_feedback import HorizonFeedback
+    from maglev_plant.horizon_feedback import HorizonFeedback, plant_side_gain
     from maglev_plant.pacing import PlantPacer
-    from maglev_plant.watchdog import HORIZON, KEEP_HORIZONS, CommandHold
+    from maglev_plant.watchdog import CommandHold
     period_ns = int(round(T * 1e9))
     n = len(out.t)
     gone = [(int(round(a / T)), int(round((a + d) / T))) for a, d in drops]
-    pacer = PlantPacer(period_ns, 'lockstep', CommandHold(period_ns, watchdog_periods), n,
-                       drops=gone)
+    correct = HorizonFeedback(plant_side_gain(law.gain_matrix), T, law.limit) if feedback \
+        else None
+    pacer = PlantPacer(period_ns, 'lockstep', CommandHold(period_ns, watchdog_periods, correct),
+                       n, drops=gone)
     pred = CommandPredictor(rig, gains, horizon)
-    correct = HorizonFeedback(law.gain_matrix, T, law.limit) if feedback else None
-    expected: dict[int, np.ndarray] = {}       # horizon base -> its predicted measurements
     out.on_horizon = np.zeros(n, bool)
     out.touching = np.zeros(n, bool)
     for k in range(n):
@@ -208,21 +209,11 @@ def _simulate_plant_side(plant, sensors, obs, law, player, x, out, T, rig, gains
         pred.observe(z)
         pacer.command(k * period_ns, u)                     # dropped ones are not offered
         meas = np.empty((len(pred.offsets), 4))
-        pacer.horizon(k * period_ns, pred.offsets, pred.predict(z, d, law, meas))
-        if correct is not None and not pacer.dropped(k):
-            expected[k] = meas                  # the horizons the hold keeps: the newest
-            if len(expected) > KEEP_HORIZONS:
-                del expected[next(iter(expected))]
+        dvs = pred.predict(z, d, law, meas)
+        pacer.horizon(k * period_ns, pred.offsets, dvs, meas if feedback else None)
         assert pacer.may_advance(k)                         # every answer came (or dropped)
         before = pacer.hold.on_horizon
-        dv = pacer.applied(k)       # tick k applies the answer to k-1
-        if correct is not None:
-            used = pacer.hold.horizon_used if pacer.hold.source == HORIZON else None
-            if used is None or used[0] not in expected:
-                correct.reset()
-            else:
-                dv = correct.corrected(dv, Measurement(0, m).vector(), pred.offsets,
-                                       expected[used[0]], k - used[0])
+        dv = pacer.applied(k, Measurement(0, m).vector())   # tick k applies the answer to k-1
         out.on_horizon[k] = pacer.hold.on_horizon > before
         out.valid[k] = obs.valid
         out.truth[k], out.meas[k], out.z_hat[k], out.u[k], out.load[k] = x, m, z, u, w

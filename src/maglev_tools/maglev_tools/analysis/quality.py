@@ -139,6 +139,8 @@ class Timing:
                                if f'commands_{k}' in v}
             if 'horizon_longest_run' in v:      # ticks in a row on the command horizon
                 out['horizon_longest_run'] = int(v['horizon_longest_run'])
+            if 'horizon_corrected' in v:        # of those, corrected by the plant side
+                out['horizon_corrected'] = int(v['horizon_corrected'])
             if int(v.get('simulator_overruns', '0') or 0):   # the simulator paused: void
                 out['simulator_overruns'] = int(v['simulator_overruns'])
                 out['simulator_overrun_longest_ms'] = float(v['simulator_overrun_longest_ms'])

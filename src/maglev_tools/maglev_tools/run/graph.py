@@ -49,6 +49,7 @@ class RunOptions:
     emulator: bool = False     # hardware: also start the board emulator on 127.0.0.1
     compose: tuple[str, ...] = ()   # nodes to run in one process (`maglev_tools container`)
     view: str = ''             # HOST:PORT of the live viewer (maglev_tools viewer); '': none
+    horizon_feedback: bool = True   # the plant side's feedback around the command horizon
     overrides: dict[str, dict[str, Any]] = field(default_factory=dict)  # node -> {param: v}
 
     def __post_init__(self) -> None:
@@ -146,6 +147,9 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
     sim_time = {'use_sim_time': True}
     common = {'rig_file': str(rig_file)}
     pkg, exe = PLANTS[o.plant]
+    # the plant side's copy of the law's gains, for its feedback on the horizon (all 0: off)
+    feedback = {'horizon_feedback_gain': feedback_gain(gains_file) if o.horizon_feedback
+                else [0.0] * 12}
     nodes = [
         NodeSpec('maglev_tools', 'recorder', 'recorder', {
             'output': str(run_dir / 'bag'), 'context_file': str(run_dir / 'context.yaml'),
@@ -159,7 +163,7 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
         NodeSpec(pkg, exe, exe, {
             **common, 'mode': o.mode, 'seed': int(o.seed), 'duration': float(duration),
             'scenario': str(scenario_file),          # its track and motion, if it has any
-            'watchdog_periods': o.watchdog_periods, 'stop_after_trip': 0.5,
+            'watchdog_periods': o.watchdog_periods, 'stop_after_trip': 0.5, **feedback,
             'clock_divider': 1 if o.mode == 'lockstep' else 10,   # realtime: 100 Hz at 1 kHz
             'wait_for_load': o.mode == 'lockstep', 'wait_recorder': True,
             # no grace: every node reports its side matched (gate_env), and the graph
@@ -172,7 +176,7 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
         NodeSpec(pkg, exe, exe, {
             **common, 'duration': float(duration),
             **(emulator_addresses() if o.emulator else {}),
-            'ready_file': str(run_dir / DRIVER_READY), 'wait_recorder': True,
+            'ready_file': str(run_dir / DRIVER_READY), 'wait_recorder': True, **feedback,
             'progress_file': str(run_dir / PROGRESS_FILE),
             'applied_file': str(run_dir / APPLIED_FILE)}),
     ]
@@ -193,6 +197,14 @@ def describe(o: RunOptions, run_dir: Path, rig_file: Path, gains_file: Path,
     if o.compose:
         nodes = compose(nodes, o.compose)
     return nodes
+
+
+def feedback_gain(gains_file: Path) -> list[float]:
+    """The ``horizon_feedback_gain`` parameter of the plant side for this gains file:
+    :func:`maglev_plant.horizon_feedback.plant_side_gain` of its ``K``, row-major."""
+    from maglev_controller.gains import load_gains
+    from maglev_plant.horizon_feedback import plant_side_gain
+    return [float(v) for v in plant_side_gain(load_gains(gains_file).K).ravel()]
 
 
 COMPOSE_DEFAULT = ('observer', 'controller')

@@ -68,6 +68,9 @@ ARGUMENTS: tuple[Argument, ...] = (
              'enable)', kind='switch'),
     Argument('network', 'allow DDS discovery beyond this machine (README: the risk)',
              kind='switch'),
+    Argument('horizon_feedback', 'the plant side closes the run\'s own gains around the '
+             'command horizon while it runs on it (docs/design.md, "Plant-side feedback")',
+             kind='setting', flag='--no-horizon-feedback'),
     Argument('priority', 'real-time scheduling (the loop at SCHED_FIFO 50, the recorder at '
              '10 in realtime and at 50 in lockstep, where permitted)', kind='setting',
              flag='--no-realtime-priority'),
@@ -109,7 +112,7 @@ def choose(values: dict) -> RunChoice:
                    namespace=values['namespace'], overrides=overrides(values['param']),
                    enable=values['enable'], emulator=values['emulator'],
                    compose=tuple(n for n in values['compose'].split(',') if n),
-                   view=values['view'])
+                   view=values['view'], horizon_feedback=values['horizon_feedback'])
     return RunChoice(o, values['network'], values['priority'])
 
 

@@ -157,8 +157,8 @@ def closed_loop_run(rig, gains, scenario, duration, seed, faults, limits, calibr
     """The offline closed loop (:func:`maglev_tools.analysis.offline.simulate`) and its
     verdict (:func:`maglev_tools.analysis.metrics.summarize`); ``drops``: windows [s] of
     lost commands, ridden through on a ``horizon`` of that many samples as in the graph
-    (and, with ``horizon_feedback``, the plant side's correction of it, offline only:
-    :mod:`maglev_plant.horizon_feedback`)."""
+    (and, with ``horizon_feedback``, the plant side's correction of it, the graph's
+    default: :mod:`maglev_plant.horizon_feedback`)."""
     from maglev_tools.analysis.metrics import summarize
     from maglev_tools.analysis.offline import simulate
     from maglev_tools.analysis.offline_cli import series_of
