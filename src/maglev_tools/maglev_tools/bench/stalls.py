@@ -25,15 +25,17 @@ CASES = (('sim', 'plant_sim'), ('sim', 'observer'), ('sim', 'controller'),
 
 
 def stalled(root: Path, env: dict, plant: str, node: str, seconds: float = STOP_S,
-            duration: float = 8.0) -> dict:
-    """One realtime run with ``node`` stopped for ``seconds``: the loop's figures."""
+            duration: float = 8.0, params: tuple[str, ...] = ()) -> dict:
+    """One realtime run with ``node`` stopped for ``seconds``: the loop's figures
+    (``params``: `maglev run --param` overrides, NODE.NAME=VALUE)."""
     from maglev_tools.analysis.pipeline import analyze_bag
     out = root / f'stall-{plant}-{node}'
     shutil.rmtree(out, ignore_errors=True)
     extra = ['--plant', 'hardware', '--emulator'] if plant == 'hardware' else []
     proc = subprocess.Popen([sys.executable, '-m', 'maglev_tools.cli', 'run', '--mode',
                              'realtime', '--duration', str(duration), '--out', str(out),
-                             '--quiet', *extra], env=env, stdout=subprocess.PIPE,
+                             '--quiet', *extra, *(a for p in params for a in ('--param', p))],
+                            env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
         pause_node(out, node, seconds, alive=lambda: proc.poll() is None)
