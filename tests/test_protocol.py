@@ -226,6 +226,19 @@ def test_the_driver_sends_the_gain_until_the_board_reports_it(rig, default_gains
     assert off.frame(1) is None and off.state(0) == 'off' and not off.resend_due(0, 0)
 
 
+def test_a_pause_of_the_board_clock_is_counted_and_flagged_in_the_next_frame_only(rig):
+    from maglev_plant.protocol import OVERRUN
+    b = Board(rig)
+    assert not b.sample().status & OVERRUN
+    b.advance()
+    b.overran(40_000_000)
+    assert b.sample().status & OVERRUN
+    b.advance()
+    assert not b.sample().status & OVERRUN
+    assert b.overruns.count == 1 and b.overruns.longest_ns == 40_000_000
+    assert b.overruns.first == ['1@40.0ms']                  # before sample 1
+
+
 def test_board_rejects_and_counts_bad_command_frames(rig):
     b = Board(rig)
     b.receive(b'\x00' * 5)

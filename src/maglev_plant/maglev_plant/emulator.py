@@ -1,8 +1,10 @@
 """`board_emulator`: a process that speaks the rig I/O protocol as the I/O board would,
 driven by the same nonlinear plant model (not a ROS node).
 
-It samples at the loop rate on the wall clock, sends one measurement frame per sample to
-the computer, applies the newest accepted command from the next sample on, applies the
+It samples at the loop rate on the wall clock (more than ``--overrun-periods`` behind it,
+as when the machine did not run it, it pauses instead of catching up, and flags the next
+frame ``OVERRUN``: an emulator overrun, like the simulator's), sends one measurement frame
+per sample to the computer, applies the newest accepted command from the next sample on, applies the
 command horizon while commands are missing, corrected by the plant-side feedback once the
 driver sent its gain (protocol version 3, maglev_plant.horizon_feedback), and drops to the
 safe state by itself when no command arrived for ``hold_periods`` samples and the horizon
@@ -28,11 +30,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .horizon_feedback import FeedbackGainError, HorizonFeedback
+from .pacing import Overruns
 from .protocol import (
     AMP_FAULT,
     APPLIED_NOT_REPORTED,
     ENABLED,
     FEEDBACK,
+    OVERRUN,
     SAFE_STATE,
     T_FEEDBACK,
     CommandFrame,
@@ -78,6 +82,8 @@ class Board:
         self._stuck: int | None = None
         self.applied: int | None = None     # the code of the newest tick (watchdog.APPLIED_KINDS)
         self.measured: np.ndarray | None = None   # this sample's [Δi_a, Δi_b, y_a, y_b], as sent
+        self.overruns = Overruns()          # pauses of the sample clock (:meth:`overran`)
+        self._overran = False
         if scenario is not None:
             from .scenario import ScenarioPlayer
             self.player = ScenarioPlayer(scenario, rig)
@@ -107,7 +113,9 @@ class Board:
         self.measured = np.array([si[2] - si[3], si[4] - si[5], si[0], si[1]])
         status = (SAFE_STATE if self.safe else 0) | (ENABLED if self.enabled else 0) | \
             (AMP_FAULT if self._amp_fault() else 0) | \
-            (FEEDBACK if self.hold.feedback is not None else 0)
+            (FEEDBACK if self.hold.feedback is not None else 0) | \
+            (OVERRUN if self._overran else 0)
+        self._overran = False
         applied = APPLIED_NOT_REPORTED if self.applied is None else 1 + self.applied
         return MeasurementFrame(self.sim.k, self.sim.stamp_ns, tuple(counts), status, applied)
 
@@ -134,6 +142,12 @@ class Board:
                                     cmd.expected or None)
         if cmd.enable and self.clamped:
             self.clamped = False
+
+    def overran(self, lag_ns: int) -> None:
+        """The sample clock was ``lag_ns`` behind the wall clock and paused: counted, and
+        the next frame says so."""
+        self.overruns.add(self.sim.k, lag_ns)
+        self._overran = True
 
     def _take_feedback(self, f) -> None:
         """A feedback frame: the gain the hold corrects the horizon with (all 0: none).
@@ -173,6 +187,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--computer', default='127.0.0.1:47801', help='where frames go')
     p.add_argument('--hold-periods', type=int, default=100,
                    help='samples a command is held before the safe state (docs/io-protocol.md)')
+    p.add_argument('--overrun-periods', type=int, default=5, help='behind the wall clock by '
+                   'more than this many periods, pause instead of catching up (an overrun, '
+                   'flagged in the next frame)')
     p.add_argument('--duration', type=float, default=0.0, help='s of samples (0: forever)')
     p.add_argument('--seed', type=int, default=0)
     for name in ('drop', 'duplicate', 'reorder', 'corrupt', 'delay-ms', 'stuck-at',
@@ -204,6 +221,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f'board_emulator: {a.bind} -> {a.computer}, {1 / T:g} Hz', flush=True)
     try:
         while not n or board.sim.k < n:
+            lag = time.perf_counter() - (t0 + board.sim.k * T)    # this sample is due at ...
+            if lag > a.overrun_periods * T:
+                board.overran(int(lag * 1e9))
+                t0 += lag                     # paused: the samples go on from now
             sample = board.sample()
             frame = encode_measurement(sample) if sample is not None else b''
             if not frame:
@@ -244,7 +265,8 @@ def main(argv: list[str] | None = None) -> int:
               f'{board.hold.newest_k}, hold {board.hold.max_age}, rejected {board.rejected}, '
               f'on horizon {board.hold.on_horizon} (longest run {board.hold.horizon_longest}, '
               f'corrected {board.hold.corrected}, feedback '
-              f'{"on" if board.hold.feedback is not None else "off"})',
+              f'{"on" if board.hold.feedback is not None else "off"}), overruns '
+              f'{board.overruns.count} (longest {board.overruns.longest_ns / 1e6:.1f} ms)',
               flush=True)
     return 0
 

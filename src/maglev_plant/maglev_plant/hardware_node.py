@@ -23,7 +23,6 @@ is asked for (`ros2 lifecycle set`, or `maglev run` / the launch file), none is 
 """
 from __future__ import annotations
 
-import select
 import socket
 import time
 
@@ -60,11 +59,14 @@ from maglev_msgs_py.types import Measurement
 
 from .appliedlog import AppliedLog
 from .board_feedback import BoardFeedback
+from .board_link import handshake, parse_address
 from .feedback_param import declare_feedback_gain
 from .latency import LoopLatency
 from .model import PlantModel, Sensors
+from .pacing import Overruns
 from .protocol import (
     AMP_FAULT,
+    OVERRUN,
     SAFE_STATE,
     CommandFrame,
     ProtocolError,
@@ -77,14 +79,6 @@ from .rig import load_rig
 from .watchdog import NOT_REPORTED
 
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
-
-
-def parse_address(text: str, what: str) -> tuple[str, int]:
-    host, _, port = text.rpartition(':')
-    try:
-        return socket.gethostbyname(host or '127.0.0.1'), int(port)
-    except (OSError, ValueError):
-        raise ValueError(f'{what} = {text!r}: write HOST:PORT, e.g. 127.0.0.1:47800') from None
 
 
 class HardwareDriverNode(LifecycleNode):
@@ -145,6 +139,9 @@ class HardwareDriverNode(LifecycleNode):
         self.status = 0
         self.samples = 0
         self.latency = LoopLatency()      # measurement published -> its command received
+        # frames the board flagged OVERRUN (its clock paused: an emulator's, not the loop's),
+        # with the gap before each as the driver received it
+        self.overruns, self._last_rx = Overruns(), 0
         self.sock: socket.socket | None = None     # open from configure to cleanup
         self.active = False                        # lifecycle state active: amplifiers on
         self._done = False
@@ -164,7 +161,7 @@ class HardwareDriverNode(LifecycleNode):
                                     f'bind ({exc.strerror}); free the port or choose another')
             return FAILURE
         sock.setblocking(False)
-        if not self._handshake(sock):
+        if not handshake(sock, self.board, self.handshake_timeout, self._reject):
             sock.close()
             self.get_logger().error(
                 f'configure failed: no valid measurement frame from the board at '
@@ -178,25 +175,6 @@ class HardwareDriverNode(LifecycleNode):
         self.get_logger().info(f'configured: the board at {self.board} answers; inactive '
                                f'(amplifiers off until activate)')
         return SUCCESS
-
-    def _handshake(self, sock: socket.socket) -> bool:
-        """True once a valid measurement frame from the board is queued (left there: it
-        is the first sample); other datagrams meanwhile are rejected and counted."""
-        deadline = time.monotonic() + self.handshake_timeout
-        while (left := deadline - time.monotonic()) > 0:
-            if not select.select([sock], [], [], left)[0]:
-                continue
-            data, src = sock.recvfrom(4096, socket.MSG_PEEK)
-            if src == self.board:
-                try:
-                    decode_measurement(data)
-                    return True
-                except ProtocolError as exc:
-                    self._reject(exc.kind)
-            else:
-                self._reject('foreign_sender')
-            sock.recvfrom(4096)                 # drop what is not the board's frame
-        return False
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.active = True
@@ -292,6 +270,10 @@ class HardwareDriverNode(LifecycleNode):
             msg = measurement_to_wire(Measurement(stamp, si))
             self.status = f.status
             self.samples += 1
+            rx = time.perf_counter_ns()
+            if f.status & OVERRUN:
+                self.overruns.add(k, max(0, rx - self._last_rx - self.period_ns))
+            self._last_rx = rx
             if self.feedback.resend_due(f.status, self.samples):
                 self._send_feedback()
             self.latency.sent(k, time.perf_counter_ns())
@@ -366,6 +348,9 @@ class HardwareDriverNode(LifecycleNode):
                           feedback_frames_sent=self.feedback.sent,
                           commands_on_time=self.on_time, commands_late=self.late,
                           rejected_messages=self.rejected, **self.latency.diag_values(),
+                          board_overruns=self.overruns.count,
+                          board_overrun_longest_ms=f'{self.overruns.longest_ns / 1e6:.1f}',
+                          board_overrun_at=' '.join(self.overruns.first),
                           **{f'rejected_{k}': v for k, v in self.rejects.items()})
 
     def _check_done(self) -> None:

@@ -19,6 +19,8 @@ N_CHANNELS = 6           # y_a, y_b, i1, i2, i3, i4 (converter counts)
 # status flags of a measurement frame
 AMP_FAULT, STOP_SWITCH, OVERCURRENT, SAFE_STATE, ENABLED = 1, 2, 4, 8, 16
 FEEDBACK = 32            # the board holds a feedback gain (a feedback frame was taken)
+OVERRUN = 64             # the board's sample clock paused before this sample (it fell behind:
+#                          an emulator's overrun, not a result about the loop)
 
 _MEAS = struct.Struct('<HBBIQ6hHH')      # + uint32 crc
 _CMD = struct.Struct('<HBBIIffB3xIHH')   # + points + uint32 crc

@@ -347,32 +347,9 @@ def format_summary(m: dict[str, Any]) -> str:
         lines.append(f'  axis {k}: peak |y| {a["peak_position_m"] * 1e3:.3f} mm, command rms '
                      f'{a["rms_command_v"]:.2f} V peak {a["peak_command_v"]:.1f} V, saturated '
                      f'{a["saturation_time_s"]:.3f} s, energy {a["control_energy_j"]:.3f} J')
+    from maglev_tools.analysis.quality import format_timing
     tm = m.get('timing') or {}
-    cm = tm.get('commands') or {}
-    if tm.get('on_time_fraction') is not None:
-        lines.append(f'  commands on time at the plant: {100 * tm["on_time_fraction"]:.2f} % '
-                     f'({cm.get("on_time", 0)} of {cm.get("on_time", 0) + cm.get("late", 0)}; '
-                     f'late {cm.get("late", 0)}, missing {cm.get("missing", 0)})')
-    rec = tm.get('recorder')
-    if rec is not None:
-        lost = {k: v for k, v in rec['lost'].items() if v}
-        late = {k: v for k, v in rec['before_first'].items() if v}
-        lines.append('  recorder (publisher sequence numbers): ' + (
-            'lost ' + ', '.join(f'{v} {k}' for k, v in lost.items()) if lost else
-            'nothing lost') + ('; missed before its first message: ' + ', '.join(
-                f'{v} {k}' for k, v in late.items()) if late else ''))
-        if foreign := [f'{n} {topic} from {node}' for topic, by in
-                       (rec.get('foreign') or {}).items() for node, n in by.items()]:
-            lines.append('  FOREIGN publishers (not the topic\'s owner; refused by the nodes, '
-                         'kept apart in the bag as TOPIC/foreign): ' + ', '.join(foreign))
-    if cm.get('on_horizon'):
-        fb = tm.get('horizon_corrected')
-        lines.append(f'  ran on the command horizon: {cm["on_horizon"]} ticks, the longest run '
-                     f'{tm.get("horizon_longest_run", "?")} ticks'
-                     + (f'; the plant side\'s feedback corrected {fb} of them' if fb else ''))
-    if any((sk := tm.get('skipped_stale') or {}).values()):
-        lines.append('  answered only the newest sample after a backlog (skipped_stale, not '
-                     'lost): ' + ', '.join(f'{n} {k}' for k, n in sk.items()))
+    lines += format_timing(tm)
     st = m.get('stalls')
     if st is not None:
         where = ', '.join(f'{n} in {w}' for w, n in st['elsewhere'].items()) or 'none'

@@ -141,6 +141,10 @@ class Timing:
                 out['horizon_longest_run'] = int(v['horizon_longest_run'])
             if 'horizon_corrected' in v:        # of those, corrected by the plant side
                 out['horizon_corrected'] = int(v['horizon_corrected'])
+            if int(v.get('board_overruns', '0') or 0):   # the board emulator's clock paused
+                out['board_overruns'] = int(v['board_overruns'])
+                out['board_overrun_longest_ms'] = float(v['board_overrun_longest_ms'])
+                out['board_overrun_at'] = v.get('board_overrun_at', '')
             if int(v.get('simulator_overruns', '0') or 0):   # the simulator paused: void
                 out['simulator_overruns'] = int(v['simulator_overruns'])
                 out['simulator_overrun_longest_ms'] = float(v['simulator_overrun_longest_ms'])
@@ -218,3 +222,38 @@ class Faults:
         return {'sensor_fault_at_s': at, 'coasted_samples': self.coasted,
                 'events': [e for e in seen.values() if e['level'] == 'ERROR']
                 + [e for e in seen.values() if e['level'] == 'WARN']}
+
+
+def format_timing(tm: dict[str, Any]) -> list[str]:
+    """The summary's lines of ``metrics['timing']``: commands on time, the recorder's
+    losses, foreign publishers, the board's pauses, the horizon, skipped backlogs."""
+    lines: list[str] = []
+    cm = tm.get('commands') or {}
+    if tm.get('on_time_fraction') is not None:
+        lines.append(f'  commands on time at the plant: {100 * tm["on_time_fraction"]:.2f} % '
+                     f'({cm.get("on_time", 0)} of {cm.get("on_time", 0) + cm.get("late", 0)}; '
+                     f'late {cm.get("late", 0)}, missing {cm.get("missing", 0)})')
+    rec = tm.get('recorder')
+    if rec is not None:
+        lost = {k: v for k, v in rec['lost'].items() if v}
+        late = {k: v for k, v in rec['before_first'].items() if v}
+        lines.append('  recorder (publisher sequence numbers): ' + (
+            'lost ' + ', '.join(f'{v} {k}' for k, v in lost.items()) if lost else
+            'nothing lost') + ('; missed before its first message: ' + ', '.join(
+                f'{v} {k}' for k, v in late.items()) if late else ''))
+        if foreign := [f'{n} {topic} from {node}' for topic, by in
+                       (rec.get('foreign') or {}).items() for node, n in by.items()]:
+            lines.append('  FOREIGN publishers (not the topic\'s owner; refused by the nodes, '
+                         'kept apart in the bag as TOPIC/foreign): ' + ', '.join(foreign))
+    if n := tm.get('board_overruns'):
+        lines.append(f'  the board paused its sample clock {n} times (the emulator, not run by '
+                     f'the machine; longest gap {tm["board_overrun_longest_ms"]:.1f} ms)')
+    if cm.get('on_horizon'):
+        fb = tm.get('horizon_corrected')
+        lines.append(f'  ran on the command horizon: {cm["on_horizon"]} ticks, the longest run '
+                     f'{tm.get("horizon_longest_run", "?")} ticks'
+                     + (f'; the plant side\'s feedback corrected {fb} of them' if fb else ''))
+    if any((sk := tm.get('skipped_stale') or {}).values()):
+        lines.append('  answered only the newest sample after a backlog (skipped_stale, not '
+                     'lost): ' + ', '.join(f'{n} {k}' for k, n in sk.items()))
+    return lines

@@ -203,6 +203,7 @@ def realtime(root: Path, env: dict, seconds: float, rate: float, tag: str,
             'on_horizon': (tm.get('commands') or {}).get('on_horizon'),
             'horizon_longest_run': tm.get('horizon_longest_run'),
             'simulator_overruns': tm.get('simulator_overruns', 0),
+            'board_overruns': tm.get('board_overruns', 0),
             **_cpu_figures(res.metrics.get('cpu')), **steal.figures(), **probe.figures()}
 
 
@@ -247,7 +248,8 @@ def realtime_repeated(root: Path, env: dict, seconds: float, rate: float, tag: s
                                             'skipped_stale',
                                             'levitated', 'touchdowns', 'error',
                                             'on_horizon', 'horizon_longest_run',
-                                            'simulator_overruns', 'steal_total_ms',
+                                            'simulator_overruns', 'board_overruns',
+                                            'steal_total_ms',
                                             'steal_max_200ms_window_ms', 'probe_max_ms',
                                             'probe_within_period_fraction', 'probe_skipped',
                                             'cpu_realtime_percent', 'cpu_budget_percent',

@@ -54,6 +54,7 @@ def stalled(root: Path, env: dict, plant: str, node: str, seconds: float = STOP_
             'touchdowns': m.get('touchdown_events'), 'watchdog': tm.get('watchdog'),
             **applied,
             'simulator_overruns': tm.get('simulator_overruns', 0),
+            'board_overruns': tm.get('board_overruns', 0),
             'longest_stall_ms': max((e['longest_ms'] for e in episodes), default=None),
             **({'stderr': stderr[-300:]} if proc.returncode not in (0, 3) else {})}
 
