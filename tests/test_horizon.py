@@ -19,9 +19,10 @@ NS = 1_000_000      # 1 ms period
 
 @pytest.mark.parametrize('samples, expected', [
     (0, []), (3, [1, 2, 3]), (12, list(range(1, 11)) + [12]),
-    (20, list(range(1, 11)) + [15, 20])])
+    (25, list(range(1, 11)) + [20, 25]), (300, list(range(1, 11)) + list(range(20, 301, 10)))])
 def test_horizon_offsets(samples, expected):
     assert horizon_offsets(samples).tolist() == expected
+    assert horizon_offsets(20, step=5).tolist() == list(range(1, 11)) + [15, 20]
 
 
 def _hold_with_horizon():
@@ -257,11 +258,12 @@ def test_the_prediction_at_zero_power_under_load_is_the_laws_own_answer(rig, def
 
 
 # ------------------------------------------------------------------ wire form
-def _horizon(n=38, expected=False):
+def _horizon(n=40, expected=False):
     from maglev_msgs_py.types import CommandHorizon
     rng = np.random.default_rng(3)
-    return CommandHorizon(12_345_678_901, horizon_offsets(150)[:n] * NS, rng.normal(size=(n, 2)),
-                          rng.normal(size=(n, 4)) * 1e-3 if expected else None)
+    offs = horizon_offsets(DEFAULT_SAMPLES)[:n]
+    return CommandHorizon(12_345_678_901, offs * NS, rng.normal(size=(len(offs), 2)),
+                          rng.normal(size=(len(offs), 4)) * 1e-3 if expected else None)
 
 
 @pytest.mark.parametrize('expected', [False, True, False], ids=['dv', 'dv+expected', 'dv again'])
@@ -304,7 +306,7 @@ def test_the_sample_offsets_of_one_layout_are_computed_once_and_shared():
     a, b = command_horizon_from_wire(raw), command_horizon_from_wire(raw)
     oa, ob = a.offsets(NS), b.offsets(NS)
     assert oa is ob and not oa.flags.writeable
-    assert np.array_equal(oa, horizon_offsets(150)[:len(oa)])
+    assert np.array_equal(oa, horizon_offsets(DEFAULT_SAMPLES)[:len(oa)])
     assert np.array_equal(a.offsets(2 * NS), np.rint(a.offsets_ns / (2 * NS)))
     own = CommandHorizon(0, np.array(a.offsets_ns), a.dv)       # writable: not cached
     got = own.offsets(NS)

@@ -15,7 +15,7 @@ from maglev_tools.run.plan import find_executable
     ('maglev_plant', 'hardware_driver', ('--ros-args', '-p', 'local_address:=127.0.0.1:0'),
      'handshake_timeout (double) = 5.0'),
     ('maglev_controller', 'observer', (), 'pin_publishers (bool) = True'),
-    ('maglev_controller', 'controller', (), 'horizon_samples (integer) = 150'),
+    ('maglev_controller', 'controller', (), 'horizon_samples (integer) = 300'),
     ('maglev_tools', 'injector', (), 'scenario'),
     ('maglev_tools', 'recorder', (), 'flush_interval (double) = 0.5, 0.01..60'),
     ('maglev_tools', 'viewer', (), 'rate_hz (double) = 50.0, 1..1000'),

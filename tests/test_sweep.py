@@ -264,8 +264,7 @@ def test_the_nominal_design_from_the_gain_cache_is_the_design(tmp_path, monkeypa
 def test_a_lost_command_window_rides_through_on_the_horizon_and_not_on_plain_hold(tmp_path):
     """The choices command_drops x horizon: 100 ms of lost commands under the 100 N load
     touch down with plain hold (horizon 0) and not on the controller's default horizon;
-    the rerun command carries both, and (the case ran without the plant side's feedback,
-    which the graph has on by default) turns the feedback off."""
+    the rerun command carries both (the plant side's feedback on, as in the graph)."""
     from maglev_tools.sweep.report import rerun
     spec = _spec(tmp_path, duration=2.5, sampling={'method': 'montecarlo', 'cases': 1},
                  parameters={'platform.mass': {'scale': [0.95, 1.05]}},
@@ -277,7 +276,7 @@ def test_a_lost_command_window_rides_through_on_the_horizon_and_not_on_plain_hol
     cmd = rerun(spec, rows[0], tmp_path)
     assert 'plant_sim.command_faults=[drop:1.7:0.1]' in cmd
     assert 'controller.horizon_samples=0' in cmd
-    assert cmd.endswith('--no-horizon-feedback')
+    assert '--no-horizon-feedback' not in cmd
 
 
 @pytest.mark.parametrize('to_group', [True, False], ids=['terminal', 'process'])

@@ -1,12 +1,12 @@
-"""Stalls of one loop process in realtime, caused for real: SIGSTOP for a while, then
-SIGCONT. The simulator pauses through its own stall (a simulator overrun, reported); the
-plant side rides through a stopped observer or controller on the command horizon; the
+"""Stalls of one loop process in realtime, caused for real: SIGSTOP for a while (150 ms,
+issue 14's target), then SIGCONT. The simulator pauses through its own stall (a simulator
+overrun, reported); the plant side rides through a stopped observer or controller on the
+command horizon and its feedback; the
 observer uses the backlog and publishes only the newest estimate, so the controller answers
 the newest sample; a stop longer than the horizon
 still ends in the safe state. The same for the hardware driver with the board emulator."""
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 
@@ -16,12 +16,14 @@ from rigprocs import fresh_env
 
 from maglev_msgs_py import contract as c
 from maglev_plant.appliedlog import APPLIED_FILE, read_applied
+from maglev_plant.watchdog import APPLIED_KINDS
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 from maglev_tools.analysis.pipeline import analyze_bag
 from maglev_tools.bag.read import read_bag
 from maglev_tools.run.pause import pause_node
 
 pytestmark = pytest.mark.realtime     # tests/conftest.py: skipped on a slow host
+STOP_S = 0.15      # issue 14's target: a stop of any single loop process <= 150 ms
 
 
 def _run(out, *extra: str, duration: str = '7') -> subprocess.Popen:
@@ -64,11 +66,11 @@ def _longest_unanswered(bag) -> tuple[int, int]:
 
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize('node', ['observer', 'controller'])
-def test_a_100_ms_stop_of_the_observer_or_controller_is_ridden_through(tmp_path, node):
+def test_a_150_ms_stop_of_the_observer_or_controller_is_ridden_through(tmp_path, node):
     out = tmp_path / 'run'
     proc = _run(out)
     try:
-        _stop_for(out, node, 0.1)
+        _stop_for(out, node, STOP_S)
     finally:
         rc, stdout, stderr = _finish(proc)
     # no node failed (exit 3 only says the record is incomplete: on a busy machine the
@@ -95,7 +97,7 @@ def test_a_100_ms_stop_of_the_observer_or_controller_is_ridden_through(tmp_path,
     assert stalls['times'] == 'send'
     # a loop episode of the stopped node from 3 s on (the stop). On a busy machine part
     # of the stop can hide in samples another process skipped, so its length there is at
-    # least 50 ms, not the full 100; and the machine may stall another process as long
+    # least 50 ms, not the full 150; and the machine may stall another process as long
     # meanwhile (seen: the controller 51.8 ms beside an observer stop, two busy processes)
     during = [e for e in stalls['episodes'] if 3.0 <= e['at_s'] <= 6.5 and e['process'] == node]
     assert during and max(e['longest_ms'] for e in during) >= 50, stalls
@@ -131,26 +133,28 @@ def test_a_stop_longer_than_the_horizon_ends_in_the_safe_state(tmp_path):
     assert v['watchdog'].startswith('tripped at tick')
     trip = int(v['watchdog'].split()[-1])
     newest = int(v['newest_command_sample'])
-    assert trip - newest <= 150 + 3                          # once the horizon is used up
+    from maglev_controller.horizon import DEFAULT_SAMPLES
+    assert trip - newest <= DEFAULT_SAMPLES + 3              # once the horizon is used up
 
 
 @pytest.mark.timeout(300)
-@pytest.mark.skipif(os.environ.get('CI') == 'true', reason='not yet reliable on the 2-core CI '
-                    'machine: failed 1 of 4 fresh-clone runs (issue 14 note); runs locally')
-def test_a_100_ms_stop_of_the_hardware_driver_is_ridden_through_by_the_board(tmp_path):
+@pytest.mark.parametrize('node', ['hardware_driver', 'observer', 'controller'])
+def test_a_150_ms_stop_on_the_hardware_path_is_ridden_through_by_the_board(tmp_path, node):
+    """The board (emulator) rides through a 150 ms stop of the driver, the observer or the
+    controller on the command horizon with its feedback: levitated, and no safe state
+    before the run's end (what the board applied, tick by tick, as it reported it)."""
     out = tmp_path / 'hw'
     proc = _run(out, '--plant', 'hardware', '--emulator', duration='8')
     try:
-        _stop_for(out, 'hardware_driver', 0.1)
+        _stop_for(out, node, STOP_S)
     finally:
         rc, stdout, stderr = _finish(proc)
-    assert rc == 0, stderr
-    log = (out / 'logs' / 'board_emulator.log').read_text()
-    assert 'on horizon' in log
-    on_horizon = int(log.split('on horizon ')[1].split()[0])
-    tripped = int(log.split('tripped at ')[1].split(',')[0]) if 'tripped at None' not in log \
-        else None
-    assert on_horizon >= 80, log                          # the board ran on the horizon
-    assert tripped is None or tripped >= 7900, log        # no trip before the end of the run
-    assert int(_final(out / 'bag', 'observer')['skipped_stale']) >= 50   # the backlog
-    assert 'levitated ......... yes' in stdout
+    assert rc in (0, EXIT_INCOMPLETE), stdout + stderr     # 3: the record (a busy machine)
+    assert 'levitated ......... yes' in stdout or 'levitated ......... INCOMPLETE (yes' in stdout
+    rec = read_applied(out / APPLIED_FILE)
+    on_time = np.flatnonzero(rec.codes == APPLIED_KINDS.index('on_time'))
+    after = rec.codes[on_time[0]:7900]                   # from the first answer to the end
+    assert (after == APPLIED_KINDS.index('horizon')).sum() >= 120, rec.totals()
+    assert not (after == APPLIED_KINDS.index('zero')).any(), rec.totals()   # no safe state
+    if node != 'controller':                             # the backlog, newest answered
+        assert int(_final(out / 'bag', 'observer')['skipped_stale']) >= 50

@@ -32,11 +32,12 @@ from . import kernel
 from .gains import Gains
 from .law import ZeroPowerLaw
 
-DEFAULT_SAMPLES = 150      # 150 ms at 1 kHz (docs/design.md, "Command horizon")
+DEFAULT_SAMPLES = 300      # 300 ms at 1 kHz (docs/design.md, "Command horizon": "The length H")
+POINT_STEP = 10            # samples between the points after the first ``dense`` ones
 LOAD_TIME_CONSTANT = 0.02  # s, low-pass of the load estimate
 
 
-def horizon_offsets(samples: int, dense: int = 10, step: int = 5) -> np.ndarray:
+def horizon_offsets(samples: int, dense: int = 10, step: int = POINT_STEP) -> np.ndarray:
     """Sample offsets of the horizon's points: 1..dense, then every ``step``, ending at
     ``samples`` exactly (empty for 0)."""
     if samples <= 0:
@@ -61,7 +62,7 @@ class CommandPredictor:
     """
 
     def __init__(self, rig: Rig, gains: Gains, samples: int = DEFAULT_SAMPLES,
-                 dense: int = 10, step: int = 5) -> None:
+                 dense: int = 10, step: int = POINT_STEP) -> None:
         from .design import discretize
         T = gains.period
         lin = linear_model(rig)

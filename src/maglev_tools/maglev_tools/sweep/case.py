@@ -87,7 +87,7 @@ class CaseRunner:
                                    tuple(choice.get('sensor_faults') or ()), limits,
                                    calibration, choice.get('command_drops') or (),
                                    _horizon(choice.get('horizon')),
-                                   bool(choice.get('horizon_feedback'))))
+                                   bool(choice.get('horizon_feedback', True))))   # the graph's
         return judge(self.spec, out)
 
 

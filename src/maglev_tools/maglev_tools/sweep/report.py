@@ -137,8 +137,7 @@ def rerun(spec: SweepSpec, row: dict[str, Any], folder: Path) -> str:
             cmd += ['--param', f'{param}=[{", ".join(value.split(";"))}]']
     if row.get('horizon') not in (None, 'default'):
         cmd += ['--param', f'controller.horizon_samples={row["horizon"]}']
-    drops = row.get('command_drops') not in (None, 'default', 'none')
-    if drops and row.get('horizon_feedback') != 'on':   # the graph's plant side has it on
+    if row.get('horizon_feedback') == 'off':     # the graph's plant side has it on
         cmd.append('--no-horizon-feedback')
     return shlex.join(cmd)
 
