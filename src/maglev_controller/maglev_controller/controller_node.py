@@ -56,6 +56,7 @@ class ControllerNode(Node):
         self.period_ns = int(round(gains.period * 1e9))
         self._horizon_ns = self.predictor.offsets * self.period_ns
         self._horizon_ns.flags.writeable = False     # one array: its wire layout by identity
+        self._expected = np.empty((len(self._horizon_ns), 4))   # the horizon's, reused
         self.pub = publisher(self, JointState, c.COMMAND)
         self.pub_horizon = publisher(self, JointTrajectory, c.COMMAND_HORIZON)
         self.pub_probe = publisher(self, JointState, c.PROBE)
@@ -141,7 +142,7 @@ class ControllerNode(Node):
             self.last_probe = probe_to_wire(Command(s.stamp_ns, u - own))
             self.pub_probe.publish(self.last_probe)
         self.predictor.observe(s.z)
-        expected = np.empty((len(self._horizon_ns), 4))   # what the plant side compares
+        expected = self._expected                 # what the plant side compares (encoded now)
         dv = self.predictor.predict(s.z, applied, self.core, expected)
         self.last_horizon = command_horizon_to_wire(CommandHorizon(
             s.stamp_ns, self._horizon_ns, dv,

@@ -24,6 +24,7 @@ corrected by the deviation of the measurement from the expected one (counted
 from __future__ import annotations
 
 from collections import deque
+from typing import NamedTuple
 
 import numpy as np
 
@@ -35,6 +36,13 @@ APPLIED_KINDS = ('on_time', 'horizon', 'held', 'zero', 'not_reported')   # by co
 STALE_SAMPLES = 20  # a command answering a sample this much older than the tick is dropped
 KEEP_HORIZONS = 8   # the newest horizons kept: the one a tick needs may not be the newest
 HORIZON_LAG = 2     # a horizon this many samples older than the newest command still covers
+
+
+class _Horizon(NamedTuple):
+    base: int                      # the sample it was predicted at
+    offsets: np.ndarray            # (n,) sample offsets of its points
+    dv: np.ndarray                 # (n, 2) V
+    expected: np.ndarray | None    # (n, 4) the measurements it expects (None: not sent)
 
 
 class CommandHold:
@@ -57,18 +65,17 @@ class CommandHold:
         self.feedback = feedback
         self.corrected = 0           # ticks on the horizon whose command the feedback corrected
         self._fb_base: int | None = None   # the horizon the feedback's history belongs to
+        self._used: _Horizon | None = None  # the horizon the newest tick ran on
         self._recent: dict[int, np.ndarray] = {}
         self.newest_k: int | None = None
         self.on_time = self.late = self.missing = self.stale = 0
         self.on_horizon = 0          # ticks that ran on a horizon point
         self.horizon_run = 0         # ticks in a row on the horizon, now
         self.horizon_longest = 0     # the longest such run [ticks]
-        self._horizons: deque[tuple[int, np.ndarray, np.ndarray, np.ndarray | None]] = \
-            deque(maxlen=KEEP_HORIZONS)
+        self._horizons: deque[_Horizon] = deque(maxlen=KEEP_HORIZONS)
         self.tripped = False
         self.tripped_at: int | None = None
         self.source = ZERO           # what the newest applied() used (ON_TIME, HORIZON, ...)
-        self.horizon_used: tuple[int, int] | None = None   # its (base sample, offset) then
 
     def offer(self, stamp_ns: int, dv, now_k: int | None = None) -> bool:
         """A command answering the sample at ``stamp_ns`` arrived; False if stale: not newer
@@ -92,14 +99,18 @@ class CommandHold:
         sample offsets ≥ 1; ``dv`` (n, 2) [V]), predicted at the sample ``stamp_ns``, and
         optionally the measurements it expects at those samples (``expected`` (n, 4),
         ``[Δi_a, Δi_b, y_a, y_b]`` [A, m]; None: none sent). False if older than the
-        horizon held (kept: the newer one)."""
+        horizon held (kept: the newer one). A non-finite expectation (the controller's safe
+        state, offline) is none: there is nothing to follow."""
         k = int(round(stamp_ns / self.period_ns))
-        if self._horizons and k <= self._horizons[-1][0]:
+        if self._horizons and k <= self._horizons[-1].base:
             return False
         offs = np.asarray(offsets, dtype=np.int64)
         if expected is not None:
             expected = np.asarray(expected, dtype=float).reshape(len(offs), 4)
-        self._horizons.append((k, offs, np.asarray(dv, dtype=float).reshape(-1, 2), expected))
+            if not np.isfinite(expected).all():
+                expected = None
+        self._horizons.append(_Horizon(k, offs, np.asarray(dv, dtype=float).reshape(-1, 2),
+                                       expected))
         return True
 
     def has(self, k: int) -> bool:
@@ -111,33 +122,22 @@ class CommandHold:
         ``measured``: sample k's ``[Δi_a, Δi_b, y_a, y_b]`` [A, m] for the feedback (None:
         no correction this tick)."""
         dv = self._applied(k)
-        fb = self.feedback
+        fb, used = self.feedback, self._used
         if fb is None:
             return dv
-        used = self.horizon_used
-        expected = self._horizons_expected(used[0]) if used is not None else None
-        if used is None or expected is None or measured is None:
+        if used is None or used.expected is None or measured is None:
             if self._fb_base is not None:
                 fb.reset()
                 self._fb_base = None
             return dv
-        if used[0] != self._fb_base:            # another horizon: its own deviation
+        if used.base != self._fb_base:          # another horizon: its own deviation
             fb.reset()
-            self._fb_base = used[0]
-        base, offs = used[0], self._horizon_offsets(used[0])
-        out = fb.corrected(dv, measured, offs, expected, k - base)
-        if out is not dv:
-            self.corrected += 1
-        return out
-
-    def _horizons_expected(self, base: int):
-        return next((h[3] for h in self._horizons if h[0] == base), None)
-
-    def _horizon_offsets(self, base: int):
-        return next(h[1] for h in self._horizons if h[0] == base)
+            self._fb_base = used.base
+        self.corrected += 1
+        return fb.corrected(dv, measured, used.offsets, used.expected, k - used.base)
 
     def _applied(self, k: int) -> np.ndarray:
-        self.horizon_used = None
+        self._used = None
         if self.tripped or k == 0:
             self.horizon_run = 0
             self.source = ZERO
@@ -161,7 +161,7 @@ class CommandHold:
                 self.horizon_run += 1
                 self.horizon_longest = max(self.horizon_longest, self.horizon_run)
                 self.source = HORIZON
-                self.horizon_used = (base, o)
+                self._used = horizon
                 return interpolate(offs, dv, o)
         self.horizon_run = 0
         if (j is None and k > self.max_age) or (j is not None and target - j >= self.max_age):
@@ -170,7 +170,7 @@ class CommandHold:
             return np.zeros(2)
         if horizon is not None:
             self.source = HELD
-            return horizon[2][-1]                  # past the horizon: its last point
+            return horizon.dv[-1]                  # past the horizon: its last point
         self.source = HELD if j is not None else ZERO
         return self._recent[j] if j is not None else np.zeros(2)
 
@@ -179,9 +179,8 @@ class CommandHold:
         ``HORIZON_LAG`` samples older than the newest command (``None`` if there is none,
         or it has no points)."""
         for h in reversed(self._horizons):
-            base, offs = h[0], h[1]
-            if base <= target:
-                if (newest is not None and base < newest - HORIZON_LAG) or not len(offs):
+            if h.base <= target:
+                if (newest is not None and h.base < newest - HORIZON_LAG) or not len(h.offsets):
                     return None
                 return h
         return None
