@@ -161,12 +161,11 @@ class _HorizonWires:
     def __init__(self) -> None:
         self.by_key: dict[tuple, wire.TrajectoryWire] = {}
         self.last: wire.TrajectoryWire | None = None
-        self.last_expected = False       # the last layout carries the expected measurements
         self._last_times: object = None
 
     def get(self, times_ns, expected: bool) -> wire.TrajectoryWire:
         if times_ns is self._last_times and self.last is not None \
-                and self.last_expected == expected:
+                and _has_expected(self.last) == expected:
             return self.last
         key = (expected, tuple(int(t) for t in times_ns))
         w = self.by_key.get(key)
@@ -175,7 +174,7 @@ class _HorizonWires:
                 self.by_key.clear()
             w = self.by_key[key] = wire.TrajectoryWire(_HORIZON_NAMES[expected], c.FRAME_ID,
                                                        key[1])
-        self.last, self.last_expected = w, expected
+        self.last = w
         # identity is safe only for an array nobody changes in place (the controller's own)
         self._last_times = times_ns if getattr(times_ns, 'flags', None) is not None \
             and not times_ns.flags.writeable else None
@@ -185,6 +184,11 @@ class _HorizonWires:
 _HORIZON_WIRES = _HorizonWires()
 
 
+def _has_expected(w: wire.TrajectoryWire) -> bool:
+    """The layout carries the expected measurements (six joints, not two)."""
+    return w.m == len(_HORIZON_NAMES[1])
+
+
 def command_horizon_to_wire(h: CommandHorizon) -> bytes:
     expected = h.expected is not None
     w = _HORIZON_WIRES.get(h.offsets_ns, expected)
@@ -192,7 +196,7 @@ def command_horizon_to_wire(h: CommandHorizon) -> bytes:
 
 
 def command_horizon_from_wire(raw: bytes) -> CommandHorizon:
-    w, expected = _HORIZON_WIRES.last, _HORIZON_WIRES.last_expected
+    w = _HORIZON_WIRES.last
     got = w.decode(raw) if w is not None else None
     if got is None:
         from trajectory_msgs.msg import JointTrajectory
@@ -205,7 +209,7 @@ def command_horizon_from_wire(raw: bytes) -> CommandHorizon:
     if w.n and not w.times_increase:            # the layout's times, checked once
         raise InterfaceError(f'{what}: {_TIMES_RULE}')
     pos = got[1]
-    if expected:
+    if _has_expected(w):
         return CommandHorizon(got[0], w.times_array, pos[:, :2].copy(), pos[:, 2:].copy())
     return CommandHorizon(got[0], w.times_array, pos)
 

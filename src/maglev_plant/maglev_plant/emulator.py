@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from maglev_msgs_py.types import Measurement
+
 from .horizon_feedback import FeedbackGainError, HorizonFeedback
 from .pacing import Overruns
 from .protocol import (
@@ -108,9 +110,9 @@ class Board:
             if self._stuck is None:
                 self._stuck = counts[f.stuck_channel]
             counts[f.stuck_channel] = self._stuck
-        io = self.sim.rig.io        # what the board measured, in SI (the driver's conversion)
-        si = self.sim.sensors.to_si(io.to_signals(counts))
-        self.measured = np.array([si[2] - si[3], si[4] - si[5], si[0], si[1]])
+        if self.hold.feedback is not None:   # what the board measured, in SI (as the driver)
+            si = self.sim.sensors.to_si(self.sim.rig.io.to_signals(counts))
+            self.measured = Measurement(0, si).vector()
         status = (SAFE_STATE if self.safe else 0) | (ENABLED if self.enabled else 0) | \
             (AMP_FAULT if self._amp_fault() else 0) | \
             (FEEDBACK if self.hold.feedback is not None else 0) | \

@@ -325,7 +325,7 @@ class PlantSimNode(Node):
 
     def _applied(self, k: int):
         """Voltages of tick k from the hold; reports a trip or touchdown as it happens."""
-        si = None if self._missing_k == k else self._last_si    # sample k, as published
+        si = None if self._missing_k == k or self.hold.feedback is None else self._last_si
         dv = self.pacer.applied(k, None if si is None else Measurement(0, si).vector())
         if self.applied_log is not None:
             self.applied_log.add(self.hold.source)
