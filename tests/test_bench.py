@@ -221,3 +221,32 @@ def test_the_stall_rows_say_which_stopped_process_was_not_ridden_through():
     assert hw[0].endswith('hardware driver + emulator') and hw[3] == 'MISSED: observer'
     res['cases'] = [c for c in res['cases'] if c['node'] != 'controller' and 'error' not in c]
     assert rows(res)[0][3] == 'met'
+
+
+def test_a_param_override_reaches_every_graph_the_bench_runs(monkeypatch, tmp_path):
+    import json
+
+    from maglev_tools.bench import stalls
+    seen = {}
+
+    def fake_realtime(root, env, seconds, rate, tag, extra=(), loaded=False):
+        seen[tag] = tuple(extra)
+        return {'on_time_fraction': 0.995, 'latency_p99_ms': 0.9, 'plant_latency_p99_ms': 0.9,
+                'latency_max_ms': 5.0, 'recorder_lost': 0, 'levitated': True}
+
+    def fake_stalled(root, env, plant, node, seconds=0.15, params=()):
+        seen[f'stall-{plant}-{node}'] = tuple(params)
+        return {'plant': plant, 'node': node, 'levitated': True, 'touchdowns': 0,
+                'watchdog': 'ok', 'on_horizon': 140, 'horizon_longest_run': 140,
+                'simulator_overruns': 0, 'stop_ms': seconds * 1e3}
+    monkeypatch.setattr(bench, 'realtime', fake_realtime)
+    monkeypatch.setattr(stalls, 'stalled', fake_stalled)
+    param = 'controller.horizon_samples=200'
+    assert bench.main(['--only', 'realtime,realtime_hardware,stalls', '--repeats', '1',
+                       '--out', str(tmp_path), '--param', param]) == 0
+    assert seen['rt1000-0'] == ('--param', param)
+    assert seen['rt1000-hw-0'][-2:] == ('--param', param)
+    assert '--plant' in seen['rt1000-hw-0']
+    assert {v for k, v in seen.items() if k.startswith('stall-')} == {(param,)}
+    results = json.loads(next(tmp_path.glob('results-*.json')).read_text())
+    assert results['params'] == [param]

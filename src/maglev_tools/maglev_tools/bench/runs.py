@@ -144,16 +144,18 @@ LOADED = {'on_time_fraction': 0.99, 'touchdowns': 0, 'recorder_lost': 0,
 COMPOSED = {'control': 'observer,controller', 'loop': 'plant,observer,controller,injector'}
 
 
-def lockstep(root: Path, env: dict, seconds: float, repeats: int) -> dict:
+def lockstep(root: Path, env: dict, seconds: float, repeats: int,
+             extra: tuple[str, ...] = ()) -> dict:
     """Separate processes (the row's definition) and, in the same repeats, the composition
     levers: observer + controller in one process, and the whole loop (plant, observer,
-    controller, injector) in one process with the recorder outside."""
+    controller, injector) in one process with the recorder outside (``extra``: more
+    `maglev run` arguments for every run)."""
     speeds: dict[str, list[float]] = {'separate': [], **{k: [] for k in COMPOSED}}
     for i in range(repeats):
         for tag in speeds:
-            extra = ['--compose', COMPOSED[tag]] if tag in COMPOSED else []
+            compose = ['--compose', COMPOSED[tag]] if tag in COMPOSED else []
             out = root / f'lockstep-{tag}{i}'
-            _, res = _run(['--duration', str(seconds), *extra], out, env)
+            _, res = _run(['--duration', str(seconds), *compose, *extra], out, env)
             speeds[tag].append(seconds / _plant_wall(res))
     return {'lockstep_sim_s_per_wall_s': statistics.median(speeds['separate']),
             'runs': speeds['separate'],
@@ -326,33 +328,39 @@ def main(argv: list[str] | None = None) -> int:
                    'row (the loaded row half as many); issue 14 asks 10 quiet, 5 loaded')
     p.add_argument('--hour', action='store_true',
                    help='also analyse a 60 min bag (writes ~3.6 GB once, ~5 min)')
+    p.add_argument('--param', action='append', default=[], metavar='NODE.NAME=VALUE',
+                   help='a parameter override for every graph the bench runs (lockstep, '
+                   'realtime, stalls), as `maglev run --param`; repeatable')
     a = p.parse_args(argv)
     root = Path(a.out).resolve()
     root.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '42'))
     q = a.quick
+    pa = tuple(x for p in a.param for x in ('--param', p))     # for every graph
     results = {'machine': machine(), 'command': bench_command(sys.argv[1:] if argv is None
-                                                             else argv)}
+                                                             else argv),
+               'params': list(a.param)}
     only = set(a.only.split(',')) if a.only else None
     steps = [
         ('model', lambda: model_step()),
         ('offline', lambda: offline(seconds=2.0 if q else 10.0)),
         ('track', lambda: track_step(q)),
-        ('lockstep', lambda: lockstep(root, env, 5.0 if q else 60.0, 1 if q else a.repeats)),
+        ('lockstep', lambda: lockstep(root, env, 5.0 if q else 60.0, 1 if q else a.repeats,
+                                      pa)),
         ('startup', lambda: startup(root, env, 5.0 if q else 30.0, 1 if q else a.repeats)),
         ('identify', lambda: identify(root, env, 10.0 if q else 60.0, 1 if q else 3)),
         ('realtime', lambda: realtime_repeated(root, env, 5.0 if q else 60.0, 1000.0, 'rt1000',
-                                               repeats=1 if q else a.repeats,
+                                               pa, repeats=1 if q else a.repeats,
                                                targets=QUIET)),
         ('realtime_loaded', lambda: realtime_repeated(
-            root, env, 5.0 if q else 60.0, 1000.0, 'rt1000-loaded', loaded=True,
+            root, env, 5.0 if q else 60.0, 1000.0, 'rt1000-loaded', pa, loaded=True,
             repeats=1 if q else max(1, a.repeats // 2), targets=LOADED)),
         ('realtime_hardware', lambda: realtime_repeated(
             root, env, 5.0 if q else 60.0, 1000.0, 'rt1000-hw',
-            ('--plant', 'hardware', '--emulator'), repeats=1 if q else a.repeats,
+            ('--plant', 'hardware', '--emulator', *pa), repeats=1 if q else a.repeats,
             targets=QUIET)),
-        ('stalls', lambda: stalls(root, env)),
+        ('stalls', lambda: stalls(root, env, params=tuple(a.param))),
         *[(f'realtime_composed_{k}', lambda k=k: realtime_repeated(
             root, env, 5.0 if q else 60.0, 1000.0, f'rt1000-{k}', ('--compose', COMPOSED[k]),
             repeats=1 if q else 3)) for k in COMPOSED],

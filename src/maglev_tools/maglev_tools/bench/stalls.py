@@ -79,12 +79,14 @@ def _applied(path: Path, duration: float, period: float = 1e-3) -> dict:
             'safe_state_at_s': round(float(zero[0]) * period, 3) if zero.size else None}
 
 
-def stalls(root: Path, env: dict, seconds: float = STOP_S) -> dict:
-    """Every case of :data:`CASES`; a case that fails is a finding, not a crash."""
+def stalls(root: Path, env: dict, seconds: float = STOP_S,
+           params: tuple[str, ...] = ()) -> dict:
+    """Every case of :data:`CASES` (``params``: as :func:`stalled`); a case that fails is
+    a finding, not a crash."""
     cases = []
     for plant, node in CASES:
         try:
-            cases.append(stalled(root, env, plant, node, seconds))
+            cases.append(stalled(root, env, plant, node, seconds, params=params))
         except Exception as exc:
             cases.append({'plant': plant, 'node': node, 'stop_ms': seconds * 1e3,
                           'error': str(exc)[-300:]})
