@@ -26,6 +26,7 @@ from maglev_plant.protocol import (
     encode_feedback,
     encode_measurement,
 )
+from maglev_plant.watchdog import HELD, ON_TIME
 
 
 @given(seq=st.integers(0, 2**32 - 1), t=st.integers(0, 2**64 - 1),
@@ -346,3 +347,24 @@ def test_every_frame_says_what_the_board_applied_at_the_sample_before(rig):
     assert codes[2:21] == [ON_TIME] * 19         # the answers to samples 1..19
     assert codes[21:23] == [HORIZON] * 2         # the two horizon points
     assert codes[-1] == ZERO and b.safe          # held 5 ticks, then the safe state
+
+
+def test_an_answer_that_comes_after_the_boards_tick_started_is_late(rig):
+    """The board chooses tick k's voltages as the tick starts (its frame sent): the answer
+    to sample k - 1 arriving later in that period is not applied on time, as in plant_sim."""
+    on_time = Board(rig, hold_periods=50)
+    late = Board(rig, hold_periods=50)
+    for k in range(30):
+        for b in (on_time, late):
+            b.sample()
+        if k:
+            _enabled(on_time, k - 1)       # before the tick: applied on time
+        for b in (on_time, late):
+            b.apply()
+        if k:
+            _enabled(late, k - 1)          # the same answer, just after the tick started
+        for b in (on_time, late):
+            b.advance()
+    assert on_time.hold.late == 0 and on_time.hold.on_time == 29
+    assert late.hold.on_time == 0 and late.hold.late == 28   # tick 1: clamped, no command yet
+    assert on_time.applied == ON_TIME and late.applied == HELD

@@ -4,7 +4,9 @@ driven by the same nonlinear plant model (not a ROS node).
 It samples at the loop rate on the wall clock (more than ``--overrun-periods`` behind it,
 as when the machine did not run it, it pauses instead of catching up, and flags the next
 frame ``OVERRUN``: an emulator overrun, like the simulator's), sends one measurement frame
-per sample to the computer, applies the newest accepted command from the next sample on, applies the
+per sample to the computer, applies the newest accepted command from the next sample on (the
+voltages of a tick are chosen as it starts, right after its frame went out: an answer that
+comes later in the period is late, as on a board and in plant_sim), applies the
 command horizon while commands are missing, corrected by the plant-side feedback once the
 driver sent its gain (protocol version 3, maglev_plant.horizon_feedback), and drops to the
 safe state by itself when no command arrived for ``hold_periods`` samples and the horizon
@@ -86,6 +88,7 @@ class Board:
         self.measured: np.ndarray | None = None   # this sample's [Δi_a, Δi_b, y_a, y_b], as sent
         self.overruns = Overruns()          # pauses of the sample clock (:meth:`overran`)
         self._overran = False
+        self._dv: np.ndarray | None = None  # the voltages of the tick under way (:meth:`apply`)
         if scenario is not None:
             from .scenario import ScenarioPlayer
             self.player = ScenarioPlayer(scenario, rig)
@@ -162,18 +165,38 @@ class Board:
         except FeedbackGainError:
             self.rejected['value'] = self.rejected.get('value', 0) + 1
 
-    def advance(self) -> None:
-        k = self.sim.k
-        dv = self.hold.applied(k, self.measured) if not self.clamped else np.zeros(2)
+    def apply(self) -> None:
+        """The voltages of tick k, chosen as the tick starts (right after sample k's frame
+        went out), from the commands received until now: the answer to sample k - 1 that
+        comes later in the period is late, as on a real board and in plant_sim."""
+        dv = self.hold.applied(self.sim.k, self.measured) if not self.clamped else np.zeros(2)
         self.applied = self.hold.source if not self.clamped else ZERO
         if self.safe:
             dv = np.zeros(2)
             self.applied = ZERO
+        self._dv = dv
+
+    def advance(self) -> None:
+        """The end of tick k: the plant moves one period under the voltages :meth:`apply`
+        chose (chosen now if it was not called this tick)."""
+        if self._dv is None:
+            self.apply()
+        k, dv, self._dv = self.sim.k, self._dv, None
         if self.clamped:       # held centred: time runs, the platform does not move
             self.sim.k += 1
             return
         load = self.player.load(k) if self.scenario is not None else (0.0, 0.0)
         self.sim.advance(dv, load)
+
+
+def _receive_queued(sock: socket.socket, board: Board) -> None:
+    """Every datagram already queued on the board's socket, to ``board``."""
+    while True:
+        try:
+            data, _ = sock.recvfrom(4096)
+        except BlockingIOError:
+            return
+        board.receive(data)
 
 
 def _addr(text: str) -> tuple[str, int]:
@@ -245,14 +268,11 @@ def main(argv: list[str] | None = None) -> int:
                 time.sleep(faults.delay_ms / 1e3)
             for f in out:
                 sock.sendto(f, dest)
+            _receive_queued(sock, board)      # what came until the tick starts ...
+            board.apply()                     # ... is what it applies (answers to k - 1)
             deadline = t0 + (board.sim.k + 1) * T
             while True:                       # commands arriving during this period
-                try:
-                    data, src = sock.recvfrom(4096)
-                    board.receive(data)
-                    continue
-                except BlockingIOError:
-                    pass
+                _receive_queued(sock, board)
                 left = deadline - time.perf_counter()
                 if left <= 0:
                     break
