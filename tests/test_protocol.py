@@ -368,3 +368,21 @@ def test_an_answer_that_comes_after_the_boards_tick_started_is_late(rig):
     assert on_time.hold.late == 0 and on_time.hold.on_time == 29
     assert late.hold.on_time == 0 and late.hold.late == 28   # tick 1: clamped, no command yet
     assert on_time.applied == ON_TIME and late.applied == HELD
+
+
+def test_the_emulator_writes_its_final_counts_by_name(rig, tmp_path):
+    """For programs and tests, instead of its last log line: the board's counts as JSON."""
+    import json
+
+    from maglev_plant.emulator import write_summary
+    b = Board(rig, hold_periods=20)
+    for k in range(60):                  # answered for 30 samples, then silent
+        b.sample()
+        if k < 30:
+            _enabled(b, k)
+        b.advance()
+    write_summary(tmp_path / 'board.json', b)
+    got = json.loads((tmp_path / 'board.json').read_text())
+    assert got['samples'] == 60 and got['safe_state'] and got['hold_periods'] == 20
+    assert got['newest_answered'] == 29 and 29 < got['tripped_at'] <= 29 + 21
+    assert got['overruns'] == 0 and not got['feedback']

@@ -1,4 +1,5 @@
 """The hardware driver against the board emulator over UDP on 127.0.0.1."""
+import json
 import os
 import socket
 
@@ -8,6 +9,7 @@ from rigprocs import fresh_env, maglev, start_driver, stop, wait_for
 from maglev_plant.appliedlog import APPLIED_FILE, read_applied
 from maglev_plant.protocol import MeasurementFrame, encode_measurement
 from maglev_tools.analysis.pipeline import analyze_bag
+from maglev_tools.run.plan import EMULATOR_SUMMARY
 
 
 def test_frames_from_another_sender_are_ignored_and_counted(tmp_path):
@@ -56,7 +58,6 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
     below 1 % of i0). When the computer side stops, the board goes to the safe state on its
     own within its hold periods or its command horizon, whichever is longer. If it stalled
     past the hold mid-run, the board's fail-safe is what is checked (see the branch below)."""
-    import re
     out = tmp_path / 'hw'
     res = maglev('run', '--plant', 'hardware', '--mode', 'realtime', '--emulator',
                  '--duration', str(HW_SECONDS), '--out', str(out), '--quiet', env=fresh_env(),
@@ -88,11 +89,9 @@ def test_driver_and_emulator_run_the_graph_over_udp(tmp_path, lockstep_run):
     assert 'what the plant applied, tick by tick' in res.stdout
     lat = hw.metrics['timing']['sensor_to_command_latency_at_plant_s']   # the driver's
     assert lat['n'] > 0.6 * counts['measurement'] and 0 < lat['p50'] <= lat['p99'] <= lat['max']
-    log = (out / 'logs' / 'board_emulator.log').read_text()
-    m = re.search(r'safe state: True, tripped at (\d+), last command answered (\d+), hold (\d+)',
-                  log)
-    assert m, log
-    tripped, last, hold = map(int, m.groups())
+    board = json.loads((out / EMULATOR_SUMMARY).read_text())   # the emulator's final counts
+    assert board['safe_state'] and board['tripped_at'] is not None, board
+    tripped, last, hold = board['tripped_at'], board['newest_answered'], board['hold_periods']
     from maglev_controller.horizon import DEFAULT_SAMPLES
     # safe once both the hold and the command horizon (protocol v2) are used up
     assert tripped - last <= max(hold, DEFAULT_SAMPLES) + 2

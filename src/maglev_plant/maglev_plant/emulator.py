@@ -22,12 +22,14 @@ burst, missing samples, see :mod:`.sensor_faults`).
 from __future__ import annotations
 
 import argparse
+import json
 import random
 import select
 import socket
 import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -189,6 +191,25 @@ class Board:
         self.sim.advance(dv, load)
 
 
+def summary(board: Board) -> dict:
+    """The board's final counts, by name (what its last log line says, for programs)."""
+    h = board.hold
+    return {'samples': board.sim.k, 'safe_state': board.safe, 'tripped_at': h.tripped_at,
+            'newest_answered': h.newest_k, 'hold_periods': h.max_age,
+            'rejected': dict(board.rejected), 'on_horizon': h.on_horizon,
+            'horizon_longest_run': h.horizon_longest, 'horizon_corrected': h.corrected,
+            'feedback': h.feedback is not None, 'overruns': board.overruns.count,
+            'overrun_longest_ms': board.overruns.longest_ns / 1e6}
+
+
+def write_summary(path: str | Path, board: Board) -> None:
+    """:func:`summary` as JSON in ``path`` (written whole, then renamed into place)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + '.tmp')
+    tmp.write_text(json.dumps(summary(board), indent=1) + '\n')
+    tmp.replace(path)
+
+
 def _receive_queued(sock: socket.socket, board: Board) -> None:
     """Every datagram already queued on the board's socket, to ``board``."""
     while True:
@@ -217,6 +238,9 @@ def main(argv: list[str] | None = None) -> int:
                    'flagged in the next frame)')
     p.add_argument('--duration', type=float, default=0.0, help='s of samples (0: forever)')
     p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--summary', default='', help='write the board\'s final counts here as '
+                   'JSON at exit (safe state, trip, hold, horizon, overruns; `maglev run '
+                   '--emulator`: the run folder\'s board_emulator.json)')
     for name in ('drop', 'duplicate', 'reorder', 'corrupt', 'delay-ms', 'stuck-at',
                  'amp-fault-at'):
         p.add_argument(f'--{name}', type=float, default=-1.0 if name == 'amp-fault-at' else 0.0)
@@ -282,6 +306,8 @@ def main(argv: list[str] | None = None) -> int:
         pass
     finally:
         sock.close()
+        if a.summary:
+            write_summary(a.summary, board)
         print(f'board_emulator: {board.sim.k} samples, safe state: {board.safe}, '
               f'tripped at {board.hold.tripped_at}, last command answered '
               f'{board.hold.newest_k}, hold {board.hold.max_age}, rejected {board.rejected}, '

@@ -149,6 +149,9 @@ def _version() -> str:
     return f'0.1.0+{commit}' if commit else '0.1.0'
 
 
+EMULATOR_SUMMARY = 'board_emulator.json'   # the emulator's final counts, in the run folder
+
+
 def emulator_command(plan: RunPlan) -> list[str]:
     """The board emulator of a --emulator run, on the addresses the driver was given."""
     exe = find_executable('maglev_plant', 'board_emulator')
@@ -156,7 +159,8 @@ def emulator_command(plan: RunPlan) -> list[str]:
     return [str(exe), '--rig', str(plan.run_dir / 'rig.yaml'), '--scenario',
             str(plan.run_dir / 'scenario.yaml'), '--duration', str(plan.duration + 5.0),
             '--bind', driver.get('board_address', '127.0.0.1:47800'),
-            '--computer', driver.get('local_address', '127.0.0.1:47801')]
+            '--computer', driver.get('local_address', '127.0.0.1:47801'),
+            '--summary', str(plan.run_dir / EMULATOR_SUMMARY)]
 
 
 def driver_parameters(plan: RunPlan) -> dict:
