@@ -223,7 +223,7 @@ def test_the_stall_rows_say_which_stopped_process_was_not_ridden_through():
     assert rows(res)[0][3] == 'met'
 
 
-def test_a_param_override_reaches_every_graph_the_bench_runs(monkeypatch, tmp_path):
+def test_a_param_override_reaches_the_graphs_of_the_loop_rows(monkeypatch, tmp_path):
     import json
 
     from maglev_tools.bench import stalls
@@ -242,11 +242,13 @@ def test_a_param_override_reaches_every_graph_the_bench_runs(monkeypatch, tmp_pa
     monkeypatch.setattr(bench, 'realtime', fake_realtime)
     monkeypatch.setattr(stalls, 'stalled', fake_stalled)
     param = 'controller.horizon_samples=200'
-    assert bench.main(['--only', 'realtime,realtime_hardware,stalls', '--repeats', '1',
+    assert bench.main(['--only', 'realtime,realtime_hardware,realtime_composed_loop,stalls',
+                       '--repeats', '1',
                        '--out', str(tmp_path), '--param', param]) == 0
     assert seen['rt1000-0'] == ('--param', param)
     assert seen['rt1000-hw-0'][-2:] == ('--param', param)
     assert '--plant' in seen['rt1000-hw-0']
+    assert seen['rt1000-loop-0'][-2:] == ('--param', param)
     assert {v for k, v in seen.items() if k.startswith('stall-')} == {(param,)}
     results = json.loads(next(tmp_path.glob('results-*.json')).read_text())
     assert results['params'] == [param]

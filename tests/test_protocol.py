@@ -370,19 +370,18 @@ def test_an_answer_that_comes_after_the_boards_tick_started_is_late(rig):
     assert on_time.applied == ON_TIME and late.applied == HELD
 
 
-def test_the_emulator_writes_its_final_counts_by_name(rig, tmp_path):
+def test_the_emulator_writes_its_final_counts_by_name(rig):
     """For programs and tests, instead of its last log line: the board's counts as JSON."""
     import json
 
-    from maglev_plant.emulator import write_summary
+    from maglev_plant.emulator import summary
     b = Board(rig, hold_periods=20)
     for k in range(60):                  # answered for 30 samples, then silent
         b.sample()
         if k < 30:
             _enabled(b, k)
         b.advance()
-    write_summary(tmp_path / 'board.json', b)
-    got = json.loads((tmp_path / 'board.json').read_text())
+    got = json.loads(json.dumps(summary(b)))       # as the emulator writes it at exit
     assert got['samples'] == 60 and got['safe_state'] and got['hold_periods'] == 20
     assert got['newest_answered'] == 29 and 29 < got['tripped_at'] <= 29 + 21
     assert got['overruns'] == 0 and not got['feedback']

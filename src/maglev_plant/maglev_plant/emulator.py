@@ -192,7 +192,8 @@ class Board:
 
 
 def summary(board: Board) -> dict:
-    """The board's final counts, by name (what its last log line says, for programs)."""
+    """The board's final counts, by name: its last log line for people, ``--summary``'s
+    JSON file for programs."""
     h = board.hold
     return {'samples': board.sim.k, 'safe_state': board.safe, 'tripped_at': h.tripped_at,
             'newest_answered': h.newest_k, 'hold_periods': h.max_age,
@@ -200,14 +201,6 @@ def summary(board: Board) -> dict:
             'horizon_longest_run': h.horizon_longest, 'horizon_corrected': h.corrected,
             'feedback': h.feedback is not None, 'overruns': board.overruns.count,
             'overrun_longest_ms': board.overruns.longest_ns / 1e6}
-
-
-def write_summary(path: str | Path, board: Board) -> None:
-    """:func:`summary` as JSON in ``path`` (written whole, then renamed into place)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + '.tmp')
-    tmp.write_text(json.dumps(summary(board), indent=1) + '\n')
-    tmp.replace(path)
 
 
 def _receive_queued(sock: socket.socket, board: Board) -> None:
@@ -295,26 +288,18 @@ def main(argv: list[str] | None = None) -> int:
             _receive_queued(sock, board)      # what came until the tick starts ...
             board.apply()                     # ... is what it applies (answers to k - 1)
             deadline = t0 + (board.sim.k + 1) * T
-            while True:                       # commands arriving during this period
-                _receive_queued(sock, board)
-                left = deadline - time.perf_counter()
-                if left <= 0:
-                    break
+            while (left := deadline - time.perf_counter()) > 0:   # the rest of the period
                 select.select([sock], [], [], left)   # wakes at a command or the deadline
+                _receive_queued(sock, board)
             board.advance()
     except KeyboardInterrupt:
         pass
     finally:
         sock.close()
+        counts = summary(board)
         if a.summary:
-            write_summary(a.summary, board)
-        print(f'board_emulator: {board.sim.k} samples, safe state: {board.safe}, '
-              f'tripped at {board.hold.tripped_at}, last command answered '
-              f'{board.hold.newest_k}, hold {board.hold.max_age}, rejected {board.rejected}, '
-              f'on horizon {board.hold.on_horizon} (longest run {board.hold.horizon_longest}, '
-              f'corrected {board.hold.corrected}, feedback '
-              f'{"on" if board.hold.feedback is not None else "off"}), overruns '
-              f'{board.overruns.count} (longest {board.overruns.longest_ns / 1e6:.1f} ms)',
+            Path(a.summary).write_text(json.dumps(counts, indent=1) + '\n')
+        print('board_emulator: ' + ', '.join(f'{k} {v}' for k, v in counts.items()),
               flush=True)
     return 0
 

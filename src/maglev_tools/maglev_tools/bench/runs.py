@@ -21,7 +21,7 @@ import numpy as np
 from maglev_tools.analysis.completeness import EXIT_INCOMPLETE
 from maglev_tools.bench.bags import analysis_scaling, decoding
 from maglev_tools.bench.machine import bench_command, machine
-from maglev_tools.bench.stalls import stalls
+from maglev_tools.bench.stalls import param_args, stalls
 from maglev_tools.bench.sweep import sweep_scaling
 from maglev_tools.bench.timing import median_time, python_loop_ns
 from maglev_tools.bench.track import track_step
@@ -329,15 +329,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--hour', action='store_true',
                    help='also analyse a 60 min bag (writes ~3.6 GB once, ~5 min)')
     p.add_argument('--param', action='append', default=[], metavar='NODE.NAME=VALUE',
-                   help='a parameter override for every graph the bench runs (lockstep, '
-                   'realtime, stalls), as `maglev run --param`; repeatable')
+                   help='a parameter override for the graphs of the lockstep, realtime '
+                   '(quiet, loaded, hardware, composed) and stalls rows, as `maglev run '
+                   '--param`; repeatable')
     a = p.parse_args(argv)
     root = Path(a.out).resolve()
     root.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '42'))
     q = a.quick
-    pa = tuple(x for p in a.param for x in ('--param', p))     # for every graph
+    pa = param_args(a.param)      # the lockstep, realtime and stall rows' graphs
     results = {'machine': machine(), 'command': bench_command(sys.argv[1:] if argv is None
                                                              else argv),
                'params': list(a.param)}
@@ -362,8 +363,8 @@ def main(argv: list[str] | None = None) -> int:
             targets=QUIET)),
         ('stalls', lambda: stalls(root, env, params=tuple(a.param))),
         *[(f'realtime_composed_{k}', lambda k=k: realtime_repeated(
-            root, env, 5.0 if q else 60.0, 1000.0, f'rt1000-{k}', ('--compose', COMPOSED[k]),
-            repeats=1 if q else 3)) for k in COMPOSED],
+            root, env, 5.0 if q else 60.0, 1000.0, f'rt1000-{k}',
+            ('--compose', COMPOSED[k], *pa), repeats=1 if q else 3)) for k in COMPOSED],
         ('viewer', lambda: viewed(realtime, root, env, 5.0 if q else 30.0,
                                   1 if q else a.repeats)),
         ('rate_limit', lambda: rate_limit(root, env, 5.0 if q else 15.0)),

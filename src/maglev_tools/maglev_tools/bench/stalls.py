@@ -24,6 +24,11 @@ CASES = (('sim', 'plant_sim'), ('sim', 'observer'), ('sim', 'controller'),
          ('hardware', 'controller'))
 
 
+def param_args(params) -> tuple[str, ...]:
+    """`maglev run` arguments for the overrides ``params`` (NODE.NAME=VALUE each)."""
+    return tuple(x for p in params for x in ('--param', p))
+
+
 def stalled(root: Path, env: dict, plant: str, node: str, seconds: float = STOP_S,
             duration: float = 8.0, params: tuple[str, ...] = ()) -> dict:
     """One realtime run with ``node`` stopped for ``seconds``: the loop's figures
@@ -34,7 +39,7 @@ def stalled(root: Path, env: dict, plant: str, node: str, seconds: float = STOP_
     extra = ['--plant', 'hardware', '--emulator'] if plant == 'hardware' else []
     proc = subprocess.Popen([sys.executable, '-m', 'maglev_tools.cli', 'run', '--mode',
                              'realtime', '--duration', str(duration), '--out', str(out),
-                             '--quiet', *extra, *(a for p in params for a in ('--param', p))],
+                             '--quiet', *extra, *param_args(params)],
                             env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
